@@ -1,0 +1,25 @@
+//! # movemap-core
+//!
+//! Domain types and algorithms of movemap: meshes, units, and (in later
+//! modules) geometry movement maps, the anchor warp and the rig. No file
+//! formats and no I/O live here; see `movemap-io` for those.
+//!
+//! Coordinate conventions (written once in ARCHITECTURE.md):
+//! - **model space**: x right (the subject's left), y up, z toward the viewer;
+//!   the frontal view looks along −z.
+//! - **pixel space**: origin at the top-left corner, x right, y down, pixel
+//!   centres at +0.5.
+//! - **left/right** are the subject's own sides, as in ARKit `_L`/`_R`.
+#![warn(missing_docs)]
+
+mod aabb;
+mod mesh;
+mod unit;
+
+pub use aabb::Aabb;
+pub use mesh::{
+    CornerAttribute, FaceLabels, Mesh, MeshError, MeshParts, MorphTarget, Triangulation,
+};
+pub use unit::{LengthUnit, ParseLengthUnitError};
+
+pub use glam;

@@ -1,0 +1,819 @@
+//! The polygon mesh: positions, faces, optional corner attributes, labels,
+//! the unit of length and morph targets.
+
+use glam::{Vec2, Vec3};
+
+use crate::{Aabb, LengthUnit};
+
+/// A per-corner attribute (texture coordinates or normals) with its own index
+/// space, as in OBJ's `v/vt/vn` faces: corner `c` uses `values[indices[c]]`.
+///
+/// # Invariants
+/// `indices.len()` is the mesh's corner count and every index is below
+/// `values.len()` (checked by [`Mesh::new`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CornerAttribute<T> {
+    /// The distinct values.
+    pub values: Vec<T>,
+    /// One index into `values` per face corner, in corner order.
+    pub indices: Vec<u32>,
+}
+
+impl<T> CornerAttribute<T> {
+    /// An attribute stored per vertex: corner `c` uses the value of its vertex.
+    pub fn per_vertex(values: Vec<T>, corner_positions: &[u32]) -> Self {
+        CornerAttribute {
+            values,
+            indices: corner_positions.to_vec(),
+        }
+    }
+}
+
+/// A name per face, stored as a table of names and one label index per face
+/// (OBJ `g` groups, `usemtl` materials, ICT-FaceKit's regions).
+///
+/// An empty `names` means the mesh has no such labels; then `of_face` is empty too.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct FaceLabels {
+    /// Distinct names, in order of first use.
+    pub names: Vec<String>,
+    /// One index into `names` per face (empty when `names` is empty).
+    pub of_face: Vec<u32>,
+}
+
+impl FaceLabels {
+    /// True when no face carries a label.
+    pub fn is_empty(&self) -> bool {
+        self.names.is_empty()
+    }
+
+    /// The name of face `face`, if labelled.
+    pub fn name_of_face(&self, face: usize) -> Option<&str> {
+        let label = *self.of_face.get(face)?;
+        self.names.get(label as usize).map(String::as_str)
+    }
+
+    /// Face count per name, in the order of `names`.
+    pub fn face_counts(&self) -> Vec<usize> {
+        let mut counts = vec![0; self.names.len()];
+        for &label in &self.of_face {
+            if let Some(count) = counts.get_mut(label as usize) {
+                *count += 1;
+            }
+        }
+        counts
+    }
+}
+
+/// A named morph target (blend shape): one displacement per vertex, in model
+/// units, added to the base positions at weight 1.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MorphTarget {
+    /// The channel name, e.g. `jawOpen` or `mouthSmile_L`.
+    pub name: String,
+    /// Displacement of every vertex (a vector, not a position).
+    pub position_deltas: Vec<Vec3>,
+}
+
+impl MorphTarget {
+    /// Indices of the vertices this target moves (delta not exactly zero).
+    pub fn moved_vertices(&self) -> Vec<u32> {
+        self.position_deltas
+            .iter()
+            .enumerate()
+            .filter(|(_, d)| **d != Vec3::ZERO)
+            .map(|(i, _)| i as u32)
+            .collect()
+    }
+}
+
+/// What a [`Mesh`] is made of, with public fields, for building and taking apart.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MeshParts {
+    /// Vertex positions in model space (x right, y up, z toward the viewer).
+    pub positions: Vec<Vec3>,
+    /// Face `f` owns corners `face_offsets[f]..face_offsets[f + 1]`; starts with 0,
+    /// has one entry more than there are faces. Empty means no faces.
+    pub face_offsets: Vec<u32>,
+    /// The vertex of each corner.
+    pub corner_positions: Vec<u32>,
+    /// Texture coordinates per corner (u right, v up, as in OBJ and unlike glTF).
+    pub uvs: Option<CornerAttribute<Vec2>>,
+    /// Normals per corner.
+    pub normals: Option<CornerAttribute<Vec3>>,
+    /// Group names per face (OBJ `g`/`o`).
+    pub groups: FaceLabels,
+    /// Material names per face (OBJ `usemtl`).
+    pub materials: FaceLabels,
+    /// The unit of the coordinates.
+    pub unit: LengthUnit,
+    /// Morph targets, each with one delta per vertex.
+    pub morph_targets: Vec<MorphTarget>,
+}
+
+/// Why a set of [`MeshParts`] does not make a valid [`Mesh`].
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum MeshError {
+    /// More vertices or corners than 32-bit indices can address.
+    #[error("{what} count {count} exceeds the limit of {limit}")]
+    TooLarge {
+        /// What there are too many of.
+        what: &'static str,
+        /// How many there are.
+        count: usize,
+        /// The most allowed.
+        limit: usize,
+    },
+    /// `face_offsets` does not start at 0, decreases, or does not end at the corner count.
+    #[error("face offsets are inconsistent: {detail}")]
+    FaceOffsets {
+        /// What is wrong.
+        detail: String,
+    },
+    /// A face with fewer than three corners.
+    #[error("face {face} has {corners} corners; a face needs at least 3")]
+    FaceTooSmall {
+        /// The face index.
+        face: usize,
+        /// Its corner count.
+        corners: usize,
+    },
+    /// A corner refers to a vertex that does not exist.
+    #[error("face {face} refers to vertex {index}, but the mesh has {vertex_count} vertices")]
+    PositionIndex {
+        /// The face index.
+        face: usize,
+        /// The vertex index found.
+        index: u32,
+        /// The number of vertices.
+        vertex_count: usize,
+    },
+    /// A corner attribute's index array does not have one entry per corner.
+    #[error("{attribute} has {found} corner indices, expected {expected} (one per corner)")]
+    AttributeLength {
+        /// `uvs` or `normals`.
+        attribute: &'static str,
+        /// The corner count.
+        expected: usize,
+        /// The length found.
+        found: usize,
+    },
+    /// A corner attribute index is out of range.
+    #[error("{attribute} index {index} at corner {corner} is out of range ({len} values)")]
+    AttributeIndex {
+        /// `uvs` or `normals`.
+        attribute: &'static str,
+        /// The corner index.
+        corner: usize,
+        /// The index found.
+        index: u32,
+        /// The number of values.
+        len: usize,
+    },
+    /// A face label table does not match the faces.
+    #[error("{what}: {detail}")]
+    Labels {
+        /// `groups` or `materials`.
+        what: &'static str,
+        /// What is wrong.
+        detail: String,
+    },
+    /// A morph target does not have one delta per vertex.
+    #[error("morph target {name:?} has {found} deltas, expected {expected} (one per vertex)")]
+    MorphTargetLength {
+        /// The target's name.
+        name: String,
+        /// The vertex count.
+        expected: usize,
+        /// The delta count found.
+        found: usize,
+    },
+    /// Two morph targets share a name.
+    #[error("morph target name {name:?} is used twice")]
+    DuplicateMorphTarget {
+        /// The repeated name.
+        name: String,
+    },
+    /// A coordinate is NaN or infinite.
+    #[error("{what} {index} is not finite")]
+    NonFinite {
+        /// What holds the value (`position`, `uv`, `normal`, or a morph target).
+        what: String,
+        /// The index of the value.
+        index: usize,
+    },
+}
+
+/// A polygon mesh in model space.
+///
+/// Model space: x to the subject's left as seen by a viewer facing them
+/// (i.e. the viewer's right), y up, z toward the viewer; the frontal view
+/// looks along −z. Faces are polygons (triangles, quads and n-gons are kept
+/// as they are in the file); [`Mesh::triangulate`] splits them on demand.
+///
+/// # Invariants
+/// Checked by [`Mesh::new`]: every index is in range, every face has at least
+/// three corners, attributes have one index per corner, labels one entry per
+/// face, morph targets one delta per vertex with distinct names, all values
+/// finite, and counts fit in `u32`.
+///
+/// Vertex order is the order of the source file and is never changed by
+/// readers, writers or any operation except [`Mesh::select_vertices`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mesh {
+    parts: MeshParts,
+}
+
+/// A triangulation of a mesh's polygons by fans from each polygon's first corner.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Triangulation {
+    /// The three corner indices of each triangle (index into the mesh's corners).
+    pub corners: Vec<[u32; 3]>,
+    /// The polygon each triangle came from.
+    pub face_of_triangle: Vec<u32>,
+}
+
+fn check_finite<'a>(
+    what: impl Fn() -> String,
+    values: impl Iterator<Item = &'a [f32]>,
+) -> Result<(), MeshError> {
+    for (index, v) in values.enumerate() {
+        if v.iter().any(|c| !c.is_finite()) {
+            return Err(MeshError::NonFinite {
+                what: what(),
+                index,
+            });
+        }
+    }
+    Ok(())
+}
+
+fn check_attribute<T>(
+    attribute: &'static str,
+    attr: &CornerAttribute<T>,
+    corner_count: usize,
+) -> Result<(), MeshError> {
+    if attr.indices.len() != corner_count {
+        return Err(MeshError::AttributeLength {
+            attribute,
+            expected: corner_count,
+            found: attr.indices.len(),
+        });
+    }
+    let len = attr.values.len();
+    if let Some((corner, &index)) = attr
+        .indices
+        .iter()
+        .enumerate()
+        .find(|(_, &i)| i as usize >= len)
+    {
+        return Err(MeshError::AttributeIndex {
+            attribute,
+            corner,
+            index,
+            len,
+        });
+    }
+    Ok(())
+}
+
+fn check_labels(
+    what: &'static str,
+    labels: &FaceLabels,
+    face_count: usize,
+) -> Result<(), MeshError> {
+    if labels.names.is_empty() {
+        if labels.of_face.is_empty() {
+            return Ok(());
+        }
+        return Err(MeshError::Labels {
+            what,
+            detail: "faces carry labels but there are no names".into(),
+        });
+    }
+    if labels.of_face.len() != face_count {
+        return Err(MeshError::Labels {
+            what,
+            detail: format!(
+                "{} face labels for {} faces",
+                labels.of_face.len(),
+                face_count
+            ),
+        });
+    }
+    if let Some((face, &label)) = labels
+        .of_face
+        .iter()
+        .enumerate()
+        .find(|(_, &l)| l as usize >= labels.names.len())
+    {
+        return Err(MeshError::Labels {
+            what,
+            detail: format!(
+                "face {face} has label {label} but there are {} names",
+                labels.names.len()
+            ),
+        });
+    }
+    Ok(())
+}
+
+fn check_morph_target(target: &MorphTarget, vertex_count: usize) -> Result<(), MeshError> {
+    if target.position_deltas.len() != vertex_count {
+        return Err(MeshError::MorphTargetLength {
+            name: target.name.clone(),
+            expected: vertex_count,
+            found: target.position_deltas.len(),
+        });
+    }
+    check_finite(
+        || format!("delta of morph target {:?} at vertex", target.name),
+        target.position_deltas.iter().map(|p| p.as_ref().as_slice()),
+    )
+}
+
+impl Mesh {
+    /// Builds a mesh, checking every invariant listed on [`Mesh`].
+    ///
+    /// ```
+    /// use glam::Vec3;
+    /// use movemap_core::{Mesh, MeshParts};
+    /// let mesh = Mesh::new(MeshParts {
+    ///     positions: vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::ONE],
+    ///     face_offsets: vec![0, 4],
+    ///     corner_positions: vec![0, 1, 3, 2],
+    ///     ..Default::default()
+    /// })
+    /// .unwrap();
+    /// assert_eq!(mesh.face_count(), 1);
+    /// assert_eq!(mesh.triangulate().corners.len(), 2);
+    /// ```
+    pub fn new(mut parts: MeshParts) -> Result<Mesh, MeshError> {
+        let limit = u32::MAX as usize;
+        let vertex_count = parts.positions.len();
+        let corner_count = parts.corner_positions.len();
+        for (what, count) in [("vertex", vertex_count), ("corner", corner_count)] {
+            if count > limit {
+                return Err(MeshError::TooLarge { what, count, limit });
+            }
+        }
+        if parts.face_offsets.is_empty() {
+            if corner_count != 0 {
+                return Err(MeshError::FaceOffsets {
+                    detail: format!("no offsets for {corner_count} corners"),
+                });
+            }
+            parts.face_offsets.push(0);
+        }
+        if parts.face_offsets[0] != 0 {
+            return Err(MeshError::FaceOffsets {
+                detail: format!("first offset is {}, not 0", parts.face_offsets[0]),
+            });
+        }
+        for (face, w) in parts.face_offsets.windows(2).enumerate() {
+            if w[1] < w[0] {
+                return Err(MeshError::FaceOffsets {
+                    detail: format!("offset of face {} is below that of face {face}", face + 1),
+                });
+            }
+            let corners = (w[1] - w[0]) as usize;
+            if corners < 3 {
+                return Err(MeshError::FaceTooSmall { face, corners });
+            }
+        }
+        let last = *parts.face_offsets.last().unwrap_or(&0) as usize;
+        if last != corner_count {
+            return Err(MeshError::FaceOffsets {
+                detail: format!("last offset is {last} but there are {corner_count} corners"),
+            });
+        }
+        let face_count = parts.face_offsets.len() - 1;
+        for (face, w) in parts.face_offsets.windows(2).enumerate() {
+            let corners = &parts.corner_positions[w[0] as usize..w[1] as usize];
+            if let Some(&index) = corners.iter().find(|&&i| i as usize >= vertex_count) {
+                return Err(MeshError::PositionIndex {
+                    face,
+                    index,
+                    vertex_count,
+                });
+            }
+        }
+        check_finite(
+            || "position".into(),
+            parts.positions.iter().map(|p| p.as_ref().as_slice()),
+        )?;
+        if let Some(uvs) = &parts.uvs {
+            check_attribute("uvs", uvs, corner_count)?;
+            check_finite(
+                || "uv".into(),
+                uvs.values.iter().map(|p| p.as_ref().as_slice()),
+            )?;
+        }
+        if let Some(normals) = &parts.normals {
+            check_attribute("normals", normals, corner_count)?;
+            check_finite(
+                || "normal".into(),
+                normals.values.iter().map(|p| p.as_ref().as_slice()),
+            )?;
+        }
+        check_labels("groups", &parts.groups, face_count)?;
+        check_labels("materials", &parts.materials, face_count)?;
+        let mut names = std::collections::BTreeSet::new();
+        for target in &parts.morph_targets {
+            check_morph_target(target, vertex_count)?;
+            if !names.insert(target.name.as_str()) {
+                return Err(MeshError::DuplicateMorphTarget {
+                    name: target.name.clone(),
+                });
+            }
+        }
+        Ok(Mesh { parts })
+    }
+
+    /// A triangle mesh from positions and vertex-index triples.
+    pub fn from_triangles(positions: Vec<Vec3>, triangles: &[[u32; 3]]) -> Result<Mesh, MeshError> {
+        Mesh::new(MeshParts {
+            positions,
+            face_offsets: (0..=triangles.len() as u32).map(|f| f * 3).collect(),
+            corner_positions: triangles.iter().flatten().copied().collect(),
+            ..Default::default()
+        })
+    }
+
+    /// Gives back the parts, e.g. to edit them and build a new mesh.
+    pub fn into_parts(self) -> MeshParts {
+        self.parts
+    }
+
+    /// The parts, read-only.
+    pub fn parts(&self) -> &MeshParts {
+        &self.parts
+    }
+
+    /// Vertex positions in model space, in file order.
+    pub fn positions(&self) -> &[Vec3] {
+        &self.parts.positions
+    }
+
+    /// Mutable positions (the topology stays valid whatever they are set to,
+    /// but keep them finite).
+    pub fn positions_mut(&mut self) -> &mut [Vec3] {
+        &mut self.parts.positions
+    }
+
+    /// Number of vertices.
+    pub fn vertex_count(&self) -> usize {
+        self.parts.positions.len()
+    }
+
+    /// Number of polygon faces.
+    pub fn face_count(&self) -> usize {
+        self.parts.face_offsets.len() - 1
+    }
+
+    /// Number of face corners (sum of the faces' sizes).
+    pub fn corner_count(&self) -> usize {
+        self.parts.corner_positions.len()
+    }
+
+    /// Corner offsets: face `f` owns corners `face_offsets()[f]..face_offsets()[f + 1]`.
+    pub fn face_offsets(&self) -> &[u32] {
+        &self.parts.face_offsets
+    }
+
+    /// The vertex of every corner.
+    pub fn corner_positions(&self) -> &[u32] {
+        &self.parts.corner_positions
+    }
+
+    /// The vertex indices of face `face`, or `None` past the last face.
+    pub fn face(&self, face: usize) -> Option<&[u32]> {
+        let start = *self.parts.face_offsets.get(face)? as usize;
+        let end = *self.parts.face_offsets.get(face + 1)? as usize;
+        self.parts.corner_positions.get(start..end)
+    }
+
+    /// Iterates over the faces' vertex-index slices.
+    pub fn faces(&self) -> impl ExactSizeIterator<Item = &[u32]> + '_ {
+        self.parts
+            .face_offsets
+            .windows(2)
+            .map(|w| &self.parts.corner_positions[w[0] as usize..w[1] as usize])
+    }
+
+    /// How many faces have 3, 4 and more corners.
+    pub fn face_size_histogram(&self) -> (usize, usize, usize) {
+        self.faces().fold((0, 0, 0), |(t, q, n), f| match f.len() {
+            3 => (t + 1, q, n),
+            4 => (t, q + 1, n),
+            _ => (t, q, n + 1),
+        })
+    }
+
+    /// Texture coordinates per corner, if any.
+    pub fn uvs(&self) -> Option<&CornerAttribute<Vec2>> {
+        self.parts.uvs.as_ref()
+    }
+
+    /// Normals per corner, if any.
+    pub fn normals(&self) -> Option<&CornerAttribute<Vec3>> {
+        self.parts.normals.as_ref()
+    }
+
+    /// Group names per face.
+    pub fn groups(&self) -> &FaceLabels {
+        &self.parts.groups
+    }
+
+    /// Material names per face.
+    pub fn materials(&self) -> &FaceLabels {
+        &self.parts.materials
+    }
+
+    /// The unit of length of the coordinates.
+    pub fn unit(&self) -> LengthUnit {
+        self.parts.unit
+    }
+
+    /// Sets the unit of length without changing any coordinate.
+    pub fn set_unit(&mut self, unit: LengthUnit) {
+        self.parts.unit = unit;
+    }
+
+    /// The morph targets, in order.
+    pub fn morph_targets(&self) -> &[MorphTarget] {
+        &self.parts.morph_targets
+    }
+
+    /// The morph target called `name`.
+    pub fn morph_target(&self, name: &str) -> Option<&MorphTarget> {
+        self.parts.morph_targets.iter().find(|t| t.name == name)
+    }
+
+    /// Adds a morph target, checking its length, name and values.
+    pub fn push_morph_target(&mut self, target: MorphTarget) -> Result<(), MeshError> {
+        check_morph_target(&target, self.vertex_count())?;
+        if self.morph_target(&target.name).is_some() {
+            return Err(MeshError::DuplicateMorphTarget { name: target.name });
+        }
+        self.parts.morph_targets.push(target);
+        Ok(())
+    }
+
+    /// The positions of morph target `index` at weight 1 (base + delta).
+    pub fn morph_target_positions(&self, index: usize) -> Option<Vec<Vec3>> {
+        let target = self.parts.morph_targets.get(index)?;
+        Some(
+            self.parts
+                .positions
+                .iter()
+                .zip(&target.position_deltas)
+                .map(|(p, d)| *p + *d)
+                .collect(),
+        )
+    }
+
+    /// The bounding box of the positions, or `None` for a mesh without vertices.
+    pub fn bounding_box(&self) -> Option<Aabb> {
+        Aabb::from_points(&self.parts.positions)
+    }
+
+    /// Splits every polygon into a fan of triangles from its first corner.
+    ///
+    /// # Limitations
+    /// Fans are exact for convex polygons; a concave n-gon may give folded triangles.
+    pub fn triangulate(&self) -> Triangulation {
+        let mut out = Triangulation::default();
+        let triangle_count = self.corner_count().saturating_sub(2 * self.face_count());
+        out.corners.reserve(triangle_count);
+        out.face_of_triangle.reserve(triangle_count);
+        for (face, w) in self.parts.face_offsets.windows(2).enumerate() {
+            let (start, end) = (w[0], w[1]);
+            for c in start + 1..end - 1 {
+                out.corners.push([start, c, c + 1]);
+                out.face_of_triangle.push(face as u32);
+            }
+        }
+        out
+    }
+
+    /// Vertex-index triples of [`Mesh::triangulate`].
+    pub fn triangles(&self) -> Vec<[u32; 3]> {
+        let corners = &self.parts.corner_positions;
+        self.triangulate()
+            .corners
+            .iter()
+            .map(|t| t.map(|c| corners[c as usize]))
+            .collect()
+    }
+
+    /// A new mesh with only the vertices `keep`, in that order (vertex `keep[i]`
+    /// becomes vertex `i`), and only the faces all of whose corners are kept.
+    /// Attribute values no kept corner uses are dropped, labels no kept face uses too.
+    ///
+    /// Returns an error when `keep` names a vertex twice or one that does not exist.
+    pub fn select_vertices(&self, keep: &[u32]) -> Result<Mesh, MeshError> {
+        const UNUSED: u32 = u32::MAX;
+        let vertex_count = self.vertex_count();
+        let mut new_index = vec![UNUSED; vertex_count];
+        for (i, &old) in keep.iter().enumerate() {
+            let Some(slot) = new_index.get_mut(old as usize) else {
+                return Err(MeshError::PositionIndex {
+                    face: 0,
+                    index: old,
+                    vertex_count,
+                });
+            };
+            if *slot != UNUSED {
+                return Err(MeshError::Labels {
+                    what: "vertex selection",
+                    detail: format!("vertex {old} is selected twice"),
+                });
+            }
+            *slot = i as u32;
+        }
+        let p = &self.parts;
+        let mut kept_corners: Vec<u32> = Vec::new();
+        let mut kept_faces: Vec<usize> = Vec::new();
+        let mut face_offsets = vec![0u32];
+        for (face, w) in p.face_offsets.windows(2).enumerate() {
+            let range = w[0]..w[1];
+            if range
+                .clone()
+                .all(|c| new_index[p.corner_positions[c as usize] as usize] != UNUSED)
+            {
+                kept_corners.extend(range);
+                kept_faces.push(face);
+                face_offsets.push(kept_corners.len() as u32);
+            }
+        }
+        let corner_positions = kept_corners
+            .iter()
+            .map(|&c| new_index[p.corner_positions[c as usize] as usize])
+            .collect();
+        fn compact<T: Clone>(attr: &CornerAttribute<T>, corners: &[u32]) -> CornerAttribute<T> {
+            let mut remap = vec![u32::MAX; attr.values.len()];
+            for &c in corners {
+                remap[attr.indices[c as usize] as usize] = 0;
+            }
+            let mut values = Vec::new();
+            for (old, slot) in remap.iter_mut().enumerate() {
+                if *slot == 0 {
+                    *slot = values.len() as u32;
+                    values.push(attr.values[old].clone());
+                }
+            }
+            let indices = corners
+                .iter()
+                .map(|&c| remap[attr.indices[c as usize] as usize])
+                .collect();
+            CornerAttribute { values, indices }
+        }
+        fn compact_labels(labels: &FaceLabels, faces: &[usize]) -> FaceLabels {
+            if labels.is_empty() {
+                return FaceLabels::default();
+            }
+            let mut remap = vec![u32::MAX; labels.names.len()];
+            let mut names = Vec::new();
+            let mut of_face = Vec::with_capacity(faces.len());
+            for &f in faces {
+                let old = labels.of_face[f] as usize;
+                if remap[old] == u32::MAX {
+                    remap[old] = names.len() as u32;
+                    names.push(labels.names[old].clone());
+                }
+                of_face.push(remap[old]);
+            }
+            FaceLabels { names, of_face }
+        }
+        Mesh::new(MeshParts {
+            positions: keep.iter().map(|&v| p.positions[v as usize]).collect(),
+            face_offsets,
+            corner_positions,
+            uvs: p.uvs.as_ref().map(|a| compact(a, &kept_corners)),
+            normals: p.normals.as_ref().map(|a| compact(a, &kept_corners)),
+            groups: compact_labels(&p.groups, &kept_faces),
+            materials: compact_labels(&p.materials, &kept_faces),
+            unit: p.unit,
+            morph_targets: p
+                .morph_targets
+                .iter()
+                .map(|t| MorphTarget {
+                    name: t.name.clone(),
+                    position_deltas: keep
+                        .iter()
+                        .map(|&v| t.position_deltas[v as usize])
+                        .collect(),
+                })
+                .collect(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn quad_and_triangle() -> MeshParts {
+        MeshParts {
+            positions: vec![
+                Vec3::new(0.0, 0.0, 0.0),
+                Vec3::new(1.0, 0.0, 0.0),
+                Vec3::new(1.0, 1.0, 0.0),
+                Vec3::new(0.0, 1.0, 0.0),
+                Vec3::new(2.0, 0.0, 0.0),
+            ],
+            face_offsets: vec![0, 4, 7],
+            corner_positions: vec![0, 1, 2, 3, 1, 4, 2],
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn valid_mesh_counts() {
+        let mesh = Mesh::new(quad_and_triangle()).expect("valid");
+        assert_eq!(mesh.vertex_count(), 5);
+        assert_eq!(mesh.face_count(), 2);
+        assert_eq!(mesh.corner_count(), 7);
+        assert_eq!(mesh.face_size_histogram(), (1, 1, 0));
+        assert_eq!(mesh.triangles(), vec![[0, 1, 2], [0, 2, 3], [1, 4, 2]]);
+        assert_eq!(mesh.triangulate().face_of_triangle, vec![0, 0, 1]);
+    }
+
+    #[test]
+    fn bad_index_is_rejected() {
+        let mut parts = quad_and_triangle();
+        parts.corner_positions[5] = 9;
+        assert_eq!(
+            Mesh::new(parts),
+            Err(MeshError::PositionIndex {
+                face: 1,
+                index: 9,
+                vertex_count: 5
+            })
+        );
+    }
+
+    #[test]
+    fn small_face_and_nan_are_rejected() {
+        let mut parts = quad_and_triangle();
+        parts.face_offsets = vec![0, 2, 7];
+        assert!(matches!(
+            Mesh::new(parts),
+            Err(MeshError::FaceTooSmall { face: 0, .. })
+        ));
+        let mut parts = quad_and_triangle();
+        parts.positions[3].y = f32::NAN;
+        assert!(matches!(
+            Mesh::new(parts),
+            Err(MeshError::NonFinite { index: 3, .. })
+        ));
+    }
+
+    #[test]
+    fn morph_targets_are_checked() {
+        let mut mesh = Mesh::new(quad_and_triangle()).expect("valid");
+        let target = MorphTarget {
+            name: "a".into(),
+            position_deltas: vec![Vec3::Z; 5],
+        };
+        mesh.push_morph_target(target.clone()).expect("fits");
+        assert!(matches!(
+            mesh.push_morph_target(target),
+            Err(MeshError::DuplicateMorphTarget { .. })
+        ));
+        assert!(matches!(
+            mesh.push_morph_target(MorphTarget {
+                name: "b".into(),
+                position_deltas: vec![Vec3::Z; 4],
+            }),
+            Err(MeshError::MorphTargetLength { .. })
+        ));
+        assert_eq!(mesh.morph_targets().len(), 1);
+        let moved = mesh.morph_target_positions(0).expect("exists");
+        assert_eq!(moved[2], Vec3::new(1.0, 1.0, 1.0));
+    }
+
+    #[test]
+    fn select_vertices_keeps_whole_faces_only() {
+        let mut parts = quad_and_triangle();
+        parts.uvs = Some(CornerAttribute {
+            values: (0..7).map(|i| Vec2::splat(i as f32)).collect(),
+            indices: (0..7).collect(),
+        });
+        parts.groups = FaceLabels {
+            names: vec!["quad".into(), "tri".into()],
+            of_face: vec![0, 1],
+        };
+        let mesh = Mesh::new(parts).expect("valid");
+        let sub = mesh.select_vertices(&[4, 1, 2]).expect("valid");
+        assert_eq!(sub.face_count(), 1);
+        assert_eq!(sub.face(0), Some(&[1, 0, 2][..]));
+        assert_eq!(sub.positions()[0], Vec3::new(2.0, 0.0, 0.0));
+        assert_eq!(sub.groups().names, vec!["tri".to_string()]);
+        let uvs = sub.uvs().expect("kept");
+        assert_eq!(uvs.values.len(), 3);
+        assert!(mesh.select_vertices(&[1, 1]).is_err());
+        assert!(mesh.select_vertices(&[7]).is_err());
+    }
+}

@@ -1,0 +1,106 @@
+//! The error type of every reader and writer.
+
+use std::path::{Path, PathBuf};
+
+use movemap_core::MeshError;
+
+/// A reader's or writer's error. Every variant names the file, and where it
+/// can, the line, byte offset or glTF item at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum FormatError {
+    /// The file could not be opened, read, written or renamed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+    /// A text format (OBJ, ASCII PLY, PLY header) is malformed at a line.
+    #[error("{}:{line}: {message}", path.display())]
+    Line {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong and, where it helps, how to fix it.
+        message: String,
+    },
+    /// A binary body is malformed at a byte offset.
+    #[error("{}: at byte {offset}: {message}", path.display())]
+    Byte {
+        /// The file.
+        path: PathBuf,
+        /// Offset from the start of the file.
+        offset: u64,
+        /// What is wrong.
+        message: String,
+    },
+    /// A glTF item (accessor, buffer, primitive, …) is malformed or unsupported.
+    #[error("{}: {item}: {message}", path.display())]
+    Item {
+        /// The file.
+        path: PathBuf,
+        /// The item, as a JSON path such as `accessors[3]`.
+        item: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The file's extension names no supported format.
+    #[error("{}: unknown mesh format; expected .obj, .ply, .gltf or .glb", path.display())]
+    UnknownFormat {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The file parsed but does not describe a valid mesh.
+    #[error("{}: {source}", path.display())]
+    Mesh {
+        /// The file.
+        path: PathBuf,
+        /// Which invariant is broken.
+        source: MeshError,
+    },
+}
+
+/// Result alias of this crate.
+pub type FormatResult<T> = Result<T, FormatError>;
+
+impl FormatError {
+    pub(crate) fn line(path: &Path, line: usize, message: impl Into<String>) -> Self {
+        FormatError::Line {
+            path: path.to_path_buf(),
+            line,
+            message: message.into(),
+        }
+    }
+
+    pub(crate) fn byte(path: &Path, offset: usize, message: impl Into<String>) -> Self {
+        FormatError::Byte {
+            path: path.to_path_buf(),
+            offset: offset as u64,
+            message: message.into(),
+        }
+    }
+
+    pub(crate) fn item(path: &Path, item: impl Into<String>, message: impl Into<String>) -> Self {
+        FormatError::Item {
+            path: path.to_path_buf(),
+            item: item.into(),
+            message: message.into(),
+        }
+    }
+
+    pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
+        FormatError::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+
+    pub(crate) fn mesh(path: &Path, source: MeshError) -> Self {
+        FormatError::Mesh {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}

@@ -1,0 +1,116 @@
+//! # movemap-io
+//!
+//! File formats for movemap meshes: Wavefront OBJ, Stanford PLY and glTF 2.0
+//! (`.gltf`, `.glb`). Every reader keeps the file's vertex order, reports a
+//! malformed file with its name and the line, byte offset or glTF item at
+//! fault, and never allocates more than the file's own size could justify.
+//! Every writer writes atomically: a temporary file beside the target, then a
+//! rename.
+#![warn(missing_docs)]
+
+mod atomic;
+mod error;
+pub mod gltf;
+pub mod obj;
+pub mod ply;
+
+use std::path::Path;
+
+use movemap_core::{LengthUnit, Mesh};
+
+pub use atomic::write_atomic;
+pub use error::{FormatError, FormatResult};
+pub use ply::PlyEncoding;
+
+/// A mesh file format, chosen by file extension.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MeshFormat {
+    /// Wavefront `.obj`.
+    Obj,
+    /// Stanford `.ply`.
+    Ply,
+    /// glTF 2.0 JSON, `.gltf`.
+    Gltf,
+    /// Binary glTF 2.0, `.glb`.
+    Glb,
+}
+
+impl MeshFormat {
+    /// The format named by `path`'s extension (case-insensitive).
+    pub fn from_path(path: &Path) -> FormatResult<MeshFormat> {
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
+        match ext.as_deref() {
+            Some("obj") => Ok(MeshFormat::Obj),
+            Some("ply") => Ok(MeshFormat::Ply),
+            Some("gltf") => Ok(MeshFormat::Gltf),
+            Some("glb") => Ok(MeshFormat::Glb),
+            _ => Err(FormatError::UnknownFormat {
+                path: path.to_path_buf(),
+            }),
+        }
+    }
+}
+
+/// Options for [`write_mesh`].
+#[derive(Clone, Debug, Default)]
+pub struct WriteOptions {
+    /// Encoding of PLY output.
+    pub ply_encoding: PlyEncoding,
+}
+
+/// Reads a mesh from bytes in a known format. `path` names the file in
+/// errors; for glTF, external buffers are looked up in `path`'s folder.
+pub fn read_mesh_bytes(bytes: &[u8], format: MeshFormat, path: &Path) -> FormatResult<Mesh> {
+    match format {
+        MeshFormat::Obj => obj::read_obj(bytes, path),
+        MeshFormat::Ply => ply::read_ply(bytes, path),
+        MeshFormat::Gltf | MeshFormat::Glb => {
+            let dir = match path.parent() {
+                Some(p) if !p.as_os_str().is_empty() => p,
+                _ => Path::new("."),
+            };
+            gltf::read_gltf(bytes, path, Some(dir))
+        }
+    }
+}
+
+/// Reads a mesh file, choosing the format by extension.
+///
+/// The unit comes from the file where it records one (movemap's own OBJ/PLY
+/// comments and glTF extras; glTF is metres otherwise), else it is
+/// [`LengthUnit::Unknown`].
+pub fn read_mesh(path: &Path) -> FormatResult<Mesh> {
+    let format = MeshFormat::from_path(path)?;
+    let bytes = std::fs::read(path).map_err(|e| FormatError::io(path, e))?;
+    read_mesh_bytes(&bytes, format, path)
+}
+
+/// Reads a mesh file and, when `unit` is given, sets its unit (without
+/// changing coordinates), e.g. for OBJ files that do not record one.
+pub fn read_mesh_with_unit(path: &Path, unit: Option<LengthUnit>) -> FormatResult<Mesh> {
+    let mut mesh = read_mesh(path)?;
+    if let Some(unit) = unit {
+        mesh.set_unit(unit);
+    }
+    Ok(mesh)
+}
+
+/// Writes a mesh file atomically, choosing the format by extension. OBJ and
+/// PLY hold the base shape only; glTF/GLB hold morph targets too.
+pub fn write_mesh(path: &Path, mesh: &Mesh, options: &WriteOptions) -> FormatResult<()> {
+    let format = MeshFormat::from_path(path)?;
+    let name = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("mesh")
+        .to_string();
+    write_atomic(path, |out| match format {
+        MeshFormat::Obj => obj::write_obj(mesh, out, path),
+        MeshFormat::Ply => ply::write_ply(mesh, options.ply_encoding, out, path),
+        MeshFormat::Glb => gltf::write_glb(mesh, &name, out, path),
+        MeshFormat::Gltf => gltf::write_gltf_embedded(mesh, &name, out, path),
+    })
+}
