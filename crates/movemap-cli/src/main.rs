@@ -1,1 +1,45 @@
-fn main() {}
+//! `movemap`: FACS expressions for any face model from geometry movement maps.
+//!
+//! The binary only parses arguments, runs one command, and turns an error
+//! into a message and a non-zero exit code; the work lives in the commands
+//! and the library crates.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod commands;
+
+/// movemap: give any face model a full set of FACS expressions.
+#[derive(Parser)]
+#[command(name = "movemap", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print what a mesh file holds: vertices, faces, groups, bounding box, unit, morph targets.
+    Info(commands::info::Args),
+    /// Convert a mesh between OBJ, PLY, glTF and GLB (vertex order kept).
+    Convert(commands::convert::Args),
+    /// Rebuild the bundled ICT-FaceKit reference (assets/ict) from the original OBJ files.
+    PackReference(commands::pack_reference::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Info(args) => commands::info::run(&args),
+        Command::Convert(args) => commands::convert::run(&args),
+        Command::PackReference(args) => commands::pack_reference::run(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) => {
+            eprintln!("error: {error:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -13,13 +13,16 @@
 #![warn(missing_docs)]
 
 mod aabb;
+pub mod ict;
 mod mesh;
+mod morph;
 mod unit;
 
 pub use aabb::Aabb;
 pub use mesh::{
     CornerAttribute, FaceLabels, Mesh, MeshError, MeshParts, MorphTarget, Triangulation,
 };
+pub use morph::exact_deltas;
 pub use unit::{LengthUnit, ParseLengthUnitError};
 
 pub use glam;

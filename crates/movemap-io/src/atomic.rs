@@ -29,7 +29,46 @@ where
     temp.as_file()
         .sync_all()
         .map_err(|e| FormatError::io(path, e))?;
+    // Temporary files are created private (0600); give the result the
+    // permissions of the file it replaces, or the usual 0644.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let permissions = std::fs::metadata(path)
+            .map(|m| m.permissions())
+            .unwrap_or_else(|_| std::fs::Permissions::from_mode(0o644));
+        temp.as_file()
+            .set_permissions(permissions)
+            .map_err(|e| FormatError::io(path, e))?;
+    }
     temp.persist(path)
         .map_err(|e| FormatError::io(path, e.error))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn failed_write_leaves_target_untouched() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let target = dir.path().join("out.txt");
+        std::fs::write(&target, b"old").expect("write");
+        let result = write_atomic(&target, |out| {
+            out.write_all(b"half")
+                .map_err(|e| FormatError::io(&target, e))?;
+            Err(FormatError::item(&target, "test", "fails midway"))
+        });
+        assert!(result.is_err());
+        assert_eq!(std::fs::read(&target).expect("read"), b"old");
+        let leftovers = std::fs::read_dir(dir.path()).expect("list").count();
+        assert_eq!(leftovers, 1, "temporary file removed");
+        write_atomic(&target, |out| {
+            out.write_all(b"new")
+                .map_err(|e| FormatError::io(&target, e))
+        })
+        .expect("write");
+        assert_eq!(std::fs::read(&target).expect("read"), b"new");
+    }
 }

@@ -9,12 +9,12 @@ use movemap_core::MeshError;
 #[derive(Debug, thiserror::Error)]
 pub enum FormatError {
     /// The file could not be opened, read, written or renamed.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {error}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
-        /// What the operating system said.
-        source: std::io::Error,
+        /// What the operating system said (shown in the message, so not a `source`).
+        error: std::io::Error,
     },
     /// A text format (OBJ, ASCII PLY, PLY header) is malformed at a line.
     #[error("{}:{line}: {message}", path.display())]
@@ -53,12 +53,12 @@ pub enum FormatError {
         path: PathBuf,
     },
     /// The file parsed but does not describe a valid mesh.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {error}", path.display())]
     Mesh {
         /// The file.
         path: PathBuf,
         /// Which invariant is broken.
-        source: MeshError,
+        error: MeshError,
     },
 }
 
@@ -90,17 +90,18 @@ impl FormatError {
         }
     }
 
-    pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
+    /// An I/O error on `path`.
+    pub fn io(path: &Path, error: std::io::Error) -> Self {
         FormatError::Io {
             path: path.to_path_buf(),
-            source,
+            error,
         }
     }
 
-    pub(crate) fn mesh(path: &Path, source: MeshError) -> Self {
+    pub(crate) fn mesh(path: &Path, error: MeshError) -> Self {
         FormatError::Mesh {
             path: path.to_path_buf(),
-            source,
+            error,
         }
     }
 }

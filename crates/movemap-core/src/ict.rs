@@ -1,0 +1,129 @@
+//! Facts about the ICT-FaceKit "Face Model Light" topology, the reference
+//! subject bundled with movemap.
+
+use std::ops::Range;
+
+/// A named vertex range of the ICT-FaceKit topology (from its README).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct IctRegion {
+    /// Name, in snake case (`face`, `head_neck`, `eyeball_left`, …).
+    pub name: &'static str,
+    /// Vertex ids in the original ICT OBJ files.
+    pub vertices: Range<u32>,
+}
+
+/// All regions of the ICT-FaceKit topology, in vertex order.
+pub const ICT_REGIONS: [IctRegion; 17] = [
+    IctRegion {
+        name: "face",
+        vertices: 0..9409,
+    },
+    IctRegion {
+        name: "head_neck",
+        vertices: 9409..11248,
+    },
+    IctRegion {
+        name: "mouth_socket",
+        vertices: 11248..13294,
+    },
+    IctRegion {
+        name: "eye_socket_left",
+        vertices: 13294..13678,
+    },
+    IctRegion {
+        name: "eye_socket_right",
+        vertices: 13678..14062,
+    },
+    IctRegion {
+        name: "gums_tongue",
+        vertices: 14062..17039,
+    },
+    IctRegion {
+        name: "teeth",
+        vertices: 17039..21451,
+    },
+    IctRegion {
+        name: "eyeball_left",
+        vertices: 21451..23021,
+    },
+    IctRegion {
+        name: "eyeball_right",
+        vertices: 23021..24591,
+    },
+    IctRegion {
+        name: "lacrimal_fluid_left",
+        vertices: 24591..24795,
+    },
+    IctRegion {
+        name: "lacrimal_fluid_right",
+        vertices: 24795..24999,
+    },
+    IctRegion {
+        name: "eye_blend_left",
+        vertices: 24999..25023,
+    },
+    IctRegion {
+        name: "eye_blend_right",
+        vertices: 25023..25047,
+    },
+    IctRegion {
+        name: "eye_occlusion_left",
+        vertices: 25047..25199,
+    },
+    IctRegion {
+        name: "eye_occlusion_right",
+        vertices: 25199..25351,
+    },
+    IctRegion {
+        name: "eyelashes_left",
+        vertices: 25351..26035,
+    },
+    IctRegion {
+        name: "eyelashes_right",
+        vertices: 26035..26719,
+    },
+];
+
+/// Vertex count of the full ICT topology.
+pub const ICT_VERTEX_COUNT: u32 = 26719;
+
+/// The regions the bundled reference keeps: what a frontal view of the face
+/// shows (face, head and neck, eyeballs for gaze). Mouth interior, teeth and
+/// sockets are hidden in the neutral frontal view; eyelashes and the
+/// transparent eye meshes would hide the eyelids from the map.
+pub const BUNDLED_REGIONS: [&str; 4] = ["face", "head_neck", "eyeball_left", "eyeball_right"];
+
+/// The ICT vertex ids the bundled reference keeps, in order. Face and head
+/// keep their ICT ids (`0..11248`), so the ICT landmark ids stay valid; the
+/// eyeballs follow from 11248 on.
+pub fn bundled_vertex_ids() -> Vec<u32> {
+    ICT_REGIONS
+        .iter()
+        .filter(|r| BUNDLED_REGIONS.contains(&r.name))
+        .flat_map(|r| r.vertices.clone())
+        .collect()
+}
+
+/// The region an ICT vertex id belongs to.
+pub fn region_of(vertex: u32) -> Option<&'static IctRegion> {
+    ICT_REGIONS.iter().find(|r| r.vertices.contains(&vertex))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn regions_tile_the_topology() {
+        let mut next = 0;
+        for region in &ICT_REGIONS {
+            assert_eq!(region.vertices.start, next, "{}", region.name);
+            next = region.vertices.end;
+        }
+        assert_eq!(next, ICT_VERTEX_COUNT);
+        let ids = bundled_vertex_ids();
+        assert_eq!(ids.len(), 11248 + 2 * 1570);
+        assert_eq!(ids[11248], 21451);
+        assert_eq!(region_of(9409).map(|r| r.name), Some("head_neck"));
+    }
+}
