@@ -208,10 +208,9 @@ fn view_bytes<'b>(
                 path,
                 &item,
                 format!(
-                    "bytes {}..{}+{} lie outside its buffer of {} bytes",
+                    "bytes {}..{} lie outside its buffer of {} bytes",
                     view.offset(),
-                    view.offset(),
-                    view.length(),
+                    view.offset() as u128 + view.length() as u128,
                     buffer.len()
                 ),
             )
@@ -648,6 +647,40 @@ fn collect_pieces(
     Ok(pieces)
 }
 
+/// Gives a clear error for bytes that are neither GLB nor JSON, and for a GLB
+/// whose chunks do not fit its length.
+fn check_container(bytes: &[u8], path: &Path) -> FormatResult<()> {
+    use ::gltf::binary::Error as GlbError;
+    if bytes.starts_with(b"glTF") {
+        return match ::gltf::binary::Glb::from_slice(bytes) {
+            Ok(_) => Ok(()),
+            Err(error) => Err(FormatError::item(
+                path,
+                "GLB",
+                match error {
+                    ::gltf::Error::Binary(GlbError::Length { length, length_read }) => format!(
+                        "header says {length} bytes but the file has {length_read} (truncated?)"
+                    ),
+                    ::gltf::Error::Binary(GlbError::ChunkLength { ty, length, length_read }) => format!(
+                        "{ty:?} chunk says {length} bytes but only {length_read} follow (truncated?)"
+                    ),
+                    ::gltf::Error::Binary(GlbError::Version(v)) => format!("version {v}; only glTF 2 is supported"),
+                    other => other.to_string(),
+                },
+            )),
+        };
+    }
+    let first = bytes.iter().find(|b| !b.is_ascii_whitespace());
+    if first != Some(&b'{') && !bytes.starts_with(b"\xEF\xBB\xBF{") {
+        return Err(FormatError::item(
+            path,
+            "document",
+            "not glTF: neither a GLB (starting with `glTF`) nor a JSON object",
+        ));
+    }
+    Ok(())
+}
+
 /// Rebuilds the source mesh from a single primitive written by [`write_glb`].
 fn rebuild_from_movemap(piece: Piece, extras: MovemapExtras, path: &Path) -> FormatResult<Mesh> {
     let item = format!("{}: mesh.extras.movemap", piece.item);
@@ -816,6 +849,7 @@ fn join_pieces(pieces: Vec<Piece>, path: &Path) -> FormatResult<Mesh> {
 /// `base_dir` (the file's folder); with `None`, only GLB and `data:` buffers
 /// are allowed. `path` is used in error messages.
 pub fn read_gltf(bytes: &[u8], path: &Path, base_dir: Option<&Path>) -> FormatResult<Mesh> {
+    check_container(bytes, path)?;
     let gltf = ::gltf::Gltf::from_slice(bytes)
         .map_err(|e| FormatError::item(path, "document", e.to_string()))?;
     let buffers = load_buffers(&gltf.document, gltf.blob, path, base_dir)?;
@@ -941,7 +975,7 @@ const UNSIGNED_INT: u32 = 5125;
 
 impl BinBuilder {
     fn view(&mut self, bytes: &[u8], target: Option<u32>) -> usize {
-        while self.bin.len() % 4 != 0 {
+        while !self.bin.len().is_multiple_of(4) {
             self.bin.push(0);
         }
         let mut view =

@@ -342,11 +342,11 @@ pub fn read_obj(bytes: &[u8], path: &Path) -> FormatResult<Mesh> {
     if corner_count > u32::MAX as usize {
         return Err(FormatError::line(path, 0, "more than 2^32 face corners"));
     }
-    let uvs = (with_uv == corner_count && corner_count > 0).then(|| CornerAttribute {
+    let uvs = (with_uv == corner_count && corner_count > 0).then_some(CornerAttribute {
         values: uvs,
         indices: corner_uvs,
     });
-    let normals = (with_normal == corner_count && corner_count > 0).then(|| CornerAttribute {
+    let normals = (with_normal == corner_count && corner_count > 0).then_some(CornerAttribute {
         values: normals,
         indices: corner_normals,
     });

@@ -175,18 +175,16 @@ fn parse_header(bytes: &[u8], path: &Path) -> FormatResult<Header> {
                     }
                 });
             }
-            Some("comment") => {
-                if words.get(1) == Some(&"movemap") {
-                    if let Some(u) = words
-                        .iter()
-                        .find_map(|w| w.strip_prefix("unit="))
-                        .and_then(|u| u.parse().ok())
-                    {
-                        unit = u;
-                    }
+            Some("comment") if words.get(1) == Some(&"movemap") => {
+                if let Some(u) = words
+                    .iter()
+                    .find_map(|w| w.strip_prefix("unit="))
+                    .and_then(|u| u.parse().ok())
+                {
+                    unit = u;
                 }
             }
-            Some("obj_info") => {}
+            Some("comment" | "obj_info") => {}
             Some("element") => {
                 let (Some(name), Some(count), None) = (words.get(1), words.get(2), words.get(3))
                 else {
@@ -529,7 +527,7 @@ fn read_body(header: &Header, reader: &mut dyn BodyReader, path: &Path) -> Forma
                             for _ in 0..n {
                                 values.push(reader.scalar(item)? as f32);
                             }
-                            if n % 2 != 0 {
+                            if !n.is_multiple_of(2) {
                                 return Err(reader.error("texcoord list has an odd length".into()));
                             }
                             corner_uvs.extend(values.chunks(2).map(|c| Vec2::new(c[0], c[1])));

@@ -1,0 +1,431 @@
+//! Every malformed input we know of, the error it gives, and the table in
+//! `docs/bad-inputs.md` that lists them. The test fails when a case stops
+//! failing, when its message loses the expected words, or when the committed
+//! table no longer matches; `MOVEMAP_UPDATE_DOCS=1 cargo test` rewrites it.
+
+use std::path::Path;
+
+use movemap_core::glam::Vec3;
+use movemap_core::Mesh;
+use movemap_io::{gltf, read_mesh_bytes, MeshFormat};
+use serde_json::{json, Value};
+
+struct Case {
+    format: MeshFormat,
+    what: &'static str,
+    bytes: Vec<u8>,
+    /// Words the error message must contain.
+    expect: &'static str,
+}
+
+fn small_mesh() -> Mesh {
+    let mut mesh = Mesh::from_triangles(
+        vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::ONE],
+        &[[0, 1, 2], [1, 3, 2]],
+    )
+    .expect("valid");
+    mesh.push_morph_target(movemap_core::MorphTarget {
+        name: "lift".into(),
+        position_deltas: vec![Vec3::ZERO, Vec3::Z, Vec3::ZERO, Vec3::ZERO],
+    })
+    .expect("target");
+    mesh
+}
+
+fn gltf_json() -> Value {
+    let mut out = Vec::new();
+    gltf::write_gltf_embedded(&small_mesh(), "m", &mut out, Path::new("m.gltf")).expect("write");
+    serde_json::from_slice(&out).expect("json")
+}
+
+fn mutated(edit: impl FnOnce(&mut Value)) -> Vec<u8> {
+    let mut doc = gltf_json();
+    edit(&mut doc);
+    serde_json::to_vec(&doc).expect("json")
+}
+
+fn glb() -> Vec<u8> {
+    let mut out = Vec::new();
+    gltf::write_glb(&small_mesh(), "m", &mut out, Path::new("m.glb")).expect("write");
+    out
+}
+
+const PLY_HEAD: &str = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n\
+    property float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n";
+
+fn ply_binary(vertices: &[[f32; 3]], face: &[i32]) -> Vec<u8> {
+    let mut bytes = PLY_HEAD.as_bytes().to_vec();
+    for v in vertices {
+        bytes.extend(v.iter().flat_map(|c| c.to_le_bytes()));
+    }
+    bytes.push(face.len() as u8);
+    bytes.extend(face.iter().flat_map(|i| i.to_le_bytes()));
+    bytes
+}
+
+fn cases() -> Vec<Case> {
+    use MeshFormat::*;
+    let tri = "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
+    let obj = |what, text: String, expect| Case {
+        format: Obj,
+        what,
+        bytes: text.into_bytes(),
+        expect,
+    };
+    let ply = |what, bytes: Vec<u8>, expect| Case {
+        format: Ply,
+        what,
+        bytes,
+        expect,
+    };
+    let gltf = |what, bytes: Vec<u8>, expect| Case {
+        format: Gltf,
+        what,
+        bytes,
+        expect,
+    };
+    let good_ply = ply_binary(&[[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], &[0, 1, 2]);
+    let ascii_ply = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n\
+        property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n\
+        0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+    let full_glb = glb();
+    vec![
+        obj(
+            "vertex with two coordinates",
+            "v 1 2\n".into(),
+            "needs 3 numbers",
+        ),
+        obj(
+            "coordinate that is not a number",
+            "v 0 0x1 0\n".into(),
+            "is not a number",
+        ),
+        obj("NaN coordinate", "v 0 nan 0\n".into(), "not finite"),
+        obj("infinite coordinate", "v 0 0 1e39\n".into(), "not finite"),
+        obj("face index 0", format!("{tri}f 0 1 2\n"), "start at 1"),
+        obj(
+            "face index past the last vertex",
+            format!("{tri}f 1 2 4\n"),
+            "out of range",
+        ),
+        obj(
+            "negative index before the first vertex",
+            format!("{tri}f -1 -2 -4\n"),
+            "out of range",
+        ),
+        obj(
+            "index too large for any integer",
+            format!("{tri}f 1 2 99999999999999999999\n"),
+            "not an integer",
+        ),
+        obj(
+            "texture index past the last vt",
+            format!("{tri}vt 0 0\nf 1/1 2/2 3/1\n"),
+            "texture index 2",
+        ),
+        obj(
+            "face with two corners",
+            format!("{tri}f 1 2\n"),
+            "at least 3",
+        ),
+        obj(
+            "corner with four fields",
+            format!("{tri}f 1/1/1/1 2 3\n"),
+            "more than three fields",
+        ),
+        obj(
+            "file cut inside a face line",
+            format!("{tri}f 1 2"),
+            "at least 3",
+        ),
+        Case {
+            format: Obj,
+            what: "group name that is not UTF-8",
+            bytes: b"g \xff\xfe\n".to_vec(),
+            expect: "not UTF-8",
+        },
+        ply(
+            "not a PLY file",
+            b"plx\nformat ascii 1.0\n".to_vec(),
+            "first line must be `ply`",
+        ),
+        ply(
+            "header without end_header",
+            PLY_HEAD.as_bytes()[..60].to_vec(),
+            "without end_header",
+        ),
+        ply(
+            "unknown format",
+            PLY_HEAD
+                .replace("binary_little_endian", "binary_middle_endian")
+                .into_bytes(),
+            "unsupported PLY format",
+        ),
+        ply(
+            "unknown property type",
+            PLY_HEAD
+                .replace("property float y", "property quad y")
+                .into_bytes(),
+            "unknown PLY property type",
+        ),
+        ply(
+            "element count larger than the file",
+            PLY_HEAD
+                .replace("vertex 3", "vertex 4000000000")
+                .into_bytes(),
+            "can hold at most",
+        ),
+        ply(
+            "list length larger than the file",
+            {
+                let mut b = good_ply.clone();
+                let at = PLY_HEAD.len() + 36;
+                b[at] = 250;
+                b
+            },
+            "cannot hold them",
+        ),
+        ply(
+            "binary body cut inside the vertices",
+            good_ply[..PLY_HEAD.len() + 20].to_vec(),
+            "can hold at most 1",
+        ),
+        ply(
+            "binary body cut inside a face",
+            good_ply[..good_ply.len() - 5].to_vec(),
+            "cannot hold them",
+        ),
+        ply(
+            "ASCII body cut short",
+            ascii_ply.as_bytes()[..ascii_ply.len() - 4].to_vec(),
+            "cannot hold them",
+        ),
+        ply(
+            "ASCII vertex line missing a value",
+            ascii_ply.replace("0 1 0\n", "0 1\n").into_bytes(),
+            "line ends before all properties",
+        ),
+        ply(
+            "ASCII line with too many values",
+            ascii_ply.replace("1 0 0\n", "1 0 0 7\n").into_bytes(),
+            "more values on the line",
+        ),
+        ply(
+            "ASCII value that is not a number",
+            ascii_ply.replace("1 0 0\n", "1 zero 0\n").into_bytes(),
+            "is not a number",
+        ),
+        ply(
+            "face index past the last vertex",
+            ply_binary(&[[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], &[0, 1, 3]),
+            "vertex index 3 is out of range",
+        ),
+        ply(
+            "negative face index",
+            ply_binary(&[[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], &[0, -1, 2]),
+            "vertex index -1 is out of range",
+        ),
+        ply(
+            "NaN coordinate",
+            ply_binary(
+                &[[0.0; 3], [f32::NAN, 0.0, 0.0], [0.0, 1.0, 0.0]],
+                &[0, 1, 2],
+            ),
+            "vertex 1 is not finite",
+        ),
+        ply(
+            "face with two corners",
+            ply_binary(&[[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], &[0, 1]),
+            "at least 3",
+        ),
+        ply(
+            "vertex without z",
+            ascii_ply.replace("property float z\n", "").into_bytes(),
+            "no x, y and z",
+        ),
+        gltf("not JSON", b"{ this is not json".to_vec(), "document"),
+        Case {
+            format: Glb,
+            what: "GLB with a bad magic",
+            bytes: {
+                let mut b = full_glb.clone();
+                b[0] = b'X';
+                b
+            },
+            expect: "not glTF",
+        },
+        Case {
+            format: Glb,
+            what: "GLB cut in the middle",
+            bytes: full_glb[..full_glb.len() / 2].to_vec(),
+            expect: "truncated",
+        },
+        gltf(
+            "buffer URI leaving the folder",
+            mutated(|d| d["buffers"][0]["uri"] = json!("../../secret.bin")),
+            "leaves the folder",
+        ),
+        gltf(
+            "buffer URI with percent-encoded ..",
+            mutated(|d| d["buffers"][0]["uri"] = json!("%2e%2e/secret.bin")),
+            "leaves the folder",
+        ),
+        gltf(
+            "absolute buffer path",
+            mutated(|d| d["buffers"][0]["uri"] = json!("/etc/passwd")),
+            "absolute or a URL",
+        ),
+        gltf(
+            "buffer URL",
+            mutated(|d| d["buffers"][0]["uri"] = json!("https://example.com/a.bin")),
+            "absolute or a URL",
+        ),
+        gltf(
+            "missing external buffer",
+            mutated(|d| d["buffers"][0]["uri"] = json!("missing.bin")),
+            "cannot be found",
+        ),
+        gltf(
+            "data URI that is not base64",
+            mutated(|d| {
+                d["buffers"][0]["uri"] = json!("data:application/octet-stream;base64,@@@@")
+            }),
+            "not base64",
+        ),
+        gltf(
+            "buffer shorter than its byteLength",
+            mutated(|d| d["buffers"][0]["byteLength"] = json!(100000)),
+            "declares 100000 bytes",
+        ),
+        gltf(
+            "buffer view outside its buffer",
+            mutated(|d| d["bufferViews"][0]["byteLength"] = json!(100000)),
+            "outside its buffer",
+        ),
+        gltf(
+            "accessor count larger than its view",
+            mutated(|d| d["accessors"][0]["count"] = json!(4000000000u64)),
+            "do not fit",
+        ),
+        gltf(
+            "triangle index past the last vertex",
+            mutated(|d| d["accessors"][0]["count"] = json!(3)),
+            "vertex index 3 is out of range",
+        ),
+        gltf(
+            "primitive without POSITION",
+            mutated(|d| {
+                d["meshes"][0]["primitives"][0]["attributes"] = json!({"NORMAL": 0});
+            }),
+            "attributes[\"POSITION\"]: Missing data",
+        ),
+        gltf(
+            "line primitive",
+            mutated(|d| d["meshes"][0]["primitives"][0]["mode"] = json!(1)),
+            "only triangles",
+        ),
+        gltf(
+            "sparse index past the end",
+            mutated(|d| {
+                // the morph target accessor is sparse with one entry; point it at a huge count of 2
+                let t = d["meshes"][0]["primitives"][0]["targets"][0]["POSITION"]
+                    .as_u64()
+                    .unwrap_or(0) as usize;
+                d["accessors"][t]["count"] = json!(1);
+            }),
+            "out of range",
+        ),
+        gltf(
+            "file with no mesh",
+            serde_json::to_vec(&json!({"asset": {"version": "2.0"}})).unwrap_or_default(),
+            "no mesh primitive",
+        ),
+        gltf(
+            "movemap extras that do not match the geometry",
+            mutated(|d| {
+                d["meshes"][0]["extras"]["movemap"]["vertexCount"] = json!(3);
+            }),
+            "vertexCount 3",
+        ),
+    ]
+}
+
+fn render(rows: &[(String, String, String)]) -> String {
+    let mut out = String::from(
+        "# Bad inputs and the errors they give\n\n\
+         Generated by `crates/movemap-io/tests/bad_inputs.rs`, which runs every case below and \
+         fails if one stops failing, loses the expected words, or if this file is stale \
+         (`MOVEMAP_UPDATE_DOCS=1 cargo test -p movemap-io --test bad_inputs` rewrites it). \
+         The file is called `bad.EXT` in each case. No case panics, and none allocates more \
+         than the input's size can justify: declared counts are checked against the bytes \
+         that are left before anything is reserved. Writers never leave a half-written file \
+         (temporary file, then rename).\n\n\
+         | format | input | error |\n|---|---|---|\n",
+    );
+    for (format, what, message) in rows {
+        out.push_str(&format!(
+            "| {format} | {what} | `{}` |\n",
+            message.replace('|', "\\|").replace('`', "'")
+        ));
+    }
+    out
+}
+
+#[test]
+fn every_bad_input_gives_its_error() {
+    let mut rows = Vec::new();
+    for case in cases() {
+        let ext = match case.format {
+            MeshFormat::Obj => "obj",
+            MeshFormat::Ply => "ply",
+            MeshFormat::Gltf => "gltf",
+            MeshFormat::Glb => "glb",
+        };
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join(format!("bad.{ext}"));
+        let result = read_mesh_bytes(&case.bytes, case.format, &path);
+        let Err(error) = result else {
+            panic!("{ext}: {}: read without error", case.what);
+        };
+        let message = error
+            .to_string()
+            .replace(&dir.path().display().to_string(), "");
+        let message = message.trim_start_matches('/').to_string();
+        assert!(
+            message.contains(case.expect),
+            "{ext}: {}: {message:?} lacks {:?}",
+            case.what,
+            case.expect
+        );
+        assert!(message.starts_with(&format!("bad.{ext}")), "{message}");
+        rows.push((ext.to_uppercase(), case.what.to_string(), message));
+    }
+    // Writers refuse what their format cannot hold.
+    let empty = Mesh::new(Default::default()).expect("empty mesh is valid");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let target = dir.path().join("bad.glb");
+    let error = movemap_io::write_mesh(&target, &empty, &Default::default()).expect_err("no faces");
+    assert!(error.to_string().contains("no faces"), "{error}");
+    assert_eq!(
+        std::fs::read_dir(dir.path()).expect("list").count(),
+        0,
+        "nothing written"
+    );
+    rows.push((
+        "GLB (write)".into(),
+        "mesh without faces".into(),
+        error
+            .to_string()
+            .replace(&format!("{}/", dir.path().display()), ""),
+    ));
+    let table = render(&rows);
+    let doc = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/bad-inputs.md");
+    if std::env::var_os("MOVEMAP_UPDATE_DOCS").is_some() {
+        std::fs::write(&doc, &table).expect("write docs");
+    }
+    let committed = std::fs::read_to_string(&doc).unwrap_or_default();
+    assert!(
+        committed == table,
+        "docs/bad-inputs.md is stale; run MOVEMAP_UPDATE_DOCS=1 cargo test -p movemap-io --test bad_inputs"
+    );
+}
