@@ -10,6 +10,8 @@ pub struct IctRegion {
     pub name: &'static str,
     /// Vertex ids in the original ICT OBJ files.
     pub vertices: Range<u32>,
+    /// Polygon (face) indices in the original ICT OBJ files.
+    pub faces: Range<u32>,
 }
 
 /// All regions of the ICT-FaceKit topology, in vertex order.
@@ -17,72 +19,92 @@ pub const ICT_REGIONS: [IctRegion; 17] = [
     IctRegion {
         name: "face",
         vertices: 0..9409,
+        faces: 0..9230,
     },
     IctRegion {
         name: "head_neck",
         vertices: 9409..11248,
+        faces: 9230..11144,
     },
     IctRegion {
         name: "mouth_socket",
         vertices: 11248..13294,
+        faces: 11144..13226,
     },
     IctRegion {
         name: "eye_socket_left",
         vertices: 13294..13678,
+        faces: 13226..13630,
     },
     IctRegion {
         name: "eye_socket_right",
         vertices: 13678..14062,
+        faces: 13630..14034,
     },
     IctRegion {
         name: "gums_tongue",
         vertices: 14062..17039,
+        faces: 14034..17006,
     },
     IctRegion {
         name: "teeth",
         vertices: 17039..21451,
+        faces: 17006..21496,
     },
     IctRegion {
         name: "eyeball_left",
         vertices: 21451..23021,
+        faces: 21496..23094,
     },
     IctRegion {
         name: "eyeball_right",
         vertices: 23021..24591,
+        faces: 23094..24692,
     },
     IctRegion {
         name: "lacrimal_fluid_left",
         vertices: 24591..24795,
+        faces: 24692..24855,
     },
     IctRegion {
         name: "lacrimal_fluid_right",
         vertices: 24795..24999,
+        faces: 24855..25018,
     },
     IctRegion {
         name: "eye_blend_left",
         vertices: 24999..25023,
+        faces: 25018..25033,
     },
     IctRegion {
         name: "eye_blend_right",
         vertices: 25023..25047,
+        faces: 25033..25048,
     },
     IctRegion {
         name: "eye_occlusion_left",
         vertices: 25047..25199,
+        faces: 25048..25176,
     },
     IctRegion {
         name: "eye_occlusion_right",
         vertices: 25199..25351,
+        faces: 25176..25304,
     },
     IctRegion {
         name: "eyelashes_left",
         vertices: 25351..26035,
+        faces: 25304..25844,
     },
     IctRegion {
         name: "eyelashes_right",
         vertices: 26035..26719,
+        faces: 25844..26384,
     },
 ];
+
+/// Polygon count of the full ICT topology.
+pub const ICT_FACE_COUNT: u32 = 26384;
 
 /// Vertex count of the full ICT topology.
 pub const ICT_VERTEX_COUNT: u32 = 26719;
@@ -115,12 +137,15 @@ mod tests {
 
     #[test]
     fn regions_tile_the_topology() {
-        let mut next = 0;
+        let (mut next_vertex, mut next_face) = (0, 0);
         for region in &ICT_REGIONS {
-            assert_eq!(region.vertices.start, next, "{}", region.name);
-            next = region.vertices.end;
+            assert_eq!(region.vertices.start, next_vertex, "{}", region.name);
+            assert_eq!(region.faces.start, next_face, "{}", region.name);
+            next_vertex = region.vertices.end;
+            next_face = region.faces.end;
         }
-        assert_eq!(next, ICT_VERTEX_COUNT);
+        assert_eq!(next_vertex, ICT_VERTEX_COUNT);
+        assert_eq!(next_face, ICT_FACE_COUNT);
         let ids = bundled_vertex_ids();
         assert_eq!(ids.len(), 11248 + 2 * 1570);
         assert_eq!(ids[11248], 21451);

@@ -181,6 +181,8 @@ fn bundled_reference_is_complete() {
         mesh.groups().names,
         ["face", "head_neck", "eyeball_left", "eyeball_right"]
     );
+    // Polygon counts of those regions in ICT-FaceKit's own table.
+    assert_eq!(mesh.groups().face_counts(), [9230, 1914, 1598, 1598]);
     let landmarks: Vec<u32> = serde_json::from_value(meta["landmarks68"].clone()).expect("ids");
     assert_eq!(landmarks.len(), 68);
     assert!(repo_root().join("assets/ict/LICENSE").exists());

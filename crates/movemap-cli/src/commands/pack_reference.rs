@@ -3,7 +3,9 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use movemap_core::ict::{bundled_vertex_ids, BUNDLED_REGIONS, ICT_REGIONS, ICT_VERTEX_COUNT};
+use movemap_core::ict::{
+    bundled_vertex_ids, BUNDLED_REGIONS, ICT_FACE_COUNT, ICT_REGIONS, ICT_VERTEX_COUNT,
+};
 use movemap_core::{exact_deltas, FaceLabels, LengthUnit, Mesh, MorphTarget};
 use rayon::prelude::*;
 use serde_json::json;
@@ -78,29 +80,27 @@ pub fn run(args: &Args) -> Result<()> {
         })
         .collect::<Result<_>>()?;
 
-    let keep = bundled_vertex_ids();
-    let mut reference = neutral.select_vertices(&keep)?;
-    // Regions as groups, by the ICT id of each face's first vertex.
-    let region_names: Vec<String> = ICT_REGIONS.iter().map(|r| r.name.to_string()).collect();
-    let mut parts = reference.into_parts();
-    let of_face: Vec<u32> = parts
-        .face_offsets
-        .windows(2)
-        .map(|w| {
-            let vertex = keep[parts.corner_positions[w[0] as usize] as usize];
-            ICT_REGIONS
-                .iter()
-                .position(|r| r.vertices.contains(&vertex))
-                .unwrap_or(0) as u32
-        })
-        .collect();
+    if neutral.face_count() != ICT_FACE_COUNT as usize {
+        bail!(
+            "{}: {} faces, expected the ICT topology's {ICT_FACE_COUNT}",
+            neutral_path.display(),
+            neutral.face_count()
+        );
+    }
+    // ICT regions as groups, by polygon range (from ICT-FaceKit's README).
+    let mut parts = neutral.into_parts();
     parts.groups = FaceLabels {
-        names: region_names,
-        of_face,
+        names: ICT_REGIONS.iter().map(|r| r.name.to_string()).collect(),
+        of_face: ICT_REGIONS
+            .iter()
+            .enumerate()
+            .flat_map(|(i, r)| r.faces.clone().map(move |_| i as u32))
+            .collect(),
     };
-    reference = Mesh::new(parts)?;
-    // Keep only the names that are used, in order.
-    reference = reference.select_vertices(&(0..keep.len() as u32).collect::<Vec<_>>())?;
+    let neutral = Mesh::new(parts)?;
+    let keep = bundled_vertex_ids();
+    // Faces with a vertex outside the kept regions go; unused group names too.
+    let mut reference = neutral.select_vertices(&keep)?;
 
     let mut inexact_total = 0;
     for (name, shape) in &shapes {

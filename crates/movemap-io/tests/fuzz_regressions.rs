@@ -1,0 +1,51 @@
+//! Every file in `fuzz/regressions/` (seeds and inputs that once crashed a
+//! reader) goes through every reader; each must return a mesh or an error,
+//! never panic. Files whose name starts with `ok-` must read successfully.
+
+use std::path::Path;
+
+use movemap_io::{gltf, obj, ply};
+
+#[test]
+fn regression_inputs_never_panic() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/regressions");
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .expect("fuzz/regressions exists")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_file())
+        .collect();
+    files.sort();
+    assert!(files.len() >= 4, "seeds are present");
+    for path in files {
+        let bytes = std::fs::read(&path).expect("read");
+        let name = path
+            .file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or_default();
+        let results = [
+            (
+                "obj",
+                obj::read_obj(&bytes, &path).map(|m| m.vertex_count()),
+            ),
+            (
+                "ply",
+                ply::read_ply(&bytes, &path).map(|m| m.vertex_count()),
+            ),
+            (
+                "gltf",
+                gltf::read_gltf(&bytes, &path, None).map(|m| m.vertex_count()),
+            ),
+        ];
+        if let Some(format) = name
+            .strip_prefix("ok-")
+            .and_then(|n| n.split('.').next_back())
+        {
+            let format = if format == "glb" { "gltf" } else { format };
+            let (_, result) = results
+                .iter()
+                .find(|(f, _)| *f == format)
+                .expect("known extension");
+            assert!(result.is_ok(), "{name}: {result:?}");
+        }
+    }
+}
