@@ -194,6 +194,20 @@ pub enum MeshError {
         /// The repeated name.
         name: String,
     },
+    /// A vertex selection names a vertex that does not exist.
+    #[error("selected vertex {index} does not exist ({vertex_count} vertices)")]
+    SelectionIndex {
+        /// The vertex index found.
+        index: u32,
+        /// The number of vertices.
+        vertex_count: usize,
+    },
+    /// A vertex selection names a vertex twice.
+    #[error("vertex {index} is selected twice")]
+    DuplicateSelection {
+        /// The repeated vertex.
+        index: u32,
+    },
     /// A coordinate is NaN or infinite.
     #[error("{what} {index} is not finite")]
     NonFinite {
@@ -618,17 +632,13 @@ impl Mesh {
         let mut new_index = vec![UNUSED; vertex_count];
         for (i, &old) in keep.iter().enumerate() {
             let Some(slot) = new_index.get_mut(old as usize) else {
-                return Err(MeshError::PositionIndex {
-                    face: 0,
+                return Err(MeshError::SelectionIndex {
                     index: old,
                     vertex_count,
                 });
             };
             if *slot != UNUSED {
-                return Err(MeshError::Labels {
-                    what: "vertex selection",
-                    detail: format!("vertex {old} is selected twice"),
-                });
+                return Err(MeshError::DuplicateSelection { index: old });
             }
             *slot = i as u32;
         }
@@ -813,7 +823,13 @@ mod tests {
         assert_eq!(sub.groups().names, vec!["tri".to_string()]);
         let uvs = sub.uvs().expect("kept");
         assert_eq!(uvs.values.len(), 3);
-        assert!(mesh.select_vertices(&[1, 1]).is_err());
-        assert!(mesh.select_vertices(&[7]).is_err());
+        assert_eq!(
+            mesh.select_vertices(&[1, 1]),
+            Err(MeshError::DuplicateSelection { index: 1 })
+        );
+        assert!(matches!(
+            mesh.select_vertices(&[7]),
+            Err(MeshError::SelectionIndex { index: 7, .. })
+        ));
     }
 }

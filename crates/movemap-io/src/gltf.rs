@@ -687,7 +687,7 @@ fn rebuild_from_movemap(piece: Piece, extras: MovemapExtras, path: &Path) -> For
     let bad = |why: String| FormatError::item(path, &item, why);
     let n = extras.vertex_count;
     let total = piece.positions.len();
-    if n + extras.seam_copy_source.len() != total {
+    if n.checked_add(extras.seam_copy_source.len()) != Some(total) {
         return Err(bad(format!(
             "vertexCount {n} plus {} seam copies does not match the {total} vertices",
             extras.seam_copy_source.len()
@@ -703,20 +703,27 @@ fn rebuild_from_movemap(piece: Piece, extras: MovemapExtras, path: &Path) -> For
         }
         source_of.push(s);
     }
-    let sizes = expand_runs(
-        &extras.face_sizes,
-        extras.face_sizes.iter().map(|r| r[1] as usize).sum(),
-    )
-    .ok_or_else(|| bad("faceSizes is malformed".into()))?;
-    let triangle_total: usize = sizes.iter().map(|&s| (s as usize).saturating_sub(2)).sum();
-    if sizes.iter().any(|&s| s < 3) || triangle_total != piece.triangles.len() {
+    // Check the runs against the triangles before expanding them, so that a
+    // crafted run length cannot make us allocate.
+    let mut triangle_total: u64 = 0;
+    for &[size, count] in &extras.face_sizes {
+        if size < 3 {
+            return Err(bad(format!("faceSizes has a polygon of {size} corners")));
+        }
+        triangle_total =
+            triangle_total.saturating_add((size as u64 - 2).saturating_mul(count as u64));
+    }
+    if triangle_total != piece.triangles.len() as u64 {
         return Err(bad(format!(
             "faceSizes describe {triangle_total} triangles, the primitive has {}",
             piece.triangles.len()
         )));
     }
+    let face_count: usize = extras.face_sizes.iter().map(|r| r[1] as usize).sum();
+    let sizes = expand_runs(&extras.face_sizes, face_count)
+        .ok_or_else(|| bad("faceSizes is malformed".into()))?;
     let mut face_offsets = vec![0u32];
-    let mut corner_gltf: Vec<u32> = Vec::with_capacity(triangle_total + 2 * sizes.len());
+    let mut corner_gltf: Vec<u32> = Vec::with_capacity(piece.triangles.len() + 2 * sizes.len());
     let mut t = 0;
     for &size in &sizes {
         let fan = &piece.triangles[t..t + size as usize - 2];
@@ -732,7 +739,6 @@ fn rebuild_from_movemap(piece: Piece, extras: MovemapExtras, path: &Path) -> For
         t += fan.len();
         face_offsets.push(corner_gltf.len() as u32);
     }
-    let face_count = sizes.len();
     let labels = |runs: Option<LabelRuns>, what: &str| -> FormatResult<FaceLabels> {
         let Some(runs) = runs else {
             return Ok(FaceLabels::default());

@@ -249,6 +249,11 @@ pub fn read_obj(bytes: &[u8], path: &Path) -> FormatResult<Mesh> {
             }
             continue;
         }
+        // A `#` after the data starts a comment, as in `f 1 2 3 # tip`.
+        let line = match line.iter().position(|&b| b == b'#') {
+            Some(hash) => trim(&line[..hash]),
+            None => line,
+        };
         let mut parts = tokens(line);
         let Some(keyword) = parts.next() else {
             continue;
@@ -364,6 +369,14 @@ pub fn read_obj(bytes: &[u8], path: &Path) -> FormatResult<Mesh> {
     .map_err(|e| FormatError::mesh(path, e))
 }
 
+/// A name as it can stand on one OBJ line: control characters and `#`
+/// (which would start a comment) become `_`.
+fn one_line(name: &str) -> String {
+    name.chars()
+        .map(|c| if c.is_control() || c == '#' { '_' } else { c })
+        .collect()
+}
+
 /// Writes `mesh` as OBJ text with `positions` in place of the mesh's own
 /// (e.g. a posed or morphed shape of the same topology).
 ///
@@ -418,13 +431,17 @@ pub fn write_obj_with_positions(
         if let Some(&g) = mesh.groups().of_face.get(face) {
             if g != group {
                 group = g;
-                let _ = writeln!(text, "g {}", mesh.groups().names[g as usize]);
+                let _ = writeln!(text, "g {}", one_line(&mesh.groups().names[g as usize]));
             }
         }
         if let Some(&m) = mesh.materials().of_face.get(face) {
             if m != material {
                 material = m;
-                let _ = writeln!(text, "usemtl {}", mesh.materials().names[m as usize]);
+                let _ = writeln!(
+                    text,
+                    "usemtl {}",
+                    one_line(&mesh.materials().names[m as usize])
+                );
             }
         }
         text.push('f');
@@ -527,6 +544,13 @@ mod tests {
                 other => panic!("{text:?}: expected a line error, got {other:?}"),
             }
         }
+    }
+
+    #[test]
+    fn trailing_comments_are_ignored() {
+        let mesh =
+            read("v 0 0 0 # origin\nv 1 0 0\nv 0 1 0\nf 1 2 3 # the only face\n").expect("valid");
+        assert_eq!(mesh.face(0), Some(&[0, 1, 2][..]));
     }
 
     #[test]

@@ -341,6 +341,13 @@ fn cases() -> Vec<Case> {
             "no mesh primitive",
         ),
         gltf(
+            "movemap extras claiming 4 billion polygons",
+            mutated(|d| {
+                d["meshes"][0]["extras"]["movemap"]["faceSizes"] = json!([[3, 4000000000u64]]);
+            }),
+            "faceSizes describe 4000000000 triangles",
+        ),
+        gltf(
             "movemap extras that do not match the geometry",
             mutated(|d| {
                 d["meshes"][0]["extras"]["movemap"]["vertexCount"] = json!(3);
