@@ -1403,6 +1403,37 @@ mod tests {
     }
 
     #[test]
+    fn external_buffer_beside_the_file_is_read_and_links_out_are_not() {
+        use base64::Engine as _;
+        let mut out = Vec::new();
+        write_gltf_embedded(&sample(), "s", &mut out, Path::new("t.gltf")).expect("write");
+        let mut doc: Value = serde_json::from_slice(&out).expect("json");
+        let uri = doc["buffers"][0]["uri"].as_str().expect("uri").to_string();
+        let (_, data) = uri.split_once(',').expect("data uri");
+        let bin = base64::engine::general_purpose::STANDARD
+            .decode(data)
+            .expect("base64");
+        let root = tempfile::tempdir().expect("tempdir");
+        let dir = root.path().join("model");
+        std::fs::create_dir(&dir).expect("mkdir");
+        std::fs::write(dir.join("my mesh.bin"), &bin).expect("bin");
+        doc["buffers"][0]["uri"] = json!("my%20mesh.bin");
+        let text = serde_json::to_vec(&doc).expect("json");
+        let mesh = read_gltf(&text, &dir.join("m.gltf"), Some(&dir)).expect("external buffer");
+        assert_eq!(mesh.positions(), sample().positions());
+        #[cfg(unix)]
+        {
+            std::fs::write(root.path().join("outside.bin"), &bin).expect("bin");
+            std::os::unix::fs::symlink(root.path().join("outside.bin"), dir.join("link.bin"))
+                .expect("symlink");
+            doc["buffers"][0]["uri"] = json!("link.bin");
+            let text = serde_json::to_vec(&doc).expect("json");
+            let err = read_gltf(&text, &dir.join("m.gltf"), Some(&dir)).expect_err("escapes");
+            assert!(err.to_string().contains("through a link"), "{err}");
+        }
+    }
+
+    #[test]
     fn accessor_bounds_are_checked() {
         let mut doc: Value = serde_json::from_slice(&{
             let mut out = Vec::new();
