@@ -13,16 +13,24 @@
 #![warn(missing_docs)]
 
 mod aabb;
+pub mod facs;
+mod frame;
 pub mod ict;
+pub mod maps;
 mod mesh;
 mod morph;
+pub mod raster;
+mod similarity;
 mod unit;
 
 pub use aabb::Aabb;
+pub use frame::MapFrame;
+pub use maps::{build_movement_maps, MapChannel, MovementMaps};
 pub use mesh::{
     CornerAttribute, FaceLabels, Mesh, MeshError, MeshParts, MorphTarget, Triangulation,
 };
 pub use morph::exact_deltas;
+pub use similarity::Similarity;
 pub use unit::{LengthUnit, ParseLengthUnitError};
 
 pub use glam;

@@ -1,0 +1,121 @@
+//! The frame of a movement map: how model space maps onto the pixel grid.
+
+use glam::{DVec2, Vec2};
+
+use crate::LengthUnit;
+
+/// An orthographic frontal frame: a square grid of pixels over the model's
+/// xy plane (the view looks along −z).
+///
+/// Pixel space: origin at the top-left corner, x right, y down; pixel
+/// `(i, j)` covers `[i, i + 1) × [j, j + 1)`, its centre is `(i + 0.5, j + 0.5)`.
+/// `pixel_from_model` is the 2×3 affine `pixel = A · (x, y, 1)`; for a frontal
+/// frame it is a uniform scale with y flipped, plus a translation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MapFrame {
+    /// Width and height in pixels.
+    pub size_px: [u32; 2],
+    /// Rows of the 2×3 affine from model (x, y, 1) to pixel (x, y).
+    pub pixel_from_model: [[f64; 3]; 2],
+    /// Unit of the model coordinates.
+    pub unit: LengthUnit,
+}
+
+impl MapFrame {
+    /// A square frame of `size_px`² pixels over the model-space rectangle
+    /// `min..max` (x, y), centred, with `margin` (a fraction of the size,
+    /// e.g. 0.05) left free on every side.
+    ///
+    /// ```
+    /// use glam::Vec2;
+    /// use movemap_core::{LengthUnit, MapFrame};
+    /// let frame = MapFrame::fit_frontal(Vec2::new(-1.0, -1.0), Vec2::new(1.0, 1.0), 100, 0.0, LengthUnit::Centimetre);
+    /// assert_eq!(frame.pixel_from_model_point(Vec2::new(-1.0, 1.0)), Vec2::new(0.0, 0.0));
+    /// assert_eq!(frame.pixel_from_model_point(Vec2::new(1.0, -1.0)), Vec2::new(100.0, 100.0));
+    /// ```
+    pub fn fit_frontal(
+        min: Vec2,
+        max: Vec2,
+        size_px: u32,
+        margin: f64,
+        unit: LengthUnit,
+    ) -> MapFrame {
+        let (min, max) = (min.as_dvec2(), max.as_dvec2());
+        let extent = (max - min).max_element().max(f64::MIN_POSITIVE);
+        let usable = size_px as f64 * (1.0 - 2.0 * margin.clamp(0.0, 0.49));
+        let scale = usable / extent;
+        let centre = (min + max) * 0.5;
+        let half = size_px as f64 * 0.5;
+        MapFrame {
+            size_px: [size_px, size_px],
+            pixel_from_model: [
+                [scale, 0.0, half - scale * centre.x],
+                [0.0, -scale, half + scale * centre.y],
+            ],
+            unit,
+        }
+    }
+
+    /// Pixel coordinates of a model-space point (x, y).
+    pub fn pixel_from_model_point(&self, model: Vec2) -> Vec2 {
+        let [a, b] = self.pixel_from_model;
+        let (x, y) = (model.x as f64, model.y as f64);
+        Vec2::new(
+            (a[0] * x + a[1] * y + a[2]) as f32,
+            (b[0] * x + b[1] * y + b[2]) as f32,
+        )
+    }
+
+    /// Model-space (x, y) of a pixel-space point, or `None` if the affine is singular.
+    pub fn model_from_pixel_point(&self, pixel: Vec2) -> Option<Vec2> {
+        let [a, b] = self.pixel_from_model;
+        let det = a[0] * b[1] - a[1] * b[0];
+        if det.abs() < f64::MIN_POSITIVE {
+            return None;
+        }
+        let p = DVec2::new(pixel.x as f64 - a[2], pixel.y as f64 - b[2]);
+        Some(Vec2::new(
+            ((b[1] * p.x - a[1] * p.y) / det) as f32,
+            ((-b[0] * p.x + a[0] * p.y) / det) as f32,
+        ))
+    }
+
+    /// Pixels per model unit (the square root of the affine's determinant).
+    pub fn px_per_unit(&self) -> f64 {
+        let [a, b] = self.pixel_from_model;
+        (a[0] * b[1] - a[1] * b[0]).abs().sqrt()
+    }
+
+    /// Number of pixels.
+    pub fn pixel_count(&self) -> usize {
+        self.size_px[0] as usize * self.size_px[1] as usize
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn model_and_pixel_are_inverse() {
+        let frame = MapFrame::fit_frontal(
+            Vec2::new(-8.0, -10.0),
+            Vec2::new(8.0, 12.0),
+            512,
+            0.05,
+            LengthUnit::Centimetre,
+        );
+        for p in [
+            Vec2::new(0.3, -2.0),
+            Vec2::new(-8.0, 12.0),
+            Vec2::new(7.5, 0.0),
+        ] {
+            let back = frame.model_from_pixel_point(frame.pixel_from_model_point(p));
+            assert!((back.expect("invertible") - p).length() < 1e-5);
+        }
+        // y up in model space is y down in pixels; margins are kept
+        let top = frame.pixel_from_model_point(Vec2::new(0.0, 12.0));
+        assert!((top.y - 512.0 * 0.05).abs() < 1e-3, "{top}");
+        assert!((frame.px_per_unit() - 512.0 * 0.9 / 22.0).abs() < 1e-9);
+    }
+}
