@@ -20,6 +20,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Build geometry movement maps (OpenEXR) from a neutral face and its expressions.
+    BuildMaps(commands::build_maps::Args),
     /// Print what a mesh file holds: vertices, faces, groups, bounding box, unit, morph targets.
     Info(commands::info::Args),
     /// Convert a mesh between OBJ, PLY, glTF and GLB (vertex order kept).
@@ -31,6 +33,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::BuildMaps(args) => commands::build_maps::run(&args),
         Command::Info(args) => commands::info::run(&args),
         Command::Convert(args) => commands::convert::run(&args),
         Command::PackReference(args) => commands::pack_reference::run(&args),

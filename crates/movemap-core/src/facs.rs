@@ -130,6 +130,36 @@ pub const ICT_AU_CHANNELS: [AuChannel; 29] = [
     ch("AU64", 64, &["eyeLookDown_L", "eyeLookDown_R"]),
 ];
 
+/// AU channels composed from shape channels by [`ICT_AU_CHANNELS`]: each AU's
+/// displacement is the sum of its shapes' displacements. AUs whose shapes
+/// are not all in `shapes` are left out and listed in the second result.
+pub fn compose_au_channels(
+    shapes: &[(String, Vec<glam::Vec3>)],
+) -> (Vec<(String, Vec<glam::Vec3>)>, Vec<&'static str>) {
+    let mut composed = Vec::new();
+    let mut missing = Vec::new();
+    for channel in &ICT_AU_CHANNELS {
+        let parts: Option<Vec<&Vec<glam::Vec3>>> = channel
+            .shapes
+            .iter()
+            .map(|name| shapes.iter().find(|(n, _)| n == name).map(|(_, d)| d))
+            .collect();
+        match parts {
+            Some(parts) if !parts.is_empty() => {
+                let mut sum = parts[0].clone();
+                for part in &parts[1..] {
+                    for (s, d) in sum.iter_mut().zip(part.iter()) {
+                        *s += *d;
+                    }
+                }
+                composed.push((channel.name.to_string(), sum));
+            }
+            _ => missing.push(channel.name),
+        }
+    }
+    (composed, missing)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -142,5 +172,20 @@ mod tests {
         }
         assert_eq!(action_unit(12).map(|a| a.name), Some("Lip Corner Puller"));
         assert_eq!(action_unit(45).map(|a| a.region), Some(FaceRegion::Upper));
+    }
+
+    #[test]
+    fn composites_add_their_shapes() {
+        use glam::Vec3;
+        let shapes = vec![
+            ("mouthSmile_L".to_string(), vec![Vec3::X, Vec3::ZERO]),
+            ("mouthSmile_R".to_string(), vec![Vec3::ZERO, Vec3::Y]),
+            ("jawOpen".to_string(), vec![Vec3::Z, Vec3::Z]),
+        ];
+        let (composed, missing) = compose_au_channels(&shapes);
+        let names: Vec<&str> = composed.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(names, ["AU12", "AU27"]);
+        assert_eq!(composed[0].1, vec![Vec3::X, Vec3::Y]);
+        assert_eq!(missing.len(), ICT_AU_CHANNELS.len() - 2);
     }
 }

@@ -103,6 +103,18 @@ pub const ICT_REGIONS: [IctRegion; 17] = [
     },
 ];
 
+/// The paper's three feature points on the ICT topology (vertex ids, the
+/// same in the bundled reference): left temple, right temple, nose tip
+/// (left = the subject's, +x). Found on the neutral: the face-region vertices
+/// of largest |x| halfway between eye corners and brows, and of largest z.
+///
+/// The ICT shapes are already registered, and the nose tip moves with some of
+/// them (up to 3.2 mm in `mouthLeft`), so the bundled reference is used
+/// without normalisation (a rigid fit over ICT's rigid vertices is no better:
+/// that set holds jaw vertices, leaving 2.5 mm in `jawOpen`); these points
+/// serve for shapes that need the paper's normalisation.
+pub const ICT_FEATURES: [u32; 3] = [8441, 8165, 4841];
+
 /// Polygon count of the full ICT topology.
 pub const ICT_FACE_COUNT: u32 = 26384;
 

@@ -13,12 +13,15 @@
 #![warn(missing_docs)]
 
 mod aabb;
+pub mod build;
 pub mod facs;
 mod frame;
 pub mod ict;
 pub mod maps;
+pub mod maps_eval;
 mod mesh;
 mod morph;
+pub mod normalise;
 pub mod raster;
 mod similarity;
 mod unit;

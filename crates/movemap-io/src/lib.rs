@@ -11,8 +11,10 @@
 mod atomic;
 mod error;
 pub mod gltf;
+pub mod maps_exr;
 pub mod obj;
 pub mod ply;
+pub mod preview;
 
 use std::path::Path;
 

@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+pub mod build_maps;
 pub mod convert;
 pub mod info;
 pub mod pack_reference;

@@ -4,7 +4,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use movemap_core::ict::{
-    bundled_vertex_ids, BUNDLED_REGIONS, ICT_FACE_COUNT, ICT_REGIONS, ICT_VERTEX_COUNT,
+    bundled_vertex_ids, BUNDLED_REGIONS, ICT_FACE_COUNT, ICT_FEATURES, ICT_REGIONS,
+    ICT_VERTEX_COUNT,
 };
 use movemap_core::{exact_deltas, FaceLabels, LengthUnit, Mesh, MorphTarget};
 use rayon::prelude::*;
@@ -160,6 +161,15 @@ pub fn run(args: &Args) -> Result<()> {
         "mesh": "reference.glb",
         "vertex_count": reference.vertex_count(),
         "regions": regions,
+        "features": {
+            "left_temple": ICT_FEATURES[0],
+            "right_temple": ICT_FEATURES[1],
+            "nose_tip": ICT_FEATURES[2],
+        },
+        // ICT's shapes are registered already; a fit would only distort them
+        // (its rigid set holds jaw vertices: 2.5 mm residual on jawOpen; the
+        // nose tip moves up to 3.2 mm), so `build-maps` takes them as they are.
+        "normalisation": "none",
         "landmarks68": read_ids("idx_to_landmark_verts")?,
         "rigid_vertices": read_ids("idx_to_rigid_verts")?,
         "channels": shapes.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(),
