@@ -33,6 +33,9 @@ pub struct BuildOptions {
     pub channels: ChannelSelection,
     /// Rasterise only faces of these groups (all faces when `None`).
     pub groups: Option<Vec<String>>,
+    /// Use this frame instead of fitting one to the neutral (then `size_px`
+    /// and `margin` are ignored), e.g. to compare maps of two meshes pixel by pixel.
+    pub frame: Option<MapFrame>,
 }
 
 impl Default for BuildOptions {
@@ -43,6 +46,7 @@ impl Default for BuildOptions {
             normalisation: Normalisation::None,
             channels: ChannelSelection::Both,
             groups: None,
+            frame: None,
         }
     }
 }
@@ -163,7 +167,9 @@ pub fn build_reference_maps(
         lo = lo.min(p);
         hi = hi.max(p);
     }
-    let frame = MapFrame::fit_frontal(lo, hi, options.size_px, options.margin, neutral.unit());
+    let frame = options.frame.unwrap_or_else(|| {
+        MapFrame::fit_frontal(lo, hi, options.size_px, options.margin, neutral.unit())
+    });
     let (composed, missing_action_units) = match options.channels {
         ChannelSelection::Shapes => (Vec::new(), Vec::new()),
         _ => compose_au_channels(&shape_deltas),

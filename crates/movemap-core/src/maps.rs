@@ -192,14 +192,45 @@ impl ScanDepth {
     pub fn sample(&self, pixel: Vec2) -> Option<f32> {
         sample_bilinear(self.size_px, &self.covered, &self.depth, pixel)
     }
+
+    /// Bilinear depth where the scan is smooth: `None` off the scan, at its
+    /// edge (a neighbour uncovered), or where the four neighbouring depths
+    /// spread by more than `max_spread` (a steep slope or a depth cliff, where
+    /// a small error in x, y would give a large error in z).
+    pub fn sample_smooth(&self, pixel: Vec2, max_spread: f32) -> Option<f32> {
+        let (w, h) = (self.size_px[0] as i64, self.size_px[1] as i64);
+        let (i0, j0) = (
+            (pixel.x - 0.5).floor() as i64,
+            (pixel.y - 0.5).floor() as i64,
+        );
+        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+        for (di, dj) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+            let (i, j) = (i0 + di, j0 + dj);
+            if i < 0 || j < 0 || i >= w || j >= h {
+                return None;
+            }
+            let at = (j * w + i) as usize;
+            if !self.covered[at] {
+                return None;
+            }
+            lo = lo.min(self.depth[at]);
+            hi = hi.max(self.depth[at]);
+        }
+        if hi - lo > max_spread {
+            return None;
+        }
+        self.sample(pixel)
+    }
 }
 
 /// Replaces the z component of `displacement` (one channel of `maps`) by
 /// what the scans measured: at a covered pixel centre `c` with map
 /// displacement `d`, `d.z = shape(c + d_xy) − neutral(c)`, the depth of the
 /// expression scan where the surface point moved to minus the depth of the
-/// neutral scan where it was. Pixels where either scan has no depth keep the
-/// wireframe's z. Returns how many pixels took the scan's depth.
+/// neutral scan where it was. Pixels where either scan has no depth, or is
+/// too steep there to be sampled reliably (neighbouring depths more than
+/// 3 pixels' worth apart: slopes above ~70°, silhouettes, the sides of the
+/// nose), keep the wireframe's z. Returns how many pixels took the scan's depth.
 pub fn apply_scan_depth(
     maps_frame: &MapFrame,
     covered: &[bool],
@@ -209,6 +240,7 @@ pub fn apply_scan_depth(
 ) -> usize {
     let [w, _] = maps_frame.size_px;
     let [a, b] = maps_frame.pixel_from_model;
+    let max_spread = (3.0 / maps_frame.px_per_unit()) as f32;
     let mut replaced = 0;
     for (at, d) in displacement.iter_mut().enumerate() {
         if !covered[at] {
@@ -219,7 +251,10 @@ pub fn apply_scan_depth(
             (a[0] * d.x as f64 + a[1] * d.y as f64) as f32,
             (b[0] * d.x as f64 + b[1] * d.y as f64) as f32,
         );
-        if let (Some(before), Some(after)) = (neutral.sample(c), shape.sample(moved)) {
+        if let (Some(before), Some(after)) = (
+            neutral.sample_smooth(c, max_spread),
+            shape.sample_smooth(moved, max_spread),
+        ) {
             d.z = after - before;
             replaced += 1;
         }

@@ -71,7 +71,10 @@ fn two_rings(vertex_count: usize, triangles: &[[u32; 3]]) -> Vec<Vec<u32>> {
     }
     one.iter()
         .map(|ring| {
-            let mut two: Vec<u32> = ring.iter().flat_map(|&b| one[b as usize].iter().copied()).collect();
+            let mut two: Vec<u32> = ring
+                .iter()
+                .flat_map(|&b| one[b as usize].iter().copied())
+                .collect();
             two.sort_unstable();
             two.dedup();
             two
@@ -110,7 +113,8 @@ fn line_mask(
                     (true, true) => false,
                     (true, false) | (false, true) => true,
                     (false, false) => {
-                        t != u && !near_each_other(rings, triangles[t as usize], triangles[u as usize])
+                        t != u
+                            && !near_each_other(rings, triangles[t as usize], triangles[u as usize])
                     }
                 };
                 if meets {
@@ -226,7 +230,12 @@ pub fn reproduction_errors(
     let points = project(&maps.frame, positions);
     let raster = crate::raster::rasterize(&points, triangles, maps.frame.size_px);
     let rings = two_rings(positions.len(), triangles);
-    let boundary = near_mask(maps.frame.size_px, &points, &boundary_edges(triangles), 0.75);
+    let boundary = near_mask(
+        maps.frame.size_px,
+        &points,
+        &boundary_edges(triangles),
+        0.75,
+    );
     let near = line_mask(&raster, triangles, &rings, &boundary, options.near_line_px);
     let mut used = vec![false; positions.len()];
     for t in triangles {

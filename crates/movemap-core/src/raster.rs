@@ -11,10 +11,10 @@ pub const NO_TRIANGLE: u32 = u32::MAX;
 ///
 /// # Invariants
 /// Where `triangle[p] != NO_TRIANGLE`, `weights[p]` are the barycentric
-/// coordinates of the pixel centre in that triangle (each ≥ −1e-9, summing to
-/// 1) and `depth[p]` is the triangle's z there, the largest of all triangles
-/// covering the centre (z points toward the viewer). Elsewhere the weights are
-/// zero and the depth is −∞.
+/// coordinates of the pixel centre in that triangle (each at least −1e-9,
+/// summing to one) and `depth[p]` is the triangle's z there, the largest of
+/// all triangles covering the centre (z points toward the viewer). Elsewhere
+/// the weights are zero and the depth is −∞.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Raster {
     /// Width and height in pixels.

@@ -293,6 +293,7 @@ pub fn run(args: &Args) -> Result<()> {
             Channels::Both => ChannelSelection::Both,
         },
         groups: args.groups.clone(),
+        frame: None,
     };
     let build_started = Instant::now();
     let mut built = build_reference_maps(&inputs.neutral, &inputs.shapes, &options)?;
