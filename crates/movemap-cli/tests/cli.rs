@@ -95,3 +95,166 @@ fn unknown_extension_is_an_error() {
     assert_eq!(out.status.code(), Some(1));
     assert!(text(&out.stderr).contains("unknown mesh format"));
 }
+
+/// A flat 5×5 grid in the xy plane as OBJ text, with positions moved by `f`.
+fn grid_obj(f: impl Fn(f32, f32) -> [f32; 3]) -> String {
+    let mut text = String::from("# movemap: unit=cm\n");
+    for j in 0..5 {
+        for i in 0..5 {
+            let (x, y) = (i as f32 - 2.0, j as f32 - 2.0);
+            let [dx, dy, dz] = f(x, y);
+            text.push_str(&format!("v {} {} {}\n", x + dx, y + dy, dz));
+        }
+    }
+    for j in 0..4 {
+        for i in 0..4 {
+            let v = j * 5 + i + 1;
+            text.push_str(&format!("f {} {} {} {}\n", v, v + 1, v + 6, v + 5));
+        }
+    }
+    text
+}
+
+#[test]
+fn build_maps_from_a_folder_of_expressions() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let shapes = dir.path().join("shapes");
+    std::fs::create_dir(&shapes).expect("mkdir");
+    let neutral = dir.path().join("neutral.obj");
+    std::fs::write(&neutral, grid_obj(|_, _| [0.0; 3])).expect("write");
+    std::fs::write(
+        shapes.join("lift.obj"),
+        grid_obj(|x, _| [0.0, 0.0, 0.1 * x]),
+    )
+    .expect("write");
+    std::fs::write(
+        shapes.join("shift.obj"),
+        grid_obj(|_, y| [0.05 * y, 0.0, 0.0]),
+    )
+    .expect("write");
+    let out = dir.path().join("maps.exr");
+    let previews = dir.path().join("previews");
+    let result = movemap(&[
+        "build-maps",
+        "--neutral",
+        neutral.to_str().expect("utf8"),
+        shapes.to_str().expect("utf8"),
+        "--channels",
+        "shapes",
+        "--size",
+        "64",
+        "-o",
+        out.to_str().expect("utf8"),
+        "--preview",
+        previews.to_str().expect("utf8"),
+    ]);
+    assert!(result.status.success(), "{}", text(&result.stderr));
+    let (maps, header) = movemap_io::maps_exr::read_maps_exr(&out).expect("maps");
+    assert_eq!(header.channels, ["lift", "shift"]);
+    assert_eq!(header.unit, "cm");
+    // The centre of the map is model (0, 0): no lift there; at model x = 1, a lift of 0.1.
+    let at = |model_x: f32, model_y: f32| {
+        maps.frame
+            .pixel_from_model_point(movemap_core::glam::Vec2::new(model_x, model_y))
+    };
+    let lift = maps.sample(0, at(1.0, 0.5)).expect("covered");
+    assert!((lift.z - 0.1).abs() < 1e-5, "{lift}");
+    let shift = maps.sample(1, at(-1.0, 1.5)).expect("covered");
+    assert!((shift.x - 0.075).abs() < 1e-5, "{shift}");
+    for file in [
+        "lift.png",
+        "lift.bmp",
+        "shift.png",
+        "previews.json",
+        "contact_sheet.png",
+    ] {
+        assert!(previews.join(file).exists(), "{file}");
+    }
+}
+
+#[test]
+fn build_maps_refuses_bad_input_and_writes_nothing() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let neutral = dir.path().join("neutral.obj");
+    std::fs::write(&neutral, grid_obj(|_, _| [0.0; 3])).expect("write");
+    let odd = dir.path().join("odd.obj");
+    std::fs::write(&odd, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").expect("write");
+    let out = dir.path().join("maps.exr");
+    let out_s = out.to_str().expect("utf8");
+    let neutral_s = neutral.to_str().expect("utf8");
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec![
+                "build-maps",
+                "--neutral",
+                neutral_s,
+                odd.to_str().expect("utf8"),
+                "-o",
+                out_s,
+            ],
+            "odd.obj: 3 vertices, but the neutral",
+        ),
+        (
+            vec!["build-maps", "--neutral", neutral_s, "-o", out_s],
+            "no expression meshes",
+        ),
+        (
+            vec![
+                "build-maps",
+                "assets/ict/reference.glb",
+                "--groups",
+                "face,ears",
+                "-o",
+                out_s,
+            ],
+            "group \"ears\" is not in the neutral mesh",
+        ),
+        (
+            vec!["build-maps", "--scan", "jawOpen=x.obj", "-o", out_s],
+            "--scan needs --neutral-scan",
+        ),
+        (
+            vec![
+                "build-maps",
+                "--normalise",
+                "features",
+                "--neutral",
+                neutral_s,
+                neutral_s,
+                "-o",
+                out_s,
+            ],
+            "no expression meshes",
+        ),
+        (
+            vec!["build-maps", "--size", "4", "-o", out_s],
+            "out of range",
+        ),
+    ];
+    for (args, needle) in cases {
+        let result = movemap(&args);
+        let stderr = text(&result.stderr);
+        assert_eq!(result.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(stderr.contains(needle), "{args:?}: {stderr}");
+        assert!(!out.exists(), "{args:?} wrote {out_s}");
+    }
+}
+
+#[test]
+fn build_maps_on_the_bundled_reference() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("maps.exr");
+    let result = movemap(&[
+        "build-maps",
+        "--size",
+        "128",
+        "-o",
+        out.to_str().expect("utf8"),
+    ]);
+    assert!(result.status.success(), "{}", text(&result.stderr));
+    assert!(text(&result.stderr).contains("wrote"));
+    let (maps, header) = movemap_io::maps_exr::read_maps_exr(&out).expect("maps");
+    assert_eq!(maps.channels.len(), 57 + 29);
+    assert!(header.channels.contains(&"AU12".to_string()));
+    assert_eq!(header.source["normalisation"]["mode"], "none");
+}

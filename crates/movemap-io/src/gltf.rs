@@ -647,14 +647,14 @@ fn collect_pieces(
     Ok(pieces)
 }
 
-/// Gives a clear error for bytes that are neither GLB nor JSON, and for a GLB
-/// whose chunks do not fit its length.
+/// Checks the container before the `gltf` crate parses it: a clear error for
+/// bytes that are neither GLB nor JSON and for a GLB whose chunks do not fit
+/// its length; then the accessor indices of mesh primitives.
 fn check_container(bytes: &[u8], path: &Path) -> FormatResult<()> {
     use ::gltf::binary::Error as GlbError;
     if bytes.starts_with(b"glTF") {
-        return match ::gltf::binary::Glb::from_slice(bytes) {
-            Ok(_) => Ok(()),
-            Err(error) => Err(FormatError::item(
+        let glb = ::gltf::binary::Glb::from_slice(bytes).map_err(|error| {
+            FormatError::item(
                 path,
                 "GLB",
                 match error {
@@ -667,8 +667,9 @@ fn check_container(bytes: &[u8], path: &Path) -> FormatResult<()> {
                     ::gltf::Error::Binary(GlbError::Version(v)) => format!("version {v}; only glTF 2 is supported"),
                     other => other.to_string(),
                 },
-            )),
-        };
+            )
+        })?;
+        return check_primitive_accessors(&glb.json, path);
     }
     let first = bytes.iter().find(|b| !b.is_ascii_whitespace());
     if first != Some(&b'{') && !bytes.starts_with(b"\xEF\xBB\xBF{") {
@@ -677,6 +678,54 @@ fn check_container(bytes: &[u8], path: &Path) -> FormatResult<()> {
             "document",
             "not glTF: neither a GLB (starting with `glTF`) nor a JSON object",
         ));
+    }
+    check_primitive_accessors(bytes, path)
+}
+
+/// Accessor indices in mesh primitives, checked before the `gltf` crate sees
+/// the document: its validation of POSITION's min/max indexes the accessor
+/// list before checking the index, and panics on a bad one (gltf-json 1.4.1;
+/// found by the fuzzer, `fuzz/regressions/crash-gltf-json-position-index.glb`).
+fn check_primitive_accessors(json: &[u8], path: &Path) -> FormatResult<()> {
+    let Ok(doc) = serde_json::from_slice::<Value>(json) else {
+        return Ok(()); // the gltf crate reports the syntax error
+    };
+    let accessors = doc["accessors"].as_array().map_or(0, Vec::len);
+    let check = |value: &Value, item: String| -> FormatResult<()> {
+        match value.as_u64() {
+            Some(i) if (i as usize) < accessors => Ok(()),
+            _ => Err(FormatError::item(
+                path,
+                item,
+                format!("{value} is not an accessor index (the file has {accessors} accessors)"),
+            )),
+        }
+    };
+    for (m, mesh) in doc["meshes"].as_array().into_iter().flatten().enumerate() {
+        for (p, primitive) in mesh["primitives"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .enumerate()
+        {
+            let at = format!("meshes[{m}].primitives[{p}]");
+            for (name, value) in primitive["attributes"].as_object().into_iter().flatten() {
+                check(value, format!("{at}.attributes.{name}"))?;
+            }
+            if !primitive["indices"].is_null() {
+                check(&primitive["indices"], format!("{at}.indices"))?;
+            }
+            for (t, target) in primitive["targets"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .enumerate()
+            {
+                for (name, value) in target.as_object().into_iter().flatten() {
+                    check(value, format!("{at}.targets[{t}].{name}"))?;
+                }
+            }
+        }
     }
     Ok(())
 }

@@ -341,6 +341,11 @@ fn cases() -> Vec<Case> {
             "no mesh primitive",
         ),
         gltf(
+            "POSITION naming an accessor that does not exist",
+            mutated(|d| d["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = json!(99)),
+            "attributes.POSITION: 99 is not an accessor index",
+        ),
+        gltf(
             "movemap extras claiming 4 billion polygons",
             mutated(|d| {
                 d["meshes"][0]["extras"]["movemap"]["faceSizes"] = json!([[3, 4000000000u64]]);
