@@ -192,7 +192,7 @@ fn build_maps_refuses_bad_input_and_writes_nothing() {
                 "-o",
                 out_s,
             ],
-            "odd.obj: 3 vertices, but the neutral",
+            "odd.obj: vertices: 3 vertices, but the neutral",
         ),
         (
             vec!["build-maps", "--neutral", neutral_s, "-o", out_s],

@@ -480,6 +480,14 @@ impl Mesh {
         self.parts.positions.len()
     }
 
+    /// True when `other` has the same vertex count and the same polygons
+    /// (corner for corner), as the shapes of one blendshape set do.
+    pub fn has_same_topology(&self, other: &Mesh) -> bool {
+        self.vertex_count() == other.vertex_count()
+            && self.parts.face_offsets == other.parts.face_offsets
+            && self.parts.corner_positions == other.parts.corner_positions
+    }
+
     /// Number of polygon faces.
     pub fn face_count(&self) -> usize {
         self.parts.face_offsets.len() - 1

@@ -98,6 +98,27 @@ impl FormatError {
         }
     }
 
+    /// Checks that `positions` has one entry per vertex of `mesh` (writers
+    /// that take a posed shape in place of the mesh's own positions).
+    pub(crate) fn check_positions(
+        mesh: &movemap_core::Mesh,
+        positions: &[movemap_core::glam::Vec3],
+        path: &Path,
+    ) -> FormatResult<()> {
+        if positions.len() == mesh.vertex_count() {
+            return Ok(());
+        }
+        Err(FormatError::item(
+            path,
+            "positions",
+            format!(
+                "{} positions for a mesh of {} vertices",
+                positions.len(),
+                mesh.vertex_count()
+            ),
+        ))
+    }
+
     pub(crate) fn mesh(path: &Path, error: MeshError) -> Self {
         FormatError::Mesh {
             path: path.to_path_buf(),

@@ -100,6 +100,69 @@ pub fn read_mesh_with_unit(path: &Path, unit: Option<LengthUnit>) -> FormatResul
     Ok(mesh)
 }
 
+/// Reads expression meshes that must share `neutral`'s topology (same vertex
+/// count and polygons), in parallel, named by file stem (`jawOpen.obj` →
+/// `jawOpen`). Errors name the file that differs, and a name used twice.
+pub fn read_shapes(
+    neutral: &Mesh,
+    neutral_path: &Path,
+    files: &[std::path::PathBuf],
+) -> FormatResult<Vec<(String, Mesh)>> {
+    use rayon::prelude::*;
+    let shapes: Vec<(String, Mesh)> = files
+        .par_iter()
+        .map(|path| {
+            let mesh = read_mesh(path)?;
+            if mesh.vertex_count() != neutral.vertex_count() {
+                return Err(FormatError::item(
+                    path,
+                    "vertices",
+                    format!(
+                        "{} vertices, but the neutral {} has {}",
+                        mesh.vertex_count(),
+                        neutral_path.display(),
+                        neutral.vertex_count()
+                    ),
+                ));
+            }
+            if !mesh.has_same_topology(neutral) {
+                return Err(FormatError::item(
+                    path,
+                    "faces",
+                    format!(
+                        "the polygons differ from those of the neutral {}",
+                        neutral_path.display()
+                    ),
+                ));
+            }
+            let name = path
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or_default()
+                .to_string();
+            Ok((name, mesh))
+        })
+        .collect::<FormatResult<_>>()?;
+    let mut names: Vec<(&str, &Path)> = shapes
+        .iter()
+        .map(|(n, _)| n.as_str())
+        .zip(files.iter().map(|p| p.as_path()))
+        .collect();
+    names.sort_unstable();
+    if let Some(w) = names.windows(2).find(|w| w[0].0 == w[1].0) {
+        return Err(FormatError::item(
+            w[1].1,
+            "name",
+            format!(
+                "channel name {:?} is also taken by {}",
+                w[0].0,
+                w[0].1.display()
+            ),
+        ));
+    }
+    Ok(shapes)
+}
+
 /// Writes a mesh file atomically, choosing the format by extension. OBJ and
 /// PLY hold the base shape only; glTF/GLB hold morph targets too.
 pub fn write_mesh(path: &Path, mesh: &Mesh, options: &WriteOptions) -> FormatResult<()> {

@@ -392,17 +392,7 @@ pub fn write_obj_with_positions(
     out: &mut dyn Write,
     path: &Path,
 ) -> FormatResult<()> {
-    if positions.len() != mesh.vertex_count() {
-        return Err(FormatError::item(
-            path,
-            "positions",
-            format!(
-                "{} positions for a mesh of {} vertices",
-                positions.len(),
-                mesh.vertex_count()
-            ),
-        ));
-    }
+    FormatError::check_positions(mesh, positions, path)?;
     let io = |e| FormatError::io(path, e);
     let mut text = String::with_capacity(mesh.vertex_count() * 32 + mesh.corner_count() * 12);
     use std::fmt::Write as _;

@@ -631,17 +631,7 @@ pub fn write_ply_with_positions(
     out: &mut dyn Write,
     path: &Path,
 ) -> FormatResult<()> {
-    if positions.len() != mesh.vertex_count() {
-        return Err(FormatError::item(
-            path,
-            "positions",
-            format!(
-                "{} positions for a mesh of {} vertices",
-                positions.len(),
-                mesh.vertex_count()
-            ),
-        ));
-    }
+    FormatError::check_positions(mesh, positions, path)?;
     let corners = mesh.corner_positions();
     let n = mesh.vertex_count();
     let normals = mesh.normals().and_then(|a| per_vertex(a, corners, n));

@@ -10,7 +10,6 @@ use movemap_core::maps::{apply_scan_depth, ScanDepth};
 use movemap_core::maps_eval::{mean_relative_rms, reproduction_errors, EvalOptions};
 use movemap_core::normalise::Normalisation;
 use movemap_core::{LengthUnit, Mesh};
-use rayon::prelude::*;
 use serde_json::{json, Value};
 
 /// Which channels to write.
@@ -95,10 +94,6 @@ struct Inputs {
     files: Vec<String>,
 }
 
-fn same_topology(a: &Mesh, b: &Mesh) -> bool {
-    a.face_offsets() == b.face_offsets() && a.corner_positions() == b.corner_positions()
-}
-
 fn mesh_files(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
     let mut files = Vec::new();
     for input in inputs {
@@ -133,39 +128,11 @@ fn load_inputs(args: &Args) -> Result<Inputs> {
         if files.is_empty() {
             bail!("no expression meshes given beside --neutral");
         }
-        let shapes: Vec<(String, Vec<Vec3>)> = files
-            .par_iter()
-            .map(|path| -> Result<(String, Vec<Vec3>)> {
-                let mesh = movemap_io::read_mesh(path)?;
-                if mesh.vertex_count() != neutral.vertex_count() {
-                    bail!(
-                        "{}: {} vertices, but the neutral {} has {}",
-                        path.display(),
-                        mesh.vertex_count(),
-                        neutral_path.display(),
-                        neutral.vertex_count()
-                    );
-                }
-                if !same_topology(&mesh, &neutral) {
-                    bail!(
-                        "{}: faces differ from the neutral {}",
-                        path.display(),
-                        neutral_path.display()
-                    );
-                }
-                let name = path
-                    .file_stem()
-                    .and_then(|s| s.to_str())
-                    .unwrap_or_default()
-                    .to_string();
-                Ok((name, mesh.positions().to_vec()))
-            })
-            .collect::<Result<_>>()?;
-        let mut names: Vec<&str> = shapes.iter().map(|(n, _)| n.as_str()).collect();
-        names.sort_unstable();
-        if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
-            bail!("two expression files are both called {:?}", w[0]);
-        }
+        let shapes: Vec<(String, Vec<Vec3>)> =
+            movemap_io::read_shapes(&neutral, neutral_path, &files)?
+                .into_iter()
+                .map(|(name, mesh)| (name, mesh.positions().to_vec()))
+                .collect();
         return Ok(Inputs {
             sidecar: None,
             files: std::iter::once(neutral_path)

@@ -8,7 +8,6 @@ use movemap_core::ict::{
     ICT_VERTEX_COUNT,
 };
 use movemap_core::{exact_deltas, FaceLabels, LengthUnit, Mesh, MorphTarget};
-use rayon::prelude::*;
 use serde_json::json;
 
 /// Arguments of `movemap pack-reference`.
@@ -39,12 +38,6 @@ pub fn expression_files(face_dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(files)
 }
 
-fn same_topology(a: &Mesh, b: &Mesh) -> bool {
-    a.vertex_count() == b.vertex_count()
-        && a.face_offsets() == b.face_offsets()
-        && a.corner_positions() == b.corner_positions()
-}
-
 /// Runs `movemap pack-reference`.
 pub fn run(args: &Args) -> Result<()> {
     let face_dir = args.ict.join("FaceXModel");
@@ -61,25 +54,7 @@ pub fn run(args: &Args) -> Result<()> {
     if files.is_empty() {
         bail!("{}: no expression OBJ files", face_dir.display());
     }
-    let shapes: Vec<(String, Mesh)> = files
-        .par_iter()
-        .map(|path| -> Result<(String, Mesh)> {
-            let mesh = movemap_io::read_mesh(path)?;
-            if !same_topology(&neutral, &mesh) {
-                bail!(
-                    "{}: topology differs from {}",
-                    path.display(),
-                    neutral_path.display()
-                );
-            }
-            let name = path
-                .file_stem()
-                .and_then(|s| s.to_str())
-                .unwrap_or_default()
-                .to_string();
-            Ok((name, mesh))
-        })
-        .collect::<Result<_>>()?;
+    let shapes = movemap_io::read_shapes(&neutral, &neutral_path, &files)?;
 
     if neutral.face_count() != ICT_FACE_COUNT as usize {
         bail!(
