@@ -653,6 +653,18 @@ fn collect_pieces(
 fn check_container(bytes: &[u8], path: &Path) -> FormatResult<()> {
     use ::gltf::binary::Error as GlbError;
     if bytes.starts_with(b"glTF") {
+        // gltf 1.4.1 subtracts the 12-byte header from the declared length
+        // unchecked (a panic with overflow checks; found by the fuzzer).
+        if let Some(length) = bytes.get(8..12) {
+            let length = u32::from_le_bytes([length[0], length[1], length[2], length[3]]);
+            if length < 20 {
+                return Err(FormatError::item(
+                    path,
+                    "GLB",
+                    format!("header says the file is {length} bytes, less than a GLB header and JSON chunk header"),
+                ));
+            }
+        }
         let glb = ::gltf::binary::Glb::from_slice(bytes).map_err(|error| {
             FormatError::item(
                 path,

@@ -256,6 +256,16 @@ fn cases() -> Vec<Case> {
         },
         Case {
             format: Glb,
+            what: "GLB header with a length below its own size",
+            bytes: {
+                let mut b = full_glb.clone();
+                b[8..12].copy_from_slice(&0u32.to_le_bytes());
+                b
+            },
+            expect: "less than a GLB header",
+        },
+        Case {
+            format: Glb,
             what: "GLB cut in the middle",
             bytes: full_glb[..full_glb.len() / 2].to_vec(),
             expect: "truncated",
