@@ -699,9 +699,10 @@ fn check_container(bytes: &[u8], path: &Path) -> FormatResult<()> {
 /// list before checking the index, and panics on a bad one (gltf-json 1.4.1;
 /// found by the fuzzer, `fuzz/regressions/crash-gltf-json-position-index.glb`).
 fn check_primitive_accessors(json: &[u8], path: &Path) -> FormatResult<()> {
-    let Ok(doc) = serde_json::from_slice::<Value>(json) else {
-        return Ok(()); // the gltf crate reports the syntax error
-    };
+    // Refuse what we cannot parse rather than pass it on: the gltf crate
+    // accepts JSON with invalid UTF-8, which glTF forbids (found by the fuzzer).
+    let doc = serde_json::from_slice::<Value>(json)
+        .map_err(|e| FormatError::item(path, "document", format!("not valid glTF JSON: {e}")))?;
     let accessors = doc["accessors"].as_array().map_or(0, Vec::len);
     let check = |value: &Value, item: String| -> FormatResult<()> {
         match value.as_u64() {
