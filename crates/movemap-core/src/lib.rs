@@ -23,6 +23,7 @@ mod mesh;
 mod morph;
 pub mod normalise;
 pub mod raster;
+pub mod rbf;
 mod similarity;
 mod unit;
 
