@@ -13,9 +13,11 @@
 #![warn(missing_docs)]
 
 mod aabb;
+pub mod anchors;
 pub mod build;
 pub mod facs;
 mod frame;
+pub mod guides;
 pub mod ict;
 pub mod maps;
 pub mod maps_eval;
@@ -26,6 +28,7 @@ pub mod raster;
 pub mod rbf;
 mod similarity;
 mod unit;
+pub mod warp;
 
 pub use aabb::Aabb;
 pub use frame::MapFrame;

@@ -287,33 +287,13 @@ impl RbfTransform {
     /// and bilinearly in between (W is smooth, so this is accurate to well
     /// under a pixel; [`RbfTransform::grid_error`] measures by how much).
     pub fn apply_to_pixel_centres_fast(&self, size_px: [u32; 2], step: u32) -> Vec<DVec2> {
-        let [w, h] = size_px;
-        let step = step.max(1);
-        let (gw, gh) = (w.div_ceil(step) + 1, h.div_ceil(step) + 1);
-        let coarse: Vec<DVec2> = (0..gh)
-            .into_par_iter()
-            .flat_map_iter(|gj| (0..gw).map(move |gi| (gi, gj)))
-            .map(|(gi, gj)| {
-                self.apply(DVec2::new(
-                    (gi * step) as f64 + 0.5,
-                    (gj * step) as f64 + 0.5,
-                ))
-            })
-            .collect();
-        let mut out = vec![DVec2::ZERO; (w * h) as usize];
-        out.par_chunks_mut(w as usize)
-            .enumerate()
-            .for_each(|(j, row)| {
-                let (gj, fy) = ((j as u32) / step, ((j as u32) % step) as f64 / step as f64);
-                for (i, value) in row.iter_mut().enumerate() {
-                    let (gi, fx) = ((i as u32) / step, ((i as u32) % step) as f64 / step as f64);
-                    let at = |a: u32, b: u32| coarse[(b * gw + a) as usize];
-                    let top = at(gi, gj) * (1.0 - fx) + at(gi + 1, gj) * fx;
-                    let bottom = at(gi, gj + 1) * (1.0 - fx) + at(gi + 1, gj + 1) * fx;
-                    *value = top * (1.0 - fy) + bottom * fy;
-                }
-            });
-        out
+        interpolated_grid(size_px, step, |p| self.apply(p))
+    }
+
+    /// The Jacobian at every pixel centre, exact every `step` pixels and
+    /// bilinear in between.
+    pub fn jacobians_at_pixel_centres_fast(&self, size_px: [u32; 2], step: u32) -> Vec<DMat2> {
+        interpolated_grid(size_px, step, |p| self.jacobian(p))
     }
 
     /// The largest distance between [`RbfTransform::apply_to_pixel_centres_fast`]
@@ -327,6 +307,42 @@ impl RbfTransform {
             .map(|(a, b)| (*a - *b).length())
             .fold(0.0, f64::max)
     }
+}
+
+/// `f` at every pixel centre of a `size_px` grid: exact every `step` pixels
+/// (in parallel), bilinear in between.
+fn interpolated_grid<T, F>(size_px: [u32; 2], step: u32, f: F) -> Vec<T>
+where
+    T: Copy + Send + Sync + Default + std::ops::Add<Output = T> + std::ops::Mul<f64, Output = T>,
+    F: Fn(DVec2) -> T + Sync,
+{
+    let [w, h] = size_px;
+    let step = step.max(1);
+    let (gw, gh) = (w.div_ceil(step) + 1, h.div_ceil(step) + 1);
+    let coarse: Vec<T> = (0..gh)
+        .into_par_iter()
+        .flat_map_iter(|gj| (0..gw).map(move |gi| (gi, gj)))
+        .map(|(gi, gj)| {
+            f(DVec2::new(
+                (gi * step) as f64 + 0.5,
+                (gj * step) as f64 + 0.5,
+            ))
+        })
+        .collect();
+    let mut out = vec![T::default(); w as usize * h as usize];
+    out.par_chunks_mut(w as usize)
+        .enumerate()
+        .for_each(|(j, row)| {
+            let (gj, fy) = ((j as u32) / step, ((j as u32) % step) as f64 / step as f64);
+            for (i, value) in row.iter_mut().enumerate() {
+                let (gi, fx) = ((i as u32) / step, ((i as u32) % step) as f64 / step as f64);
+                let at = |a: u32, b: u32| coarse[(b * gw + a) as usize];
+                let top = at(gi, gj) * (1.0 - fx) + at(gi + 1, gj) * fx;
+                let bottom = at(gi, gj + 1) * (1.0 - fx) + at(gi + 1, gj + 1) * fx;
+                *value = top * (1.0 - fy) + bottom * fy;
+            }
+        });
+    out
 }
 
 #[cfg(test)]

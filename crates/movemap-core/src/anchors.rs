@@ -1,0 +1,279 @@
+//! Anchor points (paper §3.2): 110 named points in 8 groups placed on the
+//! reference's and the target's frontal images; the shared names give the
+//! point pairs the RBF transform is fitted to.
+
+use std::collections::BTreeMap;
+
+use glam::DVec2;
+
+use crate::{LengthUnit, MapFrame};
+
+/// The standard groups and their sizes: each eye 16, each brow 16, nose 4,
+/// lips 16, face contour 16, neck 10 (110 in all). `_l`/`_r` are the
+/// subject's own left and right.
+pub const ANCHOR_GROUPS: [(&str, usize); 8] = [
+    ("eye_l", 16),
+    ("eye_r", 16),
+    ("brow_l", 16),
+    ("brow_r", 16),
+    ("nose", 4),
+    ("lips", 16),
+    ("face", 16),
+    ("neck", 10),
+];
+
+/// The 110 standard names, `group.NN` from `00`, in group order.
+pub fn standard_anchor_names() -> Vec<String> {
+    ANCHOR_GROUPS
+        .iter()
+        .flat_map(|(group, n)| (0..*n).map(move |k| format!("{group}.{k:02}")))
+        .collect()
+}
+
+/// The space anchor coordinates are given in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AnchorSpace {
+    /// Model x, y (frontal view), in the mesh's own unit.
+    Model,
+    /// Pixels of a frontal image of this size (origin top-left, y down).
+    Image {
+        /// Width and height of the image.
+        size_px: [u32; 2],
+    },
+}
+
+/// Named anchor points in one space.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AnchorSet {
+    /// Model or image space.
+    pub space: AnchorSpace,
+    /// Unit of model-space coordinates.
+    pub unit: LengthUnit,
+    /// The points, by name (sorted, so files and fits are deterministic).
+    pub points: BTreeMap<String, DVec2>,
+}
+
+/// What is wrong with anchors.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum AnchorError {
+    /// A coordinate is NaN or infinite.
+    #[error("anchor {0:?} is not finite")]
+    NonFinite(String),
+    /// An image-space anchor lies outside its image.
+    #[error("anchor {name:?} at ({x}, {y}) lies outside the {w}×{h} image")]
+    OutsideImage {
+        /// The anchor.
+        name: String,
+        /// Its x.
+        x: f64,
+        /// Its y.
+        y: f64,
+        /// Image width.
+        w: u32,
+        /// Image height.
+        h: u32,
+    },
+    /// Too few names are shared between the two sets.
+    #[error("only {found} anchor names are shared between reference and target ({names}); at least {needed} are needed")]
+    TooFewShared {
+        /// How many are shared.
+        found: usize,
+        /// How many are needed.
+        needed: usize,
+        /// The shared names.
+        names: String,
+    },
+    /// The shared anchors of one set lie on a line or coincide.
+    #[error("the {which} anchors are degenerate: {detail}")]
+    Degenerate {
+        /// `reference` or `target`.
+        which: &'static str,
+        /// What is degenerate.
+        detail: String,
+    },
+}
+
+/// The least number of shared anchors a fit accepts.
+pub const MIN_SHARED_ANCHORS: usize = 6;
+
+impl AnchorSet {
+    /// Checks finiteness and, in image space, that every point is in the image.
+    pub fn validate(&self) -> Result<(), AnchorError> {
+        for (name, p) in &self.points {
+            if !p.is_finite() {
+                return Err(AnchorError::NonFinite(name.clone()));
+            }
+            if let AnchorSpace::Image { size_px: [w, h] } = self.space {
+                if p.x < 0.0 || p.y < 0.0 || p.x > w as f64 || p.y > h as f64 {
+                    return Err(AnchorError::OutsideImage {
+                        name: name.clone(),
+                        x: p.x,
+                        y: p.y,
+                        w,
+                        h,
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The points in the pixel space of `frame` (model points are projected
+    /// with `pixel_from_model`; image points must have the frame's size).
+    pub fn in_pixels(&self, frame: &MapFrame) -> Result<BTreeMap<String, DVec2>, AnchorError> {
+        match self.space {
+            AnchorSpace::Image { size_px } if size_px == frame.size_px => Ok(self.points.clone()),
+            AnchorSpace::Image { size_px } => Err(AnchorError::Degenerate {
+                which: "given",
+                detail: format!(
+                    "image-space anchors for a {}×{} image used with a {}×{} frame",
+                    size_px[0], size_px[1], frame.size_px[0], frame.size_px[1]
+                ),
+            }),
+            AnchorSpace::Model => Ok(self
+                .points
+                .iter()
+                .map(|(n, p)| {
+                    (
+                        n.clone(),
+                        frame.pixel_from_model_point(p.as_vec2()).as_dvec2(),
+                    )
+                })
+                .collect()),
+        }
+    }
+
+    /// The points in model space (image points are mapped back through `frame`).
+    pub fn in_model(&self, frame: &MapFrame) -> BTreeMap<String, DVec2> {
+        match self.space {
+            AnchorSpace::Model => self.points.clone(),
+            AnchorSpace::Image { .. } => self
+                .points
+                .iter()
+                .filter_map(|(n, p)| {
+                    Some((
+                        n.clone(),
+                        frame.model_from_pixel_point(p.as_vec2())?.as_dvec2(),
+                    ))
+                })
+                .collect(),
+        }
+    }
+}
+
+/// Pairs of points with the same name in `reference` and `target`
+/// (both already in their pixel spaces), in name order, with the names.
+pub fn shared_pairs(
+    reference: &BTreeMap<String, DVec2>,
+    target: &BTreeMap<String, DVec2>,
+) -> Result<(Vec<String>, Vec<DVec2>, Vec<DVec2>), AnchorError> {
+    let names: Vec<String> = reference
+        .keys()
+        .filter(|n| target.contains_key(*n))
+        .cloned()
+        .collect();
+    if names.len() < MIN_SHARED_ANCHORS {
+        return Err(AnchorError::TooFewShared {
+            found: names.len(),
+            needed: MIN_SHARED_ANCHORS,
+            names: if names.is_empty() {
+                "none".into()
+            } else {
+                names.join(", ")
+            },
+        });
+    }
+    let r: Vec<DVec2> = names.iter().map(|n| reference[n]).collect();
+    let t: Vec<DVec2> = names.iter().map(|n| target[n]).collect();
+    for (which, points) in [("reference", &r), ("target", &t)] {
+        if let Some(detail) = degeneracy(&names, points) {
+            return Err(AnchorError::Degenerate { which, detail });
+        }
+    }
+    Ok((names, r, t))
+}
+
+fn degeneracy(names: &[String], points: &[DVec2]) -> Option<String> {
+    for i in 0..points.len() {
+        for j in i + 1..points.len() {
+            if (points[i] - points[j]).length() < 1e-9 {
+                return Some(format!(
+                    "{} and {} are at the same place",
+                    names[i], names[j]
+                ));
+            }
+        }
+    }
+    let mean = points.iter().sum::<DVec2>() / points.len() as f64;
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for p in points {
+        let d = *p - mean;
+        sxx += d.x * d.x;
+        sxy += d.x * d.y;
+        syy += d.y * d.y;
+    }
+    let det = sxx * syy - sxy * sxy;
+    (det <= 1e-10 * (sxx + syy).powi(2)).then(|| "all points lie on one line".to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn there_are_110_standard_names() {
+        let names = standard_anchor_names();
+        assert_eq!(names.len(), 110);
+        assert_eq!(names[0], "eye_l.00");
+        assert_eq!(names[109], "neck.09");
+    }
+
+    #[test]
+    fn pairs_need_six_shared_points_off_a_line() {
+        let set = |pts: &[(&str, f64, f64)]| -> BTreeMap<String, DVec2> {
+            pts.iter()
+                .map(|(n, x, y)| (n.to_string(), DVec2::new(*x, *y)))
+                .collect()
+        };
+        let a = set(&[
+            ("a", 0.0, 0.0),
+            ("b", 1.0, 0.0),
+            ("c", 0.0, 1.0),
+            ("d", 1.0, 1.0),
+            ("e", 2.0, 0.5),
+            ("f", 0.5, 2.0),
+            ("x", 9.0, 9.0),
+        ]);
+        let b = set(&[
+            ("a", 0.0, 0.0),
+            ("b", 1.0, 0.0),
+            ("c", 0.0, 1.0),
+            ("d", 1.0, 1.0),
+            ("e", 2.0, 0.5),
+            ("f", 0.5, 2.0),
+            ("y", 9.0, 9.0),
+        ]);
+        let (names, _, _) = shared_pairs(&a, &b).expect("pairs");
+        assert_eq!(names.len(), 6);
+        let few = set(&[("a", 0.0, 0.0), ("b", 1.0, 0.0)]);
+        assert!(matches!(
+            shared_pairs(&a, &few),
+            Err(AnchorError::TooFewShared { found: 2, .. })
+        ));
+        let line = set(&[
+            ("a", 0.0, 0.0),
+            ("b", 1.0, 0.0),
+            ("c", 2.0, 0.0),
+            ("d", 3.0, 0.0),
+            ("e", 4.0, 0.0),
+            ("f", 5.0, 0.0),
+        ]);
+        assert!(matches!(
+            shared_pairs(&line, &a),
+            Err(AnchorError::Degenerate {
+                which: "reference",
+                ..
+            })
+        ));
+    }
+}

@@ -1,0 +1,251 @@
+//! Warping movement maps onto a target (paper §3): every target pixel looks
+//! up the reference map where the anchor warp sends it (backward warp), and
+//! the displacement found there is carried into the target's space and units.
+
+use glam::{DMat2, DVec2, Vec2, Vec3};
+use rayon::prelude::*;
+
+use crate::maps::sample_bilinear;
+use crate::rbf::RbfTransform;
+use crate::{MapChannel, MapFrame, MovementMaps};
+
+/// How displacement vectors are carried from the reference to the target.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum VectorMode {
+    /// By the local 2×2 Jacobian of the warp for x, y and its scale
+    /// (√|det|) for z, including the change of units between the frames.
+    #[default]
+    Jacobian,
+    /// By the warp's overall scale (of its affine part) on all three axes.
+    Similarity,
+    /// Copied as they are.
+    None,
+}
+
+/// Grid spacing, in pixels, at which the warp is evaluated exactly.
+pub const WARP_GRID_STEP_PX: u32 = 4;
+
+fn linear(frame: &MapFrame) -> DMat2 {
+    let [a, b] = frame.pixel_from_model;
+    DMat2::from_cols(DVec2::new(a[0], b[0]), DVec2::new(a[1], b[1]))
+}
+
+/// Where each target pixel centre falls in the reference's pixel space, and
+/// the 2×2 map (reference model units → target model units) for vectors there.
+pub struct WarpField {
+    /// Target frame.
+    pub frame: MapFrame,
+    /// Reference pixel position of every target pixel centre (row-major).
+    pub reference_px: Vec<DVec2>,
+    /// Per target pixel: the linear map for a displacement's x, y.
+    pub vector_map: Vec<DMat2>,
+}
+
+/// Builds the field of the backward warp `reference_from_target` (fitted from
+/// target-pixel anchors to reference-pixel anchors) over the target frame.
+pub fn warp_field(
+    reference_frame: &MapFrame,
+    target_frame: MapFrame,
+    reference_from_target: &RbfTransform,
+    mode: VectorMode,
+) -> WarpField {
+    let size = target_frame.size_px;
+    let reference_px = reference_from_target.apply_to_pixel_centres_fast(size, WARP_GRID_STEP_PX);
+    let (lr, lt_inv) = (linear(reference_frame), linear(&target_frame).inverse());
+    let vector_map = match mode {
+        VectorMode::None => vec![DMat2::IDENTITY; reference_px.len()],
+        VectorMode::Similarity => {
+            let (m, _) = reference_from_target.affine_part();
+            let t = lt_inv * m.inverse() * lr;
+            let s = t.determinant().abs().sqrt();
+            vec![DMat2::from_diagonal(DVec2::splat(s)); reference_px.len()]
+        }
+        VectorMode::Jacobian => reference_from_target
+            .jacobians_at_pixel_centres_fast(size, WARP_GRID_STEP_PX)
+            .into_par_iter()
+            .map(|back| lt_inv * back.inverse() * lr)
+            .collect(),
+    };
+    WarpField {
+        frame: target_frame,
+        reference_px,
+        vector_map,
+    }
+}
+
+/// The reference maps seen from the target: per target pixel, the reference
+/// channel sampled (bilinear, coverage-aware) at the warped position, its
+/// vector carried by the field. Target pixels whose position falls on an
+/// uncovered reference pixel are uncovered.
+pub fn warp_maps(maps: &MovementMaps, field: &WarpField) -> MovementMaps {
+    let size = maps.frame.size_px;
+    let (w, h) = (size[0] as i64, size[1] as i64);
+    let covered: Vec<bool> = field
+        .reference_px
+        .par_iter()
+        .map(|p| {
+            let (i, j) = (p.x.floor() as i64, p.y.floor() as i64);
+            i >= 0 && j >= 0 && i < w && j < h && maps.covered[(j * w + i) as usize]
+        })
+        .collect();
+    let channels = maps
+        .channels
+        .par_iter()
+        .map(|channel| {
+            let displacement = field
+                .reference_px
+                .iter()
+                .zip(&field.vector_map)
+                .zip(&covered)
+                .map(|((p, t), &c)| {
+                    if !c {
+                        return Vec3::ZERO;
+                    }
+                    let d =
+                        sample_bilinear(size, &maps.covered, &channel.displacement, p.as_vec2())
+                            .unwrap_or(Vec3::ZERO);
+                    let xy = *t * DVec2::new(d.x as f64, d.y as f64);
+                    let z = d.z as f64 * t.determinant().abs().sqrt();
+                    Vec3::new(xy.x as f32, xy.y as f32, z as f32)
+                })
+                .collect();
+            MapChannel {
+                name: channel.name.clone(),
+                displacement,
+            }
+        })
+        .collect();
+    let depth = field
+        .reference_px
+        .iter()
+        .zip(&covered)
+        .map(|(p, &c)| {
+            if c {
+                sample_bilinear(size, &maps.covered, &maps.depth, p.as_vec2()).unwrap_or(0.0)
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    MovementMaps {
+        frame: field.frame,
+        covered,
+        depth,
+        channels,
+    }
+}
+
+/// An RGB image warped by the field (bilinear; black outside the source).
+pub fn warp_image_rgb(
+    source: &[[u8; 3]],
+    source_size: [u32; 2],
+    field: &WarpField,
+) -> Vec<[u8; 3]> {
+    let covered = vec![true; source.len()];
+    let as_f32: Vec<Vec3> = source
+        .iter()
+        .map(|c| Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32))
+        .collect();
+    field
+        .reference_px
+        .par_iter()
+        .map(|p| {
+            let inside = p.x >= 0.0
+                && p.y >= 0.0
+                && p.x <= source_size[0] as f64
+                && p.y <= source_size[1] as f64;
+            if !inside {
+                return [0, 0, 0];
+            }
+            let c = sample_bilinear(
+                source_size,
+                &covered,
+                &as_f32,
+                Vec2::new(p.x as f32, p.y as f32),
+            )
+            .unwrap_or(Vec3::ZERO);
+            [c.x.round() as u8, c.y.round() as u8, c.z.round() as u8]
+        })
+        .collect()
+}
+
+/// The 50:50 blend of two images of one size (paper Fig. 7b).
+pub fn blend_half(a: &[[u8; 3]], b: &[[u8; 3]]) -> Vec<[u8; 3]> {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| std::array::from_fn(|k| ((x[k] as u16 + y[k] as u16 + 1) / 2) as u8))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rbf::Kernel;
+    use crate::LengthUnit;
+
+    fn plane_maps(frame: MapFrame) -> MovementMaps {
+        let n = frame.pixel_count();
+        MovementMaps {
+            frame,
+            covered: vec![true; n],
+            depth: vec![0.0; n],
+            channels: vec![MapChannel {
+                name: "c".into(),
+                displacement: vec![Vec3::new(0.1, 0.2, 0.3); n],
+            }],
+        }
+    }
+
+    #[test]
+    fn identity_warp_changes_nothing_and_units_convert() {
+        let frame = MapFrame::fit_frontal(
+            Vec2::splat(-10.0),
+            Vec2::splat(10.0),
+            64,
+            0.05,
+            LengthUnit::Centimetre,
+        );
+        let anchors: Vec<DVec2> = [
+            (5.0, 5.0),
+            (60.0, 8.0),
+            (30.0, 50.0),
+            (10.0, 40.0),
+            (55.0, 55.0),
+            (32.0, 20.0),
+        ]
+        .iter()
+        .map(|&(x, y)| DVec2::new(x, y))
+        .collect();
+        let identity = RbfTransform::fit(&anchors, &anchors, Kernel::ThinPlate, 0.0).expect("fit");
+        let maps = plane_maps(frame);
+        let warped = warp_maps(
+            &maps,
+            &warp_field(&frame, frame, &identity, VectorMode::Jacobian),
+        );
+        for (a, b) in warped.channels[0]
+            .displacement
+            .iter()
+            .zip(&maps.channels[0].displacement)
+        {
+            assert!((*a - *b).length() < 1e-5);
+        }
+        // The same face in millimetres: the target frame has 10× fewer px per unit.
+        let mut mm = frame;
+        mm.unit = LengthUnit::Millimetre;
+        for row in &mut mm.pixel_from_model {
+            row[0] /= 10.0;
+            row[1] /= 10.0;
+        }
+        let warped = warp_maps(
+            &maps,
+            &warp_field(&frame, mm, &identity, VectorMode::Jacobian),
+        );
+        let d = warped.channels[0].displacement[64 * 32 + 32];
+        assert!((d - Vec3::new(1.0, 2.0, 3.0)).length() < 1e-4, "{d}");
+        let similar = warp_maps(
+            &maps,
+            &warp_field(&frame, mm, &identity, VectorMode::Similarity),
+        );
+        assert!((similar.channels[0].displacement[100] - Vec3::new(1.0, 2.0, 3.0)).length() < 1e-4);
+    }
+}
