@@ -20,12 +20,16 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Warp movement maps onto a target by the RBF transform of the anchors, with a blend check.
+    Align(commands::align::Args),
     /// Build geometry movement maps (OpenEXR) from a neutral face and its expressions.
     BuildMaps(commands::build_maps::Args),
     /// Print what a mesh file holds: vertices, faces, groups, bounding box, unit, morph targets.
     Info(commands::info::Args),
     /// Convert a mesh between OBJ, PLY, glTF and GLB (vertex order kept).
     Convert(commands::convert::Args),
+    /// Render a frontal image of a mesh (shaded or textured) and its frame.
+    Render(commands::render::Args),
     /// Rebuild the bundled ICT-FaceKit reference (assets/ict) from the original OBJ files.
     PackReference(commands::pack_reference::Args),
 }
@@ -33,10 +37,12 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Align(args) => commands::align::run(&args),
         Command::BuildMaps(args) => commands::build_maps::run(&args),
         Command::Info(args) => commands::info::run(&args),
         Command::Convert(args) => commands::convert::run(&args),
         Command::PackReference(args) => commands::pack_reference::run(&args),
+        Command::Render(args) => commands::render::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

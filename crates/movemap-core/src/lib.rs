@@ -26,6 +26,7 @@ mod morph;
 pub mod normalise;
 pub mod raster;
 pub mod rbf;
+pub mod render;
 mod similarity;
 mod unit;
 pub mod warp;

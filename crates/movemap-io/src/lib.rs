@@ -8,8 +8,10 @@
 //! rename.
 #![warn(missing_docs)]
 
+pub mod anchors_json;
 mod atomic;
 mod error;
+pub mod frame_json;
 pub mod gltf;
 pub mod maps_exr;
 pub mod obj;

@@ -1,0 +1,185 @@
+//! `movemap align`: warp movement maps onto a target's frontal frame by the
+//! RBF transform of the anchors (paper §3), with the 50:50 blend check.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use movemap_core::anchors::shared_pairs;
+use movemap_core::rbf::{Kernel, RbfTransform};
+use movemap_core::render::RgbImage;
+use movemap_core::warp::{blend_half, warp_field, warp_image_rgb, warp_maps, VectorMode};
+use serde_json::json;
+
+/// Radial function of the transform.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum KernelName {
+    /// Thin-plate spline r² log r.
+    ThinPlate,
+    /// r.
+    Linear,
+    /// exp(−(r/σ)²), σ = --kernel-width pixels.
+    Gaussian,
+    /// √(r² + c²), c = --kernel-width pixels.
+    Multiquadric,
+    /// 1/√(r² + c²), c = --kernel-width pixels.
+    InverseMultiquadric,
+}
+
+/// How vectors are carried into the target.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum Vectors {
+    /// Local Jacobian for x, y, its scale for z (also converts units).
+    Jacobian,
+    /// The warp's overall scale on all axes.
+    Similarity,
+    /// Unchanged.
+    None,
+}
+
+/// Arguments of `movemap align`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Reference movement maps (from `build-maps`).
+    #[arg(long)]
+    pub maps: PathBuf,
+    /// Anchors on the reference (model space of the reference, or image space of the maps' frame).
+    #[arg(long)]
+    pub reference_anchors: PathBuf,
+    /// Anchors on the target (model space, or image space of --target-frame).
+    #[arg(long)]
+    pub target_anchors: PathBuf,
+    /// The target's frame: the `.json` written beside `movemap render`'s image.
+    #[arg(long)]
+    pub target_frame: PathBuf,
+    /// Output: the maps in the target's frame (OpenEXR).
+    #[arg(long, short)]
+    pub out: PathBuf,
+    /// Radial function.
+    #[arg(long, value_enum, default_value = "thin-plate")]
+    pub kernel: KernelName,
+    /// σ or c of the Gaussian and multiquadric kernels, in target pixels.
+    #[arg(long, default_value_t = 64.0)]
+    pub kernel_width: f64,
+    /// Smoothing λ ≥ 0 (0 interpolates the anchors exactly).
+    #[arg(long, default_value_t = 0.0)]
+    pub smoothing: f64,
+    /// How displacement vectors are carried into the target.
+    #[arg(long, value_enum, default_value = "jacobian")]
+    pub vectors: Vectors,
+    /// Frontal image of the reference in the maps' frame (for --blend-check).
+    #[arg(long)]
+    pub reference_image: Option<PathBuf>,
+    /// Frontal image of the target in its frame (for --blend-check).
+    #[arg(long)]
+    pub target_image: Option<PathBuf>,
+    /// Write the 50:50 blend of the warped reference image over the target image.
+    #[arg(long)]
+    pub blend_check: Option<PathBuf>,
+}
+
+/// Runs `movemap align`.
+pub fn run(args: &Args) -> Result<()> {
+    let started = Instant::now();
+    let (maps, header) = movemap_io::maps_exr::read_maps_exr(&args.maps)?;
+    let target_frame = movemap_io::frame_json::read_frame(&args.target_frame)?;
+    let reference = movemap_io::anchors_json::read_anchors(&args.reference_anchors)?;
+    let target = movemap_io::anchors_json::read_anchors(&args.target_anchors)?;
+    let reference_px = reference
+        .in_pixels(&maps.frame)
+        .with_context(|| format!("{}", args.reference_anchors.display()))?;
+    let target_px = target
+        .in_pixels(&target_frame)
+        .with_context(|| format!("{}", args.target_anchors.display()))?;
+    let (names, r, t) = shared_pairs(&reference_px, &target_px).with_context(|| {
+        format!(
+            "{} and {}",
+            args.reference_anchors.display(),
+            args.target_anchors.display()
+        )
+    })?;
+    let kernel = match args.kernel {
+        KernelName::ThinPlate => Kernel::ThinPlate,
+        KernelName::Linear => Kernel::Linear,
+        KernelName::Gaussian => Kernel::Gaussian {
+            sigma: args.kernel_width,
+        },
+        KernelName::Multiquadric => Kernel::Multiquadric {
+            c: args.kernel_width,
+        },
+        KernelName::InverseMultiquadric => Kernel::InverseMultiquadric {
+            c: args.kernel_width,
+        },
+    };
+    let reference_from_target = RbfTransform::fit(&t, &r, kernel, args.smoothing)?;
+    let mode = match args.vectors {
+        Vectors::Jacobian => VectorMode::Jacobian,
+        Vectors::Similarity => VectorMode::Similarity,
+        Vectors::None => VectorMode::None,
+    };
+    let field = warp_field(&maps.frame, target_frame, &reference_from_target, mode);
+    let warped = warp_maps(&maps, &field);
+    let residual = t
+        .iter()
+        .zip(&r)
+        .map(|(a, b)| (reference_from_target.apply(*a) - *b).length())
+        .fold(0.0, f64::max);
+    let source = json!({
+        "generator": concat!("movemap ", env!("CARGO_PKG_VERSION")),
+        "reference_maps": args.maps.display().to_string(),
+        "reference_source": header.source,
+        "reference_anchors": args.reference_anchors.display().to_string(),
+        "target_anchors": args.target_anchors.display().to_string(),
+        "anchors_used": names,
+        "kernel": format!("{kernel:?}"),
+        "smoothing": args.smoothing,
+        "vectors": format!("{mode:?}"),
+        "max_anchor_residual_px": residual,
+    });
+    movemap_io::maps_exr::write_maps_exr(&args.out, &warped, source)?;
+    eprintln!(
+        "wrote {} ({} channels warped into {}×{} px, {}; {} anchors shared, largest anchor residual {:.2e} px; {:.0} ms)",
+        args.out.display(),
+        warped.channels.len(),
+        target_frame.size_px[0],
+        target_frame.size_px[1],
+        target_frame.unit,
+        names.len(),
+        residual,
+        started.elapsed().as_secs_f64() * 1e3
+    );
+    if let Some(blend_path) = &args.blend_check {
+        let (Some(ref_path), Some(target_path)) = (&args.reference_image, &args.target_image)
+        else {
+            bail!("--blend-check needs --reference-image and --target-image");
+        };
+        let reference_image = super::load_rgb(ref_path)?;
+        let target_image = super::load_rgb(target_path)?;
+        if reference_image.size_px != maps.frame.size_px {
+            bail!(
+                "{}: {}×{} px, but the maps' frame is {}×{} (render it with --frame {})",
+                ref_path.display(),
+                reference_image.size_px[0],
+                reference_image.size_px[1],
+                maps.frame.size_px[0],
+                maps.frame.size_px[1],
+                args.maps.display()
+            );
+        }
+        if target_image.size_px != target_frame.size_px {
+            bail!(
+                "{}: its size does not match the target frame {}",
+                target_path.display(),
+                args.target_frame.display()
+            );
+        }
+        let warped_image = warp_image_rgb(&reference_image.pixels, reference_image.size_px, &field);
+        let blend = RgbImage {
+            size_px: target_frame.size_px,
+            pixels: blend_half(&warped_image, &target_image.pixels),
+        };
+        super::save_rgb(blend_path, &blend)?;
+        eprintln!("  blend check: {}", blend_path.display());
+    }
+    Ok(())
+}
