@@ -22,6 +22,9 @@ struct Cli {
 enum Command {
     /// Warp movement maps onto a target by the RBF transform of the anchors, with a blend check.
     Align(commands::align::Args),
+    /// Anchors: from templates, and the placement rule's guides.
+    #[command(subcommand)]
+    Anchors(commands::anchors::Command),
     /// Build geometry movement maps (OpenEXR) from a neutral face and its expressions.
     BuildMaps(commands::build_maps::Args),
     /// Print what a mesh file holds: vertices, faces, groups, bounding box, unit, morph targets.
@@ -38,6 +41,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Align(args) => commands::align::run(&args),
+        Command::Anchors(command) => commands::anchors::run(&command),
         Command::BuildMaps(args) => commands::build_maps::run(&args),
         Command::Info(args) => commands::info::run(&args),
         Command::Convert(args) => commands::convert::run(&args),

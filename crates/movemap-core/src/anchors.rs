@@ -161,12 +161,24 @@ impl AnchorSet {
     }
 }
 
-/// Pairs of points with the same name in `reference` and `target`
-/// (both already in their pixel spaces), in name order, with the names.
+/// The anchors two sets share, in name order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AnchorPairs {
+    /// The shared names.
+    pub names: Vec<String>,
+    /// The reference's points, one per name.
+    pub reference: Vec<DVec2>,
+    /// The target's points, one per name.
+    pub target: Vec<DVec2>,
+}
+
+/// Pairs of points with the same name in `reference` and `target` (both in
+/// their own pixel spaces); at least [`MIN_SHARED_ANCHORS`], neither set
+/// degenerate.
 pub fn shared_pairs(
     reference: &BTreeMap<String, DVec2>,
     target: &BTreeMap<String, DVec2>,
-) -> Result<(Vec<String>, Vec<DVec2>, Vec<DVec2>), AnchorError> {
+) -> Result<AnchorPairs, AnchorError> {
     let names: Vec<String> = reference
         .keys()
         .filter(|n| target.contains_key(*n))
@@ -190,7 +202,11 @@ pub fn shared_pairs(
             return Err(AnchorError::Degenerate { which, detail });
         }
     }
-    Ok((names, r, t))
+    Ok(AnchorPairs {
+        names,
+        reference: r,
+        target: t,
+    })
 }
 
 fn degeneracy(names: &[String], points: &[DVec2]) -> Option<String> {
@@ -253,8 +269,8 @@ mod tests {
             ("f", 0.5, 2.0),
             ("y", 9.0, 9.0),
         ]);
-        let (names, _, _) = shared_pairs(&a, &b).expect("pairs");
-        assert_eq!(names.len(), 6);
+        let pairs = shared_pairs(&a, &b).expect("pairs");
+        assert_eq!(pairs.names.len(), 6);
         let few = set(&[("a", 0.0, 0.0), ("b", 1.0, 0.0)]);
         assert!(matches!(
             shared_pairs(&a, &few),

@@ -50,7 +50,7 @@ impl Guides {
         }
         let o = a + b * t;
         let dirs: Vec<DVec2> = p.iter().map(|q| (*q - o).normalize_or_zero()).collect();
-        if dirs.iter().any(|d| *d == DVec2::ZERO) {
+        if dirs.contains(&DVec2::ZERO) {
             return None;
         }
         let mut rays = [DVec2::ZERO; 12];

@@ -173,7 +173,7 @@ pub fn warp_image_rgb(
 pub fn blend_half(a: &[[u8; 3]], b: &[[u8; 3]]) -> Vec<[u8; 3]> {
     a.iter()
         .zip(b)
-        .map(|(x, y)| std::array::from_fn(|k| ((x[k] as u16 + y[k] as u16 + 1) / 2) as u8))
+        .map(|(x, y)| std::array::from_fn(|k| (x[k] as u16 + y[k] as u16).div_ceil(2) as u8))
         .collect()
 }
 

@@ -17,6 +17,7 @@ pub mod maps_exr;
 pub mod obj;
 pub mod ply;
 pub mod preview;
+pub mod template_json;
 
 use std::path::Path;
 

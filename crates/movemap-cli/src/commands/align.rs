@@ -91,7 +91,7 @@ pub fn run(args: &Args) -> Result<()> {
     let target_px = target
         .in_pixels(&target_frame)
         .with_context(|| format!("{}", args.target_anchors.display()))?;
-    let (names, r, t) = shared_pairs(&reference_px, &target_px).with_context(|| {
+    let pairs = shared_pairs(&reference_px, &target_px).with_context(|| {
         format!(
             "{} and {}",
             args.reference_anchors.display(),
@@ -111,7 +111,8 @@ pub fn run(args: &Args) -> Result<()> {
             c: args.kernel_width,
         },
     };
-    let reference_from_target = RbfTransform::fit(&t, &r, kernel, args.smoothing)?;
+    let (names, r, t) = (&pairs.names, &pairs.reference, &pairs.target);
+    let reference_from_target = RbfTransform::fit(t, r, kernel, args.smoothing)?;
     let mode = match args.vectors {
         Vectors::Jacobian => VectorMode::Jacobian,
         Vectors::Similarity => VectorMode::Similarity,
@@ -121,7 +122,7 @@ pub fn run(args: &Args) -> Result<()> {
     let warped = warp_maps(&maps, &field);
     let residual = t
         .iter()
-        .zip(&r)
+        .zip(r)
         .map(|(a, b)| (reference_from_target.apply(*a) - *b).length())
         .fold(0.0, f64::max);
     let source = json!({

@@ -1,6 +1,7 @@
 //! One module per subcommand.
 
 pub mod align;
+pub mod anchors;
 pub mod build_maps;
 pub mod convert;
 pub mod info;

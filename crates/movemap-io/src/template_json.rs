@@ -1,0 +1,104 @@
+//! Anchor templates: anchors defined once on a mesh topology, by vertex id or
+//! by triangle and barycentric weights, that give anchors for every mesh of
+//! that topology.
+//!
+//! `{"format":"movemap-anchor-template","version":1,"topology":{"vertex_count":468},
+//!   "points":{"lm.00":{"vertex":127},"lips.03":{"triangle":[1,2,3],"weights":[0.2,0.3,0.5]}}}`
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use movemap_core::anchors::{AnchorSet, AnchorSpace};
+use movemap_core::glam::DVec2;
+use movemap_core::Mesh;
+use serde::Deserialize;
+
+use crate::{FormatError, FormatResult};
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum TemplatePoint {
+    Vertex {
+        vertex: u32,
+    },
+    Triangle {
+        triangle: [u32; 3],
+        weights: [f64; 3],
+    },
+}
+
+#[derive(Deserialize)]
+struct Topology {
+    vertex_count: usize,
+}
+
+#[derive(Deserialize)]
+struct TemplateFile {
+    format: String,
+    version: u32,
+    topology: Topology,
+    points: BTreeMap<String, TemplatePoint>,
+}
+
+/// Anchors (model space, the mesh's unit) of `mesh` from the template at `path`.
+pub fn anchors_from_template(mesh: &Mesh, template: &[u8], path: &Path) -> FormatResult<AnchorSet> {
+    let file: TemplateFile = serde_json::from_slice(template)
+        .map_err(|e| FormatError::line(path, e.line(), e.to_string()))?;
+    if file.format != "movemap-anchor-template" || file.version != 1 {
+        return Err(FormatError::item(
+            path,
+            "format",
+            "expected movemap-anchor-template version 1",
+        ));
+    }
+    if file.topology.vertex_count != mesh.vertex_count() {
+        return Err(FormatError::item(
+            path,
+            "topology",
+            format!(
+                "is for meshes of {} vertices; this mesh has {}",
+                file.topology.vertex_count,
+                mesh.vertex_count()
+            ),
+        ));
+    }
+    let at = |v: u32, name: &str| -> FormatResult<DVec2> {
+        mesh.positions()
+            .get(v as usize)
+            .map(|p| p.truncate().as_dvec2())
+            .ok_or_else(|| {
+                FormatError::item(
+                    path,
+                    format!("points.{name}"),
+                    format!("vertex {v} does not exist"),
+                )
+            })
+    };
+    let mut points = BTreeMap::new();
+    for (name, point) in &file.points {
+        let p = match point {
+            TemplatePoint::Vertex { vertex } => at(*vertex, name)?,
+            TemplatePoint::Triangle { triangle, weights } => {
+                let sum: f64 = weights.iter().sum();
+                if !(sum - 1.0).abs().lt(&1e-6) {
+                    return Err(FormatError::item(
+                        path,
+                        format!("points.{name}"),
+                        "weights must sum to 1",
+                    ));
+                }
+                let mut p = DVec2::ZERO;
+                for k in 0..3 {
+                    p += at(triangle[k], name)? * weights[k];
+                }
+                p
+            }
+        };
+        points.insert(name.clone(), p);
+    }
+    Ok(AnchorSet {
+        space: AnchorSpace::Model,
+        unit: mesh.unit(),
+        points,
+    })
+}
