@@ -258,3 +258,151 @@ fn build_maps_on_the_bundled_reference() {
     assert!(header.channels.contains(&"AU12".to_string()));
     assert_eq!(header.source["normalisation"]["mode"], "none");
 }
+
+#[test]
+fn render_templates_and_align_onto_mediapipe() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
+    let steps: Vec<Vec<String>> = vec![
+        vec![
+            "build-maps".into(),
+            "--channels".into(),
+            "shapes".into(),
+            "--size".into(),
+            "256".into(),
+            "-o".into(),
+            p("maps.exr"),
+        ],
+        vec![
+            "render".into(),
+            "--mesh".into(),
+            "assets/ict/reference.glb".into(),
+            "--frame".into(),
+            p("maps.exr"),
+            "-o".into(),
+            p("ref.png"),
+        ],
+        vec![
+            "render".into(),
+            "--mesh".into(),
+            "assets/mediapipe/canonical_face_model.obj".into(),
+            "--unit".into(),
+            "cm".into(),
+            "--size".into(),
+            "256".into(),
+            "-o".into(),
+            p("mp.png"),
+        ],
+        vec![
+            "anchors".into(),
+            "from-template".into(),
+            "--mesh".into(),
+            "assets/ict/reference.glb".into(),
+            "--template".into(),
+            "assets/ict/landmarks68.template.json".into(),
+            "-o".into(),
+            p("ict.json"),
+        ],
+        vec![
+            "anchors".into(),
+            "from-template".into(),
+            "--mesh".into(),
+            "assets/mediapipe/canonical_face_model.obj".into(),
+            "--unit".into(),
+            "cm".into(),
+            "--template".into(),
+            "assets/mediapipe/landmarks68.template.json".into(),
+            "-o".into(),
+            p("mp.json"),
+        ],
+        vec![
+            "align".into(),
+            "--maps".into(),
+            p("maps.exr"),
+            "--reference-anchors".into(),
+            p("ict.json"),
+            "--target-anchors".into(),
+            p("mp.json"),
+            "--target-frame".into(),
+            p("mp.png.json"),
+            "-o".into(),
+            p("warped.exr"),
+            "--reference-image".into(),
+            p("ref.png"),
+            "--target-image".into(),
+            p("mp.png"),
+            "--blend-check".into(),
+            p("blend.png"),
+        ],
+    ];
+    for step in &steps {
+        let args: Vec<&str> = step.iter().map(String::as_str).collect();
+        let out = movemap(&args);
+        assert!(out.status.success(), "{args:?}: {}", text(&out.stderr));
+    }
+    let (warped, header) =
+        movemap_io::maps_exr::read_maps_exr(Path::new(&p("warped.exr"))).expect("warped");
+    let target_frame =
+        movemap_io::frame_json::read_frame(Path::new(&p("mp.png.json"))).expect("frame");
+    assert_eq!(warped.frame, target_frame);
+    assert_eq!(
+        header.source["anchors_used"].as_array().map(Vec::len),
+        Some(68)
+    );
+    assert!(
+        header.source["max_anchor_residual_px"]
+            .as_f64()
+            .expect("residual")
+            < 1e-6
+    );
+    let blend = image::open(p("blend.png")).expect("blend").to_rgb8();
+    assert_eq!(blend.dimensions(), (256, 256));
+    // jawOpen at the chin: the reference moves its chin down ~3 cm; the target's
+    // chin (landmark 8) must move down by a similar amount (faces of similar size, both cm).
+    let (reference, _) =
+        movemap_io::maps_exr::read_maps_exr(Path::new(&p("maps.exr"))).expect("maps");
+    let anchors =
+        |f: &str| movemap_io::anchors_json::read_anchors(Path::new(&p(f))).expect("anchors");
+    let chin_ref = reference
+        .frame
+        .pixel_from_model_point(anchors("ict.json").points["lm.08"].as_vec2());
+    let chin_mp = target_frame.pixel_from_model_point(anchors("mp.json").points["lm.08"].as_vec2());
+    let jaw = reference
+        .channels
+        .iter()
+        .position(|c| c.name == "jawOpen")
+        .expect("jawOpen");
+    let d_ref = reference.sample(jaw, chin_ref).expect("chin covered");
+    let d_mp = warped.sample(jaw, chin_mp).expect("chin covered");
+    assert!(d_ref.y < -1.0, "{d_ref}");
+    assert!(
+        d_mp.y < 0.0 && (d_mp.y / d_ref.y - 1.0).abs() < 0.35,
+        "reference {d_ref}, target {d_mp}"
+    );
+    // Too few shared anchors: a clear error.
+    std::fs::write(
+        p("few.json"),
+        r#"{"format":"movemap-anchors","version":1,"space":"model","unit":"cm","points":{"lm.00":[1,2],"lm.01":[3,1]}}"#,
+    )
+    .expect("write");
+    let out = movemap(&[
+        "align",
+        "--maps",
+        &p("maps.exr"),
+        "--reference-anchors",
+        &p("ict.json"),
+        "--target-anchors",
+        &p("few.json"),
+        "--target-frame",
+        &p("mp.png.json"),
+        "-o",
+        &p("never.exr"),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        text(&out.stderr).contains("only 2 anchor names are shared"),
+        "{}",
+        text(&out.stderr)
+    );
+    assert!(!Path::new(&p("never.exr")).exists());
+}
