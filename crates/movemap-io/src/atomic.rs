@@ -6,8 +6,9 @@ use std::path::Path;
 use crate::{FormatError, FormatResult};
 
 /// Writes a file atomically: `write` fills a temporary file in the target's
-/// folder, which is renamed over `path` only when `write` succeeded. On any
-/// error the target is left as it was and the temporary file is removed.
+/// folder (created if missing), which is renamed over `path` only when
+/// `write` succeeded. On any error the target is left as it was and the
+/// temporary file is removed.
 pub fn write_atomic<F>(path: &Path, write: F) -> FormatResult<()>
 where
     F: FnOnce(&mut dyn Write) -> FormatResult<()>,
@@ -16,6 +17,7 @@ where
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
+    std::fs::create_dir_all(dir).map_err(|e| FormatError::io(path, e))?;
     let temp = tempfile::Builder::new()
         .prefix(".movemap-")
         .suffix(".tmp")
@@ -70,5 +72,12 @@ mod tests {
         })
         .expect("write");
         assert_eq!(std::fs::read(&target).expect("read"), b"new");
+        let nested = dir.path().join("a/b/out.txt");
+        write_atomic(&nested, |out| {
+            out.write_all(b"deep")
+                .map_err(|e| FormatError::io(&nested, e))
+        })
+        .expect("creates the folders");
+        assert_eq!(std::fs::read(&nested).expect("read"), b"deep");
     }
 }
