@@ -243,13 +243,17 @@ fn build_maps_refuses_bad_input_and_writes_nothing() {
 #[test]
 fn build_maps_on_the_bundled_reference() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let out = dir.path().join("maps.exr");
+    // As in the README: output folders that do not exist yet are made.
+    let out = dir.path().join("out/maps.exr");
+    let previews = dir.path().join("out/previews");
     let result = movemap(&[
         "build-maps",
         "--size",
         "128",
         "-o",
         out.to_str().expect("utf8"),
+        "--preview",
+        previews.to_str().expect("utf8"),
     ]);
     assert!(result.status.success(), "{}", text(&result.stderr));
     assert!(text(&result.stderr).contains("wrote"));
@@ -257,6 +261,7 @@ fn build_maps_on_the_bundled_reference() {
     assert_eq!(maps.channels.len(), 57 + 29);
     assert!(header.channels.contains(&"AU12".to_string()));
     assert_eq!(header.source["normalisation"]["mode"], "none");
+    assert!(previews.join("contact_sheet.png").exists());
 }
 
 #[test]
