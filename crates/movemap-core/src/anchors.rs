@@ -220,16 +220,7 @@ fn degeneracy(names: &[String], points: &[DVec2]) -> Option<String> {
             }
         }
     }
-    let mean = points.iter().sum::<DVec2>() / points.len() as f64;
-    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-    for p in points {
-        let d = *p - mean;
-        sxx += d.x * d.x;
-        sxy += d.x * d.y;
-        syy += d.y * d.y;
-    }
-    let det = sxx * syy - sxy * sxy;
-    (det <= 1e-10 * (sxx + syy).powi(2)).then(|| "all points lie on one line".to_string())
+    crate::rbf::is_collinear(points, 1e-10).then(|| "all points lie on one line".to_string())
 }
 
 #[cfg(test)]

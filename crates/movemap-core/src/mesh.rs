@@ -595,6 +595,24 @@ impl Mesh {
         )
     }
 
+    /// Every morph target as a whole shape: (name, base + delta per vertex).
+    pub fn morph_target_shapes(&self) -> Vec<(String, Vec<Vec3>)> {
+        self.parts
+            .morph_targets
+            .iter()
+            .map(|t| {
+                let positions = self
+                    .parts
+                    .positions
+                    .iter()
+                    .zip(&t.position_deltas)
+                    .map(|(p, d)| *p + *d)
+                    .collect();
+                (t.name.clone(), positions)
+            })
+            .collect()
+    }
+
     /// The bounding box of the positions, or `None` for a mesh without vertices.
     pub fn bounding_box(&self) -> Option<Aabb> {
         Aabb::from_points(&self.parts.positions)

@@ -174,17 +174,7 @@ impl RbfTransform {
                 }
             }
         }
-        // Collinear: the centred points span only one direction.
-        let mean = centres.iter().sum::<DVec2>() / n as f64;
-        let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-        for c in &centres {
-            let d = *c - mean;
-            sxx += d.x * d.x;
-            sxy += d.x * d.y;
-            syy += d.y * d.y;
-        }
-        let det = sxx * syy - sxy * sxy;
-        if det <= 1e-12 * (sxx + syy).powi(2).max(f64::MIN_POSITIVE) {
+        if is_collinear(&centres, 1e-12) {
             return Err(RbfError::Collinear);
         }
         let kernel_n = kernel.scaled(1.0 / scale);
@@ -307,6 +297,23 @@ impl RbfTransform {
             .map(|(a, b)| (*a - *b).length())
             .fold(0.0, f64::max)
     }
+}
+
+/// True when `points` span (almost) only one direction: the determinant of
+/// their 2×2 scatter matrix is at most `tolerance` times its squared trace.
+pub fn is_collinear(points: &[DVec2], tolerance: f64) -> bool {
+    if points.is_empty() {
+        return true;
+    }
+    let mean = points.iter().sum::<DVec2>() / points.len() as f64;
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for p in points {
+        let d = *p - mean;
+        sxx += d.x * d.x;
+        sxy += d.x * d.y;
+        syy += d.y * d.y;
+    }
+    sxx * syy - sxy * sxy <= tolerance * (sxx + syy).powi(2).max(f64::MIN_POSITIVE)
 }
 
 /// `f` at every pixel centre of a `size_px` grid: exact every `step` pixels

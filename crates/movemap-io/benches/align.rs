@@ -51,14 +51,7 @@ fn align(c: &mut Criterion) {
     let _ = std::fs::write(&out, serde_json::to_string(&json).unwrap_or_default());
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/ict/reference.glb");
     let mesh = movemap_io::read_mesh(&path).expect("bundled reference");
-    let shapes: Vec<_> = (0..mesh.morph_targets().len())
-        .map(|t| {
-            (
-                mesh.morph_targets()[t].name.clone(),
-                mesh.morph_target_positions(t).expect("target"),
-            )
-        })
-        .collect();
+    let shapes = mesh.morph_target_shapes();
     let options = BuildOptions {
         channels: ChannelSelection::Shapes,
         ..Default::default()

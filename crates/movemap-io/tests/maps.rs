@@ -25,14 +25,7 @@ fn reference() -> &'static Mesh {
 }
 
 fn shapes(mesh: &Mesh) -> Vec<(String, Vec<Vec3>)> {
-    (0..mesh.morph_targets().len())
-        .map(|t| {
-            (
-                mesh.morph_targets()[t].name.clone(),
-                mesh.morph_target_positions(t).expect("target"),
-            )
-        })
-        .collect()
+    mesh.morph_target_shapes()
 }
 
 fn built(channels: ChannelSelection) -> BuiltMaps {

@@ -156,14 +156,7 @@ fn load_inputs(args: &Args) -> Result<Inputs> {
             path.display()
         );
     }
-    let shapes = (0..neutral.morph_targets().len())
-        .filter_map(|t| {
-            Some((
-                neutral.morph_targets()[t].name.clone(),
-                neutral.morph_target_positions(t)?,
-            ))
-        })
-        .collect();
+    let shapes = neutral.morph_target_shapes();
     let sidecar_path = path.with_extension("json");
     let sidecar = std::fs::read_to_string(&sidecar_path)
         .ok()
