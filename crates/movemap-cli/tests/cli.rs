@@ -411,3 +411,60 @@ fn render_templates_and_align_onto_mediapipe() {
     );
     assert!(!Path::new(&p("never.exr")).exists());
 }
+
+#[test]
+fn placed_anchors_follow_the_standard_names_and_match_the_committed_files() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cases = [
+        (
+            vec![
+                "--mesh",
+                "assets/ict/reference.glb",
+                "--landmarks",
+                "assets/ict/landmarks68.template.json",
+                "--face-groups",
+                "face",
+                "--neck-groups",
+                "head_neck",
+            ],
+            "assets/ict/anchors.json",
+            110,
+        ),
+        (
+            vec![
+                "--mesh",
+                "assets/mediapipe/canonical_face_model.obj",
+                "--unit",
+                "cm",
+                "--landmarks",
+                "assets/mediapipe/landmarks68.template.json",
+            ],
+            "assets/mediapipe/anchors.json",
+            100,
+        ),
+    ];
+    let standard = movemap_core::anchors::standard_anchor_names();
+    for (args, committed, count) in cases {
+        let out = dir.path().join("a.json");
+        let mut full = vec!["anchors", "place"];
+        full.extend(args);
+        full.extend(["-o", out.to_str().expect("utf8")]);
+        let result = movemap(&full);
+        assert!(result.status.success(), "{}", text(&result.stderr));
+        let placed = movemap_io::anchors_json::read_anchors(&out).expect("placed");
+        assert_eq!(placed.points.len(), count);
+        assert!(
+            placed.points.keys().all(|n| standard.contains(n)),
+            "only standard names"
+        );
+        let shipped = movemap_io::anchors_json::read_anchors(&repo_root().join(committed))
+            .expect("committed");
+        for (name, p) in &placed.points {
+            let q = shipped.points[name];
+            assert!(
+                (*p - q).length() < 1e-9,
+                "{committed}: {name} moved ({p} vs {q}); regenerate with `movemap anchors place`"
+            );
+        }
+    }
+}

@@ -24,6 +24,7 @@ pub mod maps_eval;
 mod mesh;
 mod morph;
 pub mod normalise;
+pub mod placement;
 pub mod raster;
 pub mod rbf;
 pub mod render;

@@ -13,6 +13,9 @@ use movemap_core::LengthUnit;
 pub enum Command {
     /// Anchors of a mesh from a template defined on its topology.
     FromTemplate(FromTemplateArgs),
+    /// Place the 110 anchors by the paper's rule from a mesh's 68 landmarks
+    /// (given by a template) and the silhouettes of its face and neck.
+    Place(PlaceArgs),
     /// Draw the placement rule's guides of a group over a frontal image, and
     /// optionally snap the group's 12 contour anchors to the image's silhouette.
     Guides(GuidesArgs),
@@ -30,6 +33,32 @@ pub struct FromTemplateArgs {
     /// Output anchors (model space).
     #[arg(long, short)]
     pub out: PathBuf,
+    /// Unit of the mesh coordinates when the file does not record one.
+    #[arg(long)]
+    pub unit: Option<LengthUnit>,
+}
+
+/// Arguments of `movemap anchors place`.
+#[derive(clap::Args)]
+pub struct PlaceArgs {
+    /// The mesh.
+    #[arg(long)]
+    pub mesh: PathBuf,
+    /// Template giving the 68 iBUG landmarks `lm.00`…`lm.67` on the mesh's topology.
+    #[arg(long)]
+    pub landmarks: PathBuf,
+    /// Groups whose silhouette is the face contour (default: the whole mesh).
+    #[arg(long, value_delimiter = ',')]
+    pub face_groups: Option<Vec<String>>,
+    /// Groups whose silhouette is the neck (no neck anchors when not given).
+    #[arg(long, value_delimiter = ',')]
+    pub neck_groups: Option<Vec<String>>,
+    /// Output anchors (model space).
+    #[arg(long, short)]
+    pub out: PathBuf,
+    /// Also draw the anchors over a frontal render of the mesh into this PNG.
+    #[arg(long)]
+    pub draw: Option<PathBuf>,
     /// Unit of the mesh coordinates when the file does not record one.
     #[arg(long)]
     pub unit: Option<LengthUnit>,
@@ -75,6 +104,7 @@ pub fn run(command: &Command) -> Result<()> {
             Ok(())
         }
         Command::Guides(args) => guides(args),
+        Command::Place(args) => place(args),
     }
 }
 
@@ -174,6 +204,133 @@ fn guides(args: &GuidesArgs) -> Result<()> {
         }
         movemap_io::anchors_json::write_anchors(path, &set)?;
         eprintln!("wrote {} ({} anchors)", path.display(), set.points.len());
+    }
+    Ok(())
+}
+
+/// A silhouette test in model x, y: the groups' triangles rasterised at 1024².
+fn silhouette(
+    mesh: &movemap_core::Mesh,
+    groups: Option<&[String]>,
+) -> Result<impl Fn(DVec2) -> bool> {
+    use movemap_core::glam::Vec2;
+    let triangles = movemap_core::build::triangles_of_groups(mesh, groups)?;
+    if triangles.is_empty() {
+        bail!("no faces in the groups {:?}", groups.unwrap_or_default());
+    }
+    let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
+    for &v in triangles.iter().flatten() {
+        let p = mesh.positions()[v as usize].truncate();
+        lo = lo.min(p);
+        hi = hi.max(p);
+    }
+    let frame = movemap_core::MapFrame::fit_frontal(lo, hi, 1024, 0.05, mesh.unit());
+    let raster = movemap_core::raster::rasterize(
+        &movemap_core::maps::project(&frame, mesh.positions()),
+        &triangles,
+        frame.size_px,
+    );
+    // The outline: everything the background cannot reach from the border
+    // (eye and mouth openings count as inside).
+    let n = 1024usize;
+    let mut outside = vec![false; n * n];
+    let mut stack: Vec<usize> = (0..n)
+        .flat_map(|k| [k, (n - 1) * n + k, k * n, k * n + n - 1])
+        .collect();
+    while let Some(at) = stack.pop() {
+        if outside[at] || raster.is_covered(at) {
+            continue;
+        }
+        outside[at] = true;
+        let (i, j) = (at % n, at / n);
+        if i > 0 {
+            stack.push(at - 1);
+        }
+        if i + 1 < n {
+            stack.push(at + 1);
+        }
+        if j > 0 {
+            stack.push(at - n);
+        }
+        if j + 1 < n {
+            stack.push(at + n);
+        }
+    }
+    Ok(move |p: DVec2| {
+        let q = frame.pixel_from_model_point(p.as_vec2());
+        let (i, j) = (q.x.floor(), q.y.floor());
+        i >= 0.0
+            && j >= 0.0
+            && i < n as f32
+            && j < n as f32
+            && !outside[(j as usize) * n + i as usize]
+    })
+}
+
+fn place(args: &PlaceArgs) -> Result<()> {
+    let mesh = movemap_io::read_mesh_with_unit(&args.mesh, args.unit)?;
+    let template = std::fs::read(&args.landmarks)
+        .with_context(|| format!("cannot read {}", args.landmarks.display()))?;
+    let landmarks =
+        movemap_io::template_json::anchors_from_template(&mesh, &template, &args.landmarks)?;
+    let mut lm = [DVec2::ZERO; 68];
+    for (k, slot) in lm.iter_mut().enumerate() {
+        let name = format!("lm.{k:02}");
+        *slot = *landmarks
+            .points
+            .get(&name)
+            .with_context(|| format!("{}: no landmark {name}", args.landmarks.display()))?;
+    }
+    let face = silhouette(&mesh, args.face_groups.as_deref())?;
+    let neck = match &args.neck_groups {
+        Some(groups) => Some(silhouette(&mesh, Some(groups))?),
+        None => None,
+    };
+    let neck_ref: Option<&dyn Fn(DVec2) -> bool> =
+        neck.as_ref().map(|f| f as &dyn Fn(DVec2) -> bool);
+    let points = movemap_core::placement::place_anchors(&lm, &face, neck_ref)?;
+    let set = movemap_core::anchors::AnchorSet {
+        space: AnchorSpace::Model,
+        unit: mesh.unit(),
+        points,
+    };
+    movemap_io::anchors_json::write_anchors(&args.out, &set)?;
+    eprintln!(
+        "wrote {} ({} anchors, model space, {})",
+        args.out.display(),
+        set.points.len(),
+        set.unit
+    );
+    if let Some(path) = &args.draw {
+        use movemap_core::glam::Vec2;
+        let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
+        for p in mesh.positions() {
+            lo = lo.min(p.truncate());
+            hi = hi.max(p.truncate());
+        }
+        let frame = movemap_core::MapFrame::fit_frontal(lo, hi, 768, 0.03, mesh.unit());
+        let mut image = movemap_core::render::render_frontal(
+            &mesh,
+            None,
+            &frame,
+            &mesh.triangulate().corners,
+            None,
+        );
+        for (name, p) in &set.points {
+            let q = frame.pixel_from_model_point(p.as_vec2()).as_dvec2();
+            let colour = if name.ends_with(".00")
+                || name.ends_with(".01")
+                || name.ends_with(".02")
+                || name.ends_with(".03")
+            {
+                [255, 60, 60]
+            } else {
+                [40, 220, 40]
+            };
+            draw_dot(&mut image, q, colour);
+        }
+        super::save_rgb(path, &image)?;
+        eprintln!("wrote {}", path.display());
     }
     Ok(())
 }
