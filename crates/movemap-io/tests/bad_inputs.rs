@@ -422,6 +422,97 @@ fn every_bad_input_gives_its_error() {
         assert!(message.starts_with(&format!("bad.{ext}")), "{message}");
         rows.push((ext.to_uppercase(), case.what.to_string(), message));
     }
+    // Anchor files and templates.
+    let anchors = r#"{"format":"movemap-anchors","version":1,"space":"image","size_px":[512,512],"points":{"eye_l.00":[10,20],"nose.01":[256,300]}}"#;
+    let anchor_cases = [
+        (
+            "name given twice",
+            anchors.replace("\"nose.01\"", "\"eye_l.00\""),
+            "is given twice",
+        ),
+        (
+            "point outside the image",
+            anchors.replace("[256,300]", "[256,900]"),
+            "outside the 512×512 image",
+        ),
+        (
+            "point with one coordinate",
+            anchors.replace("[256,300]", "[256]"),
+            "expected [x, y]",
+        ),
+        (
+            "NaN written as a string",
+            anchors.replace("[256,300]", "[\"NaN\",300]"),
+            "invalid type",
+        ),
+        (
+            "image space without size_px",
+            anchors.replace(",\"size_px\":[512,512]", ""),
+            "need \"size_px\"",
+        ),
+        (
+            "unknown space",
+            anchors.replace("\"image\"", "\"world\""),
+            "expected \"model\" or \"image\"",
+        ),
+        (
+            "wrong format name",
+            anchors.replace("movemap-anchors", "landmarks"),
+            "expected \"movemap-anchors\"",
+        ),
+        (
+            "file cut short",
+            anchors[..40].to_string(),
+            "EOF while parsing",
+        ),
+    ];
+    for (what, text, expect) in anchor_cases {
+        let error = movemap_io::anchors_json::parse_anchors(text.as_bytes(), Path::new("bad.json"))
+            .expect_err(what);
+        let message = error.to_string();
+        assert!(
+            message.contains(expect),
+            "anchors: {what}: {message:?} lacks {expect:?}"
+        );
+        rows.push(("anchors".into(), what.to_string(), message));
+    }
+    let mesh = small_mesh();
+    let template = |points: &str| {
+        format!(
+            r#"{{"format":"movemap-anchor-template","version":1,"topology":{{"vertex_count":4}},"points":{{{points}}}}}"#
+        )
+    };
+    let template_cases = [
+        (
+            "template for another topology",
+            template("").replace("\"vertex_count\":4", "\"vertex_count\":468"),
+            "is for meshes of 468 vertices",
+        ),
+        (
+            "template vertex that does not exist",
+            template(r#""a":{"vertex":9}"#),
+            "vertex 9 does not exist",
+        ),
+        (
+            "template weights not summing to 1",
+            template(r#""a":{"triangle":[0,1,2],"weights":[0.5,0.5,0.5]}"#),
+            "weights must sum to 1",
+        ),
+    ];
+    for (what, text, expect) in template_cases {
+        let error = movemap_io::template_json::anchors_from_template(
+            &mesh,
+            text.as_bytes(),
+            Path::new("bad.json"),
+        )
+        .expect_err(what);
+        let message = error.to_string();
+        assert!(
+            message.contains(expect),
+            "template: {what}: {message:?} lacks {expect:?}"
+        );
+        rows.push(("template".into(), what.to_string(), message));
+    }
     // Writers refuse what their format cannot hold.
     let empty = Mesh::new(Default::default()).expect("empty mesh is valid");
     let dir = tempfile::tempdir().expect("tempdir");
