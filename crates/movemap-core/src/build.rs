@@ -1,7 +1,7 @@
 //! Building the movement maps of a reference subject: normalise the shapes,
 //! frame the neutral face, rasterise once, mix every channel.
 
-use glam::{Vec2, Vec3};
+use glam::Vec3;
 use rayon::prelude::*;
 
 use crate::facs::compose_au_channels;
@@ -161,15 +161,17 @@ pub fn build_reference_maps(
             "the neutral mesh has no faces to rasterise".into(),
         ));
     }
-    let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
-    for &v in triangles.iter().flatten() {
-        let p = neutral.positions()[v as usize].truncate();
-        lo = lo.min(p);
-        hi = hi.max(p);
-    }
-    let frame = options.frame.unwrap_or_else(|| {
-        MapFrame::fit_frontal(lo, hi, options.size_px, options.margin, neutral.unit())
-    });
+    let frame = match options.frame {
+        Some(frame) => frame,
+        None => MapFrame::fit_to_triangles(
+            neutral.positions(),
+            &triangles,
+            options.size_px,
+            options.margin,
+            neutral.unit(),
+        )
+        .ok_or_else(|| BuildError::Empty("the neutral mesh has no faces to rasterise".into()))?,
+    };
     let (composed, missing_action_units) = match options.channels {
         ChannelSelection::Shapes => (Vec::new(), Vec::new()),
         _ => compose_au_channels(&shape_deltas),

@@ -56,6 +56,24 @@ impl MapFrame {
         }
     }
 
+    /// [`MapFrame::fit_frontal`] to the x, y bounds of the vertices used by
+    /// `triangles`; `None` when there are none.
+    pub fn fit_to_triangles(
+        positions: &[glam::Vec3],
+        triangles: &[[u32; 3]],
+        size_px: u32,
+        margin: f64,
+        unit: LengthUnit,
+    ) -> Option<MapFrame> {
+        let mut corners = triangles
+            .iter()
+            .flatten()
+            .map(|&v| positions[v as usize].truncate());
+        let first = corners.next()?;
+        let (lo, hi) = corners.fold((first, first), |(lo, hi), p| (lo.min(p), hi.max(p)));
+        Some(MapFrame::fit_frontal(lo, hi, size_px, margin, unit))
+    }
+
     /// Pixel coordinates of a model-space point (x, y).
     pub fn pixel_from_model_point(&self, model: Vec2) -> Vec2 {
         let [a, b] = self.pixel_from_model;

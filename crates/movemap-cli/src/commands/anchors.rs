@@ -85,6 +85,18 @@ pub struct GuidesArgs {
     pub snap_to: Option<PathBuf>,
 }
 
+/// Writes model-space anchors and says so.
+fn write_and_report(path: &std::path::Path, set: &movemap_core::anchors::AnchorSet) -> Result<()> {
+    movemap_io::anchors_json::write_anchors(path, set)?;
+    eprintln!(
+        "wrote {} ({} anchors, model space, {})",
+        path.display(),
+        set.points.len(),
+        set.unit
+    );
+    Ok(())
+}
+
 /// Runs `movemap anchors …`.
 pub fn run(command: &Command) -> Result<()> {
     match command {
@@ -94,14 +106,7 @@ pub fn run(command: &Command) -> Result<()> {
                 .with_context(|| format!("cannot read {}", args.template.display()))?;
             let set =
                 movemap_io::template_json::anchors_from_template(&mesh, &template, &args.template)?;
-            movemap_io::anchors_json::write_anchors(&args.out, &set)?;
-            eprintln!(
-                "wrote {} ({} anchors, model space, {})",
-                args.out.display(),
-                set.points.len(),
-                set.unit
-            );
-            Ok(())
+            write_and_report(&args.out, &set)
         }
         Command::Guides(args) => guides(args),
         Command::Place(args) => place(args),
@@ -213,18 +218,18 @@ fn silhouette(
     mesh: &movemap_core::Mesh,
     groups: Option<&[String]>,
 ) -> Result<impl Fn(DVec2) -> bool> {
-    use movemap_core::glam::Vec2;
     let triangles = movemap_core::build::triangles_of_groups(mesh, groups)?;
     if triangles.is_empty() {
         bail!("no faces in the groups {:?}", groups.unwrap_or_default());
     }
-    let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
-    for &v in triangles.iter().flatten() {
-        let p = mesh.positions()[v as usize].truncate();
-        lo = lo.min(p);
-        hi = hi.max(p);
-    }
-    let frame = movemap_core::MapFrame::fit_frontal(lo, hi, 1024, 0.05, mesh.unit());
+    let frame = movemap_core::MapFrame::fit_to_triangles(
+        mesh.positions(),
+        &triangles,
+        1024,
+        0.05,
+        mesh.unit(),
+    )
+    .context("no faces for the silhouette")?;
     let raster = movemap_core::raster::rasterize(
         &movemap_core::maps::project(&frame, mesh.positions()),
         &triangles,
@@ -294,21 +299,16 @@ fn place(args: &PlaceArgs) -> Result<()> {
         unit: mesh.unit(),
         points,
     };
-    movemap_io::anchors_json::write_anchors(&args.out, &set)?;
-    eprintln!(
-        "wrote {} ({} anchors, model space, {})",
-        args.out.display(),
-        set.points.len(),
-        set.unit
-    );
+    write_and_report(&args.out, &set)?;
     if let Some(path) = &args.draw {
-        use movemap_core::glam::Vec2;
-        let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
-        for p in mesh.positions() {
-            lo = lo.min(p.truncate());
-            hi = hi.max(p.truncate());
-        }
-        let frame = movemap_core::MapFrame::fit_frontal(lo, hi, 768, 0.03, mesh.unit());
+        let bounds = mesh.bounding_box().context("the mesh has no vertices")?;
+        let frame = movemap_core::MapFrame::fit_frontal(
+            bounds.min.truncate(),
+            bounds.max.truncate(),
+            768,
+            0.03,
+            mesh.unit(),
+        );
         let mut image = movemap_core::render::render_frontal(
             &mesh,
             None,

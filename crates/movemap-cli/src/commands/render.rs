@@ -4,7 +4,6 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use movemap_core::build::triangles_of_groups;
-use movemap_core::glam::Vec2;
 use movemap_core::render::{render_frontal, Texture};
 use movemap_core::{LengthUnit, MapFrame};
 use serde_json::json;
@@ -65,15 +64,14 @@ pub fn run(args: &Args) -> Result<()> {
     }
     let frame = match &args.frame {
         Some(path) => movemap_io::frame_json::read_frame(path)?,
-        None => {
-            let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
-            for &v in vertex_triangles.iter().flatten() {
-                let p = mesh.positions()[v as usize].truncate();
-                lo = lo.min(p);
-                hi = hi.max(p);
-            }
-            MapFrame::fit_frontal(lo, hi, args.size, args.margin, mesh.unit())
-        }
+        None => MapFrame::fit_to_triangles(
+            mesh.positions(),
+            &vertex_triangles,
+            args.size,
+            args.margin,
+            mesh.unit(),
+        )
+        .context("no faces to render")?,
     };
     let texture_image = match &args.texture {
         Some(path) => Some(
