@@ -149,11 +149,7 @@ pub fn anchors_to_json(set: &AnchorSet) -> String {
 
 /// Writes an anchor file atomically.
 pub fn write_anchors(path: &Path, set: &AnchorSet) -> FormatResult<()> {
-    let text = anchors_to_json(set);
-    crate::write_atomic(path, |out| {
-        out.write_all(text.as_bytes())
-            .map_err(|e| FormatError::io(path, e))
-    })
+    crate::write_bytes_atomic(path, anchors_to_json(set).as_bytes())
 }
 
 #[cfg(test)]

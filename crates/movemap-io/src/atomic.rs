@@ -48,6 +48,21 @@ where
     Ok(())
 }
 
+/// [`write_atomic`] of bytes already in memory.
+pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> FormatResult<()> {
+    write_atomic(path, |out| {
+        out.write_all(bytes).map_err(|e| FormatError::io(path, e))
+    })
+}
+
+/// [`write_atomic`] of a value as pretty-printed JSON with a final newline.
+pub fn write_json_atomic(path: &Path, value: &impl serde::Serialize) -> FormatResult<()> {
+    let text = serde_json::to_string_pretty(value)
+        .map_err(|e| FormatError::item(path, "JSON", e.to_string()))?
+        + "\n";
+    write_bytes_atomic(path, text.as_bytes())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -17,11 +17,7 @@ pub fn write_frame_json(path: &Path, frame: &MapFrame, source: Value) -> FormatR
         "size_px": frame.size_px,
         "source": source,
     });
-    let text = serde_json::to_string_pretty(&value).unwrap_or_default() + "\n";
-    crate::write_atomic(path, |out| {
-        out.write_all(text.as_bytes())
-            .map_err(|e| FormatError::io(path, e))
-    })
+    crate::write_json_atomic(path, &value)
 }
 
 fn frame_from_value(value: &Value, path: &Path) -> FormatResult<MapFrame> {

@@ -23,7 +23,7 @@ use std::path::Path;
 
 use movemap_core::{LengthUnit, Mesh};
 
-pub use atomic::write_atomic;
+pub use atomic::{write_atomic, write_bytes_atomic, write_json_atomic};
 pub use error::{FormatError, FormatResult};
 pub use ply::PlyEncoding;
 

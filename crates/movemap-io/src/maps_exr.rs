@@ -155,9 +155,7 @@ pub fn write_maps_exr(
     source: serde_json::Value,
 ) -> FormatResult<()> {
     let bytes = encode_maps_exr(maps, source, path)?;
-    crate::write_atomic(path, |out| {
-        out.write_all(&bytes).map_err(|e| FormatError::io(path, e))
-    })
+    crate::write_bytes_atomic(path, &bytes)
 }
 
 /// Reads maps written by [`write_maps_exr`] (or any EXR with the same

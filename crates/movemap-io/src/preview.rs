@@ -63,10 +63,7 @@ fn save(image: &GrayImage, path: &Path, format: ImageFormat) -> FormatResult<()>
     image
         .write_to(&mut bytes, format)
         .map_err(|e| FormatError::item(path, "image", e.to_string()))?;
-    crate::write_atomic(path, |out| {
-        out.write_all(bytes.get_ref())
-            .map_err(|e| FormatError::io(path, e))
-    })
+    crate::write_bytes_atomic(path, bytes.get_ref())
 }
 
 /// Writes, into `dir`, per channel `<name>.png` and `<name>.bmp` (each
@@ -97,15 +94,13 @@ pub fn write_previews(maps: &MovementMaps, dir: &Path) -> FormatResult<Vec<std::
         }));
     }
     let sidecar = dir.join("previews.json");
-    let text = serde_json::to_string_pretty(&json!({
-        "what": "8-bit images of each channel's displacement length; 0 = no movement, 255 = max_length",
-        "channels": entries,
-    }))
-    .unwrap_or_default();
-    crate::write_atomic(&sidecar, |out| {
-        out.write_all(text.as_bytes())
-            .map_err(|e| FormatError::io(&sidecar, e))
-    })?;
+    crate::write_json_atomic(
+        &sidecar,
+        &json!({
+            "what": "8-bit images of each channel's displacement length; 0 = no movement, 255 = max_length",
+            "channels": entries,
+        }),
+    )?;
     written.push(sidecar);
     let columns = 10;
     let sheet_path = dir.join("contact_sheet.png");
@@ -117,16 +112,14 @@ pub fn write_previews(maps: &MovementMaps, dir: &Path) -> FormatResult<Vec<std::
     written.push(sheet_path);
     let sheet_json = dir.join("contact_sheet.json");
     let names: Vec<&str> = maps.channels.iter().map(|c| c.name.as_str()).collect();
-    let text = serde_json::to_string_pretty(&json!({
-        "tile_px": 128, "columns": columns, "gap_px": 2,
-        "order": "row by row from the top-left; each tile scaled to its channel's own maximum",
-        "channels": names,
-    }))
-    .unwrap_or_default();
-    crate::write_atomic(&sheet_json, |out| {
-        out.write_all(text.as_bytes())
-            .map_err(|e| FormatError::io(&sheet_json, e))
-    })?;
+    crate::write_json_atomic(
+        &sheet_json,
+        &json!({
+            "tile_px": 128, "columns": columns, "gap_px": 2,
+            "order": "row by row from the top-left; each tile scaled to its channel's own maximum",
+            "channels": names,
+        }),
+    )?;
     written.push(sheet_json);
     Ok(written)
 }

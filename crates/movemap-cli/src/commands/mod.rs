@@ -42,10 +42,7 @@ pub fn save_rgb(
     })?;
     let mut bytes = std::io::Cursor::new(Vec::new());
     buffer.write_to(&mut bytes, format)?;
-    movemap_io::write_atomic(path, |out| {
-        out.write_all(bytes.get_ref())
-            .map_err(|e| movemap_io::FormatError::io(path, e))
-    })?;
+    movemap_io::write_bytes_atomic(path, bytes.get_ref())?;
     Ok(())
 }
 

@@ -150,20 +150,12 @@ pub fn run(args: &Args) -> Result<()> {
         "channels": shapes.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(),
     });
     let json_path = args.out.join("reference.json");
-    movemap_io::write_atomic(&json_path, |out| {
-        let text = serde_json::to_string_pretty(&metadata).unwrap_or_default();
-        out.write_all(text.as_bytes())
-            .and_then(|()| out.write_all(b"\n"))
-            .map_err(|e| movemap_io::FormatError::io(&json_path, e))
-    })?;
+    movemap_io::write_json_atomic(&json_path, &metadata)?;
     let licence = args.ict.join("LICENSE");
     let licence_text =
         std::fs::read(&licence).with_context(|| format!("cannot read {}", licence.display()))?;
     let licence_out = args.out.join("LICENSE");
-    movemap_io::write_atomic(&licence_out, |out| {
-        out.write_all(&licence_text)
-            .map_err(|e| movemap_io::FormatError::io(&licence_out, e))
-    })?;
+    movemap_io::write_bytes_atomic(&licence_out, &licence_text)?;
     let size = std::fs::metadata(&glb_path).map(|m| m.len()).unwrap_or(0);
     eprintln!(
         "wrote {} ({} vertices, {} faces, {} morph targets, {:.2} MB; {} components without an exact f32 delta)",
