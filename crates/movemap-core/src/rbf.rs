@@ -222,7 +222,7 @@ impl RbfTransform {
             DVec2::new(solution[(n + 1, 0)], solution[(n + 1, 1)]),
         );
         let offset = DVec2::new(solution[(n + 2, 0)], solution[(n + 2, 1)]);
-        Ok(RbfTransform {
+        let transform = RbfTransform {
             kernel: kernel_n,
             centres,
             weights,
@@ -230,7 +230,21 @@ impl RbfTransform {
             offset,
             origin,
             scale,
-        })
+        };
+        // The system's residual is not the whole story: with huge weights
+        // (ill-conditioned kernels) evaluating W cancels them in another
+        // order. Without smoothing, W itself must give the anchors back.
+        if smoothing <= 0.0 {
+            let tolerance = 1e-9 * magnitude.max(1000.0);
+            if from
+                .iter()
+                .zip(to)
+                .any(|(p, q)| (transform.apply(*p) - *q).length() > tolerance)
+            {
+                return Err(RbfError::Singular);
+            }
+        }
+        Ok(transform)
     }
 
     /// W(p).
