@@ -442,6 +442,20 @@ fn placed_anchors_follow_the_standard_names_and_match_the_committed_files() {
             "assets/mediapipe/anchors.json",
             100,
         ),
+        (
+            vec![
+                "--mesh",
+                "assets/makehuman/head.obj",
+                "--landmarks",
+                "assets/makehuman/landmarks68.template.json",
+                "--face-groups",
+                "face",
+                "--neck-groups",
+                "head_neck",
+            ],
+            "assets/makehuman/anchors.json",
+            110,
+        ),
     ];
     let standard = movemap_core::anchors::standard_anchor_names();
     for (args, committed, count) in cases {
@@ -467,4 +481,80 @@ fn placed_anchors_follow_the_standard_names_and_match_the_committed_files() {
             );
         }
     }
+}
+
+#[test]
+fn align_onto_makehuman_with_placed_anchors_carries_units() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
+    let steps: Vec<Vec<String>> = vec![
+        vec![
+            "build-maps".into(),
+            "--channels".into(),
+            "shapes".into(),
+            "--size".into(),
+            "256".into(),
+            "-o".into(),
+            p("maps.exr"),
+        ],
+        vec![
+            "render".into(),
+            "--mesh".into(),
+            "assets/makehuman/head.obj".into(),
+            "--size".into(),
+            "256".into(),
+            "-o".into(),
+            p("mh.png"),
+        ],
+        vec![
+            "align".into(),
+            "--maps".into(),
+            p("maps.exr"),
+            "--reference-anchors".into(),
+            "assets/ict/anchors.json".into(),
+            "--target-anchors".into(),
+            "assets/makehuman/anchors.json".into(),
+            "--target-frame".into(),
+            p("mh.png.json"),
+            "-o".into(),
+            p("warped.exr"),
+        ],
+    ];
+    for step in &steps {
+        let args: Vec<&str> = step.iter().map(String::as_str).collect();
+        let out = movemap(&args);
+        assert!(out.status.success(), "{args:?}: {}", text(&out.stderr));
+    }
+    let (reference, _) =
+        movemap_io::maps_exr::read_maps_exr(Path::new(&p("maps.exr"))).expect("maps");
+    let (warped, header) =
+        movemap_io::maps_exr::read_maps_exr(Path::new(&p("warped.exr"))).expect("warped");
+    assert_eq!(warped.frame.unit, movemap_core::LengthUnit::Decimetre);
+    assert_eq!(
+        header.source["anchors_used"].as_array().map(Vec::len),
+        Some(110)
+    );
+    let read =
+        |f: &str| movemap_io::anchors_json::read_anchors(&repo_root().join(f)).expect("anchors");
+    let chin_ref = reference
+        .frame
+        .pixel_from_model_point(read("assets/ict/anchors.json").points["face.01"].as_vec2());
+    let chin_mh = warped
+        .frame
+        .pixel_from_model_point(read("assets/makehuman/anchors.json").points["face.01"].as_vec2());
+    let jaw = reference
+        .channels
+        .iter()
+        .position(|c| c.name == "jawOpen")
+        .expect("jawOpen");
+    // Sample just above the chin point (inside both faces).
+    let up = movemap_core::glam::Vec2::new(0.0, -3.0);
+    let d_ref = reference.sample(jaw, chin_ref + up).expect("chin covered");
+    let d_mh = warped.sample(jaw, chin_mh + up).expect("chin covered");
+    // cm → dm: about a tenth, scaled by the ratio of the two faces (both adult).
+    let ratio = d_mh.y / (d_ref.y / 10.0);
+    assert!(
+        d_ref.y < -1.0 && (0.6..1.4).contains(&ratio),
+        "reference {d_ref} cm, target {d_mh} dm"
+    );
 }
