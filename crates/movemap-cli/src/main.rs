@@ -33,6 +33,10 @@ enum Command {
     Convert(commands::convert::Args),
     /// Render a frontal image of a mesh (shaded or textured) and its frame.
     Render(commands::render::Args),
+    /// Pose a rig by channel intensities or an emotion preset (mesh or frontal PNG).
+    Pose(commands::pose::Args),
+    /// Rig any target mesh: one morph target per channel of the maps (GLB or OBJs).
+    Rig(commands::rig::Args),
     /// Rebuild the bundled ICT-FaceKit reference (assets/ict) from the original OBJ files.
     PackReference(commands::pack_reference::Args),
 }
@@ -47,6 +51,8 @@ fn main() -> ExitCode {
         Command::Convert(args) => commands::convert::run(&args),
         Command::PackReference(args) => commands::pack_reference::run(&args),
         Command::Render(args) => commands::render::run(&args),
+        Command::Rig(args) => commands::rig::run(&args),
+        Command::Pose(args) => commands::pose::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -558,3 +558,164 @@ fn align_onto_makehuman_with_placed_anchors_carries_units() {
         "reference {d_ref} cm, target {d_mh} dm"
     );
 }
+
+#[test]
+fn rig_and_pose_a_target_of_other_topology() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
+    let out = movemap(&["build-maps", "--size", "256", "-o", &p("maps.exr")]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let rig = |extra: &[&str]| {
+        let mut args = vec![
+            "rig",
+            "--maps",
+            p("maps.exr").leak(),
+            "--reference-anchors",
+            "assets/ict/anchors.json",
+            "--target",
+            "assets/makehuman/head.obj",
+            "--target-anchors",
+            "assets/makehuman/anchors.json",
+        ];
+        args.extend_from_slice(extra);
+        movemap(&args)
+    };
+    let out = rig(&[
+        "--channels",
+        "jawOpen,AU12,eyeBlink_L",
+        "-o",
+        p("rig.glb").leak(),
+        "--report",
+        p("report.json").leak(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let mesh = movemap_io::read_mesh(Path::new(&p("rig.glb"))).expect("rig");
+    let head = movemap_io::read_mesh(&repo_root().join("assets/makehuman/head.obj")).expect("head");
+    // The first N vertices are the input's, in order; one morph target per channel.
+    assert_eq!(mesh.vertex_count(), head.vertex_count());
+    assert_eq!(mesh.positions(), head.positions());
+    let names: Vec<&str> = mesh
+        .morph_targets()
+        .iter()
+        .map(|t| t.name.as_str())
+        .collect();
+    assert_eq!(names, ["jawOpen", "AU12", "eyeBlink_L"]);
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(p("report.json")).expect("report")).expect("json");
+    let hidden = report["hidden"].as_u64().expect("hidden") as f64 / head.vertex_count() as f64;
+    assert!((0.2..0.6).contains(&hidden), "hidden share {hidden}");
+    // jawOpen lowers the chin (landmark 8) by centimetres: in dm, ≈ -0.2…-0.4.
+    let template = movemap_io::template_json::anchors_from_template(
+        &head,
+        &std::fs::read(repo_root().join("assets/makehuman/landmarks68.template.json")).expect("t"),
+        Path::new("t"),
+    )
+    .expect("landmarks");
+    let chin = template.points["lm.08"].as_vec2();
+    let nearest = (0..head.vertex_count())
+        .min_by(|&a, &b| {
+            let d = |v: usize| {
+                (head.positions()[v].truncate() - chin).length() - head.positions()[v].z * 0.01
+            };
+            d(a).total_cmp(&d(b))
+        })
+        .expect("vertex");
+    let jaw = mesh.morph_targets()[0].position_deltas[nearest];
+    assert!((-0.5..-0.15).contains(&jaw.y), "chin moves {jaw}");
+    // Posing with a FACS letter writes a mesh moved by exactly weight × delta.
+    let out = movemap(&[
+        "pose",
+        "--rig",
+        &p("rig.glb"),
+        "--weights",
+        "jawOpen=C",
+        "-o",
+        &p("posed.obj"),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let posed = movemap_io::read_mesh(Path::new(&p("posed.obj"))).expect("posed");
+    let moved = posed.positions()[nearest] - head.positions()[nearest];
+    assert!((moved - jaw * 0.6).length() < 1e-5, "{moved} vs {jaw}");
+    let out = movemap(&[
+        "pose",
+        "--rig",
+        &p("rig.glb"),
+        "--weights",
+        "AU12=0.8",
+        "-o",
+        &p("smile.png"),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(Path::new(&p("smile.png")).exists());
+    // An emotion needs channels this three-channel rig lacks: named in the error.
+    let out = movemap(&[
+        "pose",
+        "--rig",
+        &p("rig.glb"),
+        "--emotion",
+        "happiness",
+        "-o",
+        &p("never.obj"),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        text(&out.stderr).contains("\"AU6\""),
+        "{}",
+        text(&out.stderr)
+    );
+    // Bad inputs: a clear error and nothing written.
+    let out = rig(&[
+        "--channels",
+        "jawOpen,noSuchShape",
+        "-o",
+        p("never.glb").leak(),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        text(&out.stderr).contains("no channel \"noSuchShape\""),
+        "{}",
+        text(&out.stderr)
+    );
+    let out = movemap(&[
+        "pose",
+        "--rig",
+        &p("rig.glb"),
+        "--weights",
+        "AU99=1",
+        "-o",
+        &p("never.obj"),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("AU99"), "{}", text(&out.stderr));
+    let out = movemap(&[
+        "pose",
+        "--rig",
+        &p("rig.glb"),
+        "--emotion",
+        "boredom",
+        "-o",
+        &p("never.obj"),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    std::fs::write(p("empty.obj"), "# nothing\n").expect("write");
+    let out = movemap(&[
+        "rig",
+        "--maps",
+        &p("maps.exr"),
+        "--reference-anchors",
+        "assets/ict/anchors.json",
+        "--target",
+        &p("empty.obj"),
+        "--unit",
+        "cm",
+        "--target-anchors",
+        "assets/makehuman/anchors.json",
+        "-o",
+        &p("never.glb"),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("empty"), "{}", text(&out.stderr));
+    for f in ["never.glb", "never.obj"] {
+        assert!(!Path::new(&p(f)).exists(), "{f} written");
+    }
+}

@@ -15,6 +15,7 @@
 mod aabb;
 pub mod anchors;
 pub mod build;
+pub mod expressions;
 pub mod facs;
 mod frame;
 pub mod guides;
@@ -28,6 +29,7 @@ pub mod placement;
 pub mod raster;
 pub mod rbf;
 pub mod render;
+pub mod rig;
 mod similarity;
 mod unit;
 pub mod warp;

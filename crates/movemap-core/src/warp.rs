@@ -25,7 +25,7 @@ pub enum VectorMode {
 /// Grid spacing, in pixels, at which the warp is evaluated exactly.
 pub const WARP_GRID_STEP_PX: u32 = 4;
 
-fn linear(frame: &MapFrame) -> DMat2 {
+pub(crate) fn linear(frame: &MapFrame) -> DMat2 {
     let [a, b] = frame.pixel_from_model;
     DMat2::from_cols(DVec2::new(a[0], b[0]), DVec2::new(a[1], b[1]))
 }
@@ -76,13 +76,13 @@ pub fn warp_field(
 /// Bilinear taps of one target pixel into the reference map: four pixel
 /// indices and weights over covered pixels only, renormalised.
 #[derive(Clone, Copy, Default)]
-struct Taps {
-    index: [u32; 4],
-    weight: [f32; 4],
+pub(crate) struct Taps {
+    pub(crate) index: [u32; 4],
+    pub(crate) weight: [f32; 4],
 }
 
 /// The taps of a reference-pixel position, or `None` when no neighbour is covered.
-fn taps(size_px: [u32; 2], covered: &[bool], p: DVec2) -> Option<Taps> {
+pub(crate) fn taps(size_px: [u32; 2], covered: &[bool], p: DVec2) -> Option<Taps> {
     let (w, h) = (size_px[0] as i64, size_px[1] as i64);
     let (u, v) = (p.x - 0.5, p.y - 0.5);
     if !(u.is_finite() && v.is_finite()) {

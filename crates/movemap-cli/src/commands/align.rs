@@ -37,6 +37,81 @@ pub enum Vectors {
     None,
 }
 
+impl Vectors {
+    /// The core's mode.
+    pub fn mode(self) -> VectorMode {
+        match self {
+            Vectors::Jacobian => VectorMode::Jacobian,
+            Vectors::Similarity => VectorMode::Similarity,
+            Vectors::None => VectorMode::None,
+        }
+    }
+}
+
+/// The backward anchor warp, target pixels → reference pixels, fitted on the
+/// anchor names two files share.
+pub struct AnchorWarp {
+    /// The shared names, in the order fitted.
+    pub names: Vec<String>,
+    /// The radial function used.
+    pub kernel: Kernel,
+    /// W: target pixel → reference pixel.
+    pub transform: RbfTransform,
+    /// Largest distance between W(target anchor) and its reference anchor, px.
+    pub residual_px: f64,
+}
+
+impl AnchorWarp {
+    /// Reads both anchor files and fits the warp between the two frames.
+    pub fn fit(
+        reference_frame: &movemap_core::MapFrame,
+        target_frame: &movemap_core::MapFrame,
+        reference_anchors: &std::path::Path,
+        target_anchors: &std::path::Path,
+        kernel: KernelName,
+        kernel_width: f64,
+        smoothing: f64,
+    ) -> Result<AnchorWarp> {
+        let reference = movemap_io::anchors_json::read_anchors(reference_anchors)?;
+        let target = movemap_io::anchors_json::read_anchors(target_anchors)?;
+        let reference_px = reference
+            .in_pixels(reference_frame)
+            .with_context(|| format!("{}", reference_anchors.display()))?;
+        let target_px = target
+            .in_pixels(target_frame)
+            .with_context(|| format!("{}", target_anchors.display()))?;
+        let pairs = shared_pairs(&reference_px, &target_px).with_context(|| {
+            format!(
+                "{} and {}",
+                reference_anchors.display(),
+                target_anchors.display()
+            )
+        })?;
+        let kernel = match kernel {
+            KernelName::ThinPlate => Kernel::ThinPlate,
+            KernelName::Linear => Kernel::Linear,
+            KernelName::Gaussian => Kernel::Gaussian {
+                sigma: kernel_width,
+            },
+            KernelName::Multiquadric => Kernel::Multiquadric { c: kernel_width },
+            KernelName::InverseMultiquadric => Kernel::InverseMultiquadric { c: kernel_width },
+        };
+        let (r, t) = (&pairs.reference, &pairs.target);
+        let transform = RbfTransform::fit(t, r, kernel, smoothing)?;
+        let residual_px = t
+            .iter()
+            .zip(r)
+            .map(|(a, b)| (transform.apply(*a) - *b).length())
+            .fold(0.0, f64::max);
+        Ok(AnchorWarp {
+            names: pairs.names,
+            kernel,
+            transform,
+            residual_px,
+        })
+    }
+}
+
 /// Arguments of `movemap align`.
 #[derive(clap::Args)]
 pub struct Args {
@@ -83,48 +158,20 @@ pub fn run(args: &Args) -> Result<()> {
     let started = Instant::now();
     let (maps, header) = movemap_io::maps_exr::read_maps_exr(&args.maps)?;
     let target_frame = movemap_io::frame_json::read_frame(&args.target_frame)?;
-    let reference = movemap_io::anchors_json::read_anchors(&args.reference_anchors)?;
-    let target = movemap_io::anchors_json::read_anchors(&args.target_anchors)?;
-    let reference_px = reference
-        .in_pixels(&maps.frame)
-        .with_context(|| format!("{}", args.reference_anchors.display()))?;
-    let target_px = target
-        .in_pixels(&target_frame)
-        .with_context(|| format!("{}", args.target_anchors.display()))?;
-    let pairs = shared_pairs(&reference_px, &target_px).with_context(|| {
-        format!(
-            "{} and {}",
-            args.reference_anchors.display(),
-            args.target_anchors.display()
-        )
-    })?;
-    let kernel = match args.kernel {
-        KernelName::ThinPlate => Kernel::ThinPlate,
-        KernelName::Linear => Kernel::Linear,
-        KernelName::Gaussian => Kernel::Gaussian {
-            sigma: args.kernel_width,
-        },
-        KernelName::Multiquadric => Kernel::Multiquadric {
-            c: args.kernel_width,
-        },
-        KernelName::InverseMultiquadric => Kernel::InverseMultiquadric {
-            c: args.kernel_width,
-        },
-    };
-    let (names, r, t) = (&pairs.names, &pairs.reference, &pairs.target);
-    let reference_from_target = RbfTransform::fit(t, r, kernel, args.smoothing)?;
-    let mode = match args.vectors {
-        Vectors::Jacobian => VectorMode::Jacobian,
-        Vectors::Similarity => VectorMode::Similarity,
-        Vectors::None => VectorMode::None,
-    };
-    let field = warp_field(&maps.frame, target_frame, &reference_from_target, mode);
+    let warp = AnchorWarp::fit(
+        &maps.frame,
+        &target_frame,
+        &args.reference_anchors,
+        &args.target_anchors,
+        args.kernel,
+        args.kernel_width,
+        args.smoothing,
+    )?;
+    let (names, kernel, reference_from_target) = (&warp.names, warp.kernel, &warp.transform);
+    let residual = warp.residual_px;
+    let mode = args.vectors.mode();
+    let field = warp_field(&maps.frame, target_frame, reference_from_target, mode);
     let warped = warp_maps(&maps, &field);
-    let residual = t
-        .iter()
-        .zip(r)
-        .map(|(a, b)| (reference_from_target.apply(*a) - *b).length())
-        .fold(0.0, f64::max);
     let source = json!({
         "generator": concat!("movemap ", env!("CARGO_PKG_VERSION")),
         "reference_maps": args.maps.display().to_string(),

@@ -6,7 +6,9 @@ pub mod build_maps;
 pub mod convert;
 pub mod info;
 pub mod pack_reference;
+pub mod pose;
 pub mod render;
+pub mod rig;
 
 use std::io::Write as _;
 

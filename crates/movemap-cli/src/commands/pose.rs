@@ -1,0 +1,168 @@
+//! `movemap pose`: a rig posed by channel intensities or an emotion preset.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use movemap_core::expressions::{
+    add_channel_weight, emotion, emotion_weights, intensity_of_letter, EMOTIONS,
+};
+use movemap_core::render::{render_frontal, Texture};
+use movemap_core::rig::{Rig, RigChannel};
+use movemap_core::{MapFrame, Mesh};
+
+/// Arguments of `movemap pose`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The rig (from `movemap rig`, or any GLB with morph targets).
+    #[arg(long)]
+    pub rig: PathBuf,
+    /// Intensities per channel, 0..1 or FACS letters A–E: `AU12=0.8,AU6=C,jawOpen=0.3`.
+    #[arg(long, value_delimiter = ',', conflicts_with = "emotion")]
+    pub weights: Option<Vec<String>>,
+    /// An emotion preset: happiness, sadness, surprise, fear, anger, disgust, contempt.
+    #[arg(long)]
+    pub emotion: Option<String>,
+    /// Intensity of the emotion preset.
+    #[arg(long, default_value_t = 1.0)]
+    pub intensity: f32,
+    /// Output: .obj, .ply, .glb (the posed mesh) or .png (a frontal render).
+    #[arg(long, short)]
+    pub out: PathBuf,
+    /// Size of the PNG.
+    #[arg(long, default_value_t = 512)]
+    pub size: u32,
+    /// Render the PNG in this frame (a frame .json or maps .exr) instead of
+    /// the one fitted to the neutral.
+    #[arg(long)]
+    pub frame: Option<PathBuf>,
+    /// Texture for the PNG (where the rig has UVs).
+    #[arg(long)]
+    pub texture: Option<PathBuf>,
+}
+
+/// A rig file as its neutral mesh (no morph targets) and its sparse channels.
+pub fn load_rig(path: &Path) -> Result<(Mesh, Rig)> {
+    let mesh = movemap_io::read_mesh(path)?;
+    if mesh.morph_targets().is_empty() {
+        bail!("{}: no morph targets (not a rig)", path.display());
+    }
+    let channels = mesh
+        .morph_targets()
+        .iter()
+        .map(|t| RigChannel::from_dense(t.name.clone(), &t.position_deltas, 0.0))
+        .collect();
+    let rig = Rig {
+        vertex_count: mesh.vertex_count(),
+        channels,
+    };
+    let mut parts = mesh.into_parts();
+    parts.morph_targets.clear();
+    Ok((Mesh::new(parts)?, rig))
+}
+
+/// Parses `NAME=VALUE` items into per-channel weights of `rig`.
+pub fn parse_weights(rig: &Rig, items: &[String]) -> Result<Vec<f32>> {
+    let names: Vec<String> = rig.channels.iter().map(|c| c.name.clone()).collect();
+    let mut weights = vec![0.0; names.len()];
+    for item in items {
+        let Some((name, value)) = item.split_once('=') else {
+            bail!("--weights: {item:?} is not NAME=VALUE");
+        };
+        let (name, value) = (name.trim(), value.trim());
+        let mut letters = value.chars();
+        let w = match (letters.next(), letters.next()) {
+            (Some(c), None) if c.is_ascii_alphabetic() => intensity_of_letter(c)
+                .with_context(|| format!("--weights: {item:?}: FACS letters are A to E"))?,
+            _ => value
+                .parse::<f32>()
+                .ok()
+                .filter(|w| w.is_finite())
+                .with_context(|| {
+                    format!("--weights: {item:?}: {value:?} is not a number or A–E")
+                })?,
+        };
+        add_channel_weight(&names, name, w, &mut weights)
+            .with_context(|| format!("--weights: {item:?}"))?;
+    }
+    Ok(weights)
+}
+
+/// Runs `movemap pose`.
+pub fn run(args: &Args) -> Result<()> {
+    let (neutral, rig) = load_rig(&args.rig)?;
+    let names: Vec<String> = rig.channels.iter().map(|c| c.name.clone()).collect();
+    let weights = match (&args.weights, &args.emotion) {
+        (Some(items), None) => parse_weights(&rig, items)?,
+        (None, Some(name)) => {
+            let Some(preset) = emotion(name) else {
+                let known: Vec<&str> = EMOTIONS.iter().map(|e| e.name).collect();
+                bail!("--emotion {name:?}: unknown (one of {})", known.join(", "));
+            };
+            emotion_weights(&names, preset, args.intensity)
+                .with_context(|| format!("{}: emotion {}", args.rig.display(), preset.name))?
+        }
+        _ => bail!("give --weights or --emotion"),
+    };
+    let mut posed = Vec::new();
+    rig.pose(neutral.positions(), &weights, &mut posed)?;
+    let is_png = args
+        .out
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if is_png {
+        let frame = match &args.frame {
+            Some(path) => movemap_io::frame_json::read_frame(path)?,
+            None => super::rig::default_frame(&neutral, args.size)?,
+        };
+        let image = render_posed(&neutral, &posed, &frame, args.texture.as_deref())?;
+        super::save_rgb(&args.out, &image)?;
+    } else {
+        let mut mesh = neutral;
+        mesh.positions_mut().copy_from_slice(&posed);
+        movemap_io::write_mesh(&args.out, &mesh, &movemap_io::WriteOptions::default())?;
+    }
+    let active: Vec<String> = names
+        .iter()
+        .zip(&weights)
+        .filter(|(_, w)| **w != 0.0)
+        .map(|(n, w)| format!("{n}={w:.2}"))
+        .collect();
+    eprintln!("wrote {} ({})", args.out.display(), active.join(", "));
+    Ok(())
+}
+
+/// A frontal render of `neutral` moved to `posed`, textured when given.
+pub fn render_posed(
+    neutral: &Mesh,
+    posed: &[movemap_core::glam::Vec3],
+    frame: &MapFrame,
+    texture: Option<&Path>,
+) -> Result<movemap_core::render::RgbImage> {
+    let texture_image = match texture {
+        Some(path) => Some(
+            image::open(path)
+                .with_context(|| format!("cannot read texture {}", path.display()))?
+                .to_rgb8(),
+        ),
+        None => None,
+    };
+    let pixels: Option<Vec<[u8; 3]>> = texture_image
+        .as_ref()
+        .map(|t| t.pixels().map(|p| p.0).collect());
+    let texture = texture_image
+        .as_ref()
+        .zip(pixels.as_deref())
+        .map(|(t, pixels)| Texture {
+            size_px: [t.width(), t.height()],
+            pixels,
+        });
+    let triangles = neutral.triangulate().corners;
+    Ok(render_frontal(
+        neutral,
+        Some(posed),
+        frame,
+        &triangles,
+        texture,
+    ))
+}

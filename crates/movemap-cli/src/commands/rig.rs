@@ -1,0 +1,275 @@
+//! `movemap rig`: a blendshape rig of any target mesh from the reference maps
+//! (paper §4): one morph target per channel.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use movemap_core::rig::{rig_vertices, HiddenFill, RigOptions, VertexSource};
+use movemap_core::{LengthUnit, MapFrame, Mesh, MorphTarget};
+use serde_json::json;
+
+use super::align::{AnchorWarp, KernelName, Vectors};
+
+/// How vertices the frontal map cannot see are filled.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum Hidden {
+    /// They do not move.
+    Zero,
+    /// They copy the nearest sampled vertex (over the mesh), up to the fade distance.
+    Nearest,
+    /// A smooth fill from the sampled vertices that fades to zero (default).
+    Diffuse,
+}
+
+/// Output layout.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum RigFormat {
+    /// One GLB with a morph target per channel (names in `mesh.extras.targetNames`).
+    Glb,
+    /// A folder: `neutral.obj` and one `<channel>.obj` per channel.
+    ObjDir,
+}
+
+/// Arguments of `movemap rig`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Reference movement maps (from `build-maps`).
+    #[arg(long)]
+    pub maps: PathBuf,
+    /// Anchors on the reference.
+    #[arg(long)]
+    pub reference_anchors: PathBuf,
+    /// The target mesh (.obj, .ply, .gltf, .glb).
+    #[arg(long)]
+    pub target: PathBuf,
+    /// Anchors on the target (model space, or image space of --target-frame).
+    #[arg(long)]
+    pub target_anchors: PathBuf,
+    /// The target's frame (`movemap render`'s `.json`); default: the frame
+    /// `movemap render` fits to the mesh at --size.
+    #[arg(long)]
+    pub target_frame: Option<PathBuf>,
+    /// Output: a .glb, or a folder with --format obj-dir.
+    #[arg(long, short)]
+    pub out: PathBuf,
+    /// Output layout.
+    #[arg(long, value_enum, default_value = "glb")]
+    pub format: RigFormat,
+    /// Only these channels (comma-separated names), in this order.
+    #[arg(long, value_delimiter = ',')]
+    pub channels: Option<Vec<String>>,
+    /// How vertices hidden in the frontal view (or outside the map) are filled.
+    #[arg(long, value_enum, default_value = "diffuse")]
+    pub hidden: Hidden,
+    /// Distance over the mesh, in target frame pixels, over which filled values fade to zero.
+    #[arg(long, default_value_t = 24.0)]
+    pub fade_px: f64,
+    /// How displacement vectors are carried into the target.
+    #[arg(long, value_enum, default_value = "jacobian")]
+    pub vectors: Vectors,
+    /// Radial function of the anchor warp.
+    #[arg(long, value_enum, default_value = "thin-plate")]
+    pub kernel: KernelName,
+    /// σ or c of the Gaussian and multiquadric kernels, in target pixels.
+    #[arg(long, default_value_t = 64.0)]
+    pub kernel_width: f64,
+    /// Smoothing λ ≥ 0 of the anchor warp.
+    #[arg(long, default_value_t = 0.0)]
+    pub smoothing: f64,
+    /// Size of the fitted target frame when --target-frame is not given.
+    #[arg(long, default_value_t = 512)]
+    pub size: u32,
+    /// Unit of the target's coordinates when the file does not record one.
+    #[arg(long)]
+    pub unit: Option<LengthUnit>,
+    /// Also write a JSON report (vertex counts, hidden share, timings).
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+}
+
+/// The default target frame: the one `movemap render` fits.
+pub fn default_frame(mesh: &Mesh, size: u32) -> Result<MapFrame> {
+    MapFrame::fit_to_triangles(mesh.positions(), &mesh.triangles(), size, 0.05, mesh.unit())
+        .context("the target has no faces")
+}
+
+/// Runs `movemap rig`.
+pub fn run(args: &Args) -> Result<()> {
+    let started = Instant::now();
+    let (maps, _) = movemap_io::maps_exr::read_maps_exr(&args.maps)?;
+    let mut target = movemap_io::read_mesh_with_unit(&args.target, args.unit)?;
+    if target.vertex_count() == 0 || target.face_count() == 0 {
+        bail!("{}: the mesh is empty", args.target.display());
+    }
+    if target.unit() == LengthUnit::Unknown {
+        bail!(
+            "{}: the unit is not recorded in the file; give it with --unit (mm, cm, dm, m)",
+            args.target.display()
+        );
+    }
+    let target_frame = match &args.target_frame {
+        Some(path) => movemap_io::frame_json::read_frame(path)?,
+        None => default_frame(&target, args.size)?,
+    };
+    if target_frame.unit != target.unit() {
+        bail!(
+            "{}: the frame is in {} but the target in {}",
+            args.target_frame
+                .as_deref()
+                .unwrap_or(Path::new("--target-frame"))
+                .display(),
+            target_frame.unit,
+            target.unit()
+        );
+    }
+    let warp = AnchorWarp::fit(
+        &maps.frame,
+        &target_frame,
+        &args.reference_anchors,
+        &args.target_anchors,
+        args.kernel,
+        args.kernel_width,
+        args.smoothing,
+    )?;
+    let maps = select_channels(maps, args.channels.as_deref(), &args.maps)?;
+    let options = RigOptions {
+        vectors: args.vectors.mode(),
+        hidden: match args.hidden {
+            Hidden::Zero => HiddenFill::Zero,
+            Hidden::Nearest => HiddenFill::Nearest,
+            Hidden::Diffuse => HiddenFill::Diffuse,
+        },
+        fade_px: args.fade_px,
+        ..RigOptions::default()
+    };
+    let read_ms = started.elapsed().as_secs_f64() * 1e3;
+    let rig_started = Instant::now();
+    let triangles = target.triangles();
+    let result = rig_vertices(
+        &maps,
+        &target_frame,
+        &warp.transform,
+        target.positions(),
+        &triangles,
+        &options,
+    );
+    let rig_ms = rig_started.elapsed().as_secs_f64() * 1e3;
+    let [sampled, hidden, uncovered] = result.source_counts();
+    let n = target.vertex_count();
+    // Replace whatever morph targets the input had.
+    let mut parts = target.into_parts();
+    parts.morph_targets.clear();
+    target = Mesh::new(parts)?;
+    for (channel, deltas) in maps.channels.iter().zip(result.deltas) {
+        target.push_morph_target(MorphTarget {
+            name: channel.name.clone(),
+            position_deltas: deltas,
+        })?;
+    }
+    match args.format {
+        RigFormat::Glb => {
+            if movemap_io::MeshFormat::from_path(&args.out)? != movemap_io::MeshFormat::Glb {
+                bail!(
+                    "{}: a rig is written as .glb (or use --format obj-dir)",
+                    args.out.display()
+                );
+            }
+            movemap_io::write_mesh(&args.out, &target, &movemap_io::WriteOptions::default())?;
+        }
+        RigFormat::ObjDir => write_obj_dir(&args.out, &target)?,
+    }
+    let total_ms = started.elapsed().as_secs_f64() * 1e3;
+    let share = |k: usize| 100.0 * k as f64 / n as f64;
+    eprintln!(
+        "wrote {} ({} channels on {} vertices, {}; sampled {:.1} %, hidden {:.1} %, outside the map {:.1} %; {} anchors; rig {:.0} ms, total {:.0} ms)",
+        args.out.display(),
+        maps.channels.len(),
+        n,
+        target.unit(),
+        share(sampled),
+        share(hidden),
+        share(uncovered),
+        warp.names.len(),
+        rig_ms,
+        total_ms
+    );
+    if let Some(path) = &args.report {
+        let report = json!({
+            "generator": concat!("movemap ", env!("CARGO_PKG_VERSION")),
+            "target": args.target.display().to_string(),
+            "vertices": n,
+            "channels": maps.channels.iter().map(|c| c.name.clone()).collect::<Vec<_>>(),
+            "sampled": sampled,
+            "hidden": hidden,
+            "outside_map": uncovered,
+            "anchors_used": warp.names,
+            "max_anchor_residual_px": warp.residual_px,
+            "hidden_fill": format!("{:?}", options.hidden),
+            "time_ms": {"read": read_ms, "rig": rig_ms, "total": total_ms},
+            "vertex_source": result.source.iter().map(|s| match s {
+                VertexSource::Sampled => 0u8,
+                VertexSource::Hidden => 1,
+                VertexSource::Uncovered => 2,
+            }).collect::<Vec<_>>(),
+        });
+        movemap_io::write_json_atomic(path, &report)?;
+    }
+    Ok(())
+}
+
+/// Keeps the named channels, in the order given; an unknown name is an error.
+pub fn select_channels(
+    mut maps: movemap_core::MovementMaps,
+    names: Option<&[String]>,
+    path: &Path,
+) -> Result<movemap_core::MovementMaps> {
+    let Some(names) = names else {
+        return Ok(maps);
+    };
+    let mut picked = Vec::with_capacity(names.len());
+    for name in names {
+        let Some(k) = maps.channels.iter().position(|c| &c.name == name) else {
+            let known: Vec<&str> = maps.channels.iter().map(|c| c.name.as_str()).collect();
+            bail!(
+                "{}: no channel {name:?} (it has {})",
+                path.display(),
+                known.join(", ")
+            );
+        };
+        picked.push(maps.channels[k].clone());
+    }
+    maps.channels = picked;
+    Ok(maps)
+}
+
+fn write_obj_dir(dir: &Path, rig: &Mesh) -> Result<()> {
+    let mut neutral = rig.clone().into_parts();
+    neutral.morph_targets.clear();
+    let neutral = Mesh::new(neutral)?;
+    let options = movemap_io::WriteOptions::default();
+    movemap_io::write_mesh(&dir.join("neutral.obj"), &neutral, &options)?;
+    for target in rig.morph_targets() {
+        let safe: String = target
+            .name
+            .chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || c == '_' || c == '-' {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .collect();
+        let mut shape = neutral.clone();
+        for (p, d) in shape
+            .positions_mut()
+            .iter_mut()
+            .zip(&target.position_deltas)
+        {
+            *p += *d;
+        }
+        movemap_io::write_mesh(&dir.join(format!("{safe}.obj")), &shape, &options)?;
+    }
+    Ok(())
+}

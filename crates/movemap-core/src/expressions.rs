@@ -1,0 +1,207 @@
+//! Expressions from channel intensities (paper §4): per-channel weights,
+//! FACS intensity letters, and the six basic emotions (plus contempt) as AU
+//! prototypes.
+//!
+//! Prototypes are EMFACS as commonly tabulated (Friesen & Ekman, EMFACS-7,
+//! 1983; close variants in Ekman & Friesen's FACS manual, 1978, Table 11-1,
+//! e.g. joy 6+12+25, anger 4+5+7+24): happiness 6+12; sadness 1+4+15; surprise 1+2+5B+26;
+//! fear 1+2+4+5+7+20+26; anger 4+5+7+23; disgust 9+15+16; contempt R12A+R14A.
+//! The ICT reference has no AU23, AU25 or AU26 shape; [`AU_SUBSTITUTES`] says
+//! what stands in for them.
+
+use crate::facs::ICT_AU_CHANNELS;
+
+/// An emotion as AU channels with intensities (0–1).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EmotionPreset {
+    /// Lower-case name.
+    pub name: &'static str,
+    /// Channel (AU or shape) and intensity.
+    pub weights: &'static [(&'static str, f32)],
+    /// The FACS formula.
+    pub formula: &'static str,
+}
+
+/// FACS intensity letters A (trace) to E (maximum) as fractions of the full
+/// movement, on the 0–5 scale OpenFace uses: A = 1/5 … E = 5/5.
+pub fn intensity_of_letter(letter: char) -> Option<f32> {
+    match letter.to_ascii_uppercase() {
+        'A' => Some(0.2),
+        'B' => Some(0.4),
+        'C' => Some(0.6),
+        'D' => Some(0.8),
+        'E' => Some(1.0),
+        _ => None,
+    }
+}
+
+/// AUs without an ICT shape and what stands in for them: (missing AU, stand-in
+/// channel, weight). AU26 (jaw drop) is a relaxed AU27 (mouth stretch, ICT's
+/// `jawOpen`); AU25 (lips part) a slight jaw opening; AU23 (lip tightener) is
+/// closest to AU24 (lip presser).
+pub const AU_SUBSTITUTES: [(&str, &str, f32); 3] = [
+    ("AU26", "AU27", 0.5),
+    ("AU25", "AU27", 0.15),
+    ("AU23", "AU24", 0.7),
+];
+
+/// The presets (default intensity 1, letters as [`intensity_of_letter`]).
+pub const EMOTIONS: [EmotionPreset; 7] = [
+    EmotionPreset {
+        name: "happiness",
+        weights: &[("AU6", 1.0), ("AU12", 1.0)],
+        formula: "6+12",
+    },
+    EmotionPreset {
+        name: "sadness",
+        weights: &[("AU1", 1.0), ("AU4", 1.0), ("AU15", 1.0)],
+        formula: "1+4+15",
+    },
+    EmotionPreset {
+        name: "surprise",
+        weights: &[("AU1", 1.0), ("AU2", 1.0), ("AU5", 0.4), ("AU26", 1.0)],
+        formula: "1+2+5B+26",
+    },
+    EmotionPreset {
+        name: "fear",
+        weights: &[
+            ("AU1", 1.0),
+            ("AU2", 1.0),
+            ("AU4", 1.0),
+            ("AU5", 1.0),
+            ("AU7", 1.0),
+            ("AU20", 1.0),
+            ("AU26", 1.0),
+        ],
+        formula: "1+2+4+5+7+20+26",
+    },
+    EmotionPreset {
+        name: "anger",
+        weights: &[("AU4", 1.0), ("AU5", 1.0), ("AU7", 1.0), ("AU23", 1.0)],
+        formula: "4+5+7+23",
+    },
+    EmotionPreset {
+        name: "disgust",
+        weights: &[("AU9", 1.0), ("AU15", 1.0), ("AU16", 1.0)],
+        formula: "9+15+16",
+    },
+    EmotionPreset {
+        name: "contempt",
+        weights: &[("mouthSmile_R", 0.2), ("mouthDimple_R", 0.2)],
+        formula: "R12A+R14A",
+    },
+];
+
+/// The preset called `name` (case-insensitive).
+pub fn emotion(name: &str) -> Option<&'static EmotionPreset> {
+    EMOTIONS.iter().find(|e| e.name.eq_ignore_ascii_case(name))
+}
+
+/// A requested channel no rig channel can serve.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+#[error("no channel {name:?} in the rig, and no shapes or stand-in for it")]
+pub struct UnknownChannel {
+    /// The name asked for.
+    pub name: String,
+}
+
+/// Adds `weight` of channel `name` to `weights` (one per `channels`): the
+/// channel itself when the rig has it; else an AU channel through its ICT
+/// shapes ([`ICT_AU_CHANNELS`]) or its stand-in ([`AU_SUBSTITUTES`]).
+pub fn add_channel_weight(
+    channels: &[String],
+    name: &str,
+    weight: f32,
+    weights: &mut [f32],
+) -> Result<(), UnknownChannel> {
+    if let Some(k) = channels.iter().position(|c| c == name) {
+        weights[k] += weight;
+        return Ok(());
+    }
+    if let Some(au) = ICT_AU_CHANNELS.iter().find(|c| c.name == name) {
+        let found: Option<Vec<usize>> = au
+            .shapes
+            .iter()
+            .map(|s| channels.iter().position(|c| c == s))
+            .collect();
+        if let Some(found) = found {
+            for k in found {
+                weights[k] += weight;
+            }
+            return Ok(());
+        }
+    }
+    if let Some((_, stand_in, w)) = AU_SUBSTITUTES.iter().find(|(au, _, _)| *au == name) {
+        return add_channel_weight(channels, stand_in, weight * w, weights);
+    }
+    Err(UnknownChannel { name: name.into() })
+}
+
+/// Per-channel weights of an emotion at `intensity`.
+pub fn emotion_weights(
+    channels: &[String],
+    preset: &EmotionPreset,
+    intensity: f32,
+) -> Result<Vec<f32>, UnknownChannel> {
+    let mut weights = vec![0.0; channels.len()];
+    for (name, w) in preset.weights {
+        add_channel_weight(channels, name, w * intensity, &mut weights)?;
+    }
+    Ok(weights)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shapes_only() -> Vec<String> {
+        let mut names: Vec<String> = ICT_AU_CHANNELS
+            .iter()
+            .flat_map(|c| c.shapes.iter().map(|s| s.to_string()))
+            .collect();
+        names.sort();
+        names.dedup();
+        names
+    }
+
+    #[test]
+    fn every_preset_resolves_on_shapes_and_on_au_channels() {
+        let shapes = shapes_only();
+        let mut both = shapes.clone();
+        both.extend(ICT_AU_CHANNELS.iter().map(|c| c.name.to_string()));
+        for preset in &EMOTIONS {
+            for channels in [&shapes, &both] {
+                let w = emotion_weights(channels, preset, 0.8).expect(preset.name);
+                assert!(w.iter().any(|&x| x > 0.0), "{}", preset.name);
+                assert!(w.iter().all(|&x| (0.0..=1.6).contains(&x)));
+            }
+        }
+        // Happiness on shapes: both smiles and both cheek squints at 0.8.
+        let w = emotion_weights(&shapes, emotion("Happiness").expect("preset"), 0.8).expect("w");
+        for s in [
+            "mouthSmile_L",
+            "mouthSmile_R",
+            "cheekSquint_L",
+            "cheekSquint_R",
+        ] {
+            let k = shapes.iter().position(|c| c == s).expect(s);
+            assert!((w[k] - 0.8).abs() < 1e-6, "{s}");
+        }
+        assert_eq!(w.iter().filter(|&&x| x > 0.0).count(), 4);
+        // Surprise's AU26 stands in as half a jaw opening.
+        let w = emotion_weights(&both, emotion("surprise").expect("preset"), 1.0).expect("w");
+        let k = both.iter().position(|c| c == "AU27").expect("AU27");
+        assert!((w[k] - 0.5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn letters_and_unknown_names() {
+        assert_eq!(intensity_of_letter('b'), Some(0.4));
+        assert_eq!(intensity_of_letter('E'), Some(1.0));
+        assert_eq!(intensity_of_letter('F'), None);
+        let mut w = vec![0.0; 1];
+        assert!(add_channel_weight(&["jawOpen".into()], "AU99", 1.0, &mut w).is_err());
+        add_channel_weight(&["jawOpen".into()], "AU27", 0.5, &mut w).expect("AU27 via jawOpen");
+        assert_eq!(w, vec![0.5]);
+    }
+}
