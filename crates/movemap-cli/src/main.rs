@@ -22,9 +22,13 @@ struct Cli {
 enum Command {
     /// Warp movement maps onto a target by the RBF transform of the anchors, with a blend check.
     Align(commands::align::Args),
+    /// Animate a rig from OpenFace or Py-Feat AU intensities (a glTF animation of morph weights).
+    Animate(commands::animate::Args),
     /// Anchors: from templates, and the placement rule's guides.
     #[command(subcommand)]
     Anchors(commands::anchors::Command),
+    /// The whole pipeline on the bundled data: maps, anchors, rigs of two targets, emotions, summary.
+    Demo(commands::demo::Args),
     /// Build geometry movement maps (OpenEXR) from a neutral face and its expressions.
     BuildMaps(commands::build_maps::Args),
     /// Print what a mesh file holds: vertices, faces, groups, bounding box, unit, morph targets.
@@ -41,20 +45,32 @@ enum Command {
     PackReference(commands::pack_reference::Args),
 }
 
-fn main() -> ExitCode {
-    let cli = Cli::parse();
-    let result = match cli.command {
+fn run(command: Command) -> anyhow::Result<()> {
+    match command {
         Command::Align(args) => commands::align::run(&args),
         Command::Anchors(command) => commands::anchors::run(&command),
+        Command::Animate(args) => commands::animate::run(&args),
         Command::BuildMaps(args) => commands::build_maps::run(&args),
+        Command::Demo(args) => commands::demo::run(&args),
         Command::Info(args) => commands::info::run(&args),
         Command::Convert(args) => commands::convert::run(&args),
         Command::PackReference(args) => commands::pack_reference::run(&args),
         Command::Render(args) => commands::render::run(&args),
         Command::Rig(args) => commands::rig::run(&args),
         Command::Pose(args) => commands::pose::run(&args),
-    };
-    match result {
+    }
+}
+
+/// Runs one command given as its words (`["rig", "--maps", …]`), in process.
+pub(crate) fn run_words<S: AsRef<str>>(words: &[S]) -> anyhow::Result<()> {
+    let all = std::iter::once("movemap").chain(words.iter().map(AsRef::as_ref));
+    let cli = Cli::try_parse_from(all)?;
+    run(cli.command)
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
             eprintln!("error: {error:#}");

@@ -719,3 +719,209 @@ fn rig_and_pose_a_target_of_other_topology() {
         assert!(!Path::new(&p(f)).exists(), "{f} written");
     }
 }
+
+/// Runs `tool args…`; `None` when the tool is missing (an error under CI).
+fn optional_tool(tool: &str, args: &[&str], what: &str) -> Option<Output> {
+    match Command::new(tool)
+        .args(args)
+        .current_dir(repo_root())
+        .output()
+    {
+        Ok(out) if out.status.success() => Some(out),
+        Ok(out)
+            if std::env::var("CI").is_ok_and(|v| v == "true") || out.status.code() != Some(1) =>
+        {
+            panic!("{what}: {}{}", text(&out.stdout), text(&out.stderr))
+        }
+        result => {
+            if std::env::var("CI").is_ok_and(|v| v == "true") {
+                panic!("{what} is required under CI: {result:?}");
+            }
+            eprintln!("skipping {what}: {result:?}");
+            None
+        }
+    }
+}
+
+#[test]
+fn animate_a_rig_from_openface_and_pyfeat() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
+    for args in [
+        vec![
+            "build-maps",
+            "--channels",
+            "shapes",
+            "--size",
+            "256",
+            "-o",
+            p("maps.exr").leak(),
+        ],
+        vec![
+            "rig",
+            "--maps",
+            p("maps.exr").leak(),
+            "--reference-anchors",
+            "assets/ict/anchors.json",
+            "--target",
+            "assets/mediapipe/canonical_face_model.obj",
+            "--unit",
+            "cm",
+            "--target-anchors",
+            "assets/mediapipe/anchors.json",
+            "-o",
+            p("rig.glb").leak(),
+        ],
+        vec![
+            "animate",
+            "--rig",
+            p("rig.glb").leak(),
+            "--openface",
+            "assets/openface/OpenFace_Test.csv",
+            "-o",
+            p("anim.glb").leak(),
+        ],
+        vec![
+            "animate",
+            "--rig",
+            p("rig.glb").leak(),
+            "--csv",
+            "assets/openface/Feat_Test.csv",
+            "-o",
+            p("feat.glb").leak(),
+        ],
+    ] {
+        let out = movemap(&args);
+        assert!(out.status.success(), "{args:?}: {}", text(&out.stderr));
+    }
+    // An OpenFace 2.x file (714 columns, `,` separators) with a lost frame in the middle.
+    let columns: Vec<&'static str> =
+        std::fs::read_to_string(repo_root().join("assets/openface/openface2_csv_columns.txt"))
+            .expect("columns")
+            .leak()
+            .lines()
+            .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+            .collect();
+    assert_eq!(columns.len(), 714);
+    let mut csv = columns.join(",") + "\n";
+    for (frame, (success, au12)) in [(1, 1.0), (1, 2.5), (0, 5.0), (1, 4.0)]
+        .into_iter()
+        .enumerate()
+    {
+        let row: Vec<String> = columns
+            .iter()
+            .map(|c| match *c {
+                "frame" => (frame + 1).to_string(),
+                "timestamp" => format!("{}", frame as f64 * 0.04),
+                "confidence" => "0.98".into(),
+                "success" => success.to_string(),
+                "AU12_r" => au12.to_string(),
+                _ => "0".into(),
+            })
+            .collect();
+        csv += &(row.join(",") + "\n");
+    }
+    std::fs::write(p("of2.csv"), csv).expect("write");
+    let out = movemap(&[
+        "animate",
+        "--rig",
+        &p("rig.glb"),
+        "--openface",
+        &p("of2.csv"),
+        "-o",
+        &p("of2.glb"),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("1 frames held"),
+        "{}",
+        text(&out.stderr)
+    );
+    // Bad inputs: clear errors, nothing written.
+    std::fs::write(p("noau.csv"), "frame, timestamp, confidence\n1, 0, 0.9\n").expect("write");
+    let out = movemap(&[
+        "animate",
+        "--rig",
+        &p("rig.glb"),
+        "--openface",
+        &p("noau.csv"),
+        "-o",
+        &p("never.glb"),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        text(&out.stderr).contains("no AU intensity columns"),
+        "{}",
+        text(&out.stderr)
+    );
+    assert!(!Path::new(&p("never.glb")).exists());
+
+    // Khronos validator: zero errors on the rig and both animations.
+    let validator = repo_root().join("tools/gltf-validator/validate.mjs");
+    if let Some(out) = optional_tool(
+        "node",
+        &[
+            validator.to_str().expect("utf8"),
+            &p("rig.glb"),
+            &p("anim.glb"),
+            &p("feat.glb"),
+            &p("of2.glb"),
+        ],
+        "the Khronos glTF validator",
+    ) {
+        let report = text(&out.stdout);
+        assert_eq!(report.matches("\"numErrors\":0,").count(), 4, "{report}");
+    }
+    // An independent reader (pygltflib) gets the targets and the animation back.
+    let Some(out) = optional_tool(
+        "python3",
+        &["scripts/read_gltf.py", &p("of2.glb")],
+        "pygltflib",
+    ) else {
+        return;
+    };
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    assert_eq!(doc["targets"], 57);
+    assert_eq!(doc["target_names"].as_array().map(Vec::len), Some(57));
+    let animation = &doc["animations"][0];
+    assert_eq!(animation["path"], "weights");
+    let times: Vec<f64> = animation["times"]
+        .as_array()
+        .expect("times")
+        .iter()
+        .filter_map(|t| t.as_f64())
+        .collect();
+    assert_eq!(times.len(), 4);
+    for (k, t) in times.iter().enumerate() {
+        assert!((t - k as f64 * 0.04).abs() < 1e-6, "{times:?}");
+    }
+    let names: Vec<&str> = doc["target_names"]
+        .as_array()
+        .expect("names")
+        .iter()
+        .filter_map(|n| n.as_str())
+        .collect();
+    let smile = names
+        .iter()
+        .position(|n| *n == "mouthSmile_L")
+        .expect("mouthSmile_L");
+    let weights: Vec<f64> = (0..4)
+        .map(|k| animation["weights"][k][smile].as_f64().expect("w"))
+        .collect();
+    // AU12_r / 5, the lost frame (5.0) held at the previous one (2.5).
+    let expected = [0.2, 0.5, 0.5, 0.8];
+    for (w, e) in weights.iter().zip(expected) {
+        assert!((w - e).abs() < 1e-6, "{weights:?}");
+    }
+    let out = optional_tool(
+        "python3",
+        &["scripts/read_gltf.py", &p("anim.glb")],
+        "pygltflib",
+    )
+    .expect("ran once");
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    assert_eq!(
+        doc["animations"][0]["times"].as_array().map(Vec::len),
+        Some(100)
+    );
+}

@@ -1146,7 +1146,12 @@ fn bounds<const N: usize>(values: impl Iterator<Item = [f32; N]>) -> (Vec<f32>, 
 }
 
 /// The JSON document and BIN chunk of a mesh.
-fn build_document(mesh: &Mesh, name: &str, path: &Path) -> FormatResult<(Value, Vec<u8>)> {
+fn build_document(
+    mesh: &Mesh,
+    name: &str,
+    animation: Option<&MorphAnimation>,
+    path: &Path,
+) -> FormatResult<(Value, Vec<u8>)> {
     if mesh.face_count() == 0 {
         return Err(FormatError::item(
             path,
@@ -1238,7 +1243,11 @@ fn build_document(mesh: &Mesh, name: &str, path: &Path) -> FormatResult<(Value, 
         gltf_mesh["weights"] = json!(vec![0.0f32; targets.len()]);
     }
     gltf_mesh["primitives"] = json!([primitive]);
-    let document = json!({
+    let animations = match animation {
+        Some(animation) => vec![animation_json(animation, targets.len(), &mut bin, path)?],
+        None => Vec::new(),
+    };
+    let mut document = json!({
         "asset": {"version": "2.0", "generator": concat!("movemap ", env!("CARGO_PKG_VERSION"))},
         "scene": 0,
         "scenes": [{"nodes": [0]}],
@@ -1248,13 +1257,118 @@ fn build_document(mesh: &Mesh, name: &str, path: &Path) -> FormatResult<(Value, 
         "bufferViews": bin.views,
         "buffers": [{"byteLength": bin.bin.len()}],
     });
+    if !animations.is_empty() {
+        document["animations"] = json!(animations);
+    }
     Ok((document, bin.bin))
+}
+
+/// Morph-target weights over time: one glTF animation of the mesh node's
+/// `weights`, linear between keys.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MorphAnimation {
+    /// Animation name.
+    pub name: String,
+    /// Key times in seconds, strictly increasing, from 0 or later.
+    pub times_s: Vec<f32>,
+    /// Per key, one weight per morph target.
+    pub weights: Vec<Vec<f32>>,
+}
+
+fn animation_json(
+    animation: &MorphAnimation,
+    target_count: usize,
+    bin: &mut BinBuilder,
+    path: &Path,
+) -> FormatResult<Value> {
+    let item = "animations[0]";
+    if target_count == 0 {
+        return Err(FormatError::item(
+            path,
+            item,
+            "the mesh has no morph targets to animate",
+        ));
+    }
+    if animation.times_s.is_empty() || animation.times_s.len() != animation.weights.len() {
+        return Err(FormatError::item(
+            path,
+            item,
+            format!(
+                "{} key times for {} weight rows",
+                animation.times_s.len(),
+                animation.weights.len()
+            ),
+        ));
+    }
+    if animation.times_s[0] < 0.0
+        || !animation.times_s.iter().all(|t| t.is_finite())
+        || animation.times_s.windows(2).any(|w| w[1] <= w[0])
+    {
+        return Err(FormatError::item(
+            path,
+            item,
+            "key times must be finite, ≥ 0 and strictly increasing",
+        ));
+    }
+    if let Some(k) = animation
+        .weights
+        .iter()
+        .position(|w| w.len() != target_count)
+    {
+        return Err(FormatError::item(
+            path,
+            item,
+            format!(
+                "key {k} has {} weights for {target_count} morph targets",
+                animation.weights[k].len()
+            ),
+        ));
+    }
+    let times: Vec<[f32; 1]> = animation.times_s.iter().map(|t| [*t]).collect();
+    let input = {
+        let bytes: Vec<u8> = times.iter().flat_map(|t| t[0].to_le_bytes()).collect();
+        let view = bin.view(&bytes, None);
+        let (lo, hi) = (times[0][0], times[times.len() - 1][0]);
+        bin.accessor(json!({
+            "bufferView": view, "componentType": FLOAT, "count": times.len(), "type": "SCALAR",
+            "min": [lo], "max": [hi],
+        }))
+    };
+    let output = {
+        let bytes: Vec<u8> = animation
+            .weights
+            .iter()
+            .flatten()
+            .flat_map(|w| w.to_le_bytes())
+            .collect();
+        let view = bin.view(&bytes, None);
+        bin.accessor(json!({
+            "bufferView": view, "componentType": FLOAT,
+            "count": animation.weights.len() * target_count, "type": "SCALAR",
+        }))
+    };
+    Ok(json!({
+        "name": animation.name,
+        "samplers": [{"input": input, "output": output, "interpolation": "LINEAR"}],
+        "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}],
+    }))
 }
 
 /// Writes `mesh` (base shape and morph targets) as a binary glTF (GLB).
 /// `name` names the glTF mesh and node.
 pub fn write_glb(mesh: &Mesh, name: &str, out: &mut dyn Write, path: &Path) -> FormatResult<()> {
-    let (document, mut bin) = build_document(mesh, name, path)?;
+    write_glb_animated(mesh, name, None, out, path)
+}
+
+/// [`write_glb`] with, optionally, an animation of the morph-target weights.
+pub fn write_glb_animated(
+    mesh: &Mesh,
+    name: &str,
+    animation: Option<&MorphAnimation>,
+    out: &mut dyn Write,
+    path: &Path,
+) -> FormatResult<()> {
+    let (document, mut bin) = build_document(mesh, name, animation, path)?;
     let mut json_bytes = serde_json::to_vec(&document)
         .map_err(|e| FormatError::item(path, "document", e.to_string()))?;
     while json_bytes.len() % 4 != 0 {
@@ -1287,7 +1401,7 @@ pub fn write_gltf_embedded(
     path: &Path,
 ) -> FormatResult<()> {
     use base64::Engine as _;
-    let (mut document, bin) = build_document(mesh, name, path)?;
+    let (mut document, bin) = build_document(mesh, name, None, path)?;
     document["buffers"][0]["uri"] = json!(format!(
         "data:application/octet-stream;base64,{}",
         base64::engine::general_purpose::STANDARD.encode(&bin)

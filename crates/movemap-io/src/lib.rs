@@ -10,6 +10,7 @@
 
 pub mod anchors_json;
 mod atomic;
+pub mod au_csv;
 mod error;
 pub mod frame_json;
 pub mod gltf;

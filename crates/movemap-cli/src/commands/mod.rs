@@ -2,8 +2,10 @@
 
 pub mod align;
 pub mod anchors;
+pub mod animate;
 pub mod build_maps;
 pub mod convert;
+pub mod demo;
 pub mod info;
 pub mod pack_reference;
 pub mod pose;
