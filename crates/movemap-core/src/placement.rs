@@ -275,6 +275,56 @@ pub fn place_anchors(
     Ok(out)
 }
 
+/// The hole-filled frontal silhouette of `triangles` as a test on model
+/// points (x, y): true inside the outline, eye and mouth openings included.
+/// Rasterised at 1024² over the triangles' bounds; `None` without triangles.
+pub fn filled_silhouette(
+    positions: &[glam::Vec3],
+    triangles: &[[u32; 3]],
+    unit: crate::LengthUnit,
+) -> Option<impl Fn(DVec2) -> bool> {
+    const N: usize = 1024;
+    let frame = crate::MapFrame::fit_to_triangles(positions, triangles, N as u32, 0.05, unit)?;
+    let raster = crate::raster::rasterize(
+        &crate::maps::project(&frame, positions),
+        triangles,
+        frame.size_px,
+    );
+    // The outline: everything the background cannot reach from the border.
+    let mut outside = vec![false; N * N];
+    let mut stack: Vec<usize> = (0..N)
+        .flat_map(|k| [k, (N - 1) * N + k, k * N, k * N + N - 1])
+        .collect();
+    while let Some(at) = stack.pop() {
+        if outside[at] || raster.is_covered(at) {
+            continue;
+        }
+        outside[at] = true;
+        let (i, j) = (at % N, at / N);
+        if i > 0 {
+            stack.push(at - 1);
+        }
+        if i + 1 < N {
+            stack.push(at + 1);
+        }
+        if j > 0 {
+            stack.push(at - N);
+        }
+        if j + 1 < N {
+            stack.push(at + N);
+        }
+    }
+    Some(move |p: DVec2| {
+        let q = frame.pixel_from_model_point(p.as_vec2());
+        let (i, j) = (q.x.floor(), q.y.floor());
+        i >= 0.0
+            && j >= 0.0
+            && i < N as f32
+            && j < N as f32
+            && !outside[(j as usize) * N + i as usize]
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -270,6 +270,15 @@ impl RbfTransform {
         j * (1.0 / self.scale)
     }
 
+    /// The same transform without its radial terms: only `M p + b`.
+    pub fn affine_only(&self) -> RbfTransform {
+        RbfTransform {
+            centres: Vec::new(),
+            weights: Vec::new(),
+            ..self.clone()
+        }
+    }
+
     /// The affine part as a map of the original coordinates: `(M, b)` with
     /// W_affine(p) = M p + b.
     pub fn affine_part(&self) -> (DMat2, DVec2) {

@@ -44,19 +44,29 @@ pub enum HiddenFill {
 
 /// Where a target vertex's displacement came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
 pub enum VertexSource {
     /// Sampled from the maps.
-    Sampled,
+    Sampled = 0,
     /// Behind another surface of the target in its frontal view; filled.
     Hidden,
     /// Visible, but warped outside the reference's coverage; filled.
     Uncovered,
+    /// Visible, but warped onto a line where two surfaces of the reference
+    /// meet in its frontal view (closed lips, eyelids), where the map cannot
+    /// tell which side the vertex belongs to; filled from its own side over
+    /// the mesh.
+    OnLine,
 }
 
 /// Settings of [`rig_vertices`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RigOptions {
-    /// How vectors are carried into the target.
+    /// How vectors are carried into the target. Default: by the warp's
+    /// overall scale (and the change of units), which measured closer to
+    /// the truth than the local Jacobian on another person
+    /// (docs/rig-accuracy.md): a face's movements do not stretch with every
+    /// local difference of shape.
     pub vectors: VectorMode,
     /// How vertices without a sample are filled.
     pub hidden: HiddenFill,
@@ -68,16 +78,40 @@ pub struct RigOptions {
     pub depth_tolerance_px: f64,
     /// Smoothing sweeps of the diffuse fill after its initial guess.
     pub diffuse_sweeps: usize,
+    /// Map pixels whose depth differs from the vertex's (registered) depth
+    /// by more than this many reference pixels are not sampled (0: off):
+    /// they show another surface, e.g. the inside of the head through an
+    /// eye opening.
+    pub occlusion_px: f64,
+    /// Lines where the maps jump between neighbouring pixels (two surfaces
+    /// meeting in the frontal view: closed lips, eyelids) are widened by
+    /// this many reference pixels; a vertex whose taps touch one steps off
+    /// it to its own side (0: off).
+    pub line_guard_px: u32,
+    /// A jump between neighbouring pixels larger than this fraction of a
+    /// channel's largest displacement marks a line.
+    pub line_jump: f32,
+    /// A vertex on a line whose normal, seen from the front, has at least
+    /// this length steps off the line to its own side, up to
+    /// `line_escape_px` target pixels; other vertices on lines are filled.
+    pub line_side_min: f64,
+    /// See `line_side_min`.
+    pub line_escape_px: u32,
 }
 
 impl Default for RigOptions {
     fn default() -> Self {
         RigOptions {
-            vectors: VectorMode::Jacobian,
+            vectors: VectorMode::Similarity,
             hidden: HiddenFill::Diffuse,
             fade_px: 24.0,
             depth_tolerance_px: 2.0,
             diffuse_sweeps: 12,
+            occlusion_px: 8.0,
+            line_guard_px: 1,
+            line_jump: 0.6,
+            line_side_min: 0.2,
+            line_escape_px: 6,
         }
     }
 }
@@ -218,15 +252,11 @@ pub struct RigResult {
 }
 
 impl RigResult {
-    /// Counts of sampled, hidden and uncovered vertices.
-    pub fn source_counts(&self) -> [usize; 3] {
-        let mut counts = [0; 3];
+    /// Counts of sampled, hidden, uncovered and on-line vertices.
+    pub fn source_counts(&self) -> [usize; 4] {
+        let mut counts = [0; 4];
         for s in &self.source {
-            counts[match s {
-                VertexSource::Sampled => 0,
-                VertexSource::Hidden => 1,
-                VertexSource::Uncovered => 2,
-            }] += 1;
+            counts[*s as usize] += 1;
         }
         counts
     }
@@ -460,6 +490,160 @@ fn fill(
     });
 }
 
+/// Reference pixels on or within `guard_px` of a line where some channel
+/// jumps between neighbouring covered pixels by more than `jump` of its
+/// largest displacement.
+pub fn line_pixels(maps: &MovementMaps, guard_px: u32, jump: f32) -> Vec<bool> {
+    let [w, h] = maps.frame.size_px.map(|v| v as usize);
+    let global = (0..maps.channels.len())
+        .map(|c| maps.max_length(c))
+        .fold(0.0, f32::max);
+    let scales: Vec<f32> = (0..maps.channels.len())
+        .map(|c| maps.max_length(c).max(global * 0.05).max(f32::MIN_POSITIVE))
+        .collect();
+    let mut line: Vec<bool> =
+        (0..w * h)
+            .into_par_iter()
+            .map(|p| {
+                if !maps.covered[p] {
+                    return false;
+                }
+                let (i, j) = (p % w, p / w);
+                let neighbours = [
+                    (i + 1 < w).then(|| p + 1),
+                    (j + 1 < h).then(|| p + w),
+                    (i > 0).then(|| p - 1),
+                    (j > 0).then(|| p - w),
+                ];
+                neighbours.into_iter().flatten().any(|q| {
+                    maps.covered[q]
+                        && maps.channels.iter().zip(&scales).any(|(c, s)| {
+                            (c.displacement[p] - c.displacement[q]).length() > jump * s
+                        })
+                })
+            })
+            .collect();
+    for _ in 0..guard_px {
+        let grown: Vec<bool> = (0..w * h)
+            .into_par_iter()
+            .map(|p| {
+                let (i, j) = (p % w, p / w);
+                line[p]
+                    || (i > 0 && line[p - 1])
+                    || (i + 1 < w && line[p + 1])
+                    || (j > 0 && line[p - w])
+                    || (j + 1 < h && line[p + w])
+            })
+            .collect();
+        line = grown;
+    }
+    line
+}
+
+/// Cell size, in target pixels, of the depth registration in [`keep_consistent_taps`].
+const DEPTH_CELL_PX: f64 = 16.0;
+
+/// Keeps, of each vertex's four bilinear taps, those whose reference depth
+/// agrees with the vertex's own: where the map's pixels hold another surface
+/// (the inside of the head seen through an eye opening, a fold), that
+/// surface's movement is not mixed in. Target depths are put into the
+/// reference's depth by the vector map's scale and a local offset, the
+/// median of (reference depth − target depth) over the sampled vertices of
+/// the surrounding 3×3 cells of 16 px; taps more than `tolerance_px`
+/// reference pixels (as a depth) away are dropped, and a vertex left without
+/// taps is hidden.
+fn keep_consistent_taps(
+    per_vertex: &mut [Result<(Taps, DMat2), VertexSource>],
+    maps: &MovementMaps,
+    target_frame: &MapFrame,
+    positions: &[Vec3],
+    tolerance_px: f64,
+) {
+    let [tw, th] = target_frame.size_px;
+    let (cols, rows) = (
+        (tw as f64 / DEPTH_CELL_PX).ceil() as usize,
+        (th as f64 / DEPTH_CELL_PX).ceil() as usize,
+    );
+    let cell_of = |q: &Vec3| -> Option<usize> {
+        let p = target_frame.pixel_from_model_point(q.truncate()).as_dvec2();
+        let (i, j) = ((p.x / DEPTH_CELL_PX).floor(), (p.y / DEPTH_CELL_PX).floor());
+        (i >= 0.0 && j >= 0.0 && (i as usize) < cols && (j as usize) < rows)
+            .then(|| j as usize * cols + i as usize)
+    };
+    // Per sampled vertex: reference depth minus its own depth in reference units.
+    let offsets: Vec<Option<(usize, f32)>> = per_vertex
+        .par_iter()
+        .zip(positions)
+        .map(|(r, q)| {
+            let (taps, map) = r.as_ref().ok()?;
+            let depth: f32 = (0..4)
+                .map(|k| maps.depth[taps.index[k] as usize] * taps.weight[k])
+                .sum();
+            let scale = map.determinant().abs().sqrt();
+            if scale <= 0.0 {
+                return None;
+            }
+            Some((cell_of(q)?, depth - (q.z as f64 / scale) as f32))
+        })
+        .collect();
+    let mut cells: Vec<Vec<f32>> = vec![Vec::new(); cols * rows];
+    for (cell, offset) in offsets.iter().flatten() {
+        cells[*cell].push(*offset);
+    }
+    let median = |values: &mut Vec<f32>| -> Option<f32> {
+        if values.is_empty() {
+            return None;
+        }
+        let mid = values.len() / 2;
+        values.select_nth_unstable_by(mid, f32::total_cmp);
+        Some(values[mid])
+    };
+    let local: Vec<Option<f32>> = (0..cols * rows)
+        .into_par_iter()
+        .map(|c| {
+            let (i, j) = ((c % cols) as i64, (c / cols) as i64);
+            let mut block = Vec::new();
+            for dj in -1..=1 {
+                for di in -1..=1 {
+                    let (x, y) = (i + di, j + dj);
+                    if x >= 0 && y >= 0 && (x as usize) < cols && (y as usize) < rows {
+                        block.extend_from_slice(&cells[y as usize * cols + x as usize]);
+                    }
+                }
+            }
+            median(&mut block)
+        })
+        .collect();
+    let tolerance = (tolerance_px / maps.frame.px_per_unit()) as f32;
+    per_vertex
+        .par_iter_mut()
+        .zip(positions)
+        .zip(&offsets)
+        .for_each(|((r, q), o)| {
+            let (Some((cell, _)), Ok((taps, map))) = (o, r.as_mut()) else {
+                return;
+            };
+            let Some(m) = local[*cell] else {
+                return;
+            };
+            let expected = (q.z as f64 / map.determinant().abs().sqrt()) as f32 + m;
+            let mut total = 0.0;
+            for k in 0..4 {
+                if taps.weight[k] > 0.0
+                    && (maps.depth[taps.index[k] as usize] - expected).abs() > tolerance
+                {
+                    taps.weight[k] = 0.0;
+                }
+                total += taps.weight[k];
+            }
+            if total <= 0.0 {
+                *r = Err(VertexSource::Hidden);
+            } else {
+                taps.weight.iter_mut().for_each(|w| *w /= total);
+            }
+        });
+}
+
 /// Rigs a target: per channel of `maps`, one displacement per vertex of the
 /// target mesh (`positions`, `triangles`), in the target's model space and
 /// units. `target_frame` is the target's frontal frame (the one its anchors
@@ -510,6 +694,57 @@ pub fn rig_vertices(
             Ok((taps, map))
         })
         .collect();
+    let mut per_vertex = per_vertex;
+    if options.occlusion_px > 0.0 {
+        keep_consistent_taps(
+            &mut per_vertex,
+            maps,
+            target_frame,
+            positions,
+            options.occlusion_px,
+        );
+    }
+    if options.line_guard_px > 0 {
+        let line = line_pixels(maps, options.line_guard_px, options.line_jump);
+        let normals = crate::render::vertex_normals(positions, triangles);
+        let on_line = |t: &Taps| (0..4).any(|k| t.weight[k] > 0.0 && line[t.index[k] as usize]);
+        per_vertex
+            .par_iter_mut()
+            .zip(positions)
+            .zip(&normals)
+            .for_each(|((r, q), n)| {
+                let Ok((taps, _)) = r else {
+                    return;
+                };
+                if !on_line(taps) {
+                    return;
+                }
+                // Step off the line toward the vertex's own side: against its
+                // normal as seen in the frontal view (the upper lip's edge faces
+                // down, so its side of the line is up).
+                let p = target_frame.pixel_from_model_point(q.truncate()).as_dvec2();
+                let facing = DVec2::new(n.x as f64, -(n.y as f64));
+                let escaped = (facing.length() > options.line_side_min).then(|| {
+                    let step = -facing.normalize() * 0.5;
+                    (1..=options.line_escape_px * 2).find_map(|k| {
+                        let r = reference_from_target.apply(p + step * k as f64);
+                        let (i, j) = (r.x.floor() as i64, r.y.floor() as i64);
+                        let on = i >= 0
+                            && j >= 0
+                            && i < w
+                            && j < h
+                            && maps.covered[(j * w + i) as usize];
+                        on.then(|| crate::warp::taps(size, &maps.covered, r))
+                            .flatten()
+                            .filter(|t| !on_line(t))
+                    })
+                });
+                match escaped.flatten() {
+                    Some(t) => *taps = t,
+                    None => *r = Err(VertexSource::OnLine),
+                }
+            });
+    }
     let source: Vec<VertexSource> = per_vertex
         .iter()
         .map(|r| r.as_ref().map_or_else(|s| *s, |_| VertexSource::Sampled))

@@ -222,54 +222,8 @@ fn silhouette(
     if triangles.is_empty() {
         bail!("no faces in the groups {:?}", groups.unwrap_or_default());
     }
-    let frame = movemap_core::MapFrame::fit_to_triangles(
-        mesh.positions(),
-        &triangles,
-        1024,
-        0.05,
-        mesh.unit(),
-    )
-    .context("no faces for the silhouette")?;
-    let raster = movemap_core::raster::rasterize(
-        &movemap_core::maps::project(&frame, mesh.positions()),
-        &triangles,
-        frame.size_px,
-    );
-    // The outline: everything the background cannot reach from the border
-    // (eye and mouth openings count as inside).
-    let n = 1024usize;
-    let mut outside = vec![false; n * n];
-    let mut stack: Vec<usize> = (0..n)
-        .flat_map(|k| [k, (n - 1) * n + k, k * n, k * n + n - 1])
-        .collect();
-    while let Some(at) = stack.pop() {
-        if outside[at] || raster.is_covered(at) {
-            continue;
-        }
-        outside[at] = true;
-        let (i, j) = (at % n, at / n);
-        if i > 0 {
-            stack.push(at - 1);
-        }
-        if i + 1 < n {
-            stack.push(at + 1);
-        }
-        if j > 0 {
-            stack.push(at - n);
-        }
-        if j + 1 < n {
-            stack.push(at + n);
-        }
-    }
-    Ok(move |p: DVec2| {
-        let q = frame.pixel_from_model_point(p.as_vec2());
-        let (i, j) = (q.x.floor(), q.y.floor());
-        i >= 0.0
-            && j >= 0.0
-            && i < n as f32
-            && j < n as f32
-            && !outside[(j as usize) * n + i as usize]
-    })
+    movemap_core::placement::filled_silhouette(mesh.positions(), &triangles, mesh.unit())
+        .context("no faces for the silhouette")
 }
 
 fn place(args: &PlaceArgs) -> Result<()> {

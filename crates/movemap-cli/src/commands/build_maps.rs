@@ -243,6 +243,16 @@ pub fn run(args: &Args) -> Result<()> {
     let read_s = started.elapsed().as_secs_f64();
     bar.set_message("normalising and rasterising");
     let normalisation = choose_normalisation(args, inputs.sidecar.as_ref())?;
+    // Groups: as given, else the reference's sidecar `map_groups` (the
+    // bundled ICT reference maps its skin: eyeballs seen through the eye
+    // openings would lend their movement to the eyelid margins of targets).
+    let groups: Option<Vec<String>> = args.groups.clone().or_else(|| {
+        inputs.sidecar.as_ref()?["map_groups"]
+            .as_array()?
+            .iter()
+            .map(|g| g.as_str().map(str::to_string))
+            .collect()
+    });
     let options = BuildOptions {
         size_px: args.size,
         margin: args.margin,
@@ -252,7 +262,7 @@ pub fn run(args: &Args) -> Result<()> {
             Channels::Au => ChannelSelection::ActionUnits,
             Channels::Both => ChannelSelection::Both,
         },
-        groups: args.groups.clone(),
+        groups: groups.clone(),
         frame: None,
     };
     let build_started = Instant::now();
@@ -301,7 +311,7 @@ pub fn run(args: &Args) -> Result<()> {
             Normalisation::Rigid(ids) => json!({"mode": "rigid", "vertex_count": ids.len()}),
         },
         "residuals": built.residuals.iter().map(|(n, r)| (n.clone(), json!(r))).collect::<serde_json::Map<_, _>>(),
-        "groups": args.groups,
+        "groups": groups,
         "scans": scan_notes,
         "missing_action_units": built.missing_action_units,
     });

@@ -145,6 +145,7 @@ pub fn run(args: &Args) -> Result<()> {
         // (its rigid set holds jaw vertices: 2.5 mm residual on jawOpen; the
         // nose tip moves up to 3.2 mm), so `build-maps` takes them as they are.
         "normalisation": "none",
+        "map_groups": ["face", "head_neck"],
         "landmarks68": read_ids("idx_to_landmark_verts")?,
         "rigid_vertices": read_ids("idx_to_rigid_verts")?,
         "channels": shapes.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(),

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use movemap_core::rig::{rig_vertices, HiddenFill, RigOptions, VertexSource};
+use movemap_core::rig::{rig_vertices, HiddenFill, RigOptions};
 use movemap_core::{LengthUnit, MapFrame, Mesh, MorphTarget};
 use serde_json::json;
 
@@ -65,8 +65,9 @@ pub struct Args {
     /// Distance over the mesh, in target frame pixels, over which filled values fade to zero.
     #[arg(long, default_value_t = 24.0)]
     pub fade_px: f64,
-    /// How displacement vectors are carried into the target.
-    #[arg(long, value_enum, default_value = "jacobian")]
+    /// How displacement vectors are carried into the target (similarity: the
+    /// warp's overall scale and the change of units; measured best, see docs/rig-accuracy.md).
+    #[arg(long, value_enum, default_value = "similarity")]
     pub vectors: Vectors,
     /// Radial function of the anchor warp.
     #[arg(long, value_enum, default_value = "thin-plate")]
@@ -155,7 +156,7 @@ pub fn run(args: &Args) -> Result<()> {
         &options,
     );
     let rig_ms = rig_started.elapsed().as_secs_f64() * 1e3;
-    let [sampled, hidden, uncovered] = result.source_counts();
+    let [sampled, hidden, uncovered, on_line] = result.source_counts();
     let n = target.vertex_count();
     // Replace whatever morph targets the input had.
     let mut parts = target.into_parts();
@@ -182,7 +183,7 @@ pub fn run(args: &Args) -> Result<()> {
     let total_ms = started.elapsed().as_secs_f64() * 1e3;
     let share = |k: usize| 100.0 * k as f64 / n as f64;
     eprintln!(
-        "wrote {} ({} channels on {} vertices, {}; sampled {:.1} %, hidden {:.1} %, outside the map {:.1} %; {} anchors; rig {:.0} ms, total {:.0} ms)",
+        "wrote {} ({} channels on {} vertices, {}; sampled {:.1} %, hidden {:.1} %, outside the map {:.1} %, on a line of the map {:.1} %; {} anchors; rig {:.0} ms, total {:.0} ms)",
         args.out.display(),
         maps.channels.len(),
         n,
@@ -190,6 +191,7 @@ pub fn run(args: &Args) -> Result<()> {
         share(sampled),
         share(hidden),
         share(uncovered),
+        share(on_line),
         warp.names.len(),
         rig_ms,
         total_ms
@@ -203,15 +205,12 @@ pub fn run(args: &Args) -> Result<()> {
             "sampled": sampled,
             "hidden": hidden,
             "outside_map": uncovered,
+            "on_line": on_line,
             "anchors_used": warp.names,
             "max_anchor_residual_px": warp.residual_px,
             "hidden_fill": format!("{:?}", options.hidden),
             "time_ms": {"read": read_ms, "rig": rig_ms, "total": total_ms},
-            "vertex_source": result.source.iter().map(|s| match s {
-                VertexSource::Sampled => 0u8,
-                VertexSource::Hidden => 1,
-                VertexSource::Uncovered => 2,
-            }).collect::<Vec<_>>(),
+            "vertex_source": result.source.iter().map(|s| *s as u8).collect::<Vec<_>>(),
         });
         movemap_io::write_json_atomic(path, &report)?;
     }

@@ -1,0 +1,442 @@
+//! Accuracy of the rig (process 3) on a target with exact truth, written to
+//! docs/rig-accuracy.md (regenerate with `MOVEMAP_UPDATE_DOCS=1`).
+//!
+//! The subject is another person built from ICT-FaceKit's identity modes
+//! (`assets/eval/identity_skin.obj`), re-tessellated so that no vertex is
+//! shared with the ICT topology: every new vertex is the midpoint of an ICT
+//! edge (faces: the midpoint triangle of each triangle and the ring of
+//! midpoints around each ICT vertex), in millimetres. ICT expressions are
+//! additive deltas, so each new vertex's true displacement is the mean of
+//! its edge's two ICT deltas, exactly. The rig is built the way `movemap rig`
+//! builds it, from the bundled reference's maps.
+
+use std::collections::{BTreeMap, HashMap};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use movemap_core::anchors::shared_pairs;
+use movemap_core::build::{build_reference_maps, BuildOptions, ChannelSelection};
+use movemap_core::glam::{DVec2, Vec3};
+use movemap_core::placement::{filled_silhouette, place_anchors};
+use movemap_core::rbf::{Kernel, RbfTransform};
+use movemap_core::rig::{rig_vertices, visible_vertices, RigOptions};
+use movemap_core::warp::VectorMode;
+use movemap_core::{LengthUnit, MapFrame, Mesh, MovementMaps};
+
+fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// ICT vertices [0, FACE) are the face region.
+const FACE: u32 = 9409;
+const MM_PER_CM: f32 = 10.0;
+
+/// The midpoint re-tessellation of a triangle mesh.
+struct Midpoints {
+    /// Per new vertex, the ICT edge (a < b) it halves.
+    edges: Vec<[u32; 2]>,
+    triangles: Vec<[u32; 3]>,
+}
+
+fn midpoint_mesh(vertex_count: usize, triangles: &[[u32; 3]]) -> Midpoints {
+    let mut index: HashMap<[u32; 2], u32> = HashMap::new();
+    let mut edges = Vec::new();
+    let mut mid = |a: u32, b: u32| -> u32 {
+        let key = [a.min(b), a.max(b)];
+        *index.entry(key).or_insert_with(|| {
+            edges.push(key);
+            (edges.len() - 1) as u32
+        })
+    };
+    let mut out = Vec::new();
+    // Per ICT vertex: the links x → y of the triangles (v, x, y) around it.
+    let mut links: Vec<Vec<(u32, u32)>> = vec![Vec::new(); vertex_count];
+    for &[a, b, c] in triangles {
+        out.push([mid(a, b), mid(b, c), mid(c, a)]);
+        links[a as usize].push((b, c));
+        links[b as usize].push((c, a));
+        links[c as usize].push((a, b));
+    }
+    for (v, link) in links.iter().enumerate() {
+        if link.len() < 2 {
+            continue;
+        }
+        // Chain the links into one fan (open at a boundary).
+        let next: HashMap<u32, u32> = link.iter().copied().collect();
+        if next.len() != link.len() {
+            continue; // not a manifold fan
+        }
+        let targets: std::collections::HashSet<u32> = link.iter().map(|l| l.1).collect();
+        let start = link
+            .iter()
+            .map(|l| l.0)
+            .find(|x| !targets.contains(x))
+            .unwrap_or(link[0].0);
+        let mut ring = vec![start];
+        while let Some(&y) = next.get(ring.last().expect("non-empty")) {
+            if y == start || ring.len() > link.len() {
+                break;
+            }
+            ring.push(y);
+        }
+        let ring: Vec<u32> = ring.iter().map(|&x| mid(v as u32, x)).collect();
+        for k in 1..ring.len() - 1 {
+            out.push([ring[0], ring[k], ring[k + 1]]);
+        }
+    }
+    Midpoints {
+        edges,
+        triangles: out,
+    }
+}
+
+struct Variant {
+    name: &'static str,
+    /// Per channel: relative RMS over visible, hidden and all face vertices.
+    errors: Vec<[f64; 3]>,
+}
+
+fn relative_rms(predicted: &[Vec3], truth: &[Vec3], set: &[u32]) -> f64 {
+    let (mut e, mut t) = (0.0f64, 0.0f64);
+    for &v in set {
+        e += (predicted[v as usize] - truth[v as usize]).length_squared() as f64;
+        t += truth[v as usize].length_squared() as f64;
+    }
+    (e / t.max(1e-30)).sqrt()
+}
+
+fn landmarks_of(positions: &[Vec3], ids: &[u32]) -> [DVec2; 68] {
+    std::array::from_fn(|k| positions[ids[k] as usize].truncate().as_dvec2())
+}
+struct Setup {
+    maps: MovementMaps,
+    names: Vec<String>,
+    positions: Vec<Vec3>,
+    triangles: Vec<[u32; 3]>,
+    frame: MapFrame,
+    truth: Vec<Vec<Vec3>>,
+    face: Vec<u32>,
+    face_visible: Vec<u32>,
+    face_hidden: Vec<u32>,
+    scored: Vec<usize>,
+    w110: RbfTransform,
+    w68: RbfTransform,
+    w178: RbfTransform,
+    no_warp: RbfTransform,
+}
+
+fn setup() -> Setup {
+    let root = repo_root();
+    let reference =
+        movemap_io::read_mesh(&root.join("assets/ict/reference.glb")).expect("reference");
+    let subject =
+        movemap_io::read_mesh(&root.join("assets/eval/identity_skin.obj")).expect("subject");
+    let info: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(root.join("assets/ict/reference.json")).expect("reference.json"),
+    )
+    .expect("json");
+    let landmark_ids: Vec<u32> = info["landmarks68"]
+        .as_array()
+        .expect("landmarks68")
+        .iter()
+        .map(|v| v.as_u64().expect("id") as u32)
+        .collect();
+    assert_eq!(landmark_ids.len(), 68);
+
+    // The reference maps, as `movemap build-maps` makes them (shapes only,
+    // the groups reference.json names: the skin).
+    let shapes = reference.morph_target_shapes();
+    let options = BuildOptions {
+        channels: ChannelSelection::Shapes,
+        groups: info["map_groups"].as_array().map(|g| {
+            g.iter()
+                .filter_map(|n| n.as_str().map(str::to_string))
+                .collect()
+        }),
+        ..BuildOptions::default()
+    };
+    let maps = build_reference_maps(&reference, &shapes, &options)
+        .expect("maps")
+        .maps;
+    let names: Vec<String> = maps.channels.iter().map(|c| c.name.clone()).collect();
+
+    // The target: midpoints of the subject's ICT edges, in mm.
+    let remesh = midpoint_mesh(subject.vertex_count(), &subject.triangles());
+    let positions: Vec<Vec3> = remesh
+        .edges
+        .iter()
+        .map(|[a, b]| {
+            (subject.positions()[*a as usize] + subject.positions()[*b as usize]) * 0.5 * MM_PER_CM
+        })
+        .collect();
+    let face: Vec<u32> = (0..remesh.edges.len() as u32)
+        .filter(|&v| remesh.edges[v as usize].iter().all(|&i| i < FACE))
+        .collect();
+    let frame = MapFrame::fit_to_triangles(
+        &positions,
+        &remesh.triangles,
+        512,
+        0.05,
+        LengthUnit::Millimetre,
+    )
+    .expect("frame");
+    let visible = visible_vertices(
+        &frame,
+        &positions,
+        &remesh.triangles,
+        RigOptions::default().depth_tolerance_px,
+    );
+    let (face_visible, face_hidden): (Vec<u32>, Vec<u32>) =
+        face.iter().partition(|&&v| visible[v as usize]);
+
+    // Truth: ICT deltas (reference ids [0, 11248) are ICT's) at the midpoints, in mm.
+    let neutral = reference.positions();
+    let truth: Vec<Vec<Vec3>> = names
+        .iter()
+        .map(|name| {
+            let (_, shape) = shapes.iter().find(|(n, _)| n == name).expect("shape");
+            let delta = |i: u32| shape[i as usize] - neutral[i as usize];
+            remesh
+                .edges
+                .iter()
+                .map(|[a, b]| (delta(*a) + delta(*b)) * 0.5 * MM_PER_CM)
+                .collect()
+        })
+        .collect();
+    // Channels that move the face by at least 0.5 mm somewhere.
+    let scored: Vec<usize> = (0..names.len())
+        .filter(|&c| face.iter().any(|&v| truth[c][v as usize].length() >= 0.5))
+        .collect();
+
+    // Anchors. Reference: the committed 110, and the 68 landmarks. Target:
+    // the same rule on its own landmarks and silhouettes.
+    let reference_anchors =
+        movemap_io::anchors_json::read_anchors(&root.join("assets/ict/anchors.json"))
+            .expect("anchors");
+    let ref_px = reference_anchors.in_pixels(&maps.frame).expect("pixels");
+    let subject_mm: Vec<Vec3> = subject.positions().iter().map(|p| *p * MM_PER_CM).collect();
+    let lm_target = landmarks_of(&subject_mm, &landmark_ids);
+    let face_triangles: Vec<[u32; 3]> = remesh
+        .triangles
+        .iter()
+        .filter(|t| {
+            t.iter()
+                .all(|v| remesh.edges[*v as usize].iter().all(|&i| i < FACE))
+        })
+        .copied()
+        .collect();
+    let face_outline =
+        filled_silhouette(&positions, &face_triangles, LengthUnit::Millimetre).expect("face");
+    let neck_outline =
+        filled_silhouette(&positions, &remesh.triangles, LengthUnit::Millimetre).expect("neck");
+    let target_model =
+        place_anchors(&lm_target, &face_outline, Some(&neck_outline)).expect("placed");
+    let to_px = |points: &BTreeMap<String, DVec2>, f: &MapFrame| -> BTreeMap<String, DVec2> {
+        points
+            .iter()
+            .map(|(n, p)| (n.clone(), f.pixel_from_model_point(p.as_vec2()).as_dvec2()))
+            .collect()
+    };
+    let lm_names = |lm: &[DVec2; 68]| -> BTreeMap<String, DVec2> {
+        (0..68).map(|k| (format!("lm.{k:02}"), lm[k])).collect()
+    };
+    let fit = |r: &BTreeMap<String, DVec2>, t: &BTreeMap<String, DVec2>| {
+        let pairs = shared_pairs(r, t).expect("pairs");
+        RbfTransform::fit(&pairs.target, &pairs.reference, Kernel::ThinPlate, 0.0).expect("fit")
+    };
+    let w110 = fit(&ref_px, &to_px(&target_model, &frame));
+    let features_only = |a: &BTreeMap<String, DVec2>| -> BTreeMap<String, DVec2> {
+        a.iter()
+            .filter(|(n, _)| !n.starts_with("face.") && !n.starts_with("neck."))
+            .map(|(n, p)| (n.clone(), *p))
+            .collect()
+    };
+    let w178 = fit(
+        &features_only(&ref_px),
+        &features_only(&to_px(&target_model, &frame)),
+    );
+    let w68 = fit(
+        &to_px(
+            &lm_names(&landmarks_of(neutral, &landmark_ids)),
+            &maps.frame,
+        ),
+        &to_px(&lm_names(&lm_target), &frame),
+    );
+    // No warp: the target's own model coordinates (already registered with
+    // ICT's) looked up directly: an affine map through four corners.
+    let corners: Vec<DVec2> = [(-80.0, -80.0), (80.0, -80.0), (80.0, 80.0), (-80.0, 80.0)]
+        .iter()
+        .map(|&(x, y)| DVec2::new(x, y))
+        .collect();
+    let model_px = |f: &MapFrame, scale: f64| -> Vec<DVec2> {
+        corners
+            .iter()
+            .map(|p| f.pixel_from_model_point((*p * scale).as_vec2()).as_dvec2())
+            .collect()
+    };
+    let no_warp = RbfTransform::fit(
+        &model_px(&frame, 1.0),
+        &model_px(&maps.frame, 1.0 / MM_PER_CM as f64),
+        Kernel::ThinPlate,
+        0.0,
+    )
+    .expect("no-warp");
+    Setup {
+        maps,
+        names,
+        positions,
+        triangles: remesh.triangles,
+        frame,
+        truth,
+        face,
+        face_visible,
+        face_hidden,
+        scored,
+        w110,
+        w68,
+        w178,
+        no_warp,
+    }
+}
+
+#[test]
+fn rig_accuracy_on_another_person_with_exact_truth() {
+    let s = setup();
+    let default = RigOptions::default();
+    let plain = RigOptions {
+        occlusion_px: 0.0,
+        line_guard_px: 0,
+        ..default
+    };
+    let jacobian = RigOptions {
+        vectors: VectorMode::Jacobian,
+        ..default
+    };
+    let affine = s.w110.affine_only();
+    let cases: [(&str, &RbfTransform, &RigOptions); 7] = [
+        ("110 anchors (default)", &s.w110, &default),
+        ("110 anchors, Jacobian vectors", &s.w110, &jacobian),
+        ("110 anchors, plain sampling", &s.w110, &plain),
+        ("68 landmarks", &s.w68, &default),
+        ("84 anchors (no face or neck contour)", &s.w178, &default),
+        ("110 anchors, affine part only", &affine, &default),
+        ("no warp", &s.no_warp, &default),
+    ];
+    let variants: Vec<Variant> = cases
+        .iter()
+        .map(|(name, warp, options)| {
+            let result = rig_vertices(&s.maps, &s.frame, warp, &s.positions, &s.triangles, options);
+            let errors = s
+                .scored
+                .iter()
+                .map(|&c| {
+                    let (p, t) = (&result.deltas[c], &s.truth[c]);
+                    [
+                        relative_rms(p, t, &s.face_visible),
+                        relative_rms(p, t, &s.face_hidden),
+                        relative_rms(p, t, &s.face),
+                    ]
+                })
+                .collect();
+            Variant { name, errors }
+        })
+        .collect();
+    let mean =
+        |v: &Variant, k: usize| v.errors.iter().map(|e| e[k]).sum::<f64>() / v.errors.len() as f64;
+
+    // The document.
+    let mut doc = String::new();
+    writeln!(
+        doc,
+        "# Rig accuracy on another person\n\n\
+         Generated by `crates/movemap-io/tests/rig_accuracy.rs` (`MOVEMAP_UPDATE_DOCS=1 cargo test \
+         -p movemap-io --test rig_accuracy`); the test fails when this file is stale or the default \
+         rig exceeds 8 % on visible face vertices.\n"
+    )
+    .ok();
+    writeln!(
+        doc,
+        "**Target**: ICT-FaceKit's neutral plus its three identity modes \
+         (`assets/eval/identity_skin.obj`, another person), re-tessellated at the midpoints of its \
+         edges ({} vertices, {} triangles, none shared with the ICT topology), in millimetres (the \
+         reference is in centimetres). **Truth**: the mean of the two ICT deltas of each vertex's \
+         edge, exact because ICT expressions are additive deltas. **Rig**: `movemap rig`'s default \
+         (maps 512² of the reference's skin, anchors placed by the rule on both faces, thin-plate \
+         warp, diffuse fill) unless the row says otherwise. **Face vertices**: {} ({} visible in the \
+         target's frontal view, {} hidden: inner lips, nostrils, under the chin, eyelid folds). \
+         **Error**: per channel, relative RMS ‖predicted − true‖ / ‖true‖ over the set, averaged \
+         over the {} channels that move the face by ≥ 0.5 mm.\n",
+        s.positions.len(),
+        s.triangles.len(),
+        s.face.len(),
+        s.face_visible.len(),
+        s.face_hidden.len(),
+        s.scored.len()
+    )
+    .ok();
+    writeln!(
+        doc,
+        "| rig | visible | hidden | all face |\n|---|---|---|---|"
+    )
+    .ok();
+    for v in &variants {
+        writeln!(
+            doc,
+            "| {} | {:.1} % | {:.1} % | {:.1} % |",
+            v.name,
+            100.0 * mean(v, 0),
+            100.0 * mean(v, 1),
+            100.0 * mean(v, 2)
+        )
+        .ok();
+    }
+    writeln!(
+        doc,
+        "\n*Plain sampling*: the paper's rule alone, bilinear taps wherever the vertex lands. The \
+         default adds two guards: taps whose depth disagrees with the vertex's (the inside of the \
+         head through an eye opening) are dropped, and a vertex landing on a line where the maps \
+         jump (closed lips, eyelids) steps off it to the side its normal says it belongs to. \
+         *Jacobian vectors* stretch each vector by the warp's local Jacobian instead of its overall \
+         scale.\n\nPer channel (visible / hidden / all face), %:\n"
+    )
+    .ok();
+    write!(doc, "| channel |").ok();
+    for v in &variants {
+        write!(doc, " {} |", v.name).ok();
+    }
+    writeln!(doc).ok();
+    writeln!(doc, "|---|{}", "---|".repeat(variants.len())).ok();
+    for (row, &c) in s.scored.iter().enumerate() {
+        write!(doc, "| {} |", s.names[c]).ok();
+        for v in &variants {
+            let e = v.errors[row];
+            write!(
+                doc,
+                " {:.1} / {:.1} / {:.1} |",
+                100.0 * e[0],
+                100.0 * e[1],
+                100.0 * e[2]
+            )
+            .ok();
+        }
+        writeln!(doc).ok();
+    }
+    let path = repo_root().join("docs/rig-accuracy.md");
+    if std::env::var("MOVEMAP_UPDATE_DOCS").is_ok_and(|v| v == "1") {
+        std::fs::write(&path, &doc).expect("write doc");
+    }
+    let committed = std::fs::read_to_string(&path).unwrap_or_default();
+    assert_eq!(
+        committed, doc,
+        "docs/rig-accuracy.md is stale: run with MOVEMAP_UPDATE_DOCS=1"
+    );
+
+    // The goal: ≤ 8 % on visible face vertices with the default rig; the
+    // full warp beats its affine part and no warp; the guards help.
+    let best = mean(&variants[0], 0);
+    assert!(best <= 0.08, "visible mean {best}");
+    for worse in [2, 5, 6] {
+        assert!(best < mean(&variants[worse], 0), "{}", variants[worse].name);
+    }
+    let _ = Mesh::from_triangles(s.positions, &s.triangles).expect("a valid mesh");
+}
