@@ -24,7 +24,7 @@ use rayon::prelude::*;
 use crate::maps::project;
 use crate::raster::{rasterize, Raster, NO_TRIANGLE};
 use crate::rbf::RbfTransform;
-use crate::warp::{linear, taps, Taps, VectorMode};
+use crate::warp::{linear, taps, Taps, VectorMode, WARP_GRID_STEP_PX};
 use crate::{MapFrame, MovementMaps};
 
 /// How vertices without a map sample get their displacement.
@@ -116,43 +116,113 @@ impl Default for RigOptions {
     }
 }
 
-/// One channel of a rig: displacements of the vertices that move (sorted
-/// by vertex), in the target's model space and units.
+/// One channel of a rig, stored for fast posing: runs of consecutive moving
+/// vertices and their displacements quantised to 16 bits per component on
+/// the channel's own scale (step = largest component / 32767, so a value is
+/// within half a step of the original: about 0.5 µm for a 3 cm jaw opening).
 #[derive(Clone, Debug, PartialEq)]
 pub struct RigChannel {
     /// Channel name (as in the maps).
     pub name: String,
-    /// Moving vertices, ascending.
-    pub vertices: Vec<u32>,
-    /// Their displacements.
-    pub deltas: Vec<Vec3>,
+    /// `[first vertex, count, offset into values]` per run, ascending.
+    runs: Vec<[u32; 3]>,
+    values: Vec<[i16; 3]>,
+    /// Model units per quantisation step.
+    scale: f32,
 }
 
 impl RigChannel {
-    /// A channel from one displacement per vertex, keeping those longer than `epsilon`.
-    pub fn from_dense(name: String, dense: &[Vec3], epsilon: f32) -> RigChannel {
-        let (vertices, deltas) = dense
+    /// A channel from one displacement per vertex, keeping the vertices
+    /// whose displacement is longer than `relative_epsilon` times the
+    /// channel's longest.
+    pub fn from_dense(name: String, dense: &[Vec3], relative_epsilon: f32) -> RigChannel {
+        let largest = dense
             .iter()
-            .enumerate()
-            .filter(|(_, d)| d.length_squared() > epsilon * epsilon)
-            .map(|(v, d)| (v as u32, *d))
-            .unzip();
+            .map(|d| d.abs().max_element())
+            .fold(0.0f32, f32::max);
+        let longest = dense.iter().map(|d| d.length()).fold(0.0f32, f32::max);
+        let scale = if largest > 0.0 {
+            largest / 32767.0
+        } else {
+            1.0
+        };
+        let keep = relative_epsilon * longest;
+        let mut runs: Vec<[u32; 3]> = Vec::new();
+        let mut values = Vec::new();
+        for (v, d) in dense.iter().enumerate() {
+            if d.length() <= keep || *d == Vec3::ZERO {
+                continue;
+            }
+            let v = v as u32;
+            match runs.last_mut() {
+                Some(run) if run[0] + run[1] == v => run[1] += 1,
+                _ => runs.push([v, 1, values.len() as u32]),
+            }
+            values.push(
+                d.to_array()
+                    .map(|x| (x / scale).round().clamp(-32767.0, 32767.0) as i16),
+            );
+        }
         RigChannel {
             name,
-            vertices,
-            deltas,
+            runs,
+            values,
+            scale,
         }
     }
 
     /// One displacement per vertex.
     pub fn to_dense(&self, vertex_count: usize) -> Vec<Vec3> {
         let mut out = vec![Vec3::ZERO; vertex_count];
-        for (v, d) in self.vertices.iter().zip(&self.deltas) {
-            out[*v as usize] = *d;
+        for &[first, count, offset] in &self.runs {
+            for k in 0..count as usize {
+                let q = self.values[offset as usize + k];
+                out[first as usize + k] =
+                    Vec3::new(q[0] as f32, q[1] as f32, q[2] as f32) * self.scale;
+            }
         }
         out
     }
+
+    /// How many vertices move.
+    pub fn moving_count(&self) -> usize {
+        self.values.len()
+    }
+
+    /// The largest difference between a stored and an original component.
+    pub fn quantisation_error(&self) -> f32 {
+        self.scale * 0.5
+    }
+
+    /// Adds `weight` times this channel to `out`, which holds vertices
+    /// `first..first + out.len()`.
+    fn add_to(&self, first: u32, weight: f32, out: &mut [Vec3]) {
+        let end = first + out.len() as u32;
+        let w = weight * self.scale;
+        let start = self.runs.partition_point(|r| r[0] + r[1] <= first);
+        for &[run_first, count, offset] in &self.runs[start..] {
+            if run_first >= end {
+                break;
+            }
+            let lo = run_first.max(first);
+            let hi = (run_first + count).min(end);
+            let values: &[i16] = bytemuck::cast_slice(
+                &self.values
+                    [(offset + lo - run_first) as usize..(offset + hi - run_first) as usize],
+            );
+            let out: &mut [f32] =
+                bytemuck::cast_slice_mut(&mut out[(lo - first) as usize..(hi - first) as usize]);
+            // Flat components: the conversion and the multiply-add vectorise.
+            for (o, q) in out.iter_mut().zip(values) {
+                *o += *q as f32 * w;
+            }
+        }
+    }
 }
+
+/// The displacements [`Rig`]s built by movemap keep: longer than this
+/// fraction of the channel's longest (0.1 %: 30 µm of a 3 cm jaw opening).
+pub const RELATIVE_EPSILON: f32 = 1e-3;
 
 /// A blendshape rig: per channel, sparse displacements of a base mesh.
 #[derive(Clone, Debug, PartialEq)]
@@ -226,16 +296,8 @@ impl Rig {
         out.par_chunks_mut(CHUNK)
             .enumerate()
             .for_each(|(k, chunk)| {
-                let (lo, hi) = ((k * CHUNK) as u32, (k * CHUNK + chunk.len()) as u32);
                 for (channel, w) in &active {
-                    let start = channel.vertices.partition_point(|&v| v < lo);
-                    let end = channel.vertices.partition_point(|&v| v < hi);
-                    for (v, d) in channel.vertices[start..end]
-                        .iter()
-                        .zip(&channel.deltas[start..end])
-                    {
-                        chunk[(*v - lo) as usize] += *d * *w;
-                    }
+                    channel.add_to((k * CHUNK) as u32, *w, chunk);
                 }
             });
         Ok(())
@@ -261,15 +323,15 @@ impl RigResult {
         counts
     }
 
-    /// The sparse rig, dropping displacements no longer than `epsilon`.
-    pub fn into_rig(self, names: &[String], epsilon: f32) -> Rig {
+    /// The compact rig ([`RigChannel::from_dense`] with `relative_epsilon`).
+    pub fn into_rig(self, names: &[String], relative_epsilon: f32) -> Rig {
         let vertex_count = self.source.len();
         Rig {
             vertex_count,
             channels: names
                 .iter()
                 .zip(&self.deltas)
-                .map(|(n, d)| RigChannel::from_dense(n.clone(), d, epsilon))
+                .map(|(n, d)| RigChannel::from_dense(n.clone(), d, relative_epsilon))
                 .collect(),
         }
     }
@@ -356,29 +418,53 @@ struct Adjacency {
 }
 
 fn adjacency(positions: &[Vec3], triangles: &[[u32; 3]]) -> Adjacency {
-    let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(triangles.len() * 6);
+    // Each triangle lists, at each corner, its two other corners; repeats
+    // (an interior edge is in two triangles) are dropped per vertex.
+    let n = positions.len();
+    let mut offsets = vec![0u32; n + 1];
     for t in triangles {
-        for k in 0..3 {
-            let (a, b) = (t[k], t[(k + 1) % 3]);
-            if a != b {
-                pairs.push((a, b));
-                pairs.push((b, a));
-            }
+        for &v in t {
+            offsets[v as usize + 1] += 2;
         }
     }
-    pairs.par_sort_unstable();
-    pairs.dedup();
-    let mut offsets = vec![0u32; positions.len() + 1];
-    for (a, _) in &pairs {
-        offsets[*a as usize + 1] += 1;
-    }
-    for v in 0..positions.len() {
+    for v in 0..n {
         offsets[v + 1] += offsets[v];
     }
-    let neighbours: Vec<u32> = pairs.iter().map(|p| p.1).collect();
-    let lengths = pairs
-        .iter()
-        .map(|(a, b)| (positions[*a as usize] - positions[*b as usize]).length())
+    let mut next = offsets.clone();
+    let mut neighbours = vec![0u32; offsets[n] as usize];
+    for &[a, b, c] in triangles {
+        for (v, x, y) in [(a, b, c), (b, c, a), (c, a, b)] {
+            let at = next[v as usize] as usize;
+            neighbours[at] = x;
+            neighbours[at + 1] = y;
+            next[v as usize] += 2;
+        }
+    }
+    // Drop the repeats within each vertex's list.
+    let lists: Vec<Vec<u32>> = (0..n)
+        .into_par_iter()
+        .map(|v| {
+            let mut list = neighbours[offsets[v] as usize..offsets[v + 1] as usize].to_vec();
+            list.sort_unstable();
+            list.dedup();
+            list
+        })
+        .collect();
+    let mut offsets = vec![0u32; n + 1];
+    for (v, list) in lists.iter().enumerate() {
+        offsets[v + 1] = offsets[v] + list.len() as u32;
+    }
+    let neighbours: Vec<u32> = lists.into_iter().flatten().collect();
+    let lengths = (0..n)
+        .into_par_iter()
+        .flat_map_iter(|v| {
+            let (lo, hi) = (offsets[v] as usize, offsets[v + 1] as usize);
+            let p = positions[v];
+            neighbours[lo..hi]
+                .iter()
+                .map(move |&u| (positions[u as usize] - p).length())
+                .collect::<Vec<_>>()
+        })
         .collect();
     Adjacency {
         offsets,
@@ -458,6 +544,7 @@ fn fill(
             .then(a.cmp(b))
     });
     let diffuse = options.hidden == HiddenFill::Diffuse;
+    // Initial guess: the nearest sampled value, faded with distance.
     deltas.par_iter_mut().for_each(|values| {
         for &v in &band {
             let (v, s) = (v as usize, source[v as usize] as usize);
@@ -468,11 +555,45 @@ fn fill(
             };
             values[v] = values[s] * keep;
         }
-        if !diffuse {
-            return;
+    });
+    if !diffuse || options.diffuse_sweeps == 0 {
+        return;
+    }
+    // Gauss–Seidel sweeps in distance order over packed rows: the band and
+    // its neighbours, channels side by side so each neighbour adds one
+    // contiguous row.
+    let mut slot = vec![u32::MAX; sampled.len()];
+    let mut rows: Vec<u32> = Vec::new();
+    let mut add = |v: u32, rows: &mut Vec<u32>| {
+        if slot[v as usize] == u32::MAX {
+            slot[v as usize] = rows.len() as u32;
+            rows.push(v);
+        }
+    };
+    for &v in &band {
+        add(v, &mut rows);
+    }
+    for &v in &band {
+        let (lo, hi) = (
+            adj.offsets[v as usize] as usize,
+            adj.offsets[v as usize + 1] as usize,
+        );
+        for &u in &adj.neighbours[lo..hi] {
+            add(u, &mut rows);
+        }
+    }
+    let neighbour_slots: Vec<u32> = adj.neighbours.iter().map(|&u| slot[u as usize]).collect();
+    const CHANNELS: usize = 8;
+    const WIDTH: usize = CHANNELS * 3;
+    deltas.par_chunks_mut(CHANNELS).for_each(|chunk| {
+        let mut packed = vec![[0.0f32; WIDTH]; rows.len()];
+        for (row, &v) in packed.iter_mut().zip(&rows) {
+            for (c, values) in chunk.iter().enumerate() {
+                row[c * 3..c * 3 + 3].copy_from_slice(&values[v as usize].to_array());
+            }
         }
         for _ in 0..options.diffuse_sweeps {
-            for &v in &band {
+            for (k, &v) in band.iter().enumerate() {
                 let (lo, hi) = (
                     adj.offsets[v as usize] as usize,
                     adj.offsets[v as usize + 1] as usize,
@@ -480,11 +601,23 @@ fn fill(
                 if hi == lo {
                     continue;
                 }
-                let sum: Vec3 = adj.neighbours[lo..hi]
-                    .iter()
-                    .map(|&u| values[u as usize])
-                    .sum();
-                values[v as usize] = sum / (hi - lo) as f32;
+                let mut sum = [0.0f32; WIDTH];
+                for &u in &neighbour_slots[lo..hi] {
+                    let row = &packed[u as usize];
+                    for (s, x) in sum.iter_mut().zip(row) {
+                        *s += x;
+                    }
+                }
+                let scale = 1.0 / (hi - lo) as f32;
+                for (out, s) in packed[k].iter_mut().zip(&sum) {
+                    *out = s * scale;
+                }
+            }
+        }
+        for (k, &v) in band.iter().enumerate() {
+            for (c, values) in chunk.iter_mut().enumerate() {
+                let r = &packed[k][c * 3..c * 3 + 3];
+                values[v as usize] = Vec3::new(r[0], r[1], r[2]);
             }
         }
     });
@@ -495,34 +628,45 @@ fn fill(
 /// largest displacement.
 pub fn line_pixels(maps: &MovementMaps, guard_px: u32, jump: f32) -> Vec<bool> {
     let [w, h] = maps.frame.size_px.map(|v| v as usize);
-    let global = (0..maps.channels.len())
+    let longest: Vec<f32> = (0..maps.channels.len())
+        .into_par_iter()
         .map(|c| maps.max_length(c))
-        .fold(0.0, f32::max);
-    let scales: Vec<f32> = (0..maps.channels.len())
-        .map(|c| maps.max_length(c).max(global * 0.05).max(f32::MIN_POSITIVE))
         .collect();
-    let mut line: Vec<bool> =
-        (0..w * h)
-            .into_par_iter()
-            .map(|p| {
-                if !maps.covered[p] {
-                    return false;
+    let global = longest.iter().copied().fold(0.0, f32::max);
+    let limits: Vec<f32> = longest
+        .iter()
+        .map(|l| {
+            let s = l.max(global * 0.05).max(f32::MIN_POSITIVE);
+            (jump * s) * (jump * s)
+        })
+        .collect();
+    // Per pixel: bit 0, it jumps to its right neighbour; bit 1, to the one below.
+    // Rows in parallel, channels inside (each channel's rows are contiguous).
+    let mut edges = vec![0u8; w * h];
+    edges.par_chunks_mut(w).enumerate().for_each(|(j, row)| {
+        for (channel, limit) in maps.channels.iter().zip(&limits) {
+            let d = &channel.displacement;
+            for (i, e) in row.iter_mut().enumerate() {
+                let p = j * w + i;
+                if *e == 3 || !maps.covered[p] {
+                    continue;
                 }
-                let (i, j) = (p % w, p / w);
-                let neighbours = [
-                    (i + 1 < w).then(|| p + 1),
-                    (j + 1 < h).then(|| p + w),
-                    (i > 0).then(|| p - 1),
-                    (j > 0).then(|| p - w),
-                ];
-                neighbours.into_iter().flatten().any(|q| {
-                    maps.covered[q]
-                        && maps.channels.iter().zip(&scales).any(|(c, s)| {
-                            (c.displacement[p] - c.displacement[q]).length() > jump * s
-                        })
-                })
-            })
-            .collect();
+                if i + 1 < w && maps.covered[p + 1] && (d[p] - d[p + 1]).length_squared() > *limit {
+                    *e |= 1;
+                }
+                if j + 1 < h && maps.covered[p + w] && (d[p] - d[p + w]).length_squared() > *limit {
+                    *e |= 2;
+                }
+            }
+        }
+    });
+    let mut line: Vec<bool> = (0..w * h)
+        .into_par_iter()
+        .map(|p| {
+            let (i, j) = (p % w, p / w);
+            edges[p] != 0 || (i > 0 && edges[p - 1] & 1 != 0) || (j > 0 && edges[p - w] & 2 != 0)
+        })
+        .collect();
     for _ in 0..guard_px {
         let grown: Vec<bool> = (0..w * h)
             .into_par_iter()
@@ -671,6 +815,22 @@ pub fn rig_vertices(
     };
     let size = maps.frame.size_px;
     let [w, h] = size.map(i64::from);
+    // W on the target's pixel grid (exact every 4 px, bilinear between, as
+    // `align` does), read bilinearly at each vertex; exact off the grid.
+    let grid =
+        reference_from_target.apply_to_pixel_centres_fast(target_frame.size_px, WARP_GRID_STEP_PX);
+    let [gw, gh] = target_frame.size_px.map(i64::from);
+    let warp_at = |p: DVec2| -> DVec2 {
+        let (u, v) = (p.x - 0.5, p.y - 0.5);
+        let (i, j) = (u.floor() as i64, v.floor() as i64);
+        if i < 0 || j < 0 || i + 1 >= gw || j + 1 >= gh {
+            return reference_from_target.apply(p);
+        }
+        let (fx, fy) = (u - i as f64, v - j as f64);
+        let at = |di: i64, dj: i64| grid[((j + dj) * gw + i + di) as usize];
+        (at(0, 0) * (1.0 - fx) + at(1, 0) * fx) * (1.0 - fy)
+            + (at(0, 1) * (1.0 - fx) + at(1, 1) * fx) * fy
+    };
     // Per vertex: its taps into the reference map and its vector map.
     let per_vertex: Vec<Result<(Taps, DMat2), VertexSource>> = positions
         .par_iter()
@@ -680,7 +840,7 @@ pub fn rig_vertices(
                 return Err(VertexSource::Hidden);
             }
             let p = target_frame.pixel_from_model_point(q.truncate()).as_dvec2();
-            let r = reference_from_target.apply(p);
+            let r = warp_at(p);
             let (i, j) = (r.x.floor() as i64, r.y.floor() as i64);
             let on = i >= 0 && j >= 0 && i < w && j < h && maps.covered[(j * w + i) as usize];
             let Some(taps) = on.then(|| taps(size, &maps.covered, r)).flatten() else {
@@ -749,22 +909,30 @@ pub fn rig_vertices(
         .iter()
         .map(|r| r.as_ref().map_or_else(|s| *s, |_| VertexSource::Sampled))
         .collect();
+    // Per vertex, once: its taps and the vector map as f32 (x, y rows and z scale).
+    let carried: Vec<Option<(Taps, glam::Mat2, f32)>> = per_vertex
+        .par_iter()
+        .map(|r| {
+            r.as_ref().ok().map(|(taps, map)| {
+                let z = map.determinant().abs().sqrt() as f32;
+                (*taps, map.as_mat2(), z)
+            })
+        })
+        .collect();
     let mut deltas: Vec<Vec<Vec3>> = maps
         .channels
         .par_iter()
         .map(|channel| {
-            per_vertex
+            carried
                 .iter()
                 .map(|r| {
-                    let Ok((taps, map)) = r else {
+                    let Some((taps, map, z_scale)) = r else {
                         return Vec3::ZERO;
                     };
                     let d: Vec3 = (0..4)
                         .map(|k| channel.displacement[taps.index[k] as usize] * taps.weight[k])
                         .sum();
-                    let xy = *map * DVec2::new(d.x as f64, d.y as f64);
-                    let z_scale = map.determinant().abs().sqrt();
-                    Vec3::new(xy.x as f32, xy.y as f32, (d.z as f64 * z_scale) as f32)
+                    (*map * d.truncate()).extend(d.z * z_scale)
                 })
                 .collect()
         })
@@ -943,22 +1111,70 @@ mod tests {
                 .map(|(k, d)| RigChannel::from_dense(format!("c{k}"), d, 0.0))
                 .collect(),
         };
-        assert_eq!(rig.channels[0].vertices, vec![0, 2]);
+        assert_eq!(rig.channels[0].moving_count(), 2);
         let base = vec![Vec3::ZERO; 3];
         let mut out = Vec::new();
         rig.pose(&base, &[0.5, 2.0], &mut out).expect("pose");
-        assert_eq!(
-            out,
-            vec![
-                Vec3::X * 0.5,
-                Vec3::Z * 2.0,
-                Vec3::Y * 0.5 + Vec3::ONE * 2.0
-            ]
-        );
+        let expected = [
+            Vec3::X * 0.5,
+            Vec3::Z * 2.0,
+            Vec3::Y * 0.5 + Vec3::ONE * 2.0,
+        ];
+        for (o, e) in out.iter().zip(expected) {
+            assert!((*o - e).length() < 1e-4, "{o} vs {e}");
+        }
         assert!(matches!(
             rig.pose(&base, &[1.0], &mut out),
             Err(PoseError::WeightCount { .. })
         ));
         assert_eq!(rig.channels[1].to_dense(3), dense[1]);
+    }
+
+    #[test]
+    fn quantised_runs_pose_like_the_dense_sum_across_chunks() {
+        // 20k vertices (three pose chunks), runs broken by zeros, a wide range of values.
+        let n = 20_000;
+        let dense: Vec<Vec<Vec3>> = (0..3)
+            .map(|c| {
+                (0..n)
+                    .map(|v| {
+                        if (v * (c + 3)) % 7 == 0 {
+                            Vec3::ZERO
+                        } else {
+                            let t = v as f32 * 0.001 + c as f32;
+                            Vec3::new(t.sin() * 3.0, t.cos() * 0.01, (t * 3.0).sin())
+                                * (1.0 + c as f32)
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let rig = Rig {
+            vertex_count: n,
+            channels: dense
+                .iter()
+                .enumerate()
+                .map(|(k, d)| RigChannel::from_dense(format!("c{k}"), d, 0.0))
+                .collect(),
+        };
+        let weights = [0.3, -1.0, 0.7];
+        let base: Vec<Vec3> = (0..n).map(|v| Vec3::splat(v as f32 * 1e-3)).collect();
+        let mut out = Vec::new();
+        rig.pose(&base, &weights, &mut out).expect("pose");
+        let bound: f32 = rig
+            .channels
+            .iter()
+            .zip(weights)
+            .map(|(c, w)| c.quantisation_error() * w.abs() * 3f32.sqrt())
+            .sum::<f32>()
+            + 1e-5;
+        for v in 0..n {
+            let exact: Vec3 = base[v] + (0..3).map(|c| dense[c][v] * weights[c]).sum::<Vec3>();
+            assert!(
+                (out[v] - exact).length() <= bound,
+                "vertex {v}: {} vs {exact}",
+                out[v]
+            );
+        }
     }
 }

@@ -7,7 +7,7 @@ use movemap_core::expressions::{
     add_channel_weight, emotion, emotion_weights, intensity_of_letter, EMOTIONS,
 };
 use movemap_core::render::{render_frontal, Texture};
-use movemap_core::rig::{Rig, RigChannel};
+use movemap_core::rig::{Rig, RigChannel, RELATIVE_EPSILON};
 use movemap_core::{MapFrame, Mesh};
 
 /// Arguments of `movemap pose`.
@@ -49,7 +49,7 @@ pub fn load_rig(path: &Path) -> Result<(Mesh, Rig)> {
     let channels = mesh
         .morph_targets()
         .iter()
-        .map(|t| RigChannel::from_dense(t.name.clone(), &t.position_deltas, 0.0))
+        .map(|t| RigChannel::from_dense(t.name.clone(), &t.position_deltas, RELATIVE_EPSILON))
         .collect();
     let rig = Rig {
         vertex_count: mesh.vertex_count(),
