@@ -925,3 +925,121 @@ fn animate_a_rig_from_openface_and_pyfeat() {
         Some(100)
     );
 }
+
+#[test]
+fn photo_target_is_rigged_as_a_textured_grid_and_posed_over_the_photo() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
+    for args in [
+        vec![
+            "build-maps",
+            "--channels",
+            "shapes",
+            "--size",
+            "256",
+            "-o",
+            p("maps.exr").leak(),
+        ],
+        vec![
+            "anchors",
+            "from-template",
+            "--mesh",
+            "assets/ict/reference.glb",
+            "--template",
+            "assets/ict/landmarks68.template.json",
+            "-o",
+            p("ict68.json").leak(),
+        ],
+        vec![
+            "rig",
+            "--maps",
+            p("maps.exr").leak(),
+            "--reference-anchors",
+            p("ict68.json").leak(),
+            "--image",
+            "assets/photos/astronaut.png",
+            "--target-anchors",
+            "assets/photos/astronaut.anchors.json",
+            "-o",
+            p("photo.glb").leak(),
+        ],
+        vec![
+            "pose",
+            "--rig",
+            p("photo.glb").leak(),
+            "--weights",
+            "jawOpen=0.8",
+            "--frame",
+            p("photo.glb.json").leak(),
+            "--photo",
+            "assets/photos/astronaut.png",
+            "-o",
+            p("open.png").leak(),
+        ],
+    ] {
+        let out = movemap(&args);
+        assert!(out.status.success(), "{args:?}: {}", text(&out.stderr));
+    }
+    // About 4,600 squares over the face, UVs into the photo.
+    let mesh = movemap_io::read_mesh(Path::new(&p("photo.glb"))).expect("rig");
+    assert!(
+        (4000..5500).contains(&mesh.face_count()),
+        "{} squares",
+        mesh.face_count()
+    );
+    assert!(mesh.uvs().is_some());
+    // jawOpen moves the chin (landmark 8, y down in the image) downwards.
+    let anchors = movemap_io::anchors_json::read_anchors(
+        &repo_root().join("assets/photos/astronaut.anchors.json"),
+    )
+    .expect("anchors");
+    let chin = anchors.points["lm.08"];
+    let jaw = &mesh.morph_targets()[mesh
+        .morph_targets()
+        .iter()
+        .position(|t| t.name == "jawOpen")
+        .expect("jawOpen")];
+    let (nearest, _) = mesh
+        .positions()
+        .iter()
+        .enumerate()
+        .map(|(v, q)| (v, (q.x as f64 - chin.x).hypot(512.0 - q.y as f64 - chin.y)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .expect("vertex");
+    let d = jaw.position_deltas[nearest];
+    assert!(d.y < -3.0, "chin moves {d} px (model y up)");
+    // The posed picture is the photo away from the face and differs on it.
+    let photo = image::open(repo_root().join("assets/photos/astronaut.png"))
+        .expect("photo")
+        .to_rgb8();
+    let open = image::open(p("open.png")).expect("posed").to_rgb8();
+    assert_eq!(open.dimensions(), photo.dimensions());
+    assert_eq!(open.get_pixel(5, 5), photo.get_pixel(5, 5));
+    assert_eq!(open.get_pixel(500, 300), photo.get_pixel(500, 300));
+    let changed = (140..200u32)
+        .flat_map(|y| (200..290u32).map(move |x| (x, y)))
+        .filter(|&(x, y)| open.get_pixel(x, y) != photo.get_pixel(x, y))
+        .count();
+    assert!(changed > 1000, "{changed} pixels changed around the mouth");
+    // Model-space anchors cannot place a photo grid.
+    let out = movemap(&[
+        "rig",
+        "--maps",
+        &p("maps.exr"),
+        "--reference-anchors",
+        &p("ict68.json"),
+        "--image",
+        "assets/photos/astronaut.png",
+        "--target-anchors",
+        &p("ict68.json"),
+        "-o",
+        &p("never.glb"),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        text(&out.stderr).contains("image-space anchors"),
+        "{}",
+        text(&out.stderr)
+    );
+    assert!(!Path::new(&p("never.glb")).exists());
+}

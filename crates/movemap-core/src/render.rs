@@ -24,6 +24,9 @@ pub struct Texture<'a> {
     pub size_px: [u32; 2],
     /// Row-major RGB pixels from the top-left.
     pub pixels: &'a [[u8; 3]],
+    /// Whether the surface's shading darkens the texture (false: the
+    /// texture as it is, e.g. a photo on a flat mesh).
+    pub shaded: bool,
 }
 
 impl Texture<'_> {
@@ -100,7 +103,11 @@ pub fn render_frontal(
                     let uv = uvs.values[uvs.indices[c[0] as usize] as usize] * w[0]
                         + uvs.values[uvs.indices[c[1] as usize] as usize] * w[1]
                         + uvs.values[uvs.indices[c[2] as usize] as usize] * w[2];
-                    texture.sample(uv) * (0.55 + 0.45 * shade)
+                    if texture.shaded {
+                        texture.sample(uv) * (0.55 + 0.45 * shade)
+                    } else {
+                        texture.sample(uv)
+                    }
                 }
                 _ => Vec3::splat(215.0 * shade),
             };

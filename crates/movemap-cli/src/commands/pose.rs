@@ -38,6 +38,10 @@ pub struct Args {
     /// Texture for the PNG (where the rig has UVs).
     #[arg(long)]
     pub texture: Option<PathBuf>,
+    /// A photo rig's photo (`rig --image`): the PNG is the photo with the
+    /// posed face drawn over it, unlit, in the photo's frame (`--frame <rig>.json`).
+    #[arg(long, conflicts_with = "texture")]
+    pub photo: Option<PathBuf>,
 }
 
 /// A rig file as its neutral mesh (no morph targets) and its sparse channels.
@@ -115,7 +119,10 @@ pub fn run(args: &Args) -> Result<()> {
             Some(path) => movemap_io::frame_json::read_frame(path)?,
             None => super::rig::default_frame(&neutral, args.size)?,
         };
-        let image = render_posed(&neutral, &posed, &frame, args.texture.as_deref())?;
+        let image = match &args.photo {
+            Some(photo) => render_over_photo(&neutral, &posed, &frame, photo)?,
+            None => render_posed(&neutral, &posed, &frame, args.texture.as_deref(), true)?,
+        };
         super::save_rgb(&args.out, &image)?;
     } else {
         let mut mesh = neutral;
@@ -138,6 +145,7 @@ pub fn render_posed(
     posed: &[movemap_core::glam::Vec3],
     frame: &MapFrame,
     texture: Option<&Path>,
+    shaded: bool,
 ) -> Result<movemap_core::render::RgbImage> {
     let texture_image = match texture {
         Some(path) => Some(
@@ -156,6 +164,7 @@ pub fn render_posed(
         .map(|(t, pixels)| Texture {
             size_px: [t.width(), t.height()],
             pixels,
+            shaded,
         });
     let triangles = neutral.triangulate().corners;
     Ok(render_frontal(
@@ -165,4 +174,45 @@ pub fn render_posed(
         &triangles,
         texture,
     ))
+}
+
+/// The photo with the posed photo mesh drawn over it (unlit, textured by the
+/// photo), in `frame` (the photo's, from `rig --image`).
+pub fn render_over_photo(
+    neutral: &Mesh,
+    posed: &[movemap_core::glam::Vec3],
+    frame: &MapFrame,
+    photo: &Path,
+) -> Result<movemap_core::render::RgbImage> {
+    let background = super::load_rgb(photo)?;
+    if background.size_px != frame.size_px {
+        bail!(
+            "{}: {}×{} px, but the frame is {}×{} (give the rig's `<rig>.json` as --frame)",
+            photo.display(),
+            background.size_px[0],
+            background.size_px[1],
+            frame.size_px[0],
+            frame.size_px[1]
+        );
+    }
+    let drawn = render_posed(neutral, posed, frame, Some(photo), false)?;
+    let triangles = neutral.triangles();
+    let raster = movemap_core::raster::rasterize(
+        &movemap_core::maps::project(frame, posed),
+        &triangles,
+        frame.size_px,
+    );
+    let pixels = (0..background.pixels.len())
+        .map(|p| {
+            if raster.is_covered(p) {
+                drawn.pixels[p]
+            } else {
+                background.pixels[p]
+            }
+        })
+        .collect();
+    Ok(movemap_core::render::RgbImage {
+        size_px: frame.size_px,
+        pixels,
+    })
 }

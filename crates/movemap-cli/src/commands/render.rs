@@ -90,6 +90,7 @@ pub fn run(args: &Args) -> Result<()> {
         .map(|(t, pixels)| Texture {
             size_px: [t.width(), t.height()],
             pixels,
+            shaded: true,
         });
     let image = render_frontal(&mesh, None, &frame, &keep, texture);
     super::save_rgb(&args.out, &image)?;

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
+use movemap_core::glam::{DVec2, Vec2, Vec3};
 use movemap_core::rig::{rig_vertices, HiddenFill, RigOptions};
 use movemap_core::{LengthUnit, MapFrame, Mesh, MorphTarget};
 use serde_json::json;
@@ -41,8 +42,16 @@ pub struct Args {
     #[arg(long)]
     pub reference_anchors: PathBuf,
     /// The target mesh (.obj, .ply, .gltf, .glb).
+    #[arg(long, required_unless_present = "image", conflicts_with = "image")]
+    pub target: Option<PathBuf>,
+    /// A frontal photo as the target (paper Fig. 8): a flat grid over the
+    /// face (--grid squares across), textured with the photo; anchors in its
+    /// image space. Also writes `<out>.json`, the photo's frame, for `pose --frame`.
     #[arg(long)]
-    pub target: PathBuf,
+    pub image: Option<PathBuf>,
+    /// Squares across the face box of a photo target (68 → about 4,600 squares).
+    #[arg(long, default_value_t = 68)]
+    pub grid: u32,
     /// Anchors on the target (model space, or image space of --target-frame).
     #[arg(long)]
     pub target_anchors: PathBuf,
@@ -99,31 +108,41 @@ pub fn default_frame(mesh: &Mesh, size: u32) -> Result<MapFrame> {
 pub fn run(args: &Args) -> Result<()> {
     let started = Instant::now();
     let (maps, _) = movemap_io::maps_exr::read_maps_exr(&args.maps)?;
-    let mut target = movemap_io::read_mesh_with_unit(&args.target, args.unit)?;
-    if target.vertex_count() == 0 || target.face_count() == 0 {
-        bail!("{}: the mesh is empty", args.target.display());
-    }
-    if target.unit() == LengthUnit::Unknown {
-        bail!(
-            "{}: the unit is not recorded in the file; give it with --unit (mm, cm, dm, m)",
-            args.target.display()
-        );
-    }
-    let target_frame = match &args.target_frame {
-        Some(path) => movemap_io::frame_json::read_frame(path)?,
-        None => default_frame(&target, args.size)?,
+    let (mut target, target_frame, target_name) = match (&args.target, &args.image) {
+        (_, Some(photo)) => {
+            let (mesh, frame) = photo_target(photo, &args.target_anchors, args.grid)?;
+            (mesh, frame, photo.clone())
+        }
+        (Some(path), None) => {
+            let mesh = movemap_io::read_mesh_with_unit(path, args.unit)?;
+            if mesh.vertex_count() == 0 || mesh.face_count() == 0 {
+                bail!("{}: the mesh is empty", path.display());
+            }
+            if mesh.unit() == LengthUnit::Unknown {
+                bail!(
+                    "{}: the unit is not recorded in the file; give it with --unit (mm, cm, dm, m)",
+                    path.display()
+                );
+            }
+            let frame = match &args.target_frame {
+                Some(frame_path) => movemap_io::frame_json::read_frame(frame_path)?,
+                None => default_frame(&mesh, args.size)?,
+            };
+            if frame.unit != mesh.unit() {
+                bail!(
+                    "{}: the frame is in {} but the target in {}",
+                    args.target_frame
+                        .as_deref()
+                        .unwrap_or(Path::new("--target-frame"))
+                        .display(),
+                    frame.unit,
+                    mesh.unit()
+                );
+            }
+            (mesh, frame, path.clone())
+        }
+        (None, None) => bail!("give --target MESH or --image PHOTO"),
     };
-    if target_frame.unit != target.unit() {
-        bail!(
-            "{}: the frame is in {} but the target in {}",
-            args.target_frame
-                .as_deref()
-                .unwrap_or(Path::new("--target-frame"))
-                .display(),
-            target_frame.unit,
-            target.unit()
-        );
-    }
     let warp = AnchorWarp::fit(
         &maps.frame,
         &target_frame,
@@ -142,6 +161,13 @@ pub fn run(args: &Args) -> Result<()> {
             Hidden::Diffuse => HiddenFill::Diffuse,
         },
         fade_px: args.fade_px,
+        // A photo is flat: its depth says nothing about which surface of the
+        // reference a point belongs to.
+        occlusion_px: if args.image.is_some() {
+            0.0
+        } else {
+            RigOptions::default().occlusion_px
+        },
         ..RigOptions::default()
     };
     let read_ms = started.elapsed().as_secs_f64() * 1e3;
@@ -180,6 +206,15 @@ pub fn run(args: &Args) -> Result<()> {
         }
         RigFormat::ObjDir => write_obj_dir(&args.out, &target)?,
     }
+    if let Some(photo) = &args.image {
+        // The photo's frame, for `pose --frame` (written after the rig, so a
+        // failed run leaves nothing).
+        movemap_io::frame_json::write_frame_json(
+            &super::sidecar_path(&args.out),
+            &target_frame,
+            json!({"photo": photo.display().to_string(), "generator": concat!("movemap ", env!("CARGO_PKG_VERSION"))}),
+        )?;
+    }
     let total_ms = started.elapsed().as_secs_f64() * 1e3;
     let share = |k: usize| 100.0 * k as f64 / n as f64;
     eprintln!(
@@ -199,7 +234,7 @@ pub fn run(args: &Args) -> Result<()> {
     if let Some(path) = &args.report {
         let report = json!({
             "generator": concat!("movemap ", env!("CARGO_PKG_VERSION")),
-            "target": args.target.display().to_string(),
+            "target": target_name.display().to_string(),
             "vertices": n,
             "channels": maps.channels.iter().map(|c| c.name.clone()).collect::<Vec<_>>(),
             "sampled": sampled,
@@ -271,4 +306,82 @@ fn write_obj_dir(dir: &Path, rig: &Mesh) -> Result<()> {
         movemap_io::write_mesh(&dir.join(format!("{safe}.obj")), &shape, &options)?;
     }
     Ok(())
+}
+
+/// A photo as a target: a flat grid of `grid` squares across the box of its
+/// anchors (widened by half on each side, kept inside the photo), at z = 0 in
+/// the photo's pixel units (x right, y up), with UVs into the photo; and the
+/// photo's frame (pixel = model with y flipped).
+pub fn photo_target(photo: &Path, anchors_path: &Path, grid: u32) -> Result<(Mesh, MapFrame)> {
+    let (w, h) = image::image_dimensions(photo)
+        .with_context(|| format!("cannot read image {}", photo.display()))?;
+    let anchors = movemap_io::anchors_json::read_anchors(anchors_path)?;
+    let movemap_core::anchors::AnchorSpace::Image { size_px } = anchors.space else {
+        bail!(
+            "{}: a photo target needs image-space anchors (\"space\": \"image\")",
+            anchors_path.display()
+        );
+    };
+    if size_px != [w, h] {
+        bail!(
+            "{}: anchors for a {}×{} image, but {} is {w}×{h}",
+            anchors_path.display(),
+            size_px[0],
+            size_px[1],
+            photo.display()
+        );
+    }
+    if !(4..=1024).contains(&grid) {
+        bail!("--grid {grid} is out of range (4 to 1024)");
+    }
+    let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+    for p in anchors.points.values() {
+        lo = lo.min(*p);
+        hi = hi.max(*p);
+    }
+    let pad = (hi - lo) * 0.5;
+    let lo = (lo - pad).max(DVec2::ZERO);
+    let hi = (hi + pad).min(DVec2::new(w as f64, h as f64));
+    let cell = (hi - lo).max_element() / grid as f64;
+    let (nx, ny) = (
+        ((hi.x - lo.x) / cell).ceil() as u32,
+        ((hi.y - lo.y) / cell).ceil() as u32,
+    );
+    let mut positions = Vec::new();
+    let mut uvs = Vec::new();
+    for j in 0..=ny {
+        for i in 0..=nx {
+            let px = (lo.x + i as f64 * cell).min(w as f64);
+            let py = (lo.y + j as f64 * cell).min(h as f64);
+            positions.push(Vec3::new(px as f32, (h as f64 - py) as f32, 0.0));
+            uvs.push(Vec2::new(
+                (px / w as f64) as f32,
+                1.0 - (py / h as f64) as f32,
+            ));
+        }
+    }
+    let mut corner_positions = Vec::new();
+    let mut face_offsets = vec![0u32];
+    for j in 0..ny {
+        for i in 0..nx {
+            let a = j * (nx + 1) + i;
+            // Counter-clockwise seen from +z (y up): bottom-left, bottom-right, top-right, top-left.
+            corner_positions.extend([a + nx + 1, a + nx + 2, a + 1, a]);
+            face_offsets.push(corner_positions.len() as u32);
+        }
+    }
+    let uvs = movemap_core::CornerAttribute::per_vertex(uvs, &corner_positions);
+    let mesh = Mesh::new(movemap_core::MeshParts {
+        positions,
+        face_offsets,
+        corner_positions,
+        uvs: Some(uvs),
+        ..Default::default()
+    })?;
+    let frame = MapFrame {
+        size_px: [w, h],
+        pixel_from_model: [[1.0, 0.0, 0.0], [0.0, -1.0, h as f64]],
+        unit: LengthUnit::Unknown,
+    };
+    Ok((mesh, frame))
 }
