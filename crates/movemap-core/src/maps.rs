@@ -162,8 +162,9 @@ impl MovementMaps {
         self.channels.get(channel).map_or(0.0, |c| {
             c.displacement
                 .iter()
-                .map(|d| d.length())
+                .map(|d| d.length_squared())
                 .fold(0.0, f32::max)
+                .sqrt()
         })
     }
 }
