@@ -1,10 +1,10 @@
 //! Every file in `fuzz/regressions/` (seeds and inputs that once crashed a
-//! reader) goes through every reader; each must return a mesh or an error,
+//! reader) goes through every reader (meshes and AU CSV); each must return a result or an error,
 //! never panic. Files whose name starts with `ok-` must read successfully.
 
 use std::path::Path;
 
-use movemap_io::{gltf, obj, ply};
+use movemap_io::{au_csv, gltf, obj, ply};
 
 #[test]
 fn regression_inputs_never_panic() {
@@ -34,6 +34,10 @@ fn regression_inputs_never_panic() {
             (
                 "gltf",
                 gltf::read_gltf(&bytes, &path, None).map(|m| m.vertex_count()),
+            ),
+            (
+                "csv",
+                au_csv::read_au_csv(&bytes, &path, 30.0).map(|t| t.times_s.len()),
             ),
         ];
         if let Some(format) = name
