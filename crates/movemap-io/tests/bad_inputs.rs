@@ -513,6 +513,50 @@ fn every_bad_input_gives_its_error() {
         );
         rows.push(("template".into(), what.to_string(), message));
     }
+    // Face-analysis CSV (OpenFace, Py-Feat).
+    let csv_cases = [
+        (
+            "CSV without AU columns",
+            "frame, timestamp, confidence\n1, 0, 0.9\n",
+            "no AU intensity columns",
+        ),
+        (
+            "OpenFace CSV without timestamps",
+            "frame, AU12_r\n1, 2\n",
+            "without a timestamp column",
+        ),
+        (
+            "AU value that is not a number",
+            "timestamp,AU12_r\n0,1\n0.04,high\n",
+            "bad.csv:3: column \"AU12_r\"",
+        ),
+        (
+            "row with too few fields",
+            "timestamp,confidence,AU12_r\n0,0.9\n",
+            "but column \"AU12_r\" is number 3",
+        ),
+        (
+            "time that does not increase",
+            "timestamp,AU12_r\n0.04,1\n0.04,2\n",
+            "does not increase",
+        ),
+        (
+            "header but no frames",
+            "timestamp,AU12_r\n",
+            "a header but no frames",
+        ),
+        ("empty file", "", "empty; expected a CSV header"),
+    ];
+    for (what, text, expect) in csv_cases {
+        let error = movemap_io::au_csv::read_au_csv(text.as_bytes(), Path::new("bad.csv"), 30.0)
+            .expect_err(what);
+        let message = error.to_string();
+        assert!(
+            message.contains(expect),
+            "csv: {what}: {message:?} lacks {expect:?}"
+        );
+        rows.push(("AU CSV".into(), what.to_string(), message));
+    }
     // Writers refuse what their format cannot hold.
     let empty = Mesh::new(Default::default()).expect("empty mesh is valid");
     let dir = tempfile::tempdir().expect("tempdir");
