@@ -6,14 +6,18 @@
 //! backward warp `W` (fitted from target-pixel anchors to reference-pixel
 //! anchors) sends it to reference pixel `W(p)`, where the maps are sampled
 //! (bilinear over covered pixels). The reference vector is carried into the
-//! target's model space by `L_t⁻¹ J_W(p)⁻¹ L_r` for x, y (L: the frames'
-//! linear parts, so units convert too) and that map's scale for z, as in
-//! [`crate::warp`].
+//! target's model space by the warp's overall scale (default,
+//! [`VectorMode::Similarity`]) or by `L_t⁻¹ J_W(p)⁻¹ L_r` for x, y (L: the
+//! frames' linear parts, so units convert too) and that map's scale for z,
+//! as in [`crate::warp`].
 //!
+//! Two guards keep a sample on the vertex's own surface (see [`RigOptions`]):
+//! taps whose depth disagrees with the vertex's are dropped, and a vertex on
+//! a line where the maps jump steps off it to the side its normal faces.
 //! Vertices the frontal map cannot speak for are filled over the mesh
 //! ([`HiddenFill`]): those behind other surfaces of the target in its frontal
-//! view, and those whose warped position falls outside the reference's
-//! coverage.
+//! view, those whose warped position falls outside the reference's coverage,
+//! and those left on a line. docs/rig-accuracy.md measures each choice.
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
