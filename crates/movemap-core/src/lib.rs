@@ -31,6 +31,7 @@ pub mod rbf;
 pub mod render;
 pub mod rig;
 mod similarity;
+pub mod surface;
 mod unit;
 pub mod warp;
 

@@ -61,6 +61,8 @@ pub enum VertexSource {
     /// tell which side the vertex belongs to; filled from its own side over
     /// the mesh.
     OnLine,
+    /// Matched on the reference surface in 3D ([`rig_vertices_surface`]).
+    Surface,
 }
 
 /// Settings of [`rig_vertices`].
@@ -318,9 +320,9 @@ pub struct RigResult {
 }
 
 impl RigResult {
-    /// Counts of sampled, hidden, uncovered and on-line vertices.
-    pub fn source_counts(&self) -> [usize; 4] {
-        let mut counts = [0; 4];
+    /// Counts of sampled, hidden, uncovered, on-line and surface-matched vertices.
+    pub fn source_counts(&self) -> [usize; 5] {
+        let mut counts = [0; 5];
         for s in &self.source {
             counts[*s as usize] += 1;
         }
@@ -945,6 +947,177 @@ pub fn rig_vertices(
     let fade = (options.fade_px / target_frame.px_per_unit()) as f32;
     fill(&mut deltas, positions, triangles, &sampled, fade, options);
     RigResult { deltas, source }
+}
+
+/// The reference itself for [`rig_vertices_surface`]: its neutral surface
+/// and, per channel of the maps (same order), one displacement per vertex.
+pub struct ReferenceSurface<'a> {
+    /// Neutral positions (reference model units).
+    pub positions: &'a [Vec3],
+    /// Triangles of the mapped parts.
+    pub triangles: &'a [[u32; 3]],
+    /// Per channel, per vertex displacement.
+    pub deltas: &'a [Vec<Vec3>],
+    /// How matches are found.
+    pub options: SurfaceOptions,
+}
+
+/// Settings of the surface lookup.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfaceOptions {
+    /// Farthest match, in reference pixels (as a length).
+    pub max_distance_px: f64,
+    /// Least dot product between the target vertex's normal and the
+    /// reference triangle's.
+    pub min_normal_dot: f32,
+}
+
+impl Default for SurfaceOptions {
+    fn default() -> Self {
+        SurfaceOptions {
+            max_distance_px: 12.0,
+            min_normal_dot: 0.3,
+        }
+    }
+}
+
+/// Rigs a target by 3D correspondence (issue 7): each vertex is carried into
+/// the reference's space (x, y by the anchor warp; z by the warp's scale and
+/// the local depth offset between target and reference, the median over
+/// 16-px cells of the vertices the maps see), matched to the closest point of
+/// the reference surface whose normal agrees with its own
+/// ([`crate::surface::SurfaceLookup`]), and takes the reference's
+/// displacement there exactly, scaled by the warp's overall scale. Vertices
+/// without a match keep [`rig_vertices`]'s result.
+pub fn rig_vertices_surface(
+    maps: &MovementMaps,
+    target_frame: &MapFrame,
+    reference_from_target: &RbfTransform,
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+    reference: &ReferenceSurface,
+    options: &RigOptions,
+) -> RigResult {
+    let surface = &reference.options;
+    let mut result = rig_vertices(
+        maps,
+        target_frame,
+        reference_from_target,
+        positions,
+        triangles,
+        options,
+    );
+    let (lr, lt_inv) = (linear(&maps.frame), linear(target_frame).inverse());
+    let scale = {
+        let (m, _) = reference_from_target.affine_part();
+        (lt_inv * m.inverse() * lr).determinant().abs().sqrt()
+    };
+    if !(scale.is_finite() && scale > 0.0) {
+        return result;
+    }
+    // x, y in the reference's model space; z by the warp's scale.
+    let carried: Vec<Option<(DVec2, glam::Vec2)>> = positions
+        .par_iter()
+        .map(|q| {
+            let p = target_frame.pixel_from_model_point(q.truncate()).as_dvec2();
+            let r = reference_from_target.apply(p);
+            let model = maps.frame.model_from_pixel_point(r.as_vec2())?;
+            Some((r, model))
+        })
+        .collect();
+    // Depth offset per 16-px target cell: median of (map depth − z / scale)
+    // over sampled vertices.
+    let [tw, th] = target_frame.size_px;
+    let (cols, rows) = (
+        (tw as f64 / DEPTH_CELL_PX).ceil() as usize,
+        (th as f64 / DEPTH_CELL_PX).ceil() as usize,
+    );
+    let cell_of = |q: &Vec3| -> Option<usize> {
+        let p = target_frame.pixel_from_model_point(q.truncate()).as_dvec2();
+        let (i, j) = ((p.x / DEPTH_CELL_PX).floor(), (p.y / DEPTH_CELL_PX).floor());
+        (i >= 0.0 && j >= 0.0 && (i as usize) < cols && (j as usize) < rows)
+            .then(|| j as usize * cols + i as usize)
+    };
+    let mut cells: Vec<Vec<f32>> = vec![Vec::new(); cols * rows];
+    let mut all = Vec::new();
+    for ((q, c), s) in positions.iter().zip(&carried).zip(&result.source) {
+        if *s != VertexSource::Sampled {
+            continue;
+        }
+        let (Some((r, _)), Some(cell)) = (c, cell_of(q)) else {
+            continue;
+        };
+        let Some(depth) = crate::maps::sample_bilinear(
+            maps.frame.size_px,
+            &maps.covered,
+            &maps.depth,
+            r.as_vec2(),
+        ) else {
+            continue;
+        };
+        let offset = depth - (q.z as f64 / scale) as f32;
+        cells[cell].push(offset);
+        all.push(offset);
+    }
+    let median = |values: &mut Vec<f32>| -> Option<f32> {
+        if values.is_empty() {
+            return None;
+        }
+        let mid = values.len() / 2;
+        values.select_nth_unstable_by(mid, f32::total_cmp);
+        Some(values[mid])
+    };
+    let global = median(&mut all).unwrap_or(0.0);
+    let local: Vec<f32> = (0..cols * rows)
+        .map(|c| {
+            let (i, j) = ((c % cols) as i64, (c / cols) as i64);
+            let mut block = Vec::new();
+            for dj in -1..=1 {
+                for di in -1..=1 {
+                    let (x, y) = (i + di, j + dj);
+                    if x >= 0 && y >= 0 && (x as usize) < cols && (y as usize) < rows {
+                        block.extend_from_slice(&cells[y as usize * cols + x as usize]);
+                    }
+                }
+            }
+            median(&mut block).unwrap_or(global)
+        })
+        .collect();
+    let normals = crate::render::vertex_normals(positions, triangles);
+    let points: Vec<Vec3> = positions
+        .iter()
+        .zip(&carried)
+        .map(|(q, c)| match c {
+            Some((_, model)) => {
+                let offset = cell_of(q).map_or(global, |cell| local[cell]);
+                model.extend((q.z as f64 / scale) as f32 + offset)
+            }
+            None => Vec3::splat(f32::NAN),
+        })
+        .collect();
+    let lookup_cell = (4.0 / maps.frame.px_per_unit()) as f32;
+    let lookup =
+        crate::surface::SurfaceLookup::new(reference.positions, reference.triangles, lookup_cell);
+    let max_distance = (surface.max_distance_px / maps.frame.px_per_unit()) as f32;
+    let matches = lookup.closest_all(&points, &normals, max_distance, surface.min_normal_dot);
+    let vector_scale = scale as f32;
+    result
+        .deltas
+        .par_iter_mut()
+        .zip(reference.deltas)
+        .for_each(|(out, deltas)| {
+            for (v, m) in matches.iter().enumerate() {
+                if let Some(m) = m {
+                    out[v] = lookup.interpolate(m, deltas) * vector_scale;
+                }
+            }
+        });
+    for (s, m) in result.source.iter_mut().zip(&matches) {
+        if m.is_some() {
+            *s = VertexSource::Surface;
+        }
+    }
+    result
 }
 
 #[cfg(test)]

@@ -19,7 +19,10 @@ use movemap_core::build::{build_reference_maps, BuildOptions, ChannelSelection};
 use movemap_core::glam::{DVec2, Vec3};
 use movemap_core::placement::{filled_silhouette, place_anchors};
 use movemap_core::rbf::{Kernel, RbfTransform};
-use movemap_core::rig::{rig_vertices, visible_vertices, RigOptions};
+use movemap_core::rig::{
+    rig_vertices, rig_vertices_surface, visible_vertices, ReferenceSurface, RigOptions,
+    SurfaceOptions,
+};
 use movemap_core::warp::VectorMode;
 use movemap_core::{LengthUnit, MapFrame, Mesh, MovementMaps};
 
@@ -68,6 +71,9 @@ struct Setup {
     w68: RbfTransform,
     w178: RbfTransform,
     no_warp: RbfTransform,
+    reference_positions: Vec<Vec3>,
+    reference_triangles: Vec<[u32; 3]>,
+    reference_deltas: Vec<Vec<Vec3>>,
 }
 
 fn setup() -> Setup {
@@ -100,9 +106,9 @@ fn setup() -> Setup {
         }),
         ..BuildOptions::default()
     };
-    let maps = build_reference_maps(&reference, &shapes, &options)
-        .expect("maps")
-        .maps;
+    let built = build_reference_maps(&reference, &shapes, &options).expect("maps");
+    let (maps, reference_triangles, reference_deltas) =
+        (built.maps, built.triangles, built.vertex_deltas);
     let names: Vec<String> = maps.channels.iter().map(|c| c.name.clone()).collect();
 
     // The target: midpoints of the subject's ICT edges, in mm.
@@ -241,6 +247,9 @@ fn setup() -> Setup {
         w68,
         w178,
         no_warp,
+        reference_positions: reference.positions().to_vec(),
+        reference_triangles,
+        reference_deltas,
     }
 }
 
@@ -258,19 +267,43 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
         ..default
     };
     let affine = s.w110.affine_only();
-    let cases: [(&str, &RbfTransform, &RigOptions); 7] = [
-        ("110 anchors (default)", &s.w110, &default),
-        ("110 anchors, Jacobian vectors", &s.w110, &jacobian),
-        ("110 anchors, plain sampling", &s.w110, &plain),
-        ("68 landmarks", &s.w68, &default),
-        ("84 anchors (no face or neck contour)", &s.w178, &default),
-        ("110 anchors, affine part only", &affine, &default),
-        ("no warp", &s.no_warp, &default),
+    let reference = ReferenceSurface {
+        positions: &s.reference_positions,
+        triangles: &s.reference_triangles,
+        deltas: &s.reference_deltas,
+        options: SurfaceOptions::default(),
+    };
+    let map = |warp: &RbfTransform, options: &RigOptions| {
+        rig_vertices(&s.maps, &s.frame, warp, &s.positions, &s.triangles, options)
+    };
+    let surface = |warp: &RbfTransform| {
+        rig_vertices_surface(
+            &s.maps,
+            &s.frame,
+            warp,
+            &s.positions,
+            &s.triangles,
+            &reference,
+            &default,
+        )
+    };
+    let cases: Vec<(&str, movemap_core::rig::RigResult)> = vec![
+        ("110 anchors (default)", map(&s.w110, &default)),
+        ("110 anchors, Jacobian vectors", map(&s.w110, &jacobian)),
+        ("110 anchors, plain sampling", map(&s.w110, &plain)),
+        ("68 landmarks", map(&s.w68, &default)),
+        (
+            "84 anchors (no face or neck contour)",
+            map(&s.w178, &default),
+        ),
+        ("110 anchors, affine part only", map(&affine, &default)),
+        ("no warp", map(&s.no_warp, &default)),
+        ("surface lookup, 110 anchors", surface(&s.w110)),
+        ("surface lookup, 68 landmarks", surface(&s.w68)),
     ];
     let variants: Vec<Variant> = cases
         .iter()
-        .map(|(name, warp, options)| {
-            let result = rig_vertices(&s.maps, &s.frame, warp, &s.positions, &s.triangles, options);
+        .map(|(name, result)| {
             let errors = s
                 .scored
                 .iter()
@@ -342,7 +375,11 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
          head through an eye opening) are dropped, and a vertex landing on a line where the maps \
          jump (closed lips, eyelids) steps off it to the side its normal says it belongs to. \
          *Jacobian vectors* stretch each vector by the warp's local Jacobian instead of its overall \
-         scale.\n\nPer channel (visible / hidden / all face), %:\n"
+         scale. *Surface lookup* (issue 7, in progress, not yet a `movemap rig` option): each vertex \
+         is carried into the reference's space in 3D (x, y by the warp, z by a registered depth) and \
+         takes the displacement of the closest point of the reference surface whose normal agrees \
+         with its own, exactly (barycentric), so the lips and the hidden parts keep their own \
+         movement.\n\nPer channel (visible / hidden / all face), %:\n"
     )
     .ok();
     write!(doc, "| channel |").ok();
@@ -382,6 +419,13 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
     assert!(best <= 0.08, "visible mean {best}");
     for worse in [2, 5, 6] {
         assert!(best < mean(&variants[worse], 0), "{}", variants[worse].name);
+    }
+    // The surface lookup (issue 7) beats the map on every set.
+    for k in 0..3 {
+        assert!(
+            mean(&variants[7], k) < mean(&variants[0], k),
+            "surface, set {k}"
+        );
     }
     let _ = Mesh::from_triangles(s.positions, &s.triangles).expect("a valid mesh");
 }

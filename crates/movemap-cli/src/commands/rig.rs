@@ -182,7 +182,7 @@ pub fn run(args: &Args) -> Result<()> {
         &options,
     );
     let rig_ms = rig_started.elapsed().as_secs_f64() * 1e3;
-    let [sampled, hidden, uncovered, on_line] = result.source_counts();
+    let [sampled, hidden, uncovered, on_line, _] = result.source_counts();
     let n = target.vertex_count();
     // Replace whatever morph targets the input had.
     let mut parts = target.into_parts();

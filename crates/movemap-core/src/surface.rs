@@ -1,0 +1,201 @@
+//! Correspondence in 3D (issue 7, beyond the paper): a target vertex carried
+//! into the reference's space by the anchor warp (x, y) and a registered
+//! depth (z) is matched to the closest point of the reference surface whose
+//! normal agrees with its own, so lips and eyelids stay on their own side,
+//! and takes the reference's displacement there exactly (barycentric on the
+//! reference triangle, no resampling).
+
+use std::collections::HashMap;
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+/// A reference surface with a uniform grid over its triangles for
+/// closest-point queries.
+pub struct SurfaceLookup {
+    positions: Vec<Vec3>,
+    triangles: Vec<[u32; 3]>,
+    normals: Vec<Vec3>,
+    cell: f32,
+    grid: HashMap<[i32; 3], Vec<u32>>,
+}
+
+/// A point found on the reference surface.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfacePoint {
+    /// The reference triangle.
+    pub triangle: u32,
+    /// Barycentric weights of its corners.
+    pub weights: [f32; 3],
+    /// Distance from the query point.
+    pub distance: f32,
+}
+
+fn closest_on_triangle(p: Vec3, a: Vec3, b: Vec3, c: Vec3) -> [f32; 3] {
+    // Ericson, Real-Time Collision Detection, 5.1.5.
+    let (ab, ac, ap) = (b - a, c - a, p - a);
+    let (d1, d2) = (ab.dot(ap), ac.dot(ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return [1.0, 0.0, 0.0];
+    }
+    let bp = p - b;
+    let (d3, d4) = (ab.dot(bp), ac.dot(bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return [0.0, 1.0, 0.0];
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        let v = d1 / (d1 - d3);
+        return [1.0 - v, v, 0.0];
+    }
+    let cp = p - c;
+    let (d5, d6) = (ab.dot(cp), ac.dot(cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return [0.0, 0.0, 1.0];
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        let w = d2 / (d2 - d6);
+        return [1.0 - w, 0.0, w];
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+        return [0.0, 1.0 - w, w];
+    }
+    let denom = 1.0 / (va + vb + vc);
+    let (v, w) = (vb * denom, vc * denom);
+    [1.0 - v - w, v, w]
+}
+
+impl SurfaceLookup {
+    /// The grid over `triangles` with cells of `cell` model units.
+    pub fn new(positions: &[Vec3], triangles: &[[u32; 3]], cell: f32) -> SurfaceLookup {
+        let key = |p: Vec3| (p / cell).floor().as_ivec3().to_array();
+        let mut grid: HashMap<[i32; 3], Vec<u32>> = HashMap::new();
+        let mut normals = Vec::with_capacity(triangles.len());
+        for (t, tri) in triangles.iter().enumerate() {
+            let [a, b, c] = tri.map(|v| positions[v as usize]);
+            normals.push((b - a).cross(c - a).normalize_or_zero());
+            let (lo, hi) = (key(a.min(b).min(c)), key(a.max(b).max(c)));
+            for x in lo[0]..=hi[0] {
+                for y in lo[1]..=hi[1] {
+                    for z in lo[2]..=hi[2] {
+                        grid.entry([x, y, z]).or_default().push(t as u32);
+                    }
+                }
+            }
+        }
+        SurfaceLookup {
+            positions: positions.to_vec(),
+            triangles: triangles.to_vec(),
+            normals,
+            cell,
+            grid,
+        }
+    }
+
+    /// The closest point within `max_distance` of `p` on a triangle whose
+    /// normal (by its winding) has a dot product of at least `min_dot` with
+    /// `normal`.
+    pub fn closest(
+        &self,
+        p: Vec3,
+        normal: Vec3,
+        max_distance: f32,
+        min_dot: f32,
+    ) -> Option<SurfacePoint> {
+        let reach = (max_distance / self.cell).ceil() as i32;
+        let centre = (p / self.cell).floor().as_ivec3();
+        let mut best: Option<SurfacePoint> = None;
+        for x in -reach..=reach {
+            for y in -reach..=reach {
+                for z in -reach..=reach {
+                    let Some(cell) = self
+                        .grid
+                        .get(&(centre + glam::IVec3::new(x, y, z)).to_array())
+                    else {
+                        continue;
+                    };
+                    for &t in cell {
+                        if self.normals[t as usize].dot(normal) < min_dot {
+                            continue;
+                        }
+                        let [a, b, c] =
+                            self.triangles[t as usize].map(|v| self.positions[v as usize]);
+                        let w = closest_on_triangle(p, a, b, c);
+                        let q = a * w[0] + b * w[1] + c * w[2];
+                        let d = (q - p).length();
+                        if d <= max_distance && best.is_none_or(|b| d < b.distance) {
+                            best = Some(SurfacePoint {
+                                triangle: t,
+                                weights: w,
+                                distance: d,
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        best
+    }
+
+    /// Per query point, its match ([`SurfaceLookup::closest`]), in parallel.
+    pub fn closest_all(
+        &self,
+        points: &[Vec3],
+        normals: &[Vec3],
+        max_distance: f32,
+        min_dot: f32,
+    ) -> Vec<Option<SurfacePoint>> {
+        points
+            .par_iter()
+            .zip(normals)
+            .map(|(p, n)| self.closest(*p, *n, max_distance, min_dot))
+            .collect()
+    }
+
+    /// The value of per-vertex `values` at a surface point.
+    pub fn interpolate(&self, point: &SurfacePoint, values: &[Vec3]) -> Vec3 {
+        let [a, b, c] = self.triangles[point.triangle as usize];
+        values[a as usize] * point.weights[0]
+            + values[b as usize] * point.weights[1]
+            + values[c as usize] * point.weights[2]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn two_facing_sheets_keep_each_point_on_its_own_side() {
+        // A lower sheet at z = 0 facing +z and an upper one at z = 0.2 facing −z
+        // (like two lips pressed together): a point between them, nearer the
+        // upper one, still finds the lower sheet when its normal faces +z.
+        let positions = vec![
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(0.0, 1.0, 0.0),
+            Vec3::new(0.0, 0.0, 0.2),
+            Vec3::new(0.0, 1.0, 0.2),
+            Vec3::new(1.0, 0.0, 0.2),
+        ];
+        let triangles = vec![[0, 1, 2], [3, 4, 5]];
+        let lookup = SurfaceLookup::new(&positions, &triangles, 0.25);
+        let p = Vec3::new(0.25, 0.25, 0.15);
+        let up = lookup.closest(p, Vec3::Z, 1.0, 0.3).expect("lower sheet");
+        assert_eq!(up.triangle, 0);
+        assert!((up.distance - 0.15).abs() < 1e-6);
+        let down = lookup.closest(p, -Vec3::Z, 1.0, 0.3).expect("upper sheet");
+        assert_eq!(down.triangle, 1);
+        // Barycentric interpolation is exact for a linear field.
+        let values: Vec<Vec3> = positions.iter().map(|q| *q * 2.0 + Vec3::ONE).collect();
+        let q = lookup.interpolate(&up, &values);
+        assert!((q - (Vec3::new(0.25, 0.25, 0.0) * 2.0 + Vec3::ONE)).length() < 1e-5);
+        assert!(lookup.closest(p, Vec3::X, 1.0, 0.3).is_none());
+        assert!(lookup
+            .closest(Vec3::splat(5.0), Vec3::Z, 1.0, 0.3)
+            .is_none());
+    }
+}
