@@ -1043,3 +1043,129 @@ fn photo_target_is_rigged_as_a_textured_grid_and_posed_over_the_photo() {
     );
     assert!(!Path::new(&p("never.glb")).exists());
 }
+
+#[test]
+fn jaw_open_separates_the_makehuman_lips_in_both_lookups() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
+    let out = movemap(&[
+        "build-maps",
+        "--channels",
+        "shapes",
+        "--size",
+        "256",
+        "-o",
+        &p("maps.exr"),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let rig = |lookup: &str, out_name: &str| {
+        let out = movemap(&[
+            "rig",
+            "--maps",
+            &p("maps.exr"),
+            "--reference-anchors",
+            "assets/ict/anchors.json",
+            "--target",
+            "assets/makehuman/head.obj",
+            "--target-anchors",
+            "assets/makehuman/anchors.json",
+            "--channels",
+            "jawOpen",
+            "--lookup",
+            lookup,
+            "-o",
+            &p(out_name),
+        ]);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        movemap_io::read_mesh(Path::new(&p(out_name))).expect("rig")
+    };
+    let head = movemap_io::read_mesh(&repo_root().join("assets/makehuman/head.obj")).expect("head");
+    let landmarks = movemap_io::template_json::anchors_from_template(
+        &head,
+        &std::fs::read(repo_root().join("assets/makehuman/landmarks68.template.json")).expect("t"),
+        Path::new("t"),
+    )
+    .expect("landmarks");
+    // The lips' front surfaces: between the mouth corners (middle 60 %), from
+    // the lip slit (landmarks 60–64 row) up to the upper lip's outer edge
+    // (lm.51) and down to the lower lip's (lm.57), facing the viewer.
+    let lm = |name: &str| landmarks.points[name].as_vec2();
+    let (left, right) = (lm("lm.48").x, lm("lm.54").x);
+    let (centre, half) = ((left + right) / 2.0, (right - left) / 2.0 * 0.6);
+    let slit = (lm("lm.62").y + lm("lm.66").y) / 2.0;
+    let normals = movemap_core::render::vertex_normals(head.positions(), &head.triangles());
+    let lip = |lo: f32, hi: f32| -> Vec<usize> {
+        let boxed: Vec<usize> = (0..head.vertex_count())
+            .filter(|&v| {
+                let q = head.positions()[v];
+                (q.x - centre).abs() < half && q.y > lo && q.y < hi && normals[v].z > 0.3
+            })
+            .collect();
+        // Only the front surface (within 1 cm of the front-most), not the mouth's back wall.
+        let front = boxed
+            .iter()
+            .map(|&v| head.positions()[v].z)
+            .fold(f32::MIN, f32::max);
+        boxed
+            .into_iter()
+            .filter(|&v| head.positions()[v].z > front - 0.1)
+            .collect()
+    };
+    let (upper, lower) = (lip(slit, lm("lm.51").y), lip(lm("lm.57").y, slit));
+    assert!(
+        upper.len() >= 10 && lower.len() >= 10,
+        "{} upper, {} lower",
+        upper.len(),
+        upper.len()
+    );
+    for lookup in ["surface", "map"] {
+        let rigged = rig(lookup, &format!("{lookup}.glb"));
+        let jaw = &rigged.morph_targets()[0].position_deltas;
+        let mut drops: Vec<f32> = lower.iter().map(|&v| jaw[v].y).collect();
+        drops.sort_by(f32::total_cmp);
+        let lower_drop = drops[drops.len() / 2];
+        // With jawOpen at 1 the lower lip drops by centimetres (dm here) and no
+        // vertex of the upper lip follows it, nor one of the lower lip stays.
+        assert!(lower_drop < -0.1, "lower lip median drop {lower_drop}");
+        for &v in &upper {
+            assert!(
+                jaw[v].y > 0.5 * lower_drop,
+                "upper-lip vertex {v} follows the lower lip: {}",
+                jaw[v]
+            );
+        }
+        for &v in &lower {
+            assert!(
+                jaw[v].y < 0.5 * lower_drop,
+                "lower-lip vertex {v} stays: {}",
+                jaw[v]
+            );
+        }
+    }
+    // Maps without the reference mesh give a clear error for --lookup surface.
+    let bare = movemap_io::maps_exr::read_maps_exr(Path::new(&p("maps.exr"))).expect("maps");
+    movemap_io::maps_exr::write_maps_exr(Path::new(&p("bare.exr")), &bare.0, serde_json::json!({}))
+        .expect("write");
+    let out = movemap(&[
+        "rig",
+        "--maps",
+        &p("bare.exr"),
+        "--reference-anchors",
+        "assets/ict/anchors.json",
+        "--target",
+        "assets/makehuman/head.obj",
+        "--target-anchors",
+        "assets/makehuman/anchors.json",
+        "--lookup",
+        "surface",
+        "-o",
+        &p("never.glb"),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        text(&out.stderr).contains("holds no reference mesh"),
+        "{}",
+        text(&out.stderr)
+    );
+    assert!(!Path::new(&p("never.glb")).exists());
+}

@@ -949,6 +949,31 @@ pub fn rig_vertices(
     RigResult { deltas, source }
 }
 
+/// The reference's own mesh, stored with its maps so that the surface
+/// lookup needs nothing else: the neutral positions, the mapped triangles,
+/// and per channel (in the maps' order) one displacement per vertex.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReferenceMesh {
+    /// Neutral positions (reference model units).
+    pub positions: Vec<Vec3>,
+    /// Triangles of the mapped parts.
+    pub triangles: Vec<[u32; 3]>,
+    /// Per channel, per vertex displacement.
+    pub deltas: Vec<Vec<Vec3>>,
+}
+
+impl ReferenceMesh {
+    /// Borrowed as a [`ReferenceSurface`] with `options`.
+    pub fn surface(&self, options: SurfaceOptions) -> ReferenceSurface<'_> {
+        ReferenceSurface {
+            positions: &self.positions,
+            triangles: &self.triangles,
+            deltas: &self.deltas,
+            options,
+        }
+    }
+}
+
 /// The reference itself for [`rig_vertices_surface`]: its neutral surface
 /// and, per channel of the maps (same order), one displacement per vertex.
 pub struct ReferenceSurface<'a> {
@@ -975,7 +1000,7 @@ pub struct SurfaceOptions {
 impl Default for SurfaceOptions {
     fn default() -> Self {
         SurfaceOptions {
-            max_distance_px: 12.0,
+            max_distance_px: 6.0,
             min_normal_dot: 0.3,
         }
     }
@@ -1095,7 +1120,7 @@ pub fn rig_vertices_surface(
             None => Vec3::splat(f32::NAN),
         })
         .collect();
-    let lookup_cell = (4.0 / maps.frame.px_per_unit()) as f32;
+    let lookup_cell = (surface.max_distance_px / maps.frame.px_per_unit()) as f32;
     let lookup =
         crate::surface::SurfaceLookup::new(reference.positions, reference.triangles, lookup_cell);
     let max_distance = (surface.max_distance_px / maps.frame.px_per_unit()) as f32;

@@ -26,9 +26,13 @@ fn rig(c: &mut Criterion) {
         groups: Some(vec!["face".into(), "head_neck".into()]),
         ..Default::default()
     };
-    let maps = build_reference_maps(&reference, &shapes, &options)
-        .expect("maps")
-        .maps;
+    let built = build_reference_maps(&reference, &shapes, &options).expect("maps");
+    let mesh = movemap_core::rig::ReferenceMesh {
+        positions: reference.positions().to_vec(),
+        triangles: built.triangles,
+        deltas: built.vertex_deltas,
+    };
+    let maps = built.maps;
     let subject =
         movemap_io::read_mesh(&root.join("assets/eval/identity_skin.obj")).expect("subject");
     let once = midpoint::midpoint_mesh(subject.vertex_count(), &subject.triangles());
@@ -85,6 +89,19 @@ fn rig(c: &mut Criterion) {
                 &warp,
                 &positions,
                 &triangles,
+                &options,
+            )
+        })
+    });
+    group.bench_function("rig_100k_vertices_57_channels_surface_lookup", |b| {
+        b.iter(|| {
+            movemap_core::rig::rig_vertices_surface(
+                black_box(&maps),
+                &frame,
+                &warp,
+                &positions,
+                &triangles,
+                &mesh.surface(Default::default()),
                 &options,
             )
         })

@@ -1,6 +1,6 @@
 //! Movement maps as one OpenEXR file.
 //!
-//! One part, float32, in OpenEXR's layer convention: channels `<name>.X`,
+//! The first part, float32, in OpenEXR's layer convention: channels `<name>.X`,
 //! `<name>.Y`, `<name>.Z` per map channel (displacement in model units),
 //! plus `mask` (1 where the neutral surface covers the pixel, else 0) and
 //! `depth` (model z of the neutral front surface, 0 where uncovered). A string
@@ -8,12 +8,20 @@
 //! `{"version":1,"pixel_from_model":[[a,b,c],[d,e,f]],"unit":"cm","size_px":[w,h],"channels":[…],"source":…}`
 //! with pixel = A·(x, y, 1) (pixel space: origin top-left, y down, centres
 //! at +0.5). Row 0 of the image is the top row. Compression: RLE (lossless).
+//!
+//! Optionally two more parts carry the reference's own mesh for the 3D
+//! surface lookup: `reference` (width = vertex count, 1 + channels rows:
+//! row 0 the neutral positions, row 1 + c channel c's per-vertex
+//! displacements; channels `X`, `Y`, `Z`, float32) and `triangles` (width =
+//! triangle count, one row; channels `A`, `B`, `C`, uint32). Readers that
+//! only know the maps read the first part.
 
 use std::io::Cursor;
 use std::path::Path;
 
 use exr::prelude::*;
 use movemap_core::glam::Vec3;
+use movemap_core::rig::ReferenceMesh;
 use movemap_core::{LengthUnit, MapChannel, MapFrame, MovementMaps};
 use serde::{Deserialize, Serialize};
 
@@ -82,6 +90,27 @@ pub fn encode_maps_exr(
     source: serde_json::Value,
     path: &Path,
 ) -> FormatResult<Vec<u8>> {
+    encode_maps_exr_with_reference(maps, None, source, path)
+}
+
+fn encoding() -> Encoding {
+    // RLE scanlines: lossless, read by every OpenEXR reader, and twice as
+    // fast to write as ZIP for 20 % more bytes (measured on 86 ICT channels).
+    Encoding {
+        compression: Compression::RLE,
+        blocks: Blocks::ScanLines,
+        line_order: LineOrder::Increasing,
+    }
+}
+
+/// [`encode_maps_exr`] with, optionally, the reference's own mesh in two
+/// more parts (see the module docs).
+pub fn encode_maps_exr_with_reference(
+    maps: &MovementMaps,
+    reference: Option<&ReferenceMesh>,
+    source: serde_json::Value,
+    path: &Path,
+) -> FormatResult<Vec<u8>> {
     let [w, h] = maps.frame.size_px;
     let pixels = w as usize * h as usize;
     let header = MapsHeader {
@@ -131,21 +160,162 @@ pub fn encode_maps_exr(
     let layer = Layer::new(
         (w as usize, h as usize),
         attributes,
-        // RLE scanlines: lossless, read by every OpenEXR reader, and twice as
-        // fast to write as ZIP for 20 % more bytes (measured on 86 ICT channels).
-        Encoding {
-            compression: Compression::RLE,
-            blocks: Blocks::ScanLines,
-            line_order: LineOrder::Increasing,
-        },
+        encoding(),
         AnyChannels::sort(SmallVec::from_vec(list)),
     );
+    let mut layers: SmallVec<[Layer<AnyChannels<FlatSamples>>; 2]> = SmallVec::new();
+    layers.push(layer);
+    if let Some(reference) = reference {
+        let n = reference.positions.len();
+        if n == 0 || reference.triangles.is_empty() {
+            return Err(FormatError::item(path, "reference", "an empty mesh"));
+        }
+        if reference.deltas.len() != maps.channels.len()
+            || reference.deltas.iter().any(|d| d.len() != n)
+        {
+            return Err(FormatError::item(
+                path,
+                "reference",
+                "needs one displacement per vertex for every channel",
+            ));
+        }
+        let rows: Vec<&[Vec3]> = std::iter::once(reference.positions.as_slice())
+            .chain(reference.deltas.iter().map(Vec::as_slice))
+            .collect();
+        let axis = |k: usize| -> Vec<f32> {
+            rows.iter()
+                .flat_map(|r| r.iter().map(move |v| v[k]))
+                .collect()
+        };
+        let channels = ["X", "Y", "Z"]
+            .iter()
+            .enumerate()
+            .map(|(k, name)| AnyChannel::new(*name, FlatSamples::F32(axis(k))))
+            .collect();
+        layers.push(Layer::new(
+            (n, rows.len()),
+            LayerAttributes::named("reference"),
+            encoding(),
+            AnyChannels::sort(channels),
+        ));
+        let corner = |k: usize| -> Vec<u32> { reference.triangles.iter().map(|t| t[k]).collect() };
+        let channels = ["A", "B", "C"]
+            .iter()
+            .enumerate()
+            .map(|(k, name)| AnyChannel::new(*name, FlatSamples::U32(corner(k))))
+            .collect();
+        layers.push(Layer::new(
+            (reference.triangles.len(), 1),
+            LayerAttributes::named("triangles"),
+            encoding(),
+            AnyChannels::sort(channels),
+        ));
+    }
     let mut bytes = Cursor::new(Vec::new());
-    Image::from_layer(layer)
+    let image = Image::from_layers(
+        ImageAttributes::new(IntegerBounds::from_dimensions((w as usize, h as usize))),
+        layers,
+    );
+    image
         .write()
         .to_buffered(&mut bytes)
         .map_err(|e| FormatError::item(path, "OpenEXR", e.to_string()))?;
     Ok(bytes.into_inner())
+}
+
+/// Writes maps and the reference's own mesh (see the module docs), atomically.
+pub fn write_maps_exr_with_reference(
+    path: &Path,
+    maps: &MovementMaps,
+    reference: &ReferenceMesh,
+    source: serde_json::Value,
+) -> FormatResult<()> {
+    let bytes = encode_maps_exr_with_reference(maps, Some(reference), source, path)?;
+    crate::write_bytes_atomic(path, &bytes)
+}
+
+/// The reference mesh stored in a maps file, if it has one.
+pub fn read_maps_reference(path: &Path) -> FormatResult<Option<ReferenceMesh>> {
+    let bytes = std::fs::read(path).map_err(|e| FormatError::io(path, e))?;
+    let bad = |item: &str, message: String| FormatError::item(path, item, message);
+    let image = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .all_layers()
+        .all_attributes()
+        .from_buffered(Cursor::new(&bytes))
+        .map_err(|e| bad("OpenEXR", e.to_string()))?;
+    let named = |name: &str| {
+        image
+            .layer_data
+            .iter()
+            .find(|l| l.attributes.layer_name.as_ref().is_some_and(|n| n == name))
+    };
+    let (Some(reference), Some(triangles)) = (named("reference"), named("triangles")) else {
+        return Ok(None);
+    };
+    fn find<'a>(
+        layer: &'a Layer<AnyChannels<FlatSamples>>,
+        name: &str,
+    ) -> Option<&'a AnyChannel<FlatSamples>> {
+        layer
+            .channel_data
+            .list
+            .iter()
+            .find(|c| c.name.to_string() == name)
+    }
+    let channel = |layer, name: &str, part: &str| {
+        find(layer, name).ok_or_else(|| bad(&format!("{part} channel {name}"), "missing".into()))
+    };
+    let (n, rows) = (reference.size.0, reference.size.1);
+    let [x, y, z] = ["X", "Y", "Z"].map(|a| {
+        channel(reference, a, "reference")
+            .map(|c| c.sample_data.values_as_f32().collect::<Vec<f32>>())
+    });
+    let (x, y, z) = (x?, y?, z?);
+    let vectors: Vec<Vec3> = x
+        .iter()
+        .zip(&y)
+        .zip(&z)
+        .map(|((&x, &y), &z)| Vec3::new(x, y, z))
+        .collect();
+    if rows < 1 || vectors.len() != n * rows {
+        return Err(bad(
+            "reference",
+            format!("{} values for {n}×{rows}", vectors.len()),
+        ));
+    }
+    let corners = ["A", "B", "C"].map(|a| {
+        channel(triangles, a, "triangles").and_then(|c| match &c.sample_data {
+            FlatSamples::U32(v) => Ok(v.clone()),
+            _ => Err(bad("triangles", "corners must be uint32".into())),
+        })
+    });
+    let [a, b, c] = corners;
+    let (a, b, c) = (a?, b?, c?);
+    let triangles: Vec<[u32; 3]> = a
+        .iter()
+        .zip(&b)
+        .zip(&c)
+        .map(|((&a, &b), &c)| [a, b, c])
+        .collect();
+    if let Some(t) = triangles
+        .iter()
+        .find(|t| t.iter().any(|&v| v as usize >= n))
+    {
+        return Err(bad(
+            "triangles",
+            format!("corner {t:?} beyond the {n} reference vertices"),
+        ));
+    }
+    let mut chunks = vectors.chunks_exact(n).map(<[Vec3]>::to_vec);
+    let positions = chunks.next().unwrap_or_default();
+    Ok(Some(ReferenceMesh {
+        positions,
+        triangles,
+        deltas: chunks.collect(),
+    }))
 }
 
 /// Writes maps to an OpenEXR file, atomically.
@@ -283,6 +453,41 @@ mod tests {
         assert_eq!(back, maps);
         assert_eq!(header.source, source);
         assert_eq!(header.channels, ["jawOpen", "AU12"]);
+    }
+
+    #[test]
+    fn reference_mesh_round_trips_in_extra_parts() {
+        let maps = sample_maps();
+        let reference = ReferenceMesh {
+            positions: vec![
+                Vec3::new(0.0, 1.0, 2.0),
+                Vec3::new(-1.5, 0.25, 3.0),
+                Vec3::new(7.0, 8.0, 9.0),
+            ],
+            triangles: vec![[0, 1, 2], [2, 1, 0]],
+            deltas: maps
+                .channels
+                .iter()
+                .enumerate()
+                .map(|(c, _)| {
+                    vec![
+                        Vec3::splat(c as f32 + 0.5),
+                        Vec3::ZERO,
+                        Vec3::new(1e-7, -3.0, 4.5),
+                    ]
+                })
+                .collect(),
+        };
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("m.exr");
+        write_maps_exr_with_reference(&path, &maps, &reference, serde_json::json!({}))
+            .expect("write");
+        let (back, _) = read_maps_exr(&path).expect("maps still read");
+        assert_eq!(back, maps);
+        assert_eq!(read_maps_reference(&path).expect("read"), Some(reference));
+        let plain = dir.path().join("p.exr");
+        write_maps_exr(&plain, &maps, serde_json::json!({})).expect("write");
+        assert_eq!(read_maps_reference(&plain).expect("read"), None);
     }
 
     #[test]

@@ -317,7 +317,18 @@ pub fn run(args: &Args) -> Result<()> {
     });
     bar.set_message(format!("writing {}", args.out.display()));
     let write_started = Instant::now();
-    movemap_io::maps_exr::write_maps_exr(&args.out, &built.maps, source)?;
+    // The reference's own mesh goes with the maps, for `rig --lookup surface`.
+    let reference = movemap_core::rig::ReferenceMesh {
+        positions: inputs.neutral.positions().to_vec(),
+        triangles: std::mem::take(&mut built.triangles),
+        deltas: std::mem::take(&mut built.vertex_deltas),
+    };
+    movemap_io::maps_exr::write_maps_exr_with_reference(
+        &args.out,
+        &built.maps,
+        &reference,
+        source,
+    )?;
     let write_s = write_started.elapsed().as_secs_f64();
     let mut previews = Vec::new();
     if let Some(dir) = &args.preview {

@@ -6,7 +6,9 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use movemap_core::glam::{DVec2, Vec2, Vec3};
-use movemap_core::rig::{rig_vertices, HiddenFill, RigOptions};
+use movemap_core::rig::{
+    rig_vertices, rig_vertices_surface, HiddenFill, RigOptions, SurfaceOptions,
+};
 use movemap_core::{LengthUnit, MapFrame, Mesh, MorphTarget};
 use serde_json::json;
 
@@ -21,6 +23,16 @@ pub enum Hidden {
     Nearest,
     /// A smooth fill from the sampled vertices that fades to zero (default).
     Diffuse,
+}
+
+/// How each vertex finds its movement.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Lookup {
+    /// The paper's rule: sample the frontal maps where the warp sends the vertex.
+    Map,
+    /// 3D correspondence: the closest point of the reference surface with a
+    /// compatible normal (the reference mesh stored in the maps file).
+    Surface,
 }
 
 /// Output layout.
@@ -68,6 +80,9 @@ pub struct Args {
     /// Only these channels (comma-separated names), in this order.
     #[arg(long, value_delimiter = ',')]
     pub channels: Option<Vec<String>>,
+    /// How each vertex finds its movement (surface: see docs/rig-accuracy.md).
+    #[arg(long, value_enum, default_value = "map")]
+    pub lookup: Lookup,
     /// How vertices hidden in the frontal view (or outside the map) are filled.
     #[arg(long, value_enum, default_value = "diffuse")]
     pub hidden: Hidden,
@@ -152,7 +167,34 @@ pub fn run(args: &Args) -> Result<()> {
         args.kernel_width,
         args.smoothing,
     )?;
+    let reference = match args.lookup {
+        Lookup::Map => None,
+        Lookup::Surface => {
+            let Some(mesh) = movemap_io::maps_exr::read_maps_reference(&args.maps)? else {
+                bail!(
+                    "{}: holds no reference mesh for --lookup surface (rebuild it with `movemap build-maps`)",
+                    args.maps.display()
+                );
+            };
+            Some(mesh)
+        }
+    };
+    let all_names: Vec<String> = maps.channels.iter().map(|c| c.name.clone()).collect();
     let maps = select_channels(maps, args.channels.as_deref(), &args.maps)?;
+    let reference = reference.map(|mut mesh| {
+        // Keep the displacements of the selected channels, in their order.
+        let mut by_name: std::collections::HashMap<&str, Vec<movemap_core::glam::Vec3>> = all_names
+            .iter()
+            .map(String::as_str)
+            .zip(std::mem::take(&mut mesh.deltas))
+            .collect();
+        mesh.deltas = maps
+            .channels
+            .iter()
+            .map(|c| by_name.remove(c.name.as_str()).unwrap_or_default())
+            .collect();
+        mesh
+    });
     let options = RigOptions {
         vectors: args.vectors.mode(),
         hidden: match args.hidden {
@@ -173,16 +215,27 @@ pub fn run(args: &Args) -> Result<()> {
     let read_ms = started.elapsed().as_secs_f64() * 1e3;
     let rig_started = Instant::now();
     let triangles = target.triangles();
-    let result = rig_vertices(
-        &maps,
-        &target_frame,
-        &warp.transform,
-        target.positions(),
-        &triangles,
-        &options,
-    );
+    let result = match &reference {
+        None => rig_vertices(
+            &maps,
+            &target_frame,
+            &warp.transform,
+            target.positions(),
+            &triangles,
+            &options,
+        ),
+        Some(mesh) => rig_vertices_surface(
+            &maps,
+            &target_frame,
+            &warp.transform,
+            target.positions(),
+            &triangles,
+            &mesh.surface(SurfaceOptions::default()),
+            &options,
+        ),
+    };
     let rig_ms = rig_started.elapsed().as_secs_f64() * 1e3;
-    let [sampled, hidden, uncovered, on_line, _] = result.source_counts();
+    let [sampled, hidden, uncovered, on_line, matched] = result.source_counts();
     let n = target.vertex_count();
     // Replace whatever morph targets the input had.
     let mut parts = target.into_parts();
@@ -218,11 +271,12 @@ pub fn run(args: &Args) -> Result<()> {
     let total_ms = started.elapsed().as_secs_f64() * 1e3;
     let share = |k: usize| 100.0 * k as f64 / n as f64;
     eprintln!(
-        "wrote {} ({} channels on {} vertices, {}; sampled {:.1} %, hidden {:.1} %, outside the map {:.1} %, on a line of the map {:.1} %; {} anchors; rig {:.0} ms, total {:.0} ms)",
+        "wrote {} ({} channels on {} vertices, {}; matched on the reference surface {:.1} %, sampled {:.1} %, hidden {:.1} %, outside the map {:.1} %, on a line of the map {:.1} %; {} anchors; rig {:.0} ms, total {:.0} ms)",
         args.out.display(),
         maps.channels.len(),
         n,
         target.unit(),
+        share(matched),
         share(sampled),
         share(hidden),
         share(uncovered),
@@ -241,6 +295,8 @@ pub fn run(args: &Args) -> Result<()> {
             "hidden": hidden,
             "outside_map": uncovered,
             "on_line": on_line,
+            "matched_on_surface": matched,
+            "lookup": format!("{:?}", args.lookup),
             "anchors_used": warp.names,
             "max_anchor_residual_px": warp.residual_px,
             "hidden_fill": format!("{:?}", options.hidden),
