@@ -70,6 +70,7 @@ struct Setup {
     w110: RbfTransform,
     w68: RbfTransform,
     w178: RbfTransform,
+    w_both: RbfTransform,
     no_warp: RbfTransform,
     reference_positions: Vec<Vec3>,
     reference_triangles: Vec<[u32; 3]>,
@@ -202,6 +203,31 @@ fn setup() -> Setup {
             .map(|(n, p)| (n.clone(), *p))
             .collect()
     };
+    // 110 anchors plus the landmarks that do not coincide with one (≥ 1 px apart).
+    let with_landmarks = |anchors: &BTreeMap<String, DVec2>, lm: &BTreeMap<String, DVec2>| {
+        let mut out = anchors.clone();
+        for (n, p) in lm {
+            if out.values().all(|q| (*q - *p).length() >= 1.0) {
+                out.insert(n.clone(), *p);
+            }
+        }
+        out
+    };
+    let ref_lm = to_px(
+        &lm_names(&landmarks_of(neutral, &landmark_ids)),
+        &maps.frame,
+    );
+    let tgt_lm = to_px(&lm_names(&lm_target), &frame);
+    let ref_both = with_landmarks(&ref_px, &ref_lm);
+    let tgt_both: BTreeMap<String, DVec2> = with_landmarks(&to_px(&target_model, &frame), &tgt_lm)
+        .into_iter()
+        .filter(|(n, _)| ref_both.contains_key(n))
+        .collect();
+    let ref_both: BTreeMap<String, DVec2> = ref_both
+        .into_iter()
+        .filter(|(n, _)| tgt_both.contains_key(n))
+        .collect();
+    let w_both = fit(&ref_both, &tgt_both);
     let w178 = fit(
         &features_only(&ref_px),
         &features_only(&to_px(&target_model, &frame)),
@@ -246,6 +272,7 @@ fn setup() -> Setup {
         w110,
         w68,
         w178,
+        w_both,
         no_warp,
         reference_positions: reference.positions().to_vec(),
         reference_triangles,
@@ -300,6 +327,11 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
         ("no warp", map(&s.no_warp, &default)),
         ("surface lookup, 110 anchors", surface(&s.w110)),
         ("surface lookup, 68 landmarks", surface(&s.w68)),
+        (
+            "surface lookup, 110 anchors + landmarks",
+            surface(&s.w_both),
+        ),
+        ("110 anchors + landmarks", map(&s.w_both, &default)),
     ];
     let variants: Vec<Variant> = cases
         .iter()
