@@ -1024,13 +1024,19 @@ pub fn rig_vertices_surface(
     options: &RigOptions,
 ) -> RigResult {
     let surface = &reference.options;
+    // The map pass for what the surface cannot match, without its line guard
+    // and fill (done below for the unmatched vertices only).
     let mut result = rig_vertices(
         maps,
         target_frame,
         reference_from_target,
         positions,
         triangles,
-        options,
+        &RigOptions {
+            line_guard_px: 0,
+            hidden: HiddenFill::Zero,
+            ..*options
+        },
     );
     let (lr, lt_inv) = (linear(&maps.frame), linear(target_frame).inverse());
     let scale = {
@@ -1142,6 +1148,13 @@ pub fn rig_vertices_surface(
             *s = VertexSource::Surface;
         }
     }
+    let known: Vec<bool> = result
+        .source
+        .iter()
+        .map(|s| matches!(s, VertexSource::Surface | VertexSource::Sampled))
+        .collect();
+    let fade = (options.fade_px / target_frame.px_per_unit()) as f32;
+    fill(&mut result.deltas, positions, triangles, &known, fade, options);
     result
 }
 
