@@ -1154,7 +1154,14 @@ pub fn rig_vertices_surface(
         .map(|s| matches!(s, VertexSource::Surface | VertexSource::Sampled))
         .collect();
     let fade = (options.fade_px / target_frame.px_per_unit()) as f32;
-    fill(&mut result.deltas, positions, triangles, &known, fade, options);
+    fill(
+        &mut result.deltas,
+        positions,
+        triangles,
+        &known,
+        fade,
+        options,
+    );
     result
 }
 
