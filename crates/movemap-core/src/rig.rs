@@ -693,6 +693,89 @@ pub fn line_pixels(maps: &MovementMaps, guard_px: u32, jump: f32) -> Vec<bool> {
 /// Cell size, in target pixels, of the depth registration in [`keep_consistent_taps`].
 const DEPTH_CELL_PX: f64 = 16.0;
 
+/// Offsets between the reference's depth and a target's (registered by the
+/// warp's scale) on a grid of 16-px target cells: per cell, the median over
+/// the samples in its 3×3 block; the global median where a block has none.
+struct DepthOffsets {
+    frame: MapFrame,
+    cols: usize,
+    rows: usize,
+    local: Vec<Option<f32>>,
+    global: Option<f32>,
+}
+
+fn median(values: &mut [f32]) -> Option<f32> {
+    if values.is_empty() {
+        return None;
+    }
+    let mid = values.len() / 2;
+    values.select_nth_unstable_by(mid, f32::total_cmp);
+    Some(values[mid])
+}
+
+impl DepthOffsets {
+    fn grid(frame: &MapFrame) -> (usize, usize) {
+        let [w, h] = frame.size_px;
+        (
+            (w as f64 / DEPTH_CELL_PX).ceil() as usize,
+            (h as f64 / DEPTH_CELL_PX).ceil() as usize,
+        )
+    }
+
+    fn cell_of(frame: &MapFrame, cols: usize, rows: usize, q: Vec3) -> Option<usize> {
+        let p = frame.pixel_from_model_point(q.truncate()).as_dvec2();
+        let (i, j) = ((p.x / DEPTH_CELL_PX).floor(), (p.y / DEPTH_CELL_PX).floor());
+        (i >= 0.0 && j >= 0.0 && (i as usize) < cols && (j as usize) < rows)
+            .then(|| j as usize * cols + i as usize)
+    }
+
+    /// From `(target vertex, reference depth − its depth)` samples.
+    fn new(frame: &MapFrame, samples: impl Iterator<Item = (Vec3, f32)>) -> DepthOffsets {
+        let (cols, rows) = Self::grid(frame);
+        let mut cells: Vec<Vec<f32>> = vec![Vec::new(); cols * rows];
+        let mut all = Vec::new();
+        for (q, offset) in samples {
+            if let Some(cell) = Self::cell_of(frame, cols, rows, q) {
+                cells[cell].push(offset);
+                all.push(offset);
+            }
+        }
+        let local = (0..cols * rows)
+            .into_par_iter()
+            .map(|c| {
+                let (i, j) = ((c % cols) as i64, (c / cols) as i64);
+                let mut block = Vec::new();
+                for dj in -1..=1 {
+                    for di in -1..=1 {
+                        let (x, y) = (i + di, j + dj);
+                        if x >= 0 && y >= 0 && (x as usize) < cols && (y as usize) < rows {
+                            block.extend_from_slice(&cells[y as usize * cols + x as usize]);
+                        }
+                    }
+                }
+                median(&mut block)
+            })
+            .collect();
+        DepthOffsets {
+            frame: *frame,
+            cols,
+            rows,
+            local,
+            global: median(&mut all),
+        }
+    }
+
+    /// The median of the 3×3 block around `q`'s cell (`None`: no samples there).
+    fn local(&self, q: Vec3) -> Option<f32> {
+        Self::cell_of(&self.frame, self.cols, self.rows, q).and_then(|c| self.local[c])
+    }
+
+    /// [`DepthOffsets::local`], else the global median, else 0.
+    fn at(&self, q: Vec3) -> f32 {
+        self.local(q).or(self.global).unwrap_or(0.0)
+    }
+}
+
 /// Keeps, of each vertex's four bilinear taps, those whose reference depth
 /// agrees with the vertex's own: where the map's pixels hold another surface
 /// (the inside of the head seen through an eye opening, a fold), that
@@ -709,19 +792,8 @@ fn keep_consistent_taps(
     positions: &[Vec3],
     tolerance_px: f64,
 ) {
-    let [tw, th] = target_frame.size_px;
-    let (cols, rows) = (
-        (tw as f64 / DEPTH_CELL_PX).ceil() as usize,
-        (th as f64 / DEPTH_CELL_PX).ceil() as usize,
-    );
-    let cell_of = |q: &Vec3| -> Option<usize> {
-        let p = target_frame.pixel_from_model_point(q.truncate()).as_dvec2();
-        let (i, j) = ((p.x / DEPTH_CELL_PX).floor(), (p.y / DEPTH_CELL_PX).floor());
-        (i >= 0.0 && j >= 0.0 && (i as usize) < cols && (j as usize) < rows)
-            .then(|| j as usize * cols + i as usize)
-    };
     // Per sampled vertex: reference depth minus its own depth in reference units.
-    let offsets: Vec<Option<(usize, f32)>> = per_vertex
+    let offsets: Vec<Option<f32>> = per_vertex
         .par_iter()
         .zip(positions)
         .map(|(r, q)| {
@@ -730,50 +802,26 @@ fn keep_consistent_taps(
                 .map(|k| maps.depth[taps.index[k] as usize] * taps.weight[k])
                 .sum();
             let scale = map.determinant().abs().sqrt();
-            if scale <= 0.0 {
-                return None;
-            }
-            Some((cell_of(q)?, depth - (q.z as f64 / scale) as f32))
+            (scale > 0.0).then(|| depth - (q.z as f64 / scale) as f32)
         })
         .collect();
-    let mut cells: Vec<Vec<f32>> = vec![Vec::new(); cols * rows];
-    for (cell, offset) in offsets.iter().flatten() {
-        cells[*cell].push(*offset);
-    }
-    let median = |values: &mut Vec<f32>| -> Option<f32> {
-        if values.is_empty() {
-            return None;
-        }
-        let mid = values.len() / 2;
-        values.select_nth_unstable_by(mid, f32::total_cmp);
-        Some(values[mid])
-    };
-    let local: Vec<Option<f32>> = (0..cols * rows)
-        .into_par_iter()
-        .map(|c| {
-            let (i, j) = ((c % cols) as i64, (c / cols) as i64);
-            let mut block = Vec::new();
-            for dj in -1..=1 {
-                for di in -1..=1 {
-                    let (x, y) = (i + di, j + dj);
-                    if x >= 0 && y >= 0 && (x as usize) < cols && (y as usize) < rows {
-                        block.extend_from_slice(&cells[y as usize * cols + x as usize]);
-                    }
-                }
-            }
-            median(&mut block)
-        })
-        .collect();
+    let registration = DepthOffsets::new(
+        target_frame,
+        positions
+            .iter()
+            .zip(&offsets)
+            .filter_map(|(q, o)| o.map(|o| (*q, o))),
+    );
     let tolerance = (tolerance_px / maps.frame.px_per_unit()) as f32;
     per_vertex
         .par_iter_mut()
         .zip(positions)
         .zip(&offsets)
         .for_each(|((r, q), o)| {
-            let (Some((cell, _)), Ok((taps, map))) = (o, r.as_mut()) else {
+            let (Some(_), Ok((taps, map))) = (o, r.as_mut()) else {
                 return;
             };
-            let Some(m) = local[*cell] else {
+            let Some(m) = registration.local(*q) else {
                 return;
             };
             let expected = (q.z as f64 / map.determinant().abs().sqrt()) as f32 + m;
@@ -1058,71 +1106,28 @@ pub fn rig_vertices_surface(
         .collect();
     // Depth offset per 16-px target cell: median of (map depth − z / scale)
     // over sampled vertices.
-    let [tw, th] = target_frame.size_px;
-    let (cols, rows) = (
-        (tw as f64 / DEPTH_CELL_PX).ceil() as usize,
-        (th as f64 / DEPTH_CELL_PX).ceil() as usize,
-    );
-    let cell_of = |q: &Vec3| -> Option<usize> {
-        let p = target_frame.pixel_from_model_point(q.truncate()).as_dvec2();
-        let (i, j) = ((p.x / DEPTH_CELL_PX).floor(), (p.y / DEPTH_CELL_PX).floor());
-        (i >= 0.0 && j >= 0.0 && (i as usize) < cols && (j as usize) < rows)
-            .then(|| j as usize * cols + i as usize)
-    };
-    let mut cells: Vec<Vec<f32>> = vec![Vec::new(); cols * rows];
-    let mut all = Vec::new();
-    for ((q, c), s) in positions.iter().zip(&carried).zip(&result.source) {
-        if *s != VertexSource::Sampled {
-            continue;
-        }
-        let (Some((r, _)), Some(cell)) = (c, cell_of(q)) else {
-            continue;
-        };
-        let Some(depth) = crate::maps::sample_bilinear(
-            maps.frame.size_px,
-            &maps.covered,
-            &maps.depth,
-            r.as_vec2(),
-        ) else {
-            continue;
-        };
-        let offset = depth - (q.z as f64 / scale) as f32;
-        cells[cell].push(offset);
-        all.push(offset);
-    }
-    let median = |values: &mut Vec<f32>| -> Option<f32> {
-        if values.is_empty() {
-            return None;
-        }
-        let mid = values.len() / 2;
-        values.select_nth_unstable_by(mid, f32::total_cmp);
-        Some(values[mid])
-    };
-    let global = median(&mut all).unwrap_or(0.0);
-    let local: Vec<f32> = (0..cols * rows)
-        .map(|c| {
-            let (i, j) = ((c % cols) as i64, (c / cols) as i64);
-            let mut block = Vec::new();
-            for dj in -1..=1 {
-                for di in -1..=1 {
-                    let (x, y) = (i + di, j + dj);
-                    if x >= 0 && y >= 0 && (x as usize) < cols && (y as usize) < rows {
-                        block.extend_from_slice(&cells[y as usize * cols + x as usize]);
-                    }
-                }
-            }
-            median(&mut block).unwrap_or(global)
-        })
-        .collect();
+    let samples = positions
+        .iter()
+        .zip(&carried)
+        .zip(&result.source)
+        .filter(|(_, s)| **s == VertexSource::Sampled)
+        .filter_map(|((q, c), _)| {
+            let (r, _) = c.as_ref()?;
+            let depth = crate::maps::sample_bilinear(
+                maps.frame.size_px,
+                &maps.covered,
+                &maps.depth,
+                r.as_vec2(),
+            )?;
+            Some((*q, depth - (q.z as f64 / scale) as f32))
+        });
+    let registration = DepthOffsets::new(target_frame, samples);
     let normals = crate::render::vertex_normals(positions, triangles);
     let points: Vec<Vec3> = positions
         .iter()
         .zip(&carried)
         .map(|(q, c)| match c {
-            Some((_, model)) => {
-                let offset = cell_of(q).map_or(global, |cell| local[cell]);
-                model.extend((q.z as f64 / scale) as f32 + offset)
-            }
+            Some((_, model)) => model.extend((q.z as f64 / scale) as f32 + registration.at(*q)),
             None => Vec3::splat(f32::NAN),
         })
         .collect();
