@@ -48,6 +48,20 @@ impl Vectors {
     }
 }
 
+/// How the anchor warp is fitted (shared by `align` and `rig`).
+#[derive(clap::Args)]
+pub struct WarpArgs {
+    /// Radial function of the anchor warp.
+    #[arg(long, value_enum, default_value = "thin-plate")]
+    pub kernel: KernelName,
+    /// σ or c of the Gaussian and multiquadric kernels, in target pixels.
+    #[arg(long, default_value_t = 64.0)]
+    pub kernel_width: f64,
+    /// Smoothing λ ≥ 0 (0 interpolates the anchors exactly).
+    #[arg(long, default_value_t = 0.0)]
+    pub smoothing: f64,
+}
+
 /// The backward anchor warp, target pixels → reference pixels, fitted on the
 /// anchor names two files share.
 pub struct AnchorWarp {
@@ -68,10 +82,9 @@ impl AnchorWarp {
         target_frame: &movemap_core::MapFrame,
         reference_anchors: &std::path::Path,
         target_anchors: &std::path::Path,
-        kernel: KernelName,
-        kernel_width: f64,
-        smoothing: f64,
+        settings: &WarpArgs,
     ) -> Result<AnchorWarp> {
+        let (kernel_width, smoothing) = (settings.kernel_width, settings.smoothing);
         let reference = movemap_io::anchors_json::read_anchors(reference_anchors)?;
         let target = movemap_io::anchors_json::read_anchors(target_anchors)?;
         let reference_px = reference
@@ -87,7 +100,7 @@ impl AnchorWarp {
                 target_anchors.display()
             )
         })?;
-        let kernel = match kernel {
+        let kernel = match settings.kernel {
             KernelName::ThinPlate => Kernel::ThinPlate,
             KernelName::Linear => Kernel::Linear,
             KernelName::Gaussian => Kernel::Gaussian {
@@ -130,15 +143,9 @@ pub struct Args {
     /// Output: the maps in the target's frame (OpenEXR).
     #[arg(long, short)]
     pub out: PathBuf,
-    /// Radial function.
-    #[arg(long, value_enum, default_value = "thin-plate")]
-    pub kernel: KernelName,
-    /// σ or c of the Gaussian and multiquadric kernels, in target pixels.
-    #[arg(long, default_value_t = 64.0)]
-    pub kernel_width: f64,
-    /// Smoothing λ ≥ 0 (0 interpolates the anchors exactly).
-    #[arg(long, default_value_t = 0.0)]
-    pub smoothing: f64,
+    /// The anchor warp's kernel and smoothing.
+    #[command(flatten)]
+    pub warp: WarpArgs,
     /// How displacement vectors are carried into the target.
     #[arg(long, value_enum, default_value = "jacobian")]
     pub vectors: Vectors,
@@ -163,9 +170,7 @@ pub fn run(args: &Args) -> Result<()> {
         &target_frame,
         &args.reference_anchors,
         &args.target_anchors,
-        args.kernel,
-        args.kernel_width,
-        args.smoothing,
+        &args.warp,
     )?;
     let (names, kernel, reference_from_target) = (&warp.names, warp.kernel, &warp.transform);
     let residual = warp.residual_px;
@@ -180,7 +185,7 @@ pub fn run(args: &Args) -> Result<()> {
         "target_anchors": args.target_anchors.display().to_string(),
         "anchors_used": names,
         "kernel": format!("{kernel:?}"),
-        "smoothing": args.smoothing,
+        "smoothing": args.warp.smoothing,
         "vectors": format!("{mode:?}"),
         "max_anchor_residual_px": residual,
     });

@@ -12,7 +12,7 @@ use movemap_core::rig::{
 use movemap_core::{LengthUnit, MapFrame, Mesh, MorphTarget};
 use serde_json::json;
 
-use super::align::{AnchorWarp, KernelName, Vectors};
+use super::align::{AnchorWarp, Vectors, WarpArgs};
 
 /// How vertices the frontal map cannot see are filled.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -93,15 +93,9 @@ pub struct Args {
     /// warp's overall scale and the change of units; measured best, see docs/rig-accuracy.md).
     #[arg(long, value_enum, default_value = "similarity")]
     pub vectors: Vectors,
-    /// Radial function of the anchor warp.
-    #[arg(long, value_enum, default_value = "thin-plate")]
-    pub kernel: KernelName,
-    /// σ or c of the Gaussian and multiquadric kernels, in target pixels.
-    #[arg(long, default_value_t = 64.0)]
-    pub kernel_width: f64,
-    /// Smoothing λ ≥ 0 of the anchor warp.
-    #[arg(long, default_value_t = 0.0)]
-    pub smoothing: f64,
+    /// The anchor warp's kernel and smoothing.
+    #[command(flatten)]
+    pub warp: WarpArgs,
     /// Size of the fitted target frame when --target-frame is not given.
     #[arg(long, default_value_t = 512)]
     pub size: u32,
@@ -163,9 +157,7 @@ pub fn run(args: &Args) -> Result<()> {
         &target_frame,
         &args.reference_anchors,
         &args.target_anchors,
-        args.kernel,
-        args.kernel_width,
-        args.smoothing,
+        &args.warp,
     )?;
     let reference = match args.lookup {
         Lookup::Map => None,
