@@ -18,6 +18,7 @@ pub mod maps_exr;
 pub mod obj;
 pub mod ply;
 pub mod preview;
+pub mod reference_sidecar;
 pub mod template_json;
 
 use std::path::Path;

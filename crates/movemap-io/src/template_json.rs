@@ -102,3 +102,49 @@ pub fn anchors_from_template(mesh: &Mesh, template: &[u8], path: &Path) -> Forma
         points,
     })
 }
+/// The standard anchors of `mesh` by the placement rule, from the 68
+/// landmarks (`lm.00`…`lm.67`) of the landmark template at `path` and the
+/// hole-filled silhouettes of its face groups and (optionally) its neck groups
+/// (`None` for the face: all faces; no neck groups: no neck anchors).
+pub fn place_anchors_from_template(
+    mesh: &Mesh,
+    template: &[u8],
+    path: &Path,
+    face_groups: Option<&[String]>,
+    neck_groups: Option<&[String]>,
+) -> FormatResult<AnchorSet> {
+    let landmarks = anchors_from_template(mesh, template, path)?;
+    let mut lm = [DVec2::ZERO; 68];
+    for (k, slot) in lm.iter_mut().enumerate() {
+        let name = format!("lm.{k:02}");
+        *slot = *landmarks.points.get(&name).ok_or_else(|| {
+            FormatError::item(
+                path,
+                &name,
+                "missing (a landmark template has lm.00 to lm.67)",
+            )
+        })?;
+    }
+    let silhouette = |groups: Option<&[String]>| {
+        let triangles = movemap_core::build::triangles_of_groups(mesh, groups)
+            .map_err(|e| FormatError::item(path, "groups", e.to_string()))?;
+        movemap_core::placement::filled_silhouette(mesh.positions(), &triangles, mesh.unit())
+            .ok_or_else(|| {
+                FormatError::item(path, "groups", format!("no faces in the groups {groups:?}"))
+            })
+    };
+    let face = silhouette(face_groups)?;
+    let neck = match neck_groups {
+        Some(groups) => Some(silhouette(Some(groups))?),
+        None => None,
+    };
+    let neck_ref: Option<&dyn Fn(DVec2) -> bool> =
+        neck.as_ref().map(|f| f as &dyn Fn(DVec2) -> bool);
+    let points = movemap_core::placement::place_anchors(&lm, &face, neck_ref)
+        .map_err(|e| FormatError::item(path, "placement", e.to_string()))?;
+    Ok(AnchorSet {
+        space: AnchorSpace::Model,
+        unit: mesh.unit(),
+        points,
+    })
+}

@@ -213,46 +213,17 @@ fn guides(args: &GuidesArgs) -> Result<()> {
     Ok(())
 }
 
-/// A silhouette test in model x, y: the groups' triangles rasterised at 1024².
-fn silhouette(
-    mesh: &movemap_core::Mesh,
-    groups: Option<&[String]>,
-) -> Result<impl Fn(DVec2) -> bool> {
-    let triangles = movemap_core::build::triangles_of_groups(mesh, groups)?;
-    if triangles.is_empty() {
-        bail!("no faces in the groups {:?}", groups.unwrap_or_default());
-    }
-    movemap_core::placement::filled_silhouette(mesh.positions(), &triangles, mesh.unit())
-        .context("no faces for the silhouette")
-}
-
 fn place(args: &PlaceArgs) -> Result<()> {
     let mesh = movemap_io::read_mesh_with_unit(&args.mesh, args.unit)?;
     let template = std::fs::read(&args.landmarks)
         .with_context(|| format!("cannot read {}", args.landmarks.display()))?;
-    let landmarks =
-        movemap_io::template_json::anchors_from_template(&mesh, &template, &args.landmarks)?;
-    let mut lm = [DVec2::ZERO; 68];
-    for (k, slot) in lm.iter_mut().enumerate() {
-        let name = format!("lm.{k:02}");
-        *slot = *landmarks
-            .points
-            .get(&name)
-            .with_context(|| format!("{}: no landmark {name}", args.landmarks.display()))?;
-    }
-    let face = silhouette(&mesh, args.face_groups.as_deref())?;
-    let neck = match &args.neck_groups {
-        Some(groups) => Some(silhouette(&mesh, Some(groups))?),
-        None => None,
-    };
-    let neck_ref: Option<&dyn Fn(DVec2) -> bool> =
-        neck.as_ref().map(|f| f as &dyn Fn(DVec2) -> bool);
-    let points = movemap_core::placement::place_anchors(&lm, &face, neck_ref)?;
-    let set = movemap_core::anchors::AnchorSet {
-        space: AnchorSpace::Model,
-        unit: mesh.unit(),
-        points,
-    };
+    let set = movemap_io::template_json::place_anchors_from_template(
+        &mesh,
+        &template,
+        &args.landmarks,
+        args.face_groups.as_deref(),
+        args.neck_groups.as_deref(),
+    )?;
     write_and_report(&args.out, &set)?;
     if let Some(path) = &args.draw {
         let bounds = mesh.bounding_box().context("the mesh has no vertices")?;

@@ -10,6 +10,7 @@ use movemap_core::maps::{apply_scan_depth, ScanDepth};
 use movemap_core::maps_eval::{mean_relative_rms, reproduction_errors, EvalOptions};
 use movemap_core::normalise::Normalisation;
 use movemap_core::{LengthUnit, Mesh};
+use movemap_io::reference_sidecar::ReferenceSidecar;
 use serde_json::{json, Value};
 
 /// Which channels to write.
@@ -90,7 +91,7 @@ pub struct Args {
 struct Inputs {
     neutral: Mesh,
     shapes: Vec<(String, Vec<Vec3>)>,
-    sidecar: Option<Value>,
+    sidecar: Option<ReferenceSidecar>,
     files: Vec<String>,
 }
 
@@ -157,11 +158,7 @@ fn load_inputs(args: &Args) -> Result<Inputs> {
         );
     }
     let shapes = neutral.morph_target_shapes();
-    let sidecar_path = path.with_extension("json");
-    let sidecar = std::fs::read_to_string(&sidecar_path)
-        .ok()
-        .and_then(|t| serde_json::from_str::<Value>(&t).ok())
-        .filter(|v| v["format"] == "movemap-reference");
+    let sidecar = ReferenceSidecar::beside(&path);
     Ok(Inputs {
         neutral,
         shapes,
@@ -188,20 +185,15 @@ fn read_ids(path: &Path) -> Result<Vec<u32>> {
     })
 }
 
-fn choose_normalisation(args: &Args, sidecar: Option<&Value>) -> Result<Normalisation> {
+fn choose_normalisation(args: &Args, sidecar: Option<&ReferenceSidecar>) -> Result<Normalisation> {
     let features = match (&args.features, sidecar) {
         (Some(ids), _) => Some([ids[0], ids[1], ids[2]]),
-        (None, Some(s)) => serde_json::from_value::<[u32; 3]>(json!([
-            s["features"]["left_temple"],
-            s["features"]["right_temple"],
-            s["features"]["nose_tip"]
-        ]))
-        .ok(),
+        (None, Some(s)) => s.features,
         _ => None,
     };
     let rigid = match (&args.rigid_vertices, sidecar) {
         (Some(path), _) => Some(read_ids(path)?),
-        (None, Some(s)) => serde_json::from_value::<Vec<u32>>(s["rigid_vertices"].clone()).ok(),
+        (None, Some(s)) => s.rigid_vertices.clone(),
         _ => None,
     };
     let mode = args.normalise.unwrap_or(if args.features.is_some() {
@@ -209,7 +201,7 @@ fn choose_normalisation(args: &Args, sidecar: Option<&Value>) -> Result<Normalis
     } else if args.rigid_vertices.is_some() {
         NormaliseMode::Rigid
     } else {
-        match sidecar.and_then(|s| s["normalisation"].as_str()) {
+        match sidecar.and_then(|s| s.normalisation.as_deref()) {
             Some("rigid") => NormaliseMode::Rigid,
             Some("features") => NormaliseMode::Features,
             _ => NormaliseMode::None,
@@ -246,13 +238,10 @@ pub fn run(args: &Args) -> Result<()> {
     // Groups: as given, else the reference's sidecar `map_groups` (the
     // bundled ICT reference maps its skin: eyeballs seen through the eye
     // openings would lend their movement to the eyelid margins of targets).
-    let groups: Option<Vec<String>> = args.groups.clone().or_else(|| {
-        inputs.sidecar.as_ref()?["map_groups"]
-            .as_array()?
-            .iter()
-            .map(|g| g.as_str().map(str::to_string))
-            .collect()
-    });
+    let groups: Option<Vec<String>> = args
+        .groups
+        .clone()
+        .or_else(|| inputs.sidecar.as_ref()?.map_groups.clone());
     let options = BuildOptions {
         size_px: args.size,
         margin: args.margin,

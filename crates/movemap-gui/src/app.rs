@@ -1,0 +1,740 @@
+//! The application shell: menus, the project's life (open, save, autosave,
+//! recovery, recent files), the background jobs and the three views.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use egui::{Color32, RichText};
+use movemap_core::rig::Rig;
+
+use crate::history::{AnchorState, History};
+use crate::jobs::{Job, Outcome};
+use crate::project::{autosave_path, config_dir, pending_recovery, Project, RecentFiles};
+use crate::session::{rig_target, Session};
+use crate::views::{align::AlignView, maps::MapsView, synthesis::SynthesisView};
+
+/// The three views of the paper's tools.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum View {
+    /// Movement maps of the reference (paper §2).
+    Maps,
+    /// Anchors and the blend check (paper §3).
+    Align,
+    /// The rigged target with sliders (paper §4).
+    Synthesis,
+}
+
+/// How the application starts.
+#[derive(Clone, Debug, Default)]
+pub struct StartOptions {
+    /// A project file, or a mesh to start a new project for.
+    pub open: Option<PathBuf>,
+    /// The configuration folder (recent files, untitled autosave); default [`config_dir`].
+    pub config_dir: Option<PathBuf>,
+    /// Seconds between autosaves of unsaved changes.
+    pub autosave_s: Option<f64>,
+}
+
+/// What a path prompt is for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PathPurpose {
+    /// Open a project, or a mesh as a new project's target.
+    Open,
+    /// Save the project under a new name.
+    SaveAs,
+    /// Load an OpenFace / Py-Feat CSV.
+    Track,
+    /// Write the rig as GLB.
+    ExportRig,
+    /// Write the posed mesh (OBJ, PLY, GLB).
+    ExportPosed,
+    /// Write the viewport as PNG.
+    ExportPng,
+}
+
+/// A path prompt (the file dialog).
+#[derive(Clone, Debug)]
+pub struct PathPrompt {
+    /// What it is for.
+    pub purpose: PathPurpose,
+    /// The path typed so far.
+    pub text: String,
+}
+
+/// The application.
+pub struct MovemapApp {
+    /// The loaded project.
+    pub session: Option<Session>,
+    /// Where it is saved (None: untitled).
+    pub project_path: Option<PathBuf>,
+    /// The view shown.
+    pub view: View,
+    /// Errors to show (newest last), dismissable.
+    pub errors: Vec<String>,
+    /// A one-line notice (saved, exported …).
+    pub notice: Option<String>,
+    /// Unsaved changes.
+    pub dirty: bool,
+    /// An autosave newer than the project, offered for recovery.
+    pub recovery: Option<PathBuf>,
+    /// Undo and redo of anchor edits.
+    pub history: History,
+    /// Recently opened projects.
+    pub recent: RecentFiles,
+    /// Open path prompt.
+    pub prompt: Option<PathPrompt>,
+    pub(crate) loading: Option<Job<Session>>,
+    pub(crate) rigging: Option<(Job<Rig>, u64)>,
+    /// Bumped whenever anchors change (a rig started for an older one is stale).
+    pub(crate) anchors_generation: u64,
+    pub(crate) maps: MapsView,
+    pub(crate) align: AlignView,
+    pub(crate) synthesis: SynthesisView,
+    config: PathBuf,
+    autosave_every: Duration,
+    last_autosave: Instant,
+    ctx: Option<egui::Context>,
+}
+
+impl MovemapApp {
+    /// The application, starting to open `options.open` if given.
+    pub fn new(cc: &eframe::CreationContext<'_>, options: StartOptions) -> MovemapApp {
+        let mut app = MovemapApp::headless(options.clone());
+        app.ctx = Some(cc.egui_ctx.clone());
+        cc.egui_ctx.set_theme(egui::Theme::Dark);
+        match options.open {
+            Some(path) => app.open(&path),
+            None => {
+                app.recovery = pending_recovery(None, &app.config);
+            }
+        }
+        app
+    }
+
+    /// The application without a window (for tests of its logic).
+    pub fn headless(options: StartOptions) -> MovemapApp {
+        let config = options.config_dir.unwrap_or_else(config_dir);
+        MovemapApp {
+            session: None,
+            project_path: None,
+            view: View::Synthesis,
+            errors: Vec::new(),
+            notice: None,
+            dirty: false,
+            recovery: None,
+            history: History::default(),
+            recent: RecentFiles::load(&config),
+            prompt: None,
+            loading: None,
+            rigging: None,
+            anchors_generation: 0,
+            maps: MapsView::default(),
+            align: AlignView::default(),
+            synthesis: SynthesisView::default(),
+            config,
+            autosave_every: Duration::from_secs_f64(options.autosave_s.unwrap_or(30.0)),
+            last_autosave: Instant::now(),
+            ctx: None,
+        }
+    }
+
+    /// Whether a load or a rig is running.
+    pub fn busy(&self) -> bool {
+        self.loading.is_some() || self.rigging.is_some()
+    }
+
+    /// Blocks until the running jobs end and takes their results.
+    pub fn wait_for_jobs(&mut self) {
+        if let Some(job) = &mut self.loading {
+            let outcome = job.wait();
+            self.loading = None;
+            if let Some(outcome) = outcome {
+                self.finish_loading(outcome);
+            }
+        }
+        if let Some((job, generation)) = &mut self.rigging {
+            let generation = *generation;
+            let outcome = job.wait();
+            self.rigging = None;
+            if let Some(outcome) = outcome {
+                self.finish_rigging(outcome, generation);
+            }
+        }
+    }
+
+    /// Opens a project file, or starts a project for a mesh file.
+    pub fn open(&mut self, path: &Path) {
+        let is_mesh = movemap_io::MeshFormat::from_path(path).is_ok();
+        let project = if is_mesh {
+            Ok(Project::for_target(path))
+        } else {
+            Project::read(path)
+        };
+        match project {
+            Ok(project) => {
+                let project_path = (!is_mesh).then(|| path.to_path_buf());
+                if let Some(p) = &project_path {
+                    if let Err(e) = self.recent.add(p, &self.config) {
+                        self.errors.push(format!("recent files: {e}"));
+                    }
+                }
+                self.recovery = pending_recovery(project_path.as_deref(), &self.config);
+                self.project_path = project_path;
+                self.start_loading(project);
+                self.dirty = is_mesh;
+            }
+            Err(e) => self.errors.push(e.to_string()),
+        }
+    }
+
+    /// Loads `project` in the background, replacing the current one when done.
+    pub fn start_loading(&mut self, project: Project) {
+        if let Some(job) = &self.loading {
+            job.progress.cancel();
+        }
+        self.loading = Some(Job::spawn(
+            "opening the project",
+            self.ctx.clone(),
+            move |p| Session::load(project, p),
+        ));
+    }
+
+    fn finish_loading(&mut self, outcome: Outcome<Session>) {
+        match outcome {
+            Outcome::Done(session) => {
+                self.history.clear();
+                self.anchors_generation += 1;
+                self.maps = MapsView::default();
+                self.align = AlignView::default();
+                self.synthesis = SynthesisView::default();
+                if session.target.is_none() {
+                    self.view = View::Maps;
+                } else if session.alignment.warp.is_none() {
+                    self.view = View::Align;
+                }
+                self.session = Some(session);
+            }
+            Outcome::Failed(e) => self.errors.push(e),
+            Outcome::Cancelled => self.notice = Some("opening cancelled".into()),
+        }
+    }
+
+    /// Starts rigging the target with the current anchors (the rig shown
+    /// stays until the new one is ready).
+    pub fn start_rigging(&mut self) {
+        let Some(session) = &self.session else {
+            return;
+        };
+        let (Some(target), Some(warp)) = (session.target.clone(), session.alignment.warp.clone())
+        else {
+            return;
+        };
+        if let Some((job, _)) = &self.rigging {
+            job.progress.cancel();
+        }
+        let reference = session.reference.clone();
+        let lookup = session.project.settings.lookup;
+        let names = session.channel_names.clone();
+        let job = Job::spawn("rigging the target", self.ctx.clone(), move |p| {
+            p.step(
+                0.1,
+                format!("rigging {} vertices", target.mesh.vertex_count()),
+            )?;
+            Ok(rig_target(&reference, &target, &warp, lookup, &names))
+        });
+        self.rigging = Some((job, self.anchors_generation));
+    }
+
+    fn finish_rigging(&mut self, outcome: Outcome<Rig>, generation: u64) {
+        match outcome {
+            Outcome::Done(rig) => {
+                if let Some(session) = &mut self.session {
+                    session.rig = Some(rig);
+                    session.pose();
+                    self.synthesis.mesh_changed();
+                }
+                if generation != self.anchors_generation {
+                    // Anchors moved while it ran.
+                    self.start_rigging();
+                }
+            }
+            Outcome::Failed(e) => self.errors.push(e),
+            Outcome::Cancelled => {}
+        }
+    }
+
+    fn poll_jobs(&mut self) {
+        if let Some(job) = &mut self.loading {
+            if let Some(outcome) = job.poll() {
+                self.loading = None;
+                self.finish_loading(outcome);
+            }
+        }
+        if let Some((job, generation)) = &mut self.rigging {
+            let generation = *generation;
+            if let Some(outcome) = job.poll() {
+                self.rigging = None;
+                self.finish_rigging(outcome, generation);
+            }
+        }
+    }
+
+    /// The anchors as they are (for undo).
+    pub fn anchor_state(&self) -> AnchorState {
+        self.session
+            .as_ref()
+            .map(|s| AnchorState {
+                reference_px: s.alignment.reference_px.clone(),
+                target_px: s.alignment.target_px.clone(),
+            })
+            .unwrap_or_default()
+    }
+
+    /// Replaces the anchors (undo, redo, templates), refits and re-rigs.
+    pub fn set_anchor_state(&mut self, state: AnchorState) {
+        if let Some(session) = &mut self.session {
+            session.alignment.reference_px = state.reference_px;
+            session.alignment.target_px = state.target_px;
+            session.refit();
+        }
+        self.anchors_changed(true);
+    }
+
+    /// Bookkeeping after anchors moved; `finished` (not mid-drag) re-rigs.
+    pub fn anchors_changed(&mut self, finished: bool) {
+        self.anchors_generation += 1;
+        self.dirty = true;
+        self.align.images_changed();
+        if finished {
+            self.start_rigging();
+        }
+    }
+
+    /// Undoes the last anchor edit.
+    pub fn undo(&mut self) {
+        let current = self.anchor_state();
+        if let Some(previous) = self.history.undo(current) {
+            self.set_anchor_state(previous);
+        }
+    }
+
+    /// Redoes the last undone anchor edit.
+    pub fn redo(&mut self) {
+        let current = self.anchor_state();
+        if let Some(next) = self.history.redo(current) {
+            self.set_anchor_state(next);
+        }
+    }
+
+    /// Saves to `path` (atomically), makes it the project's path, removes the autosave.
+    pub fn save_as(&mut self, path: &Path) {
+        let Some(session) = &mut self.session else {
+            return;
+        };
+        let project = session.current_project();
+        match project.save(path) {
+            Ok(()) => {
+                session.project = project;
+                let old_autosave = autosave_path(self.project_path.as_deref(), &self.config);
+                let _ = std::fs::remove_file(old_autosave);
+                let _ = std::fs::remove_file(autosave_path(Some(path), &self.config));
+                self.project_path = Some(path.to_path_buf());
+                self.dirty = false;
+                self.recovery = None;
+                if let Err(e) = self.recent.add(path, &self.config) {
+                    self.errors.push(format!("recent files: {e}"));
+                }
+                self.notice = Some(format!("saved {}", path.display()));
+            }
+            Err(e) => self.errors.push(e.to_string()),
+        }
+    }
+
+    /// Saves where the project came from, or asks for a path.
+    pub fn save(&mut self) {
+        match self.project_path.clone() {
+            Some(path) => self.save_as(&path),
+            None => self.ask_path(PathPurpose::SaveAs),
+        }
+    }
+
+    /// Writes the unsaved state beside the project (or in the configuration folder).
+    pub fn autosave(&mut self) {
+        let Some(session) = &self.session else {
+            return;
+        };
+        let path = autosave_path(self.project_path.as_deref(), &self.config);
+        // Paths in the autosave resolve against the project's folder.
+        let project = session.current_project();
+        if let Err(e) = project.save(&path) {
+            self.errors.push(format!("autosave: {e}"));
+        }
+        self.last_autosave = Instant::now();
+    }
+
+    /// Opens the pending autosave instead of the saved project.
+    pub fn recover(&mut self) {
+        let Some(autosave) = self.recovery.take() else {
+            return;
+        };
+        match Project::read(&autosave) {
+            Ok(project) => {
+                self.start_loading(project);
+                self.dirty = true;
+                self.notice = Some(format!(
+                    "recovered unsaved changes from {}",
+                    autosave.display()
+                ));
+            }
+            Err(e) => self.errors.push(e.to_string()),
+        }
+    }
+
+    /// Drops the pending autosave.
+    pub fn discard_recovery(&mut self) {
+        if let Some(autosave) = self.recovery.take() {
+            let _ = std::fs::remove_file(autosave);
+        }
+    }
+
+    fn ask_path(&mut self, purpose: PathPurpose) {
+        let folder = self
+            .project_path
+            .as_deref()
+            .and_then(Path::parent)
+            .map(|p| p.display().to_string() + "/")
+            .unwrap_or_default();
+        let text = match purpose {
+            PathPurpose::SaveAs => format!("{folder}project.movemap.json"),
+            PathPurpose::ExportRig => format!("{folder}rig.glb"),
+            PathPurpose::ExportPosed => format!("{folder}posed.obj"),
+            PathPurpose::ExportPng => format!("{folder}view.png"),
+            _ => folder,
+        };
+        self.prompt = Some(PathPrompt { purpose, text });
+    }
+
+    fn answer_prompt(&mut self, purpose: PathPurpose, path: PathBuf) {
+        match purpose {
+            PathPurpose::Open => self.open(&path),
+            PathPurpose::SaveAs => self.save_as(&path),
+            PathPurpose::Track => {
+                if let Err(e) = self.synthesis.load_track(&path) {
+                    self.errors.push(format!("{e:#}"));
+                }
+            }
+            PathPurpose::ExportRig | PathPurpose::ExportPosed => {
+                let Some(session) = &self.session else {
+                    return;
+                };
+                let mesh = if purpose == PathPurpose::ExportRig {
+                    session.rigged_mesh()
+                } else {
+                    session.posed_mesh()
+                };
+                let written = mesh.and_then(|m| {
+                    Ok(movemap_io::write_mesh(
+                        &path,
+                        &m,
+                        &movemap_io::WriteOptions::default(),
+                    )?)
+                });
+                match written {
+                    Ok(()) => self.notice = Some(format!("wrote {}", path.display())),
+                    Err(e) => self.errors.push(format!("{e:#}")),
+                }
+            }
+            PathPurpose::ExportPng => match self.synthesis.save_png(&path) {
+                Ok(()) => self.notice = Some(format!("wrote {}", path.display())),
+                Err(e) => self.errors.push(format!("{e:#}")),
+            },
+        }
+    }
+
+    fn menu_bar(&mut self, ui: &mut egui::Ui) {
+        egui::MenuBar::new().ui(ui, |ui| {
+            ui.menu_button("File", |ui| {
+                if ui.button("Open project or mesh…").clicked() {
+                    self.ask_path(PathPurpose::Open);
+                }
+                if let Ok(assets) = crate::session::bundled_assets() {
+                    if ui.button("Open the demo project").clicked() {
+                        self.open(&assets.join("demo.movemap.json"));
+                    }
+                }
+                ui.menu_button("Recent", |ui| {
+                    if self.recent.paths.is_empty() {
+                        ui.label("(none)");
+                    }
+                    for path in self.recent.paths.clone() {
+                        if ui.button(path.display().to_string()).clicked() {
+                            self.open(&path);
+                        }
+                    }
+                });
+                ui.separator();
+                let has = self.session.is_some();
+                if ui.add_enabled(has, egui::Button::new("Save")).clicked() {
+                    self.save();
+                }
+                if ui.add_enabled(has, egui::Button::new("Save as…")).clicked() {
+                    self.ask_path(PathPurpose::SaveAs);
+                }
+                ui.separator();
+                let rigged = self.session.as_ref().is_some_and(|s| s.rig.is_some());
+                if ui
+                    .add_enabled(rigged, egui::Button::new("Export rig (GLB)…"))
+                    .clicked()
+                {
+                    self.ask_path(PathPurpose::ExportRig);
+                }
+                if ui
+                    .add_enabled(has, egui::Button::new("Export posed mesh (OBJ/PLY/GLB)…"))
+                    .clicked()
+                {
+                    self.ask_path(PathPurpose::ExportPosed);
+                }
+                if ui
+                    .add_enabled(has, egui::Button::new("Export view (PNG)…"))
+                    .clicked()
+                {
+                    self.ask_path(PathPurpose::ExportPng);
+                }
+            });
+            ui.menu_button("Edit", |ui| {
+                if ui
+                    .add_enabled(self.history.can_undo(), egui::Button::new("Undo anchors"))
+                    .clicked()
+                {
+                    self.undo();
+                }
+                if ui
+                    .add_enabled(self.history.can_redo(), egui::Button::new("Redo anchors"))
+                    .clicked()
+                {
+                    self.redo();
+                }
+            });
+            ui.separator();
+            for (view, label) in [
+                (View::Maps, "Maps"),
+                (View::Align, "Align"),
+                (View::Synthesis, "Synthesis"),
+            ] {
+                ui.selectable_value(&mut self.view, view, label);
+            }
+        });
+    }
+
+    fn status_bar(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal(|ui| {
+            let name = self
+                .project_path
+                .as_deref()
+                .and_then(Path::file_name)
+                .map(|n| n.to_string_lossy().to_string())
+                .unwrap_or_else(|| "untitled".into());
+            ui.label(format!("{name}{}", if self.dirty { " •" } else { "" }));
+            if let Some(s) = &self.session {
+                if let Some(t) = &s.target {
+                    ui.separator();
+                    ui.label(format!(
+                        "target {} vertices, {}",
+                        t.mesh.vertex_count(),
+                        t.mesh.unit()
+                    ));
+                }
+                ui.separator();
+                ui.label(format!("{} channels", s.channel_names.len()));
+            }
+            let mut cancel = false;
+            for job in [
+                self.loading.as_ref().map(|j| (&j.label, &j.progress)),
+                self.rigging.as_ref().map(|(j, _)| (&j.label, &j.progress)),
+            ]
+            .into_iter()
+            .flatten()
+            {
+                ui.separator();
+                ui.add(
+                    egui::ProgressBar::new(job.1.fraction())
+                        .desired_width(160.0)
+                        .text(format!("{}: {}", job.0, job.1.message())),
+                );
+                cancel |= ui.button("Cancel").clicked();
+            }
+            if cancel {
+                if let Some(j) = &self.loading {
+                    j.progress.cancel();
+                }
+                if let Some((j, _)) = &self.rigging {
+                    j.progress.cancel();
+                }
+            }
+            if let Some(notice) = &self.notice {
+                ui.separator();
+                ui.label(notice);
+            }
+        });
+    }
+
+    fn messages(&mut self, ui: &mut egui::Ui) {
+        if let Some(path) = self.recovery.clone() {
+            ui.horizontal(|ui| {
+                ui.label(
+                    RichText::new(format!(
+                        "Unsaved changes were left in {} (after a crash?).",
+                        path.display()
+                    ))
+                    .color(Color32::YELLOW),
+                );
+                if ui.button("Recover").clicked() {
+                    self.recover();
+                }
+                if ui.button("Discard").clicked() {
+                    self.discard_recovery();
+                }
+            });
+        }
+        let mut dismiss = None;
+        for (k, e) in self.errors.iter().enumerate() {
+            ui.horizontal(|ui| {
+                ui.label(
+                    RichText::new(format!("Error: {e}")).color(Color32::from_rgb(255, 110, 100)),
+                );
+                if ui.small_button("✕").clicked() {
+                    dismiss = Some(k);
+                }
+            });
+        }
+        if let Some(k) = dismiss {
+            self.errors.remove(k);
+        }
+    }
+
+    fn prompt_window(&mut self, ctx: &egui::Context) {
+        let Some(prompt) = &mut self.prompt else {
+            return;
+        };
+        let title = match prompt.purpose {
+            PathPurpose::Open => {
+                "Open a project (.movemap.json) or a mesh (.obj, .ply, .gltf, .glb)"
+            }
+            PathPurpose::SaveAs => "Save the project as",
+            PathPurpose::Track => "Load an OpenFace or Py-Feat CSV",
+            PathPurpose::ExportRig => "Export the rig (GLB, one morph target per channel)",
+            PathPurpose::ExportPosed => "Export the posed mesh (.obj, .ply, .glb)",
+            PathPurpose::ExportPng => "Export the view (PNG)",
+        };
+        let mut answer = None;
+        let mut close = false;
+        egui::Modal::new(egui::Id::unique("path prompt")).show(ctx, |ui| {
+            ui.label(title);
+            let edit = ui.add(
+                egui::TextEdit::singleline(&mut prompt.text)
+                    .desired_width(520.0)
+                    .hint_text("path"),
+            );
+            edit.request_focus();
+            let enter = edit.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
+            if prompt.purpose == PathPurpose::Open && !self.recent.paths.is_empty() {
+                ui.label("Recent:");
+                for path in &self.recent.paths {
+                    if ui.link(path.display().to_string()).clicked() {
+                        prompt.text = path.display().to_string();
+                    }
+                }
+            }
+            ui.horizontal(|ui| {
+                if ui.button("OK").clicked() || enter {
+                    answer = Some((prompt.purpose, PathBuf::from(prompt.text.trim())));
+                }
+                if ui.button("Cancel").clicked() || ui.input(|i| i.key_pressed(egui::Key::Escape)) {
+                    close = true;
+                }
+            });
+        });
+        if close || answer.is_some() {
+            self.prompt = None;
+        }
+        if let Some((purpose, path)) = answer {
+            self.answer_prompt(purpose, path);
+        }
+    }
+
+    fn shortcuts(&mut self, ctx: &egui::Context) {
+        if self.prompt.is_some() {
+            return;
+        }
+        let (save, undo, redo) = ctx.input_mut(|i| {
+            let save = i.consume_key(egui::Modifiers::COMMAND, egui::Key::S);
+            let redo = i.consume_key(
+                egui::Modifiers::COMMAND | egui::Modifiers::SHIFT,
+                egui::Key::Z,
+            ) || i.consume_key(egui::Modifiers::COMMAND, egui::Key::Y);
+            let undo = i.consume_key(egui::Modifiers::COMMAND, egui::Key::Z);
+            (save, undo, redo)
+        });
+        if save {
+            self.save();
+        }
+        if undo {
+            self.undo();
+        }
+        if redo {
+            self.redo();
+        }
+    }
+}
+
+impl eframe::App for MovemapApp {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        let ctx = ui.ctx().clone();
+        self.poll_jobs();
+        if self.dirty && self.last_autosave.elapsed() >= self.autosave_every {
+            self.autosave();
+        }
+        self.shortcuts(&ctx);
+        egui::Panel::top("menu").show(ui, |ui| {
+            self.menu_bar(ui);
+            self.messages(ui);
+        });
+        egui::Panel::bottom("status").show(ui, |ui| self.status_bar(ui));
+        egui::CentralPanel::default_margins().show(ui, |ui| match self.session {
+            None => {
+                ui.vertical_centered(|ui| {
+                    ui.add_space(80.0);
+                    ui.heading("movemap");
+                    ui.label("FACS expressions for any face model, from geometry movement maps.");
+                    ui.add_space(12.0);
+                    if self.loading.is_some() {
+                        ui.spinner();
+                    } else {
+                        ui.label(
+                            "File ▸ Open a project or a mesh, or File ▸ Open the demo project.",
+                        );
+                    }
+                });
+            }
+            Some(_) => match self.view {
+                View::Maps => crate::views::maps::show(self, ui),
+                View::Align => crate::views::align::show(self, ui),
+                View::Synthesis => crate::views::synthesis::show(self, ui),
+            },
+        });
+        self.prompt_window(&ctx);
+        if self.busy() {
+            ctx.request_repaint_after(Duration::from_millis(100));
+        }
+        if self.synthesis.playing() {
+            ctx.request_repaint();
+        }
+    }
+
+    fn on_exit(&mut self, _gl: Option<&eframe::glow::Context>) {
+        // A clean exit keeps unsaved changes for the next start.
+        if self.dirty {
+            self.autosave();
+        }
+    }
+}

@@ -1,0 +1,454 @@
+//! What the application works on, without any UI: the loaded reference (its
+//! maps and frontal image), the target (mesh, frame, frontal image), the
+//! anchors of both in pixels, the warp and blend check they give, the rig and
+//! the posed mesh. Every view reads this; edits go through its methods so the
+//! derived parts stay current.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::{bail, Context, Result};
+use movemap_core::anchors::{shared_pairs, AnchorSet, AnchorSpace};
+use movemap_core::build::{build_reference_maps, BuildOptions, ChannelSelection};
+use movemap_core::glam::{DVec2, Vec3};
+use movemap_core::normalise::Normalisation;
+use movemap_core::rbf::{Kernel, RbfTransform};
+use movemap_core::render::{render_frontal, RgbImage};
+use movemap_core::rig::{
+    rig_vertices, rig_vertices_surface, ReferenceMesh, Rig, RigOptions, SurfaceOptions,
+    RELATIVE_EPSILON,
+};
+use movemap_core::warp::{blend_half, warp_field, warp_image_rgb, VectorMode};
+use movemap_core::{LengthUnit, MapFrame, Mesh, MovementMaps};
+use movemap_io::reference_sidecar::ReferenceSidecar;
+
+use crate::jobs::Progress;
+use crate::project::{KernelName, Lookup, Project};
+
+/// The bundled assets: `assets/` under the working folder, else the one this
+/// binary was built from.
+pub fn bundled_assets() -> Result<PathBuf> {
+    let here = Path::new("assets");
+    if here.join("ict/reference.glb").is_file() {
+        return Ok(std::path::absolute(here)?);
+    }
+    let built = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets");
+    if built.join("ict/reference.glb").is_file() {
+        return Ok(built);
+    }
+    bail!("cannot find the bundled assets (start movemap-gui from the repository root)")
+}
+
+/// The reference subject, ready to use.
+pub struct Reference {
+    /// Its mesh file.
+    pub path: PathBuf,
+    /// The movement maps (shapes, then AUs).
+    pub maps: MovementMaps,
+    /// The neutral mesh, its mapped triangles and per-vertex displacements.
+    pub surface: ReferenceMesh,
+    /// The frontal image in the maps' frame.
+    pub image: RgbImage,
+    /// Longest displacement per channel (model units).
+    pub max_length: Vec<f32>,
+}
+
+/// The target model, ready to use.
+pub struct Target {
+    /// Its mesh file.
+    pub path: PathBuf,
+    /// The mesh.
+    pub mesh: Mesh,
+    /// Its triangles (vertex ids).
+    pub triangles: Vec<[u32; 3]>,
+    /// Its frontal frame.
+    pub frame: MapFrame,
+    /// Its frontal image.
+    pub image: RgbImage,
+}
+
+/// Reads the reference and builds its maps (steps 0–0.4 of `progress`).
+pub fn load_reference(project: &Project, progress: &Progress) -> Result<Reference> {
+    let path = match &project.reference_mesh {
+        Some(p) => p.clone(),
+        None => bundled_assets()?.join("ict/reference.glb"),
+    };
+    progress.step(0.02, format!("reading {}", path.display()))?;
+    let mesh = movemap_io::read_mesh(&path)?;
+    if mesh.morph_targets().is_empty() {
+        bail!(
+            "{}: the reference has no morph targets (expressions)",
+            path.display()
+        );
+    }
+    if mesh.unit() == LengthUnit::Unknown {
+        bail!("{}: the reference's unit is not recorded", path.display());
+    }
+    let sidecar = ReferenceSidecar::beside(&path);
+    let options = BuildOptions {
+        size_px: project.settings.map_size_px,
+        normalisation: sidecar
+            .as_ref()
+            .and_then(ReferenceSidecar::normalisation)
+            .unwrap_or(Normalisation::None),
+        channels: ChannelSelection::Both,
+        groups: sidecar.and_then(|s| s.map_groups),
+        ..BuildOptions::default()
+    };
+    progress.step(0.15, "building the movement maps".into())?;
+    let mut built = build_reference_maps(&mesh, &mesh.morph_target_shapes(), &options)
+        .with_context(|| format!("{}: building the maps", path.display()))?;
+    progress.step(0.3, "rendering the reference".into())?;
+    let image = render_frontal(
+        &mesh,
+        None,
+        &built.maps.frame,
+        &mesh.triangulate().corners,
+        None,
+    );
+    let max_length = (0..built.maps.channels.len())
+        .map(|c| built.maps.max_length(c))
+        .collect();
+    Ok(Reference {
+        path,
+        surface: ReferenceMesh {
+            positions: mesh.positions().to_vec(),
+            triangles: std::mem::take(&mut built.triangles),
+            deltas: std::mem::take(&mut built.vertex_deltas),
+        },
+        maps: built.maps,
+        image,
+        max_length,
+    })
+}
+
+/// Reads the target and renders its frontal image.
+pub fn load_target(project: &Project, progress: &Progress) -> Result<Option<Target>> {
+    let Some(path) = project.target_mesh.clone() else {
+        return Ok(None);
+    };
+    progress.step(0.45, format!("reading {}", path.display()))?;
+    let mesh = movemap_io::read_mesh_with_unit(&path, project.target_unit)?;
+    if mesh.vertex_count() == 0 || mesh.face_count() == 0 {
+        bail!("{}: the mesh is empty", path.display());
+    }
+    if mesh.unit() == LengthUnit::Unknown {
+        bail!(
+            "{}: the unit is not recorded in the file; set the target's unit",
+            path.display()
+        );
+    }
+    let triangles = mesh.triangles();
+    let frame = MapFrame::fit_to_triangles(
+        mesh.positions(),
+        &triangles,
+        project.settings.frame_size_px,
+        0.05,
+        mesh.unit(),
+    )
+    .with_context(|| format!("{}: no faces", path.display()))?;
+    progress.step(0.55, "rendering the target".into())?;
+    let image = render_frontal(&mesh, None, &frame, &mesh.triangulate().corners, None);
+    Ok(Some(Target {
+        path,
+        mesh,
+        triangles,
+        frame,
+        image,
+    }))
+}
+
+/// The anchors of both sides in their frames' pixels, and what they give.
+pub struct Alignment {
+    /// Reference anchors, reference map pixels.
+    pub reference_px: BTreeMap<String, DVec2>,
+    /// Target anchors, target frame pixels.
+    pub target_px: BTreeMap<String, DVec2>,
+    /// W: target pixel → reference pixel (None with fewer than 3 shared anchors).
+    pub warp: Option<RbfTransform>,
+    /// Why there is no warp.
+    pub warp_error: Option<String>,
+    /// The reference image warped onto the target frame.
+    pub warped: Option<RgbImage>,
+    /// 50:50 blend of the warped reference over the target.
+    pub blend: Option<RgbImage>,
+}
+
+/// A loaded project: everything the views show.
+pub struct Session {
+    /// The project (anchors there are refreshed from `alignment` on save).
+    pub project: Project,
+    /// The reference (shared with rigging jobs).
+    pub reference: Arc<Reference>,
+    /// The target, when the project has one (shared with rigging jobs).
+    pub target: Option<Arc<Target>>,
+    /// Anchors, warp, blend.
+    pub alignment: Alignment,
+    /// The rig of the target (None until rigged or after anchors moved).
+    pub rig: Option<Rig>,
+    /// Channel names of the rig (the maps' channels).
+    pub channel_names: Vec<String>,
+    /// Weights per channel, in channel order.
+    pub weights: Vec<f32>,
+    /// The target posed by `weights` (its neutral without a rig).
+    pub posed: Vec<Vec3>,
+}
+
+fn anchors_in_pixels(
+    set: &AnchorSet,
+    frame: &MapFrame,
+    what: &str,
+) -> Result<BTreeMap<String, DVec2>> {
+    set.in_pixels(frame)
+        .with_context(|| format!("anchors of the {what}"))
+}
+
+fn kernel_of(name: KernelName) -> Kernel {
+    match name {
+        KernelName::ThinPlate => Kernel::ThinPlate,
+        KernelName::Linear => Kernel::Linear,
+    }
+}
+
+impl Session {
+    /// Loads a project (the long part: run it off the UI thread).
+    pub fn load(project: Project, progress: &Progress) -> Result<Session> {
+        let reference = load_reference(&project, progress)?;
+        let target = load_target(&project, progress)?;
+        progress.step(0.65, "anchors and warp".into())?;
+        let reference_set = match &project.reference_anchors {
+            Some(set) => set.clone(),
+            None => {
+                movemap_io::anchors_json::read_anchors(&bundled_assets()?.join("ict/anchors.json"))?
+            }
+        };
+        let reference_px = anchors_in_pixels(&reference_set, &reference.maps.frame, "reference")?;
+        let target_px = match (&project.target_anchors, &target) {
+            (Some(set), Some(t)) => anchors_in_pixels(set, &t.frame, "target")?,
+            _ => BTreeMap::new(),
+        };
+        let channel_names: Vec<String> = reference
+            .maps
+            .channels
+            .iter()
+            .map(|c| c.name.clone())
+            .collect();
+        let weights = channel_names
+            .iter()
+            .map(|n| project.weights.get(n).copied().unwrap_or(0.0))
+            .collect();
+        let posed = target
+            .as_ref()
+            .map(|t| t.mesh.positions().to_vec())
+            .unwrap_or_default();
+        let mut session = Session {
+            project,
+            reference: Arc::new(reference),
+            target: target.map(Arc::new),
+            alignment: Alignment {
+                reference_px,
+                target_px,
+                warp: None,
+                warp_error: None,
+                warped: None,
+                blend: None,
+            },
+            rig: None,
+            channel_names,
+            weights,
+            posed,
+        };
+        session.refit();
+        if session.alignment.warp.is_some() {
+            progress.step(0.75, "rigging the target".into())?;
+            session.rig = session.build_rig()?;
+            session.pose();
+        }
+        progress.step(1.0, "ready".into())?;
+        Ok(session)
+    }
+
+    /// Refits the warp and redraws the blend check after anchors moved
+    /// (the rig goes stale: [`Session::build_rig`] makes a new one).
+    pub fn refit(&mut self) {
+        let a = &mut self.alignment;
+        (a.warp, a.warped, a.blend, a.warp_error) = (None, None, None, None);
+        let Some(target) = &self.target else {
+            return;
+        };
+        let pairs = match shared_pairs(&a.reference_px, &a.target_px) {
+            Ok(p) => p,
+            Err(e) => {
+                a.warp_error = Some(e.to_string());
+                return;
+            }
+        };
+        let settings = &self.project.settings;
+        match RbfTransform::fit(
+            &pairs.target,
+            &pairs.reference,
+            kernel_of(settings.kernel),
+            settings.smoothing,
+        ) {
+            Ok(warp) => {
+                let field = warp_field(
+                    &self.reference.maps.frame,
+                    target.frame,
+                    &warp,
+                    VectorMode::None,
+                );
+                let warped = warp_image_rgb(
+                    &self.reference.image.pixels,
+                    self.reference.image.size_px,
+                    &field,
+                );
+                a.blend = Some(RgbImage {
+                    size_px: target.frame.size_px,
+                    pixels: blend_half(&warped, &target.image.pixels),
+                });
+                a.warped = Some(RgbImage {
+                    size_px: target.frame.size_px,
+                    pixels: warped,
+                });
+                a.warp = Some(warp);
+            }
+            Err(e) => a.warp_error = Some(e.to_string()),
+        }
+    }
+
+    /// Rigs the target with the current warp (None without target or warp).
+    pub fn build_rig(&self) -> Result<Option<Rig>> {
+        let (Some(target), Some(warp)) = (&self.target, &self.alignment.warp) else {
+            return Ok(None);
+        };
+        Ok(Some(rig_target(
+            &self.reference,
+            target,
+            warp,
+            self.project.settings.lookup,
+            &self.channel_names,
+        )))
+    }
+
+    /// Recomputes `posed` from `weights` (the target's neutral without a rig).
+    pub fn pose(&mut self) {
+        let Some(target) = &self.target else {
+            return;
+        };
+        match &self.rig {
+            Some(rig) => {
+                if rig
+                    .pose(target.mesh.positions(), &self.weights, &mut self.posed)
+                    .is_err()
+                {
+                    self.posed = target.mesh.positions().to_vec();
+                }
+            }
+            None => self.posed = target.mesh.positions().to_vec(),
+        }
+    }
+
+    /// Sets one channel's weight and reposes.
+    pub fn set_weight(&mut self, channel: usize, weight: f32) {
+        if let Some(w) = self.weights.get_mut(channel) {
+            *w = weight;
+            self.pose();
+        }
+    }
+
+    /// The project as it stands now: anchors from the alignment (model
+    /// space), weights by name.
+    pub fn current_project(&self) -> Project {
+        let mut project = self.project.clone();
+        let model_set = |px: &BTreeMap<String, DVec2>, frame: &MapFrame, unit: LengthUnit| {
+            let set = AnchorSet {
+                space: AnchorSpace::Image {
+                    size_px: frame.size_px,
+                },
+                unit,
+                points: px.clone(),
+            };
+            AnchorSet {
+                space: AnchorSpace::Model,
+                unit,
+                points: set.in_model(frame),
+            }
+        };
+        let frame = &self.reference.maps.frame;
+        project.reference_anchors =
+            Some(model_set(&self.alignment.reference_px, frame, frame.unit));
+        if let Some(t) = &self.target {
+            project.target_anchors = (!self.alignment.target_px.is_empty())
+                .then(|| model_set(&self.alignment.target_px, &t.frame, t.frame.unit));
+        }
+        project.weights = self
+            .channel_names
+            .iter()
+            .zip(&self.weights)
+            .filter(|(_, w)| **w != 0.0)
+            .map(|(n, w)| (n.clone(), *w))
+            .collect();
+        project
+    }
+
+    /// The target with one morph target per channel (what `movemap rig` writes).
+    pub fn rigged_mesh(&self) -> Result<Mesh> {
+        let (Some(target), Some(rig)) = (&self.target, &self.rig) else {
+            bail!("nothing to export: the target is not rigged yet");
+        };
+        let mut parts = target.mesh.clone().into_parts();
+        parts.morph_targets.clear();
+        let mut mesh = Mesh::new(parts)?;
+        for channel in &rig.channels {
+            mesh.push_morph_target(movemap_core::MorphTarget {
+                name: channel.name.clone(),
+                position_deltas: channel.to_dense(rig.vertex_count),
+            })?;
+        }
+        Ok(mesh)
+    }
+
+    /// The target posed as it is now.
+    pub fn posed_mesh(&self) -> Result<Mesh> {
+        let Some(target) = &self.target else {
+            bail!("nothing to export: the project has no target");
+        };
+        let mut parts = target.mesh.clone().into_parts();
+        parts.morph_targets.clear();
+        parts.positions = self.posed.clone();
+        Ok(Mesh::new(parts)?)
+    }
+}
+
+/// The rig of `target` from `reference`'s maps through `warp` (what `movemap
+/// rig` does, with its default options).
+pub fn rig_target(
+    reference: &Reference,
+    target: &Target,
+    warp: &RbfTransform,
+    lookup: Lookup,
+    names: &[String],
+) -> Rig {
+    let options = RigOptions::default();
+    let result = match lookup {
+        Lookup::Map => rig_vertices(
+            &reference.maps,
+            &target.frame,
+            warp,
+            target.mesh.positions(),
+            &target.triangles,
+            &options,
+        ),
+        Lookup::Surface => rig_vertices_surface(
+            &reference.maps,
+            &target.frame,
+            warp,
+            target.mesh.positions(),
+            &target.triangles,
+            &reference.surface.surface(SurfaceOptions::default()),
+            &options,
+        ),
+    };
+    result.into_rig(names, RELATIVE_EPSILON)
+}

@@ -1,0 +1,417 @@
+//! The 3D viewport: a CPU rasteriser (perspective, z-buffer, Gouraud
+//! shading, optional wireframe) that draws a mesh into an RGBA image, which
+//! the UI shows as a texture. Measured faster here than GPU callbacks under
+//! a software driver, and it shows up in headless snapshots (see
+//! ARCHITECTURE.md). Bands of rows are drawn in parallel.
+//!
+//! Coordinates: model space is the mesh's own (x right, y up, z toward the
+//! viewer in the frontal view); the camera orbits the mesh's bounding-box
+//! centre; image pixels are row-major from the top-left.
+
+use movemap_core::glam::{Mat4, Vec2, Vec3, Vec4Swizzles};
+use rayon::prelude::*;
+
+/// An orbit camera around a mesh.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    /// Turn about the vertical axis, radians (0: frontal).
+    pub yaw: f32,
+    /// Tilt, radians (positive: from above).
+    pub pitch: f32,
+    /// Distance from the centre, in bounding radii.
+    pub distance: f32,
+    /// Pan of the look-at point, in bounding radii (x right, y up on screen).
+    pub pan: Vec2,
+}
+
+impl Default for Camera {
+    fn default() -> Self {
+        Camera {
+            yaw: 0.0,
+            pitch: 0.0,
+            distance: 3.2,
+            pan: Vec2::ZERO,
+        }
+    }
+}
+
+impl Camera {
+    /// Turns by a drag of `delta` pixels.
+    pub fn orbit(&mut self, delta: Vec2) {
+        self.yaw -= delta.x * 0.01;
+        self.pitch = (self.pitch + delta.y * 0.01).clamp(-1.5, 1.5);
+    }
+
+    /// Pans by a drag of `delta` pixels in a view `height_px` high.
+    pub fn pan_by(&mut self, delta: Vec2, height_px: f32) {
+        let per_px = self.distance * 0.55 / height_px.max(1.0);
+        self.pan += Vec2::new(-delta.x, delta.y) * per_px;
+    }
+
+    /// Zooms by a scroll of `amount` (positive: closer).
+    pub fn zoom(&mut self, amount: f32) {
+        self.distance = (self.distance * (-amount * 0.002).exp()).clamp(1.2, 20.0);
+    }
+}
+
+/// Where the camera looks: the centre and radius of a mesh's bounding box.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Framing {
+    /// Box centre, model units.
+    pub centre: Vec3,
+    /// Half the box diagonal, model units.
+    pub radius: f32,
+}
+
+impl Framing {
+    /// The framing of `positions` (a unit sphere at the origin when empty).
+    pub fn of(positions: &[Vec3]) -> Framing {
+        let (lo, hi) = positions.iter().fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+        );
+        if !(lo.is_finite() && hi.is_finite()) {
+            return Framing {
+                centre: Vec3::ZERO,
+                radius: 1.0,
+            };
+        }
+        Framing {
+            centre: (lo + hi) * 0.5,
+            radius: ((hi - lo).length() * 0.5).max(1e-6),
+        }
+    }
+}
+
+/// How to draw.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Style {
+    /// Draw triangle edges over the shading.
+    pub wireframe: bool,
+    /// Surface colour.
+    pub colour: [u8; 3],
+}
+
+impl Default for Style {
+    fn default() -> Self {
+        Style {
+            wireframe: false,
+            colour: [222, 196, 178],
+        }
+    }
+}
+
+/// The camera's clip-from-model matrix for an image of `size_px`.
+pub fn clip_from_model(camera: &Camera, framing: &Framing, size_px: [u32; 2]) -> Mat4 {
+    let aspect = size_px[0] as f32 / size_px[1].max(1) as f32;
+    let r = framing.radius;
+    let dir = Vec3::new(
+        camera.yaw.sin() * camera.pitch.cos(),
+        camera.pitch.sin(),
+        camera.yaw.cos() * camera.pitch.cos(),
+    );
+    let right = Vec3::Y.cross(dir).normalize_or(Vec3::X);
+    let up = dir.cross(right);
+    let target = framing.centre + (right * camera.pan.x + up * camera.pan.y) * r;
+    let eye = target + dir * camera.distance * r;
+    let view = movemap_core::glam::camera::rh::view::look_at_mat4(eye, target, up);
+    let near = (camera.distance - 1.5).max(0.05) * r;
+    let proj = movemap_core::glam::camera::rh::proj::opengl::perspective(
+        30f32.to_radians(),
+        aspect,
+        near,
+        (camera.distance + 2.0) * r,
+    );
+    proj * view
+}
+
+const BAND_ROWS: usize = 16;
+const BACKGROUND_TOP: [u8; 3] = [58, 62, 70];
+const BACKGROUND_BOTTOM: [u8; 3] = [28, 30, 34];
+
+/// What is drawn: a mesh's positions and triangles (vertex ids).
+#[derive(Clone, Copy, Debug)]
+pub struct Scene<'a> {
+    /// Vertex positions, model space.
+    pub positions: &'a [Vec3],
+    /// Triangles.
+    pub triangles: &'a [[u32; 3]],
+}
+
+/// Reusable buffers of the rasteriser.
+#[derive(Default)]
+pub struct Rasteriser {
+    screen: Vec<Vec3>,
+    shade: Vec<f32>,
+    normals: Vec<Vec3>,
+    bins: Vec<Vec<u32>>,
+}
+
+impl Rasteriser {
+    /// Draws `scene` into `rgba` (resized to `size_px`).
+    pub fn draw(
+        &mut self,
+        scene: Scene,
+        camera: &Camera,
+        framing: &Framing,
+        style: &Style,
+        size_px: [u32; 2],
+        rgba: &mut Vec<[u8; 4]>,
+    ) {
+        let Scene {
+            positions,
+            triangles,
+        } = scene;
+        let [w, h] = size_px.map(|s| s as usize);
+        rgba.clear();
+        rgba.resize(w * h, [0, 0, 0, 255]);
+        if w == 0 || h == 0 {
+            return;
+        }
+        let clip = clip_from_model(camera, framing, size_px);
+        // Vertex normals (area-weighted), then per-vertex shading with a
+        // headlight and a fill light, two-sided.
+        self.normals.clear();
+        self.normals.resize(positions.len(), Vec3::ZERO);
+        for t in triangles {
+            let [a, b, c] = t.map(|v| positions[v as usize]);
+            let n = (b - a).cross(c - a);
+            for &v in t {
+                self.normals[v as usize] += n;
+            }
+        }
+        let inverse_view = clip.inverse();
+        let eye_dir = (inverse_view.project_point3(Vec3::new(0.0, 0.0, -1.0))
+            - inverse_view.project_point3(Vec3::new(0.0, 0.0, 1.0)))
+        .normalize_or(Vec3::Z);
+        let fill = (eye_dir + Vec3::Y * 0.8).normalize_or(Vec3::Y);
+        let normals = &self.normals;
+        positions
+            .par_iter()
+            .zip(normals.par_iter())
+            .map(|(p, n)| {
+                let c = clip * p.extend(1.0);
+                let ndc = c.xyz() / c.w;
+                let screen = Vec3::new(
+                    (ndc.x * 0.5 + 0.5) * w as f32,
+                    (0.5 - ndc.y * 0.5) * h as f32,
+                    ndc.z,
+                );
+                let n = n.normalize_or_zero();
+                let shade = 0.16 + 0.7 * n.dot(eye_dir).abs() + 0.18 * n.dot(fill).max(0.0);
+                (if c.w > 0.0 { screen } else { Vec3::NAN }, shade)
+            })
+            .unzip_into_vecs(&mut self.screen, &mut self.shade);
+
+        let bands = h.div_ceil(BAND_ROWS);
+        self.bins.resize_with(bands, Vec::new);
+        for bin in &mut self.bins {
+            bin.clear();
+        }
+        let screen = &self.screen;
+        for (k, t) in triangles.iter().enumerate() {
+            let [a, b, c] = t.map(|v| screen[v as usize]);
+            if !(a.is_finite() && b.is_finite() && c.is_finite()) {
+                continue;
+            }
+            let lo = a.y.min(b.y).min(c.y).max(0.0);
+            let hi = a.y.max(b.y).max(c.y).min(h as f32 - 1.0);
+            if lo > hi || a.x.max(b.x).max(c.x) < 0.0 || a.x.min(b.x).min(c.x) > w as f32 {
+                continue;
+            }
+            for band in (lo as usize / BAND_ROWS)..=(hi as usize / BAND_ROWS).min(bands - 1) {
+                self.bins[band].push(k as u32);
+            }
+        }
+        let shade = &self.shade;
+        let bins = &self.bins;
+        let colour = style.colour.map(|c| c as f32);
+        rgba.par_chunks_mut(w * BAND_ROWS)
+            .enumerate()
+            .for_each(|(band, pixels)| {
+                let rows = pixels.len() / w;
+                let y0 = band * BAND_ROWS;
+                let mut depth = vec![f32::INFINITY; pixels.len()];
+                let mut value = vec![f32::NAN; pixels.len()];
+                for &k in &bins[band] {
+                    let t = triangles[k as usize];
+                    let [a, b, c] = t.map(|v| screen[v as usize]);
+                    let area = (b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y);
+                    if area.abs() < 1e-12 {
+                        continue;
+                    }
+                    let [sa, sb, sc] = t.map(|v| shade[v as usize]);
+                    // Distances to the edges for the wireframe: barycentric × 2A / |edge|.
+                    let edge = [
+                        (c - b).truncate().length(),
+                        (a - c).truncate().length(),
+                        (b - a).truncate().length(),
+                    ];
+                    let to_px = edge.map(|e| area.abs() / e.max(1e-6));
+                    let x_lo = a.x.min(b.x).min(c.x).floor().max(0.0) as usize;
+                    let x_hi = (a.x.max(b.x).max(c.x).ceil() as usize).min(w - 1);
+                    let y_lo = (a.y.min(b.y).min(c.y).floor().max(y0 as f32) as usize).max(y0);
+                    let y_hi = (a.y.max(b.y).max(c.y).ceil() as usize).min(y0 + rows - 1);
+                    for y in y_lo..=y_hi {
+                        let py = y as f32 + 0.5;
+                        for x in x_lo..=x_hi {
+                            let px = x as f32 + 0.5;
+                            let l0 = ((b.x - px) * (c.y - py) - (c.x - px) * (b.y - py)) / area;
+                            let l1 = ((c.x - px) * (a.y - py) - (a.x - px) * (c.y - py)) / area;
+                            let l2 = 1.0 - l0 - l1;
+                            if l0 < 0.0 || l1 < 0.0 || l2 < 0.0 {
+                                continue;
+                            }
+                            let z = l0 * a.z + l1 * b.z + l2 * c.z;
+                            let at = (y - y0) * w + x;
+                            if z >= depth[at] || !(-1.0..=1.0).contains(&z) {
+                                continue;
+                            }
+                            depth[at] = z;
+                            let s = l0 * sa + l1 * sb + l2 * sc;
+                            let near_edge = style.wireframe
+                                && (l0 * to_px[0]).min(l1 * to_px[1]).min(l2 * to_px[2]) < 0.7;
+                            value[at] = if near_edge { -s } else { s };
+                        }
+                    }
+                }
+                for (j, row) in pixels.chunks_mut(w).enumerate() {
+                    let f = (y0 + j) as f32 / h as f32;
+                    let bg: [u8; 3] = std::array::from_fn(|k| {
+                        (BACKGROUND_TOP[k] as f32 * (1.0 - f) + BACKGROUND_BOTTOM[k] as f32 * f)
+                            as u8
+                    });
+                    for (i, out) in row.iter_mut().enumerate() {
+                        let v = value[j * w + i];
+                        *out = if v.is_nan() {
+                            [bg[0], bg[1], bg[2], 255]
+                        } else if v < 0.0 {
+                            let s = (-v * 0.45).min(1.0);
+                            [
+                                (40.0 * s) as u8 + 30,
+                                (60.0 * s) as u8 + 40,
+                                (90.0 * s) as u8 + 60,
+                                255,
+                            ]
+                        } else {
+                            let s = v.min(1.15);
+                            let c = colour.map(|c| (c * s).min(255.0) as u8);
+                            [c[0], c[1], c[2], 255]
+                        };
+                    }
+                }
+            });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn quad() -> (Vec<Vec3>, Vec<[u32; 3]>) {
+        (
+            vec![
+                Vec3::new(-1.0, -1.0, 0.0),
+                Vec3::new(1.0, -1.0, 0.0),
+                Vec3::new(1.0, 1.0, 0.0),
+                Vec3::new(-1.0, 1.0, 0.0),
+            ],
+            vec![[0, 1, 2], [0, 2, 3]],
+        )
+    }
+
+    fn scene<'a>(positions: &'a [Vec3], triangles: &'a [[u32; 3]]) -> Scene<'a> {
+        Scene {
+            positions,
+            triangles,
+        }
+    }
+
+    fn covered(rgba: &[[u8; 4]]) -> usize {
+        rgba.iter().filter(|p| p[0] > 100).count()
+    }
+
+    #[test]
+    fn a_frontal_square_fills_the_expected_share_of_the_image() {
+        let (p, t) = quad();
+        let framing = Framing::of(&p);
+        let mut raster = Rasteriser::default();
+        let mut rgba = Vec::new();
+        let size = [200, 200];
+        raster.draw(
+            scene(&p, &t),
+            &Camera::default(),
+            &framing,
+            &Style::default(),
+            size,
+            &mut rgba,
+        );
+        // The square (side 2, radius √2) seen from 3.2·√2 at a 30° field of view:
+        // its side covers 2 / (2 · d · tan 15°) of the height.
+        let d = 3.2 * 2f32.sqrt();
+        let side = 2.0 / (2.0 * d * 15f32.to_radians().tan()) * 200.0;
+        let expected = side * side;
+        let got = covered(&rgba) as f32;
+        assert!(
+            (got - expected).abs() < 0.03 * expected,
+            "covered {got}, expected {expected}"
+        );
+        // Turned edge-on it almost vanishes; the wireframe draws its diagonal.
+        let side_on = Camera {
+            yaw: std::f32::consts::FRAC_PI_2,
+            ..Camera::default()
+        };
+        raster.draw(
+            scene(&p, &t),
+            &side_on,
+            &framing,
+            &Style::default(),
+            size,
+            &mut rgba,
+        );
+        assert!(covered(&rgba) < 450);
+        let wire = Style {
+            wireframe: true,
+            ..Style::default()
+        };
+        raster.draw(
+            scene(&p, &t),
+            &Camera::default(),
+            &framing,
+            &wire,
+            size,
+            &mut rgba,
+        );
+        let lines = rgba.iter().filter(|p| p[2] > p[0] && p[2] > 60).count() as f32;
+        assert!(lines > side * 2.0, "edges drawn: {lines} px");
+    }
+
+    #[test]
+    fn nearer_surfaces_hide_farther_ones() {
+        let (mut p, mut t) = quad();
+        // A second, smaller red-lit square behind the first: it must not show.
+        p.extend(p.clone().iter().map(|q| *q * 0.5 - Vec3::Z));
+        t.extend([[4, 5, 6], [4, 6, 7]]);
+        let framing = Framing::of(&p);
+        let mut raster = Rasteriser::default();
+        let mut front = Vec::new();
+        raster.draw(
+            scene(&p[..4], &t[..2]),
+            &Camera::default(),
+            &framing,
+            &Style::default(),
+            [120, 120],
+            &mut front,
+        );
+        let mut both = Vec::new();
+        raster.draw(
+            scene(&p, &t),
+            &Camera::default(),
+            &framing,
+            &Style::default(),
+            [120, 120],
+            &mut both,
+        );
+        assert_eq!(front, both);
+    }
+}

@@ -1,0 +1,168 @@
+//! The three views, and what they share: images shown as textures, and the
+//! mapping between an image's pixels and the screen.
+
+pub mod align;
+pub mod maps;
+pub mod synthesis;
+
+use egui::{Pos2, Rect, Sense, TextureHandle, TextureOptions, Vec2};
+use movemap_core::glam::DVec2;
+use movemap_core::render::RgbImage;
+
+/// A texture that is uploaded again when marked stale.
+#[derive(Default)]
+pub struct ImageSlot {
+    handle: Option<TextureHandle>,
+    stale: bool,
+}
+
+impl ImageSlot {
+    /// Marks the texture for upload on next use.
+    pub fn invalidate(&mut self) {
+        self.stale = true;
+    }
+
+    /// The texture of `image`, uploaded if new or stale.
+    pub fn texture(&mut self, ctx: &egui::Context, name: &str, image: &RgbImage) -> TextureHandle {
+        let colour = egui::ColorImage::from_rgb(
+            image.size_px.map(|s| s as usize),
+            image.pixels.as_flattened(),
+        );
+        self.texture_with(ctx, name, || colour)
+    }
+
+    /// The texture made by `make`, called only when new or stale.
+    pub fn texture_with(
+        &mut self,
+        ctx: &egui::Context,
+        name: &str,
+        make: impl FnOnce() -> egui::ColorImage,
+    ) -> TextureHandle {
+        match &mut self.handle {
+            Some(handle) if !self.stale => handle.clone(),
+            Some(handle) => {
+                handle.set(make(), TextureOptions::LINEAR);
+                self.stale = false;
+                handle.clone()
+            }
+            None => {
+                let handle = ctx.load_texture(name, make(), TextureOptions::LINEAR);
+                self.handle = Some(handle.clone());
+                self.stale = false;
+                handle
+            }
+        }
+    }
+}
+
+/// Where an image of `size_px` pixels is on screen.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PixelRect {
+    /// Screen rectangle.
+    pub rect: Rect,
+    /// Image size.
+    pub size_px: [u32; 2],
+}
+
+impl PixelRect {
+    /// Screen points per image pixel.
+    pub fn scale(&self) -> f32 {
+        self.rect.width() / self.size_px[0].max(1) as f32
+    }
+
+    /// Screen position of image pixel coordinates `p` (origin top-left).
+    pub fn screen_from_pixel(&self, p: DVec2) -> Pos2 {
+        self.rect.min + Vec2::new(p.x as f32, p.y as f32) * self.scale()
+    }
+
+    /// Image pixel coordinates of a screen position.
+    pub fn pixel_from_screen(&self, q: Pos2) -> DVec2 {
+        let v = (q - self.rect.min) / self.scale();
+        DVec2::new(v.x as f64, v.y as f64)
+    }
+}
+
+/// The largest size of an image of `size_px` that fits `available`.
+pub fn fit(available: Vec2, size_px: [u32; 2]) -> Vec2 {
+    let (w, h) = (size_px[0].max(1) as f32, size_px[1].max(1) as f32);
+    let s = (available.x / w).min(available.y / h).max(0.05);
+    Vec2::new(w * s, h * s)
+}
+
+/// Shows `texture` at `size` and returns its response and pixel mapping.
+pub fn show_image(
+    ui: &mut egui::Ui,
+    texture: &TextureHandle,
+    size_px: [u32; 2],
+    size: Vec2,
+    sense: Sense,
+) -> (egui::Response, PixelRect) {
+    let (rect, response) = ui.allocate_exact_size(size, sense);
+    ui.painter().image(
+        texture.id(),
+        rect,
+        Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0)),
+        egui::Color32::WHITE,
+    );
+    (response, PixelRect { rect, size_px })
+}
+
+/// Whether `name` belongs to the upper face (brows, lids, cheeks raised:
+/// FACS AU1–AU7 and AU41–AU46, and the shapes that make them).
+pub fn is_upper_face(name: &str) -> bool {
+    if let Some(number) = name.strip_prefix("AU").and_then(|n| n.parse::<u32>().ok()) {
+        return number <= 7 || (41..=46).contains(&number);
+    }
+    let lower = name.to_ascii_lowercase();
+    ["brow", "eye", "pupil", "cheeksquint", "cheekraiser"]
+        .iter()
+        .any(|p| lower.starts_with(p))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pixels_and_screen_map_both_ways() {
+        let r = PixelRect {
+            rect: Rect::from_min_size(Pos2::new(10.0, 20.0), Vec2::new(256.0, 256.0)),
+            size_px: [512, 512],
+        };
+        let p = DVec2::new(100.0, 300.0);
+        let back = r.pixel_from_screen(r.screen_from_pixel(p));
+        assert!((back - p).length() < 1e-3);
+        assert_eq!(r.screen_from_pixel(DVec2::ZERO), Pos2::new(10.0, 20.0));
+        assert_eq!(
+            fit(Vec2::new(300.0, 100.0), [512, 256]),
+            Vec2::new(200.0, 100.0)
+        );
+    }
+
+    #[test]
+    fn channels_split_into_upper_and_lower_face() {
+        for upper in [
+            "AU1",
+            "AU2",
+            "AU4",
+            "AU6",
+            "AU45",
+            "browDown_L",
+            "eyeBlink_R",
+            "cheekSquint_L",
+        ] {
+            assert!(is_upper_face(upper), "{upper}");
+        }
+        for lower in [
+            "AU9",
+            "AU12",
+            "AU26",
+            "jawOpen",
+            "mouthSmile_L",
+            "noseSneer_L",
+            "cheekPuff_L",
+        ] {
+            assert!(!is_upper_face(lower), "{lower}");
+        }
+    }
+}

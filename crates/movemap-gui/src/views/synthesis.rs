@@ -1,0 +1,419 @@
+//! The synthesis view (paper §4): the rigged target in a 3D viewport (orbit,
+//! pan, zoom, shaded or wireframe), one slider per channel grouped upper and
+//! lower face, emotion presets with a master intensity, and playback of an
+//! OpenFace / Py-Feat CSV on a timeline.
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use egui::{Sense, Vec2};
+use movemap_core::expressions::{add_channel_weight, emotion_weights, EMOTIONS};
+use movemap_core::glam::Vec2 as GVec2;
+
+use super::{is_upper_face, ImageSlot};
+use crate::app::MovemapApp;
+use crate::viewport::{Camera, Framing, Rasteriser, Scene, Style};
+
+/// Frames of AU intensities read from a CSV, bad frames held.
+#[derive(Clone, Debug)]
+pub struct Track {
+    /// The file.
+    pub path: std::path::PathBuf,
+    /// AU names (`AU12`).
+    pub aus: Vec<String>,
+    /// Frame times, seconds.
+    pub times_s: Vec<f64>,
+    /// Per frame, per AU, 0–1 (frames without a face hold the last good one).
+    pub intensities: Vec<Vec<f32>>,
+}
+
+impl Track {
+    /// The frame shown at `t` seconds.
+    pub fn frame_at(&self, t: f64) -> usize {
+        self.times_s.partition_point(|&s| s <= t).saturating_sub(1)
+    }
+
+    /// Length in seconds.
+    pub fn duration_s(&self) -> f64 {
+        self.times_s.last().copied().unwrap_or(0.0)
+    }
+}
+
+/// Frames below this tracker confidence hold the last good frame (as `movemap animate`).
+pub const MIN_CONFIDENCE: f32 = 0.75;
+
+/// State of the synthesis view.
+pub struct SynthesisView {
+    /// Viewport camera.
+    pub camera: Camera,
+    /// Shading and wireframe.
+    pub style: Style,
+    /// Sliders for the shapes (true) or the Action Units (false).
+    pub show_shapes: bool,
+    /// Emotion preset chosen (index into [`EMOTIONS`]).
+    pub emotion: usize,
+    /// Master intensity of the preset.
+    pub intensity: f32,
+    /// Whether the preset follows the master intensity (until a slider moves).
+    pub emotion_active: bool,
+    /// The loaded CSV.
+    pub track: Option<Track>,
+    /// Playback position, seconds.
+    pub time_s: f64,
+    /// Show the time per frame.
+    pub show_timing: bool,
+    /// Time of the last viewport draw, ms.
+    pub last_draw_ms: f64,
+    playing: bool,
+    last_tick: Option<Instant>,
+    generation: u64,
+    drawn: Option<(Camera, Style, [u32; 2], u64)>,
+    framing: Option<Framing>,
+    raster: Rasteriser,
+    rgba: Vec<[u8; 4]>,
+    size_px: [u32; 2],
+    slot: ImageSlot,
+}
+
+impl Default for SynthesisView {
+    fn default() -> Self {
+        SynthesisView {
+            camera: Camera::default(),
+            style: Style::default(),
+            show_shapes: false,
+            emotion: 0,
+            intensity: 0.8,
+            emotion_active: false,
+            track: None,
+            time_s: 0.0,
+            show_timing: false,
+            last_draw_ms: 0.0,
+            playing: false,
+            last_tick: None,
+            generation: 0,
+            drawn: None,
+            framing: None,
+            raster: Rasteriser::default(),
+            rgba: Vec::new(),
+            size_px: [0, 0],
+            slot: ImageSlot::default(),
+        }
+    }
+}
+
+impl SynthesisView {
+    /// The posed mesh changed: draw again.
+    pub fn mesh_changed(&mut self) {
+        self.generation += 1;
+    }
+
+    /// Whether a track is playing.
+    pub fn playing(&self) -> bool {
+        self.playing
+    }
+
+    /// Reads an OpenFace or Py-Feat CSV (Py-Feat frames at 30 fps).
+    pub fn load_track(&mut self, path: &Path) -> Result<()> {
+        let bytes =
+            std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let track = movemap_io::au_csv::read_au_csv(&bytes, path, 30.0)?;
+        let good: Vec<bool> = track
+            .success
+            .iter()
+            .zip(&track.confidence)
+            .map(|(s, c)| *s && *c >= MIN_CONFIDENCE)
+            .collect();
+        let Some(first) = good.iter().position(|g| *g) else {
+            bail!(
+                "{}: no frame has success = 1 and confidence ≥ {MIN_CONFIDENCE}",
+                path.display()
+            );
+        };
+        let mut last = track.intensities[first].clone();
+        let intensities = track
+            .intensities
+            .iter()
+            .zip(&good)
+            .map(|(row, g)| {
+                if *g {
+                    last = row.clone();
+                }
+                last.clone()
+            })
+            .collect();
+        self.track = Some(Track {
+            path: path.to_path_buf(),
+            aus: track.aus,
+            times_s: track.times_s,
+            intensities,
+        });
+        self.time_s = 0.0;
+        self.playing = false;
+        Ok(())
+    }
+
+    /// Writes the viewport as drawn last to a PNG (atomically).
+    pub fn save_png(&self, path: &Path) -> Result<()> {
+        let [w, h] = self.size_px;
+        if w == 0 || h == 0 {
+            bail!("the viewport has not been drawn yet");
+        }
+        let image = image::RgbaImage::from_raw(w, h, self.rgba.as_flattened().to_vec())
+            .context("viewport buffer size")?;
+        let mut bytes = Vec::new();
+        image
+            .write_to(
+                &mut std::io::Cursor::new(&mut bytes),
+                image::ImageFormat::Png,
+            )
+            .context("encoding PNG")?;
+        movemap_io::write_bytes_atomic(path, &bytes)?;
+        Ok(())
+    }
+}
+
+/// Weights of every channel for frame `frame` of `track` (AUs the channels
+/// cannot express are skipped; they are listed by [`unknown_aus`]).
+pub fn track_weights(track: &Track, frame: usize, channels: &[String]) -> Vec<f32> {
+    let mut weights = vec![0.0; channels.len()];
+    for (au, v) in track.aus.iter().zip(&track.intensities[frame]) {
+        let _ = add_channel_weight(channels, au, *v, &mut weights);
+    }
+    weights
+}
+
+/// The AUs of `track` that `channels` cannot express.
+pub fn unknown_aus(track: &Track, channels: &[String]) -> Vec<String> {
+    let mut scratch = vec![0.0; channels.len()];
+    track
+        .aus
+        .iter()
+        .filter(|au| add_channel_weight(channels, au, 0.0, &mut scratch).is_err())
+        .cloned()
+        .collect()
+}
+
+fn sliders(app: &mut MovemapApp, ui: &mut egui::Ui) {
+    let Some(session) = &mut app.session else {
+        return;
+    };
+    let view = &mut app.synthesis;
+    ui.heading("Expression");
+    ui.horizontal(|ui| {
+        egui::ComboBox::from_label("emotion")
+            .selected_text(EMOTIONS[view.emotion].name)
+            .show_ui(ui, |ui| {
+                for (k, e) in EMOTIONS.iter().enumerate() {
+                    ui.selectable_value(&mut view.emotion, k, e.name)
+                        .on_hover_text(e.formula);
+                }
+            });
+    });
+    let master = ui.add(egui::Slider::new(&mut view.intensity, 0.0..=1.0).text("intensity"));
+    let mut apply = false;
+    ui.horizontal(|ui| {
+        apply = ui.button("Apply").clicked();
+        if ui.button("Reset").clicked() {
+            session.weights.iter_mut().for_each(|w| *w = 0.0);
+            session.pose();
+            view.emotion_active = false;
+            view.mesh_changed();
+            app.dirty = true;
+        }
+    });
+    if apply || (master.changed() && view.emotion_active) {
+        match emotion_weights(
+            &session.channel_names,
+            &EMOTIONS[view.emotion],
+            view.intensity,
+        ) {
+            Ok(w) => {
+                session.weights = w;
+                session.pose();
+                view.emotion_active = true;
+                view.mesh_changed();
+                app.dirty = true;
+            }
+            Err(e) => app.errors.push(e.to_string()),
+        }
+    }
+    ui.separator();
+    ui.horizontal(|ui| {
+        ui.selectable_value(&mut view.show_shapes, false, "Action Units");
+        ui.selectable_value(&mut view.show_shapes, true, "Shapes");
+    });
+    if session.rig.is_none() {
+        ui.label("(no rig yet: place the anchors in the Align view)");
+    }
+    let mut changed = None;
+    egui::ScrollArea::vertical().show(ui, |ui| {
+        for (title, upper) in [("Upper face", true), ("Lower face", false)] {
+            egui::CollapsingHeader::new(title)
+                .default_open(true)
+                .show(ui, |ui| {
+                    for (k, name) in session.channel_names.iter().enumerate() {
+                        let is_au = name.starts_with("AU");
+                        if is_au == view.show_shapes || is_upper_face(name) != upper {
+                            continue;
+                        }
+                        let mut w = session.weights[k];
+                        if ui
+                            .add(egui::Slider::new(&mut w, 0.0..=1.0).text(name))
+                            .changed()
+                        {
+                            changed = Some((k, w));
+                        }
+                    }
+                });
+        }
+    });
+    if let Some((k, w)) = changed {
+        session.set_weight(k, w);
+        view.emotion_active = false;
+        view.mesh_changed();
+        app.dirty = true;
+    }
+}
+
+fn timeline(app: &mut MovemapApp, ui: &mut egui::Ui) {
+    let mut load = false;
+    ui.horizontal(|ui| {
+        load = ui.button("Load OpenFace / Py-Feat CSV…").clicked();
+        let view = &mut app.synthesis;
+        let (Some(session), Some(track)) = (&mut app.session, &view.track) else {
+            return;
+        };
+        let label = if view.playing { "Pause" } else { "Play" };
+        if ui.button(label).clicked() {
+            view.playing = !view.playing;
+            view.last_tick = None;
+            if view.time_s >= track.duration_s() {
+                view.time_s = 0.0;
+            }
+        }
+        if view.playing {
+            let now = Instant::now();
+            if let Some(last) = view.last_tick {
+                view.time_s += (now - last).as_secs_f64();
+            }
+            view.last_tick = Some(now);
+            if view.time_s >= track.duration_s() {
+                view.time_s = track.duration_s();
+                view.playing = false;
+            }
+        }
+        let before = view.time_s;
+        let duration = track.duration_s().max(1e-6);
+        ui.add(egui::Slider::new(&mut view.time_s, 0.0..=duration).text("time (s)"));
+        let frame = track.frame_at(view.time_s);
+        ui.label(format!(
+            "frame {} of {} · {}",
+            frame + 1,
+            track.times_s.len(),
+            track
+                .path
+                .file_name()
+                .map(|n| n.to_string_lossy().to_string())
+                .unwrap_or_default()
+        ));
+        if view.playing || before != view.time_s {
+            session.weights = track_weights(track, frame, &session.channel_names);
+            session.pose();
+            view.emotion_active = false;
+            view.mesh_changed();
+        }
+    });
+    if load {
+        app.prompt = Some(crate::app::PathPrompt {
+            purpose: crate::app::PathPurpose::Track,
+            text: String::new(),
+        });
+    }
+}
+
+fn viewport(app: &mut MovemapApp, ui: &mut egui::Ui) {
+    let Some(session) = &app.session else {
+        return;
+    };
+    let view = &mut app.synthesis;
+    let Some(target) = &session.target else {
+        ui.label("No target: File ▸ Open a mesh.");
+        return;
+    };
+    ui.horizontal(|ui| {
+        ui.checkbox(&mut view.style.wireframe, "wireframe");
+        if ui.button("Front view").clicked() {
+            view.camera = Camera::default();
+        }
+        ui.checkbox(&mut view.show_timing, "timing");
+        if view.show_timing {
+            ui.label(format!("draw {:.1} ms", view.last_draw_ms));
+        }
+    });
+    let size = ui.available_size().max(Vec2::splat(64.0));
+    let ppp = ui.ctx().pixels_per_point();
+    let size_px = [(size.x * ppp) as u32, (size.y * ppp) as u32];
+    let (rect, response) = ui.allocate_exact_size(size, Sense::click_and_drag());
+    if response.dragged_by(egui::PointerButton::Primary) {
+        let d = response.drag_delta();
+        view.camera.orbit(GVec2::new(d.x, d.y));
+    }
+    if response.dragged_by(egui::PointerButton::Secondary)
+        || response.dragged_by(egui::PointerButton::Middle)
+    {
+        let d = response.drag_delta();
+        view.camera.pan_by(GVec2::new(d.x, d.y), size.y);
+    }
+    if response.hovered() {
+        let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+        if scroll != 0.0 {
+            view.camera.zoom(scroll);
+        }
+    }
+    if response.double_clicked() {
+        view.camera = Camera::default();
+    }
+    let framing = *view
+        .framing
+        .get_or_insert_with(|| Framing::of(target.mesh.positions()));
+    let key = (view.camera, view.style, size_px, view.generation);
+    if view.drawn != Some(key) {
+        let started = Instant::now();
+        view.raster.draw(
+            Scene {
+                positions: &session.posed,
+                triangles: &target.triangles,
+            },
+            &view.camera,
+            &framing,
+            &view.style,
+            size_px,
+            &mut view.rgba,
+        );
+        view.size_px = size_px;
+        view.slot.invalidate();
+        view.drawn = Some(key);
+        view.last_draw_ms = started.elapsed().as_secs_f64() * 1e3;
+    }
+    let rgba = &view.rgba;
+    let texture = view.slot.texture_with(ui.ctx(), "viewport", || {
+        egui::ColorImage::from_rgba_unmultiplied(size_px.map(|s| s as usize), rgba.as_flattened())
+    });
+    ui.painter().image(
+        texture.id(),
+        rect,
+        egui::Rect::from_min_max(egui::Pos2::ZERO, egui::pos2(1.0, 1.0)),
+        egui::Color32::WHITE,
+    );
+    response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Image, true, "3D viewport"));
+}
+
+/// Draws the synthesis view.
+pub fn show(app: &mut MovemapApp, ui: &mut egui::Ui) {
+    egui::Panel::left("sliders")
+        .default_size(300.0)
+        .show(ui, |ui| sliders(app, ui));
+    egui::Panel::bottom("timeline").show(ui, |ui| timeline(app, ui));
+    egui::CentralPanel::default_margins().show(ui, |ui| viewport(app, ui));
+}
