@@ -138,6 +138,11 @@ impl MovemapApp {
         }
     }
 
+    /// The channel the maps view shows.
+    pub fn maps_channel(&self) -> usize {
+        self.maps.channel
+    }
+
     /// Whether a load or a rig is running.
     pub fn busy(&self) -> bool {
         self.loading.is_some() || self.rigging.is_some()
@@ -205,6 +210,13 @@ impl MovemapApp {
                 self.history.clear();
                 self.anchors_generation += 1;
                 self.maps = MapsView::default();
+                // A channel that moves a lot is a better first sight than the
+                // first in the list.
+                self.maps.channel = session
+                    .channel_names
+                    .iter()
+                    .position(|n| n == "jawOpen")
+                    .unwrap_or(0);
                 self.align = AlignView::default();
                 self.synthesis = SynthesisView::default();
                 if session.target.is_none() {
@@ -602,7 +614,7 @@ impl MovemapApp {
                 ui.label(
                     RichText::new(format!("Error: {e}")).color(Color32::from_rgb(255, 110, 100)),
                 );
-                if ui.small_button("✕").clicked() {
+                if ui.small_button("Dismiss").clicked() {
                     dismiss = Some(k);
                 }
             });
@@ -711,7 +723,7 @@ impl eframe::App for MovemapApp {
                         ui.spinner();
                     } else {
                         ui.label(
-                            "File ▸ Open a project or a mesh, or File ▸ Open the demo project.",
+                            "File > Open a project or a mesh, or File > Open the demo project.",
                         );
                     }
                 });

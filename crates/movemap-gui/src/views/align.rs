@@ -363,7 +363,7 @@ pub fn show(app: &mut MovemapApp, ui: &mut egui::Ui) {
                         ui.label(title);
                         let Some(image) = image else {
                             ui.label(if k == 1 {
-                                "(no target: File ▸ Open a mesh)"
+                                "(no target: File > Open a mesh)"
                             } else {
                                 "(no warp yet)"
                             });

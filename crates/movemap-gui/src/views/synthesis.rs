@@ -338,7 +338,7 @@ fn viewport(app: &mut MovemapApp, ui: &mut egui::Ui) {
     };
     let view = &mut app.synthesis;
     let Some(target) = &session.target else {
-        ui.label("No target: File ▸ Open a mesh.");
+        ui.label("No target: File > Open a mesh.");
         return;
     };
     ui.horizontal(|ui| {

@@ -1,0 +1,305 @@
+//! Headless UI tests (egui_kittest on a software Vulkan driver): the bundled
+//! demo project is loaded, driven through its widgets, and compared with
+//! what the library and `movemap pose` compute. Snapshot references live in
+//! `tests/snapshots/` (`UPDATE_SNAPSHOTS=1` rewrites them; never in CI).
+
+use std::path::{Path, PathBuf};
+
+use egui_kittest::kittest::Queryable;
+use egui_kittest::{Harness, SnapshotOptions};
+use movemap_core::glam::{DVec2, Vec3};
+use movemap_gui::{MovemapApp, StartOptions, View};
+
+fn demo_project() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/demo.movemap.json")
+}
+
+fn harness(open: &Path, config: &Path) -> Harness<'static, MovemapApp> {
+    let start = StartOptions {
+        open: Some(open.to_path_buf()),
+        config_dir: Some(config.to_path_buf()),
+        autosave_s: Some(3600.0),
+    };
+    let mut harness = Harness::builder()
+        .with_size(egui::vec2(1280.0, 800.0))
+        .wgpu()
+        .build_eframe(move |cc| MovemapApp::new(cc, start));
+    harness.state_mut().wait_for_jobs();
+    harness.run();
+    assert!(
+        harness.state().errors.is_empty(),
+        "errors: {:?}",
+        harness.state().errors
+    );
+    assert!(harness.state().session.is_some(), "the project loaded");
+    harness
+}
+
+fn channel(app: &MovemapApp, name: &str) -> usize {
+    let session = app.session.as_ref().expect("session");
+    session
+        .channel_names
+        .iter()
+        .position(|n| n == name)
+        .unwrap_or_else(|| panic!("no channel {name}"))
+}
+
+#[test]
+fn an_au_slider_moves_the_mesh_as_movemap_pose_says() {
+    let config = tempfile::tempdir().expect("tempdir");
+    let mut harness = harness(&demo_project(), config.path());
+    assert_eq!(harness.state().view, View::Synthesis);
+    let neutral: Vec<Vec3> = harness
+        .state()
+        .session
+        .as_ref()
+        .expect("session")
+        .posed
+        .clone();
+
+    harness
+        .get_by_role_and_label(egui::Role::Slider, "AU12")
+        .set_value_accesskit(0.8);
+    harness.run();
+
+    let app = harness.state();
+    let au12 = channel(app, "AU12");
+    let session = app.session.as_ref().expect("session");
+    assert!((session.weights[au12] - 0.8).abs() < 1e-6);
+    assert!(session
+        .weights
+        .iter()
+        .enumerate()
+        .all(|(k, w)| k == au12 || *w == 0.0));
+
+    // What `movemap pose --weights AU12=0.8` computes on the exported rig:
+    // base + 0.8 × the AU12 morph target, read back from the GLB.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let glb = dir.path().join("rig.glb");
+    let rig = session.rigged_mesh().expect("rigged");
+    movemap_io::write_mesh(&glb, &rig, &movemap_io::WriteOptions::default()).expect("write");
+    let back = movemap_io::read_mesh(&glb).expect("read");
+    let target = back.morph_target("AU12").expect("AU12 target");
+    let mut moved = 0;
+    for (k, ((p, base), d)) in session
+        .posed
+        .iter()
+        .zip(back.positions())
+        .zip(&target.position_deltas)
+        .enumerate()
+    {
+        let expected = *base + *d * 0.8;
+        assert!(
+            (*p - expected).length() < 1e-4,
+            "vertex {k}: shown {p}, pose says {expected}"
+        );
+        if (*p - neutral[k]).length() > 1e-3 {
+            moved += 1;
+        }
+    }
+    // The smile moves the mouth corners and cheeks (MakeHuman, dm: > 0.1 mm).
+    assert!(moved > 100, "{moved} vertices moved");
+}
+
+#[test]
+fn dragging_an_anchor_refits_the_warp_and_the_blend_and_undo_restores_it() {
+    let config = tempfile::tempdir().expect("tempdir");
+    let mut harness = harness(&demo_project(), config.path());
+    harness.get_by_label("Align").click();
+    harness.run();
+    assert_eq!(harness.state().view, View::Align);
+
+    let alignment = |h: &Harness<MovemapApp>| {
+        let a = &h.state().session.as_ref().expect("session").alignment;
+        (
+            a.target_px["lips.00"],
+            a.warp
+                .as_ref()
+                .expect("warp")
+                .apply(DVec2::new(256.0, 300.0)),
+            a.blend.as_ref().expect("blend").pixels.clone(),
+        )
+    };
+    let (before_px, before_warp, before_blend) = alignment(&harness);
+    let centre = harness
+        .get_by_label("target anchor lips.00")
+        .rect()
+        .center();
+    harness.drag_at(centre);
+    harness.step();
+    harness.hover_at(centre + egui::vec2(12.0, 6.0));
+    harness.step();
+    harness.drop_at(centre + egui::vec2(12.0, 6.0));
+    harness.run();
+    harness.state_mut().wait_for_jobs();
+    harness.run();
+
+    let (after_px, after_warp, after_blend) = alignment(&harness);
+    let moved = after_px - before_px;
+    assert!(moved.x > 5.0 && moved.y > 2.0, "anchor moved by {moved}");
+    assert!(
+        (after_warp - before_warp).length() > 0.01,
+        "the warp changed"
+    );
+    let changed = before_blend
+        .iter()
+        .zip(&after_blend)
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(changed > 500, "{changed} blend pixels changed");
+    assert!(harness.state().dirty);
+
+    harness.state_mut().undo();
+    harness.state_mut().wait_for_jobs();
+    harness.run();
+    let (undone_px, undone_warp, undone_blend) = alignment(&harness);
+    assert_eq!(undone_px, before_px);
+    assert!((undone_warp - before_warp).length() < 1e-9);
+    assert!(undone_blend == before_blend);
+}
+
+#[test]
+fn save_and_reopen_give_the_same_state() {
+    let config = tempfile::tempdir().expect("tempdir");
+    let mut harness = harness(&demo_project(), config.path());
+    {
+        let app = harness.state_mut();
+        let au1 = channel(app, "AU1");
+        let session = app.session.as_mut().expect("session");
+        session.set_weight(au1, 0.35);
+        if let Some(p) = session.alignment.target_px.get_mut("brow_l.03") {
+            *p += DVec2::new(1.5, -2.0);
+        }
+        session.refit();
+        app.anchors_changed(true);
+        app.wait_for_jobs();
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("saved.movemap.json");
+    harness.state_mut().save_as(&path);
+    assert!(!harness.state().dirty && harness.state().errors.is_empty());
+
+    let reopened = self::harness(&path, config.path());
+    let (a, b) = (harness.state(), reopened.state());
+    let (sa, sb) = (
+        a.session.as_ref().expect("a"),
+        b.session.as_ref().expect("b"),
+    );
+    assert_eq!(sa.weights, sb.weights);
+    assert_eq!(sa.alignment.target_px.len(), sb.alignment.target_px.len());
+    for (name, p) in &sa.alignment.target_px {
+        let q = sb.alignment.target_px[name];
+        assert!((*p - q).length() < 1e-6, "{name}: {p} vs {q}");
+    }
+    for (name, p) in &sa.alignment.reference_px {
+        assert!(
+            (*p - sb.alignment.reference_px[name]).length() < 1e-6,
+            "{name}"
+        );
+    }
+    assert_eq!(sa.posed.len(), sb.posed.len());
+    for (p, q) in sa.posed.iter().zip(&sb.posed) {
+        assert!((*p - *q).length() < 1e-5);
+    }
+    assert_eq!(
+        sa.current_project().to_json(&path),
+        sb.current_project().to_json(&path)
+    );
+    // The reopened project is in the recent files.
+    assert_eq!(
+        b.recent.paths.first(),
+        Some(&std::path::absolute(&path).expect("abs"))
+    );
+}
+
+#[test]
+fn a_crash_leaves_an_autosave_that_is_offered_for_recovery() {
+    let config = tempfile::tempdir().expect("tempdir");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("p.movemap.json");
+    // The demo's relative paths point into assets/: write it absolute.
+    let project = movemap_gui::project::Project::read(&demo_project()).expect("demo");
+    project.save(&path).expect("save");
+    let mut harness = harness(&path, config.path());
+    {
+        let app = harness.state_mut();
+        let au4 = channel(app, "AU4");
+        app.session.as_mut().expect("session").set_weight(au4, 0.5);
+        app.dirty = true;
+        app.autosave();
+    }
+    drop(harness); // the "crash": no save
+    let mut reopened = self::harness(&path, config.path());
+    assert!(reopened.state().recovery.is_some(), "recovery offered");
+    reopened.get_by_label("Recover").click();
+    reopened.run();
+    reopened.state_mut().wait_for_jobs();
+    reopened.run();
+    let app = reopened.state();
+    let au4 = channel(app, "AU4");
+    assert_eq!(app.session.as_ref().expect("session").weights[au4], 0.5);
+    assert!(app.dirty);
+}
+
+#[test]
+fn bad_files_show_an_error_in_the_window() {
+    let config = tempfile::tempdir().expect("tempdir");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let bad = dir.path().join("bad.movemap.json");
+    std::fs::write(&bad, "{\"format\": \"movemap-project\", \"version\": 1,").expect("write");
+    let start = StartOptions {
+        open: Some(bad.clone()),
+        config_dir: Some(config.path().to_path_buf()),
+        autosave_s: None,
+    };
+    let mut harness = Harness::builder()
+        .with_size(egui::vec2(900.0, 400.0))
+        .wgpu()
+        .build_eframe(move |cc| MovemapApp::new(cc, start));
+    harness.run();
+    let errors = &harness.state().errors;
+    assert_eq!(errors.len(), 1);
+    assert!(
+        errors[0].contains("bad.movemap.json") && errors[0].contains("line 1"),
+        "{errors:?}"
+    );
+    harness.get_by_label_contains("bad.movemap.json");
+
+    // A mesh that does not exist: the load job fails, the window says why.
+    harness.state_mut().open(&dir.path().join("missing.obj"));
+    harness.state_mut().wait_for_jobs();
+    harness.run();
+    let errors = &harness.state().errors;
+    assert!(
+        errors.iter().any(|e| e.contains("missing.obj")),
+        "{errors:?}"
+    );
+}
+
+fn snapshot_options() -> SnapshotOptions {
+    // Same software driver run to run; a few pixels of slack for antialiasing.
+    SnapshotOptions::default().max_failed_pixels(8)
+}
+
+#[test]
+fn snapshots_of_each_view() {
+    let config = tempfile::tempdir().expect("tempdir");
+    let mut harness = harness(&demo_project(), config.path());
+    harness
+        .get_by_role_and_label(egui::Role::Slider, "AU27")
+        .set_value_accesskit(0.7);
+    harness.run();
+    harness.snapshot_options("synthesis", &snapshot_options());
+    harness.get_by_label("Align").click();
+    harness.run();
+    harness.snapshot_options("align", &snapshot_options());
+    harness.get_by_label("Maps").click();
+    harness.run();
+    harness
+        .get_by_label_contains("mouthSmile_L")
+        .click_accesskit();
+    harness.run();
+    let app = harness.state();
+    assert_eq!(app.maps_channel(), channel(app, "mouthSmile_L"));
+    harness.snapshot_options("maps", &snapshot_options());
+}
