@@ -29,6 +29,8 @@ enum Command {
     Anchors(commands::anchors::Command),
     /// The whole pipeline on the bundled data: maps, anchors, rigs of two targets, emotions, summary.
     Demo(commands::demo::Args),
+    /// Start the desktop application (the separate `movemap-gui` binary).
+    Gui(commands::gui::Args),
     /// Build geometry movement maps (OpenEXR) from a neutral face and its expressions.
     BuildMaps(commands::build_maps::Args),
     /// Print what a mesh file holds: vertices, faces, groups, bounding box, unit, morph targets.
@@ -52,6 +54,7 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Animate(args) => commands::animate::run(&args),
         Command::BuildMaps(args) => commands::build_maps::run(&args),
         Command::Demo(args) => commands::demo::run(&args),
+        Command::Gui(args) => commands::gui::run(&args),
         Command::Info(args) => commands::info::run(&args),
         Command::Convert(args) => commands::convert::run(&args),
         Command::PackReference(args) => commands::pack_reference::run(&args),

@@ -33,6 +33,10 @@ pub struct StartOptions {
     pub config_dir: Option<PathBuf>,
     /// Seconds between autosaves of unsaved changes.
     pub autosave_s: Option<f64>,
+    /// The view to show once the project is open.
+    pub view: Option<View>,
+    /// An emotion preset to pose once the project is open (intensity 0.8).
+    pub emotion: Option<String>,
 }
 
 /// What a path prompt is for.
@@ -91,6 +95,7 @@ pub struct MovemapApp {
     pub(crate) align: AlignView,
     pub(crate) synthesis: SynthesisView,
     config: PathBuf,
+    start: StartOptions,
     autosave_every: Duration,
     last_autosave: Instant,
     ctx: Option<egui::Context>,
@@ -113,7 +118,7 @@ impl MovemapApp {
 
     /// The application without a window (for tests of its logic).
     pub fn headless(options: StartOptions) -> MovemapApp {
-        let config = options.config_dir.unwrap_or_else(config_dir);
+        let config = options.config_dir.clone().unwrap_or_else(config_dir);
         MovemapApp {
             session: None,
             project_path: None,
@@ -132,6 +137,7 @@ impl MovemapApp {
             align: AlignView::default(),
             synthesis: SynthesisView::default(),
             config,
+            start: options.clone(),
             autosave_every: Duration::from_secs_f64(options.autosave_s.unwrap_or(30.0)),
             last_autosave: Instant::now(),
             ctx: None,
@@ -225,9 +231,42 @@ impl MovemapApp {
                     self.view = View::Align;
                 }
                 self.session = Some(session);
+                if let Some(view) = self.start.view.take() {
+                    self.view = view;
+                }
+                if let Some(name) = self.start.emotion.take() {
+                    self.pose_emotion(&name, 0.8);
+                }
             }
             Outcome::Failed(e) => self.errors.push(e),
             Outcome::Cancelled => self.notice = Some("opening cancelled".into()),
+        }
+    }
+
+    /// Poses an emotion preset at `intensity` (as the synthesis view's Apply).
+    pub fn pose_emotion(&mut self, name: &str, intensity: f32) {
+        let Some(session) = &mut self.session else {
+            return;
+        };
+        let Some(k) = movemap_core::expressions::EMOTIONS
+            .iter()
+            .position(|e| e.name.eq_ignore_ascii_case(name))
+        else {
+            self.errors.push(format!("no emotion preset {name:?}"));
+            return;
+        };
+        let preset = &movemap_core::expressions::EMOTIONS[k];
+        match movemap_core::expressions::emotion_weights(&session.channel_names, preset, intensity)
+        {
+            Ok(w) => {
+                session.weights = w;
+                session.pose();
+                self.synthesis.emotion = k;
+                self.synthesis.intensity = intensity;
+                self.synthesis.emotion_active = true;
+                self.synthesis.mesh_changed();
+            }
+            Err(e) => self.errors.push(e.to_string()),
         }
     }
 

@@ -2,22 +2,54 @@
 
 use std::path::PathBuf;
 
-use movemap_gui::{MovemapApp, StartOptions};
+use movemap_gui::{MovemapApp, StartOptions, View};
 
-const USAGE: &str = "usage: movemap-gui [PROJECT.movemap.json | MESH.obj|.ply|.gltf|.glb]
+const USAGE: &str = "usage: movemap-gui [--view maps|align|synthesis] [--emotion NAME] [PROJECT.movemap.json | MESH]
 
-Opens a project, or starts one for a target mesh (with the bundled ICT
-reference). Without an argument: an empty window (File ▸ Open the demo project).
+Opens a project, or starts one for a target mesh (.obj, .ply, .gltf, .glb) with
+the bundled ICT reference. Without a file: an empty window (File > Open the demo
+project). --view picks the first view; --emotion poses a preset (happiness,
+sadness, surprise, fear, anger, disgust, contempt) at intensity 0.8.
 Environment: MOVEMAP_GUI_RENDERER=wgpu|glow (default glow), MOVEMAP_CONFIG_DIR.";
 
+fn fail(message: &str) -> std::process::ExitCode {
+    eprintln!("movemap-gui: {message}\n\n{USAGE}");
+    std::process::ExitCode::from(2)
+}
+
 fn main() -> std::process::ExitCode {
-    let mut args = std::env::args_os().skip(1);
-    let open = args.next().map(PathBuf::from);
-    if args.next().is_some() || open.as_deref().is_some_and(|p| p == "--help" || p == "-h") {
-        eprintln!("{USAGE}");
-        return std::process::ExitCode::from(2);
+    let mut start = StartOptions::default();
+    let mut args = std::env::args().skip(1);
+    while let Some(arg) = args.next() {
+        match arg.as_str() {
+            "-h" | "--help" => {
+                println!("{USAGE}");
+                return std::process::ExitCode::SUCCESS;
+            }
+            "--view" => {
+                start.view = match args.next().as_deref() {
+                    Some("maps") => Some(View::Maps),
+                    Some("align") => Some(View::Align),
+                    Some("synthesis") => Some(View::Synthesis),
+                    other => {
+                        return fail(&format!(
+                            "--view {other:?}: expected maps, align or synthesis"
+                        ))
+                    }
+                }
+            }
+            "--emotion" => match args.next() {
+                Some(name) if movemap_core::expressions::emotion(&name).is_some() => {
+                    start.emotion = Some(name)
+                }
+                other => return fail(&format!("--emotion {other:?}: not a preset")),
+            },
+            _ if arg.starts_with('-') => return fail(&format!("unknown option {arg}")),
+            _ if start.open.is_some() => return fail("give one file"),
+            _ => start.open = Some(PathBuf::from(arg)),
+        }
     }
-    if let Some(path) = &open {
+    if let Some(path) = &start.open {
         if !path.is_file() {
             eprintln!("movemap-gui: {}: no such file", path.display());
             return std::process::ExitCode::from(1);
@@ -33,10 +65,6 @@ fn main() -> std::process::ExitCode {
             .with_title("movemap")
             .with_inner_size([1400.0, 860.0]),
         ..Default::default()
-    };
-    let start = StartOptions {
-        open,
-        ..StartOptions::default()
     };
     match eframe::run_native(
         "movemap",

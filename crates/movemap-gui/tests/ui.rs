@@ -19,6 +19,7 @@ fn harness(open: &Path, config: &Path) -> Harness<'static, MovemapApp> {
         open: Some(open.to_path_buf()),
         config_dir: Some(config.to_path_buf()),
         autosave_s: Some(3600.0),
+        ..StartOptions::default()
     };
     let mut harness = Harness::builder()
         .with_size(egui::vec2(1280.0, 800.0))
@@ -251,6 +252,7 @@ fn bad_files_show_an_error_in_the_window() {
         open: Some(bad.clone()),
         config_dir: Some(config.path().to_path_buf()),
         autosave_s: None,
+        ..StartOptions::default()
     };
     let mut harness = Harness::builder()
         .with_size(egui::vec2(900.0, 400.0))
