@@ -240,38 +240,48 @@ impl Rasteriser {
                     if area.abs() < 1e-12 {
                         continue;
                     }
+                    let inv_area = 1.0 / area;
                     let [sa, sb, sc] = t.map(|v| shade[v as usize]);
                     // Distances to the edges for the wireframe: barycentric × 2A / |edge|.
-                    let edge = [
-                        (c - b).truncate().length(),
-                        (a - c).truncate().length(),
-                        (b - a).truncate().length(),
-                    ];
-                    let to_px = edge.map(|e| area.abs() / e.max(1e-6));
+                    let to_px = if style.wireframe {
+                        [c - b, a - c, b - a].map(|e| area.abs() / e.truncate().length().max(1e-6))
+                    } else {
+                        [0.0; 3]
+                    };
                     let x_lo = a.x.min(b.x).min(c.x).floor().max(0.0) as usize;
                     let x_hi = (a.x.max(b.x).max(c.x).ceil() as usize).min(w - 1);
                     let y_lo = (a.y.min(b.y).min(c.y).floor().max(y0 as f32) as usize).max(y0);
                     let y_hi = (a.y.max(b.y).max(c.y).ceil() as usize).min(y0 + rows - 1);
+                    if x_lo > x_hi || y_lo > y_hi {
+                        continue;
+                    }
+                    // Barycentrics are affine in the pixel position: step them.
+                    let (x0, y0f) = (x_lo as f32 + 0.5, y_lo as f32 + 0.5);
+                    let l0_at = ((b.x - x0) * (c.y - y0f) - (c.x - x0) * (b.y - y0f)) * inv_area;
+                    let l1_at = ((c.x - x0) * (a.y - y0f) - (a.x - x0) * (c.y - y0f)) * inv_area;
+                    let (l0_dx, l0_dy) = ((b.y - c.y) * inv_area, (c.x - b.x) * inv_area);
+                    let (l1_dx, l1_dy) = ((c.y - a.y) * inv_area, (a.x - c.x) * inv_area);
                     for y in y_lo..=y_hi {
-                        let py = y as f32 + 0.5;
+                        let dy = (y - y_lo) as f32;
+                        let mut l0 = l0_at + l0_dy * dy;
+                        let mut l1 = l1_at + l1_dy * dy;
+                        let row = (y - y0) * w;
                         for x in x_lo..=x_hi {
-                            let px = x as f32 + 0.5;
-                            let l0 = ((b.x - px) * (c.y - py) - (c.x - px) * (b.y - py)) / area;
-                            let l1 = ((c.x - px) * (a.y - py) - (a.x - px) * (c.y - py)) / area;
                             let l2 = 1.0 - l0 - l1;
-                            if l0 < 0.0 || l1 < 0.0 || l2 < 0.0 {
-                                continue;
+                            if l0 >= 0.0 && l1 >= 0.0 && l2 >= 0.0 {
+                                let z = l0 * a.z + l1 * b.z + l2 * c.z;
+                                let at = row + x;
+                                if z < depth[at] && (-1.0..=1.0).contains(&z) {
+                                    depth[at] = z;
+                                    let s = l0 * sa + l1 * sb + l2 * sc;
+                                    let near_edge = style.wireframe
+                                        && (l0 * to_px[0]).min(l1 * to_px[1]).min(l2 * to_px[2])
+                                            < 0.7;
+                                    value[at] = if near_edge { -s } else { s };
+                                }
                             }
-                            let z = l0 * a.z + l1 * b.z + l2 * c.z;
-                            let at = (y - y0) * w + x;
-                            if z >= depth[at] || !(-1.0..=1.0).contains(&z) {
-                                continue;
-                            }
-                            depth[at] = z;
-                            let s = l0 * sa + l1 * sb + l2 * sc;
-                            let near_edge = style.wireframe
-                                && (l0 * to_px[0]).min(l1 * to_px[1]).min(l2 * to_px[2]) < 0.7;
-                            value[at] = if near_edge { -s } else { s };
+                            l0 += l0_dx;
+                            l1 += l1_dx;
                         }
                     }
                 }
@@ -302,6 +312,16 @@ impl Rasteriser {
                 }
             });
     }
+}
+
+/// The drawn pixels as the image the UI uploads (they are opaque, so
+/// premultiplied and unmultiplied alpha agree).
+pub fn colour_image(rgba: &[[u8; 4]], size_px: [u32; 2]) -> egui::ColorImage {
+    let pixels = rgba
+        .par_iter()
+        .map(|p| egui::Color32::from_rgba_premultiplied(p[0], p[1], p[2], p[3]))
+        .collect();
+    egui::ColorImage::new(size_px.map(|s| s as usize), pixels)
 }
 
 #[cfg(test)]

@@ -398,7 +398,7 @@ fn viewport(app: &mut MovemapApp, ui: &mut egui::Ui) {
     }
     let rgba = &view.rgba;
     let texture = view.slot.texture_with(ui.ctx(), "viewport", || {
-        egui::ColorImage::from_rgba_unmultiplied(size_px.map(|s| s as usize), rgba.as_flattened())
+        crate::viewport::colour_image(rgba, size_px)
     });
     ui.painter().image(
         texture.id(),
