@@ -93,7 +93,8 @@ pub struct MovemapApp {
     pub(crate) anchors_generation: u64,
     pub(crate) maps: MapsView,
     pub(crate) align: AlignView,
-    pub(crate) synthesis: SynthesisView,
+    /// State of the synthesis view (camera, presets, the loaded CSV).
+    pub synthesis: SynthesisView,
     config: PathBuf,
     start: StartOptions,
     autosave_every: Duration,

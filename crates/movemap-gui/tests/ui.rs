@@ -305,3 +305,91 @@ fn snapshots_of_each_view() {
     assert_eq!(app.maps_channel(), channel(app, "mouthSmile_L"));
     harness.snapshot_options("maps", &snapshot_options());
 }
+
+#[test]
+fn an_openface_csv_plays_on_the_timeline() {
+    let config = tempfile::tempdir().expect("tempdir");
+    let mut harness = harness(&demo_project(), config.path());
+    let csv = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/openface/OpenFace_Test.csv");
+    harness
+        .state_mut()
+        .synthesis
+        .load_track(&csv)
+        .expect("track");
+    harness.run();
+    let track = harness.state().synthesis.track.clone().expect("track");
+    let last = track.times_s.len() - 1;
+    let t = track.times_s[last];
+    harness
+        .get_by_role_and_label(egui::Role::Slider, "time (s)")
+        .set_value_accesskit(t);
+    harness.run();
+    let app = harness.state();
+    let session = app.session.as_ref().expect("session");
+    let expected =
+        movemap_gui::views::synthesis::track_weights(&track, last, &session.channel_names);
+    assert_eq!(session.weights, expected);
+    // AU12 of the last frame reached the mouth corners' channel.
+    let k = track
+        .aus
+        .iter()
+        .position(|a| a == "AU12")
+        .expect("AU12 column");
+    assert!((session.weights[channel(app, "AU12")] - track.intensities[last][k]).abs() < 1e-6);
+}
+
+#[test]
+fn a_template_fills_all_target_anchors_of_a_known_topology() {
+    let config = tempfile::tempdir().expect("tempdir");
+    let mut harness = harness(&demo_project(), config.path());
+    let committed = harness
+        .state()
+        .session
+        .as_ref()
+        .expect("session")
+        .alignment
+        .target_px
+        .clone();
+    harness.get_by_label("Align").click();
+    harness.run();
+    {
+        let app = harness.state_mut();
+        let before = app.anchor_state();
+        app.history.record(before);
+        let session = app.session.as_mut().expect("session");
+        session.alignment.target_px.clear();
+        session.refit();
+    }
+    harness.run();
+    assert!(harness
+        .state()
+        .session
+        .as_ref()
+        .expect("session")
+        .alignment
+        .warp
+        .is_none());
+    harness
+        .get_by_label("Fill target anchors from a template")
+        .click();
+    harness.run();
+    harness.state_mut().wait_for_jobs();
+    let app = harness.state();
+    assert!(app.errors.is_empty(), "{:?}", app.errors);
+    let placed = &app.session.as_ref().expect("session").alignment.target_px;
+    assert_eq!(placed.len(), 110);
+    for (name, p) in &committed {
+        let q = placed[name];
+        assert!(
+            (*p - q).length() < 1e-3,
+            "{name}: committed {p}, template {q}"
+        );
+    }
+    assert!(app
+        .session
+        .as_ref()
+        .expect("session")
+        .alignment
+        .warp
+        .is_some());
+}
