@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 use movemap_core::anchors::shared_pairs;
 use movemap_core::build::{build_reference_maps, BuildOptions, ChannelSelection};
 use movemap_core::glam::{DVec2, Vec3};
-use movemap_core::placement::{filled_silhouette, place_anchors};
+use movemap_core::placement::{filled_silhouette, inside_polygon, place_anchors};
 use movemap_core::rbf::{Kernel, RbfTransform};
 use movemap_core::rig::{
     rig_vertices, rig_vertices_surface, visible_vertices, ReferenceSurface, RigOptions,
@@ -40,8 +40,9 @@ use midpoint::midpoint_mesh;
 
 struct Variant {
     name: &'static str,
-    /// Per channel: relative RMS over visible, hidden and all face vertices.
-    errors: Vec<[f64; 3]>,
+    /// Per channel: relative RMS over visible, hidden and all face vertices,
+    /// the inner lips and the eyelids.
+    errors: Vec<[f64; 5]>,
 }
 
 fn relative_rms(predicted: &[Vec3], truth: &[Vec3], set: &[u32]) -> f64 {
@@ -66,6 +67,8 @@ struct Setup {
     face: Vec<u32>,
     face_visible: Vec<u32>,
     face_hidden: Vec<u32>,
+    inner_lips: Vec<u32>,
+    eyelids: Vec<u32>,
     scored: Vec<usize>,
     w110: RbfTransform,
     w68: RbfTransform,
@@ -158,6 +161,41 @@ fn setup() -> Setup {
     // Channels that move the face by at least 0.5 mm somewhere.
     let scored: Vec<usize> = (0..names.len())
         .filter(|&c| face.iter().any(|&v| truth[c][v as usize].length() >= 0.5))
+        .collect();
+
+    // Parts a frontal map cannot see well, by the target's own landmarks:
+    // the inner lips (hidden vertices inside the outer lip contour, landmarks
+    // 48–59) and the eyelids (inside each eye's ring, 36–41 and 42–47, widened
+    // 1.3× and heightened 2.5× about its centre: both lids and their folds).
+    let subject_lm = landmarks_of(
+        &subject
+            .positions()
+            .iter()
+            .map(|p| *p * MM_PER_CM)
+            .collect::<Vec<_>>(),
+        &landmark_ids,
+    );
+    let at = |v: u32| positions[v as usize].truncate().as_dvec2();
+    let outer_lips: Vec<DVec2> = subject_lm[48..60].to_vec();
+    let inner_lips: Vec<u32> = face_hidden
+        .iter()
+        .copied()
+        .filter(|&v| inside_polygon(&outer_lips, at(v)))
+        .collect();
+    let lid_region = |ring: &[DVec2]| -> Vec<DVec2> {
+        let centre = ring.iter().copied().sum::<DVec2>() / ring.len() as f64;
+        ring.iter()
+            .map(|p| centre + (*p - centre) * DVec2::new(1.3, 2.5))
+            .collect()
+    };
+    let (lids_l, lids_r) = (
+        lid_region(&subject_lm[36..42]),
+        lid_region(&subject_lm[42..48]),
+    );
+    let eyelids: Vec<u32> = face
+        .iter()
+        .copied()
+        .filter(|&v| inside_polygon(&lids_l, at(v)) || inside_polygon(&lids_r, at(v)))
         .collect();
 
     // Anchors. Reference: the committed 110, and the 68 landmarks. Target:
@@ -268,6 +306,8 @@ fn setup() -> Setup {
         face,
         face_visible,
         face_hidden,
+        inner_lips,
+        eyelids,
         scored,
         w110,
         w68,
@@ -345,14 +385,36 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
                         relative_rms(p, t, &s.face_visible),
                         relative_rms(p, t, &s.face_hidden),
                         relative_rms(p, t, &s.face),
+                        relative_rms(p, t, &s.inner_lips),
+                        relative_rms(p, t, &s.eyelids),
                     ]
                 })
                 .collect();
             Variant { name, errors }
         })
         .collect();
-    let mean =
-        |v: &Variant, k: usize| v.errors.iter().map(|e| e[k]).sum::<f64>() / v.errors.len() as f64;
+    // Sets 0–2 average over every scored channel; the inner lips and the
+    // eyelids over the scored channels that move them by ≥ 0.5 mm.
+    let moves = |set: &[u32], c: usize| set.iter().any(|&v| s.truth[c][v as usize].length() >= 0.5);
+    let counted: [Vec<bool>; 5] = std::array::from_fn(|k| {
+        s.scored
+            .iter()
+            .map(|&c| match k {
+                3 => moves(&s.inner_lips, c),
+                4 => moves(&s.eyelids, c),
+                _ => true,
+            })
+            .collect()
+    });
+    let mean = |v: &Variant, k: usize| {
+        let (sum, n) = v
+            .errors
+            .iter()
+            .zip(&counted[k])
+            .filter(|(_, c)| **c)
+            .fold((0.0, 0usize), |(s, n), (e, _)| (s + e[k], n + 1));
+        sum / n.max(1) as f64
+    };
 
     // The document.
     let mut doc = String::new();
@@ -374,29 +436,40 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
          (maps 512² of the reference's skin, anchors placed by the rule on both faces, thin-plate \
          warp, diffuse fill) unless the row says otherwise. **Face vertices**: {} ({} visible in the \
          target's frontal view, {} hidden: inner lips, nostrils, under the chin, eyelid folds). \
-         **Error**: per channel, relative RMS ‖predicted − true‖ / ‖true‖ over the set, averaged \
-         over the {} channels that move the face by ≥ 0.5 mm.\n",
+         **Inner lips**: the {} hidden vertices inside the outer lip contour (the target's \
+         landmarks 48–59). **Eyelids**: the {} face vertices inside each eye's landmark ring \
+         (36–41, 42–47) widened 1.3× and heightened 2.5× about its centre, both lids with their \
+         folds, visible or not. **Error**: per channel, relative RMS ‖predicted − true‖ / ‖true‖ \
+         over the set, averaged over the {} channels that move the face by ≥ 0.5 mm (inner lips: \
+         the {} of them that move the inner lips by ≥ 0.5 mm; eyelids: the {} that move the \
+         eyelids so).\n",
         s.positions.len(),
         s.triangles.len(),
         s.face.len(),
         s.face_visible.len(),
         s.face_hidden.len(),
-        s.scored.len()
+        s.inner_lips.len(),
+        s.eyelids.len(),
+        s.scored.len(),
+        counted[3].iter().filter(|c| **c).count(),
+        counted[4].iter().filter(|c| **c).count(),
     )
     .ok();
     writeln!(
         doc,
-        "| rig | visible | hidden | all face |\n|---|---|---|---|"
+        "| rig | visible | hidden | all face | inner lips | eyelids |\n|---|---|---|---|---|---|"
     )
     .ok();
     for v in &variants {
         writeln!(
             doc,
-            "| {} | {:.1} % | {:.1} % | {:.1} % |",
+            "| {} | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.1} % |",
             v.name,
             100.0 * mean(v, 0),
             100.0 * mean(v, 1),
-            100.0 * mean(v, 2)
+            100.0 * mean(v, 2),
+            100.0 * mean(v, 3),
+            100.0 * mean(v, 4)
         )
         .ok();
     }
@@ -407,7 +480,7 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
          head through an eye opening) are dropped, and a vertex landing on a line where the maps \
          jump (closed lips, eyelids) steps off it to the side its normal says it belongs to. \
          *Jacobian vectors* stretch each vector by the warp's local Jacobian instead of its overall \
-         scale. *Surface lookup* (issue 7, in progress, not yet a `movemap rig` option): each vertex \
+         scale. *Surface lookup* (`movemap rig --lookup surface`, issue 7): each vertex \
          is carried into the reference's space in 3D (x, y by the warp, z by a registered depth) and \
          takes the displacement of the closest point of the reference surface whose normal agrees \
          with its own, exactly (barycentric), so the lips and the hidden parts keep their own \
