@@ -108,33 +108,44 @@ impl SurfaceLookup {
         let reach = (max_distance / self.cell).ceil() as i32;
         let centre = (p / self.cell).floor().as_ivec3();
         let mut best: Option<SurfacePoint> = None;
-        for x in -reach..=reach {
-            for y in -reach..=reach {
-                for z in -reach..=reach {
-                    let Some(cell) = self
-                        .grid
-                        .get(&(centre + glam::IVec3::new(x, y, z)).to_array())
-                    else {
-                        continue;
-                    };
-                    for &t in cell {
-                        if self.normals[t as usize].dot(normal) < min_dot {
+        // Shells of cells nearest first: every point of a cell in shell
+        // r + 1 is at least r cells away, so once the best match is that
+        // close, no farther shell can hold a closer one.
+        for r in 0..=reach {
+            for x in -r..=r {
+                for y in -r..=r {
+                    for z in -r..=r {
+                        if x.abs().max(y.abs()).max(z.abs()) != r {
                             continue;
                         }
-                        let [a, b, c] =
-                            self.triangles[t as usize].map(|v| self.positions[v as usize]);
-                        let w = closest_on_triangle(p, a, b, c);
-                        let q = a * w[0] + b * w[1] + c * w[2];
-                        let d = (q - p).length();
-                        if d <= max_distance && best.is_none_or(|b| d < b.distance) {
-                            best = Some(SurfacePoint {
-                                triangle: t,
-                                weights: w,
-                                distance: d,
-                            });
+                        let Some(cell) = self
+                            .grid
+                            .get(&(centre + glam::IVec3::new(x, y, z)).to_array())
+                        else {
+                            continue;
+                        };
+                        for &t in cell {
+                            if self.normals[t as usize].dot(normal) < min_dot {
+                                continue;
+                            }
+                            let [a, b, c] =
+                                self.triangles[t as usize].map(|v| self.positions[v as usize]);
+                            let w = closest_on_triangle(p, a, b, c);
+                            let q = a * w[0] + b * w[1] + c * w[2];
+                            let d = (q - p).length();
+                            if d <= max_distance && best.is_none_or(|b| d < b.distance) {
+                                best = Some(SurfacePoint {
+                                    triangle: t,
+                                    weights: w,
+                                    distance: d,
+                                });
+                            }
                         }
                     }
                 }
+            }
+            if best.is_some_and(|b| b.distance <= r as f32 * self.cell) {
+                break;
             }
         }
         best
