@@ -63,6 +63,8 @@ pub struct PathPrompt {
     pub purpose: PathPurpose,
     /// The path typed so far.
     pub text: String,
+    /// For a mesh opened as a target: its unit when the file records none.
+    pub unit: Option<movemap_core::LengthUnit>,
 }
 
 /// The application.
@@ -176,9 +178,16 @@ impl MovemapApp {
 
     /// Opens a project file, or starts a project for a mesh file.
     pub fn open(&mut self, path: &Path) {
+        self.open_with_unit(path, None);
+    }
+
+    /// [`MovemapApp::open`], with the unit of a mesh whose file records none.
+    pub fn open_with_unit(&mut self, path: &Path, unit: Option<movemap_core::LengthUnit>) {
         let is_mesh = movemap_io::MeshFormat::from_path(path).is_ok();
         let project = if is_mesh {
-            Ok(Project::for_target(path))
+            let mut project = Project::for_target(path);
+            project.target_unit = unit;
+            Ok(project)
         } else {
             Project::read(path)
         };
@@ -362,6 +371,14 @@ impl MovemapApp {
         }
     }
 
+    /// Applies changed warp or rig settings: refits, re-rigs, marks unsaved.
+    pub fn settings_changed(&mut self) {
+        if let Some(session) = &mut self.session {
+            session.refit();
+        }
+        self.anchors_changed(true);
+    }
+
     /// Undoes the last anchor edit.
     pub fn undo(&mut self) {
         let current = self.anchor_state();
@@ -463,12 +480,21 @@ impl MovemapApp {
             PathPurpose::ExportPng => format!("{folder}view.png"),
             _ => folder,
         };
-        self.prompt = Some(PathPrompt { purpose, text });
+        self.prompt = Some(PathPrompt {
+            purpose,
+            text,
+            unit: None,
+        });
     }
 
-    fn answer_prompt(&mut self, purpose: PathPurpose, path: PathBuf) {
+    fn answer_prompt(
+        &mut self,
+        purpose: PathPurpose,
+        path: PathBuf,
+        unit: Option<movemap_core::LengthUnit>,
+    ) {
         match purpose {
-            PathPurpose::Open => self.open(&path),
+            PathPurpose::Open => self.open_with_unit(&path, unit),
             PathPurpose::SaveAs => self.save_as(&path),
             PathPurpose::Track => {
                 if let Err(e) = self.synthesis.load_track(&path) {
@@ -689,6 +715,23 @@ impl MovemapApp {
             );
             edit.request_focus();
             let enter = edit.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
+            if prompt.purpose == PathPurpose::Open {
+                use movemap_core::LengthUnit;
+                let shown = prompt.unit.map_or("as the file says", LengthUnit::symbol);
+                egui::ComboBox::from_label("unit of a mesh whose file records none")
+                    .selected_text(shown)
+                    .show_ui(ui, |ui| {
+                        ui.selectable_value(&mut prompt.unit, None, "as the file says");
+                        for unit in [
+                            LengthUnit::Millimetre,
+                            LengthUnit::Centimetre,
+                            LengthUnit::Decimetre,
+                            LengthUnit::Metre,
+                        ] {
+                            ui.selectable_value(&mut prompt.unit, Some(unit), unit.symbol());
+                        }
+                    });
+            }
             if prompt.purpose == PathPurpose::Open && !self.recent.paths.is_empty() {
                 ui.label("Recent:");
                 for path in &self.recent.paths {
@@ -699,7 +742,11 @@ impl MovemapApp {
             }
             ui.horizontal(|ui| {
                 if ui.button("OK").clicked() || enter {
-                    answer = Some((prompt.purpose, PathBuf::from(prompt.text.trim())));
+                    answer = Some((
+                        prompt.purpose,
+                        PathBuf::from(prompt.text.trim()),
+                        prompt.unit,
+                    ));
                 }
                 if ui.button("Cancel").clicked() || ui.input(|i| i.key_pressed(egui::Key::Escape)) {
                     close = true;
@@ -709,8 +756,8 @@ impl MovemapApp {
         if close || answer.is_some() {
             self.prompt = None;
         }
-        if let Some((purpose, path)) = answer {
-            self.answer_prompt(purpose, path);
+        if let Some((purpose, path, unit)) = answer {
+            self.answer_prompt(purpose, path, unit);
         }
     }
 

@@ -393,3 +393,118 @@ fn a_template_fills_all_target_anchors_of_a_known_topology() {
         .warp
         .is_some());
 }
+
+#[test]
+fn choosing_the_surface_lookup_rerigs_the_target() {
+    let config = tempfile::tempdir().expect("tempdir");
+    let mut harness = harness(&demo_project(), config.path());
+    let map_rig = harness
+        .state()
+        .session
+        .as_ref()
+        .expect("session")
+        .rig
+        .clone()
+        .expect("rig");
+    harness.get_by_label("Align").click();
+    harness.run();
+    harness.get_by_label("lookup").click();
+    harness.run();
+    harness.get_by_label("surface (3D)").click();
+    harness.run();
+    harness.state_mut().wait_for_jobs();
+    harness.run();
+    let app = harness.state();
+    let session = app.session.as_ref().expect("session");
+    assert_eq!(
+        session.project.settings.lookup,
+        movemap_gui::project::Lookup::Surface
+    );
+    let surface_rig = session.rig.as_ref().expect("rig");
+    assert_ne!(&map_rig, surface_rig, "a new rig");
+    // It is the rig the library makes with the surface lookup.
+    let expected = session.build_rig().expect("rig").expect("some");
+    assert_eq!(&expected, surface_rig);
+    assert!(app.dirty);
+}
+
+#[test]
+fn the_placement_rule_assistant_places_a_group_from_four_clicks() {
+    let config = tempfile::tempdir().expect("tempdir");
+    let mut harness = harness(&demo_project(), config.path());
+    harness.get_by_label("Align").click();
+    harness.run();
+    let before = harness
+        .state()
+        .session
+        .as_ref()
+        .expect("session")
+        .alignment
+        .target_px
+        .clone();
+    // Screen position of a target pixel, from two anchors' widgets.
+    let (a, b) = ("face.00", "face.02");
+    let (sa, sb) = (
+        harness
+            .get_by_label(&format!("target anchor {a}"))
+            .rect()
+            .center(),
+        harness
+            .get_by_label(&format!("target anchor {b}"))
+            .rect()
+            .center(),
+    );
+    let (pa, pb) = (before[a], before[b]);
+    let scale = (sb.x - sa.x) as f64 / (pb.x - pa.x);
+    let screen = |p: DVec2| {
+        egui::pos2(
+            sa.x + ((p.x - pa.x) * scale) as f32,
+            sa.y + ((p.y - pa.y) * scale) as f32,
+        )
+    };
+    // Hide the group's own anchors so the clicks land on the image.
+    harness.get_by_label("eye_l (16)").click();
+    harness.run();
+    harness.get_by_label("Place by the rule…").click();
+    harness.run();
+    for k in 0..4 {
+        let at = screen(before[&format!("eye_l.{k:02}")]);
+        harness.hover_at(at);
+        harness.step();
+        harness.drag_at(at);
+        harness.step();
+        harness.drop_at(at);
+        harness.run();
+    }
+    harness.state_mut().wait_for_jobs();
+    let app = harness.state();
+    assert!(app.errors.is_empty(), "{:?}", app.errors);
+    let after = &app.session.as_ref().expect("session").alignment.target_px;
+    let px = 1.0 / scale; // one screen point, in image pixels
+    for k in 0..4 {
+        let name = format!("eye_l.{k:02}");
+        assert!(
+            (after[&name] - before[&name]).length() <= px,
+            "{name}: clicked extreme"
+        );
+    }
+    // The 12 crossings lie on the curve through the clicked extremes, near
+    // the template's own (which follow the landmark ring).
+    let extremes: Vec<DVec2> = (0..4).map(|k| after[&format!("eye_l.{k:02}")]).collect();
+    let curve = movemap_core::placement::closed_curve(&extremes, 400);
+    for k in 4..16 {
+        let name = format!("eye_l.{k:02}");
+        let p = after[&name];
+        let off = curve
+            .iter()
+            .map(|q| (*q - p).length())
+            .fold(f64::INFINITY, f64::min);
+        assert!(off < 0.5, "{name} is {off:.2} px off the curve");
+        assert!(
+            (p - before[&name]).length() < 4.0,
+            "{name} moved {:.2} px",
+            (p - before[&name]).length()
+        );
+    }
+    assert!(app.history.can_undo());
+}

@@ -14,6 +14,7 @@ use movemap_core::render::RgbImage;
 
 use super::{fit, show_image, ImageSlot, PixelRect};
 use crate::app::MovemapApp;
+use crate::project::{KernelName, Lookup};
 
 /// Which image an anchor is on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -272,6 +273,9 @@ pub fn show(app: &mut MovemapApp, ui: &mut egui::Ui) {
     let mut template_clicked = false;
     let mut start_assistant = false;
     let (mut undo, mut redo) = (false, false);
+    let Some(mut settings_edit) = app.session.as_ref().map(|s| s.project.settings.clone()) else {
+        return;
+    };
     {
         let Some(session) = &app.session else {
             return;
@@ -287,7 +291,7 @@ pub fn show(app: &mut MovemapApp, ui: &mut egui::Ui) {
                 a.reference_px.keys().filter(|k| a.target_px.contains_key(*k)).count()
             ));
             match (&a.warp, &a.warp_error) {
-                (Some(_), _) => ui.label("warp: fitted (thin-plate RBF)"),
+                (Some(_), _) => ui.label("warp: fitted on the shared anchors"),
                 (None, Some(e)) => ui.colored_label(Color32::from_rgb(255, 150, 90), format!("no warp: {e}")),
                 (None, None) => ui.label("no target"),
             };
@@ -335,6 +339,33 @@ pub fn show(app: &mut MovemapApp, ui: &mut egui::Ui) {
                     }
                 }
             }
+            ui.separator();
+            ui.label(egui::RichText::new("Warp and rig").strong());
+            let settings = &mut settings_edit;
+            egui::ComboBox::from_label("lookup")
+                .selected_text(match settings.lookup {
+                    Lookup::Map => "map (paper)",
+                    Lookup::Surface => "surface (3D)",
+                })
+                .show_ui(ui, |ui| {
+                    ui.selectable_value(&mut settings.lookup, Lookup::Map, "map (paper)");
+                    ui.selectable_value(&mut settings.lookup, Lookup::Surface, "surface (3D)");
+                });
+            egui::ComboBox::from_label("kernel")
+                .selected_text(match settings.kernel {
+                    KernelName::ThinPlate => "thin-plate",
+                    KernelName::Linear => "linear",
+                })
+                .show_ui(ui, |ui| {
+                    ui.selectable_value(&mut settings.kernel, KernelName::ThinPlate, "thin-plate");
+                    ui.selectable_value(&mut settings.kernel, KernelName::Linear, "linear");
+                });
+            ui.add(
+                egui::DragValue::new(&mut settings.smoothing)
+                    .range(0.0..=1000.0)
+                    .speed(0.1)
+                    .prefix("smoothing λ "),
+            );
             ui.separator();
             template_clicked = ui
                 .add_enabled(session.target.is_some(), egui::Button::new("Fill target anchors from a template"))
@@ -399,6 +430,12 @@ pub fn show(app: &mut MovemapApp, ui: &mut egui::Ui) {
                 }
             });
         });
+    }
+    if let Some(session) = &mut app.session {
+        if session.project.settings != settings_edit {
+            session.project.settings = settings_edit;
+            app.settings_changed();
+        }
     }
     if undo {
         app.undo();

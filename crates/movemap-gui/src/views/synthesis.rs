@@ -328,6 +328,7 @@ fn timeline(app: &mut MovemapApp, ui: &mut egui::Ui) {
         app.prompt = Some(crate::app::PathPrompt {
             purpose: crate::app::PathPurpose::Track,
             text: String::new(),
+            unit: None,
         });
     }
 }
