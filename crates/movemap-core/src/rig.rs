@@ -1131,8 +1131,7 @@ pub fn rig_vertices_surface(
             None => Vec3::splat(f32::NAN),
         })
         .collect();
-    // Cells a third of the reach: most queries end in the first shells.
-    let lookup_cell = (surface.max_distance_px / 3.0 / maps.frame.px_per_unit()) as f32;
+    let lookup_cell = (surface.max_distance_px / maps.frame.px_per_unit()) as f32;
     let lookup =
         crate::surface::SurfaceLookup::new(reference.positions, reference.triangles, lookup_cell);
     let max_distance = (surface.max_distance_px / maps.frame.px_per_unit()) as f32;

@@ -16,6 +16,8 @@ pub struct SurfaceLookup {
     positions: Vec<Vec3>,
     triangles: Vec<[u32; 3]>,
     normals: Vec<Vec3>,
+    /// Per triangle: centre and radius of a sphere around it.
+    spheres: Vec<(Vec3, f32)>,
     cell: f32,
     grid: HashMap<[i32; 3], Vec<u32>>,
 }
@@ -74,6 +76,18 @@ impl SurfaceLookup {
         let key = |p: Vec3| (p / cell).floor().as_ivec3().to_array();
         let mut grid: HashMap<[i32; 3], Vec<u32>> = HashMap::new();
         let mut normals = Vec::with_capacity(triangles.len());
+        let spheres = triangles
+            .iter()
+            .map(|tri| {
+                let [a, b, c] = tri.map(|v| positions[v as usize]);
+                let centre = (a + b + c) / 3.0;
+                let radius = (a - centre)
+                    .length()
+                    .max((b - centre).length())
+                    .max((c - centre).length());
+                (centre, radius)
+            })
+            .collect();
         for (t, tri) in triangles.iter().enumerate() {
             let [a, b, c] = tri.map(|v| positions[v as usize]);
             normals.push((b - a).cross(c - a).normalize_or_zero());
@@ -90,6 +104,7 @@ impl SurfaceLookup {
             positions: positions.to_vec(),
             triangles: triangles.to_vec(),
             normals,
+            spheres,
             cell,
             grid,
         }
@@ -126,6 +141,12 @@ impl SurfaceLookup {
                         };
                         for &t in cell {
                             if self.normals[t as usize].dot(normal) < min_dot {
+                                continue;
+                            }
+                            // No point of the triangle can beat the best so far.
+                            let (centre, radius) = self.spheres[t as usize];
+                            let bound = best.map_or(max_distance, |b| b.distance);
+                            if (centre - p).length() - radius > bound {
                                 continue;
                             }
                             let [a, b, c] =
