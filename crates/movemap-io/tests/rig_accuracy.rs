@@ -69,6 +69,8 @@ struct Setup {
     face_hidden: Vec<u32>,
     inner_lips: Vec<u32>,
     eyelids: Vec<u32>,
+    /// Face vertices inside the outer lip contour.
+    lips: std::collections::HashSet<u32>,
     scored: Vec<usize>,
     w110: RbfTransform,
     w68: RbfTransform,
@@ -177,10 +179,15 @@ fn setup() -> Setup {
     );
     let at = |v: u32| positions[v as usize].truncate().as_dvec2();
     let outer_lips: Vec<DVec2> = subject_lm[48..60].to_vec();
-    let inner_lips: Vec<u32> = face_hidden
+    let lips: std::collections::HashSet<u32> = face
         .iter()
         .copied()
         .filter(|&v| inside_polygon(&outer_lips, at(v)))
+        .collect();
+    let inner_lips: Vec<u32> = face_hidden
+        .iter()
+        .copied()
+        .filter(|v| lips.contains(v))
         .collect();
     let lid_region = |ring: &[DVec2]| -> Vec<DVec2> {
         let centre = ring.iter().copied().sum::<DVec2>() / ring.len() as f64;
@@ -308,6 +315,7 @@ fn setup() -> Setup {
         face_hidden,
         inner_lips,
         eyelids,
+        lips,
         scored,
         w110,
         w68,
@@ -533,4 +541,90 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
         );
     }
     let _ = Mesh::from_triangles(s.positions, &s.triangles).expect("a valid mesh");
+}
+
+/// Lips open (issue 7): with `jawOpen` at 1 the target's upper and lower
+/// lips separate in the surface lookup, inner lips included: no vertex of one
+/// lip follows the other. The lips are the face vertices inside the outer
+/// lip contour; which lip a vertex belongs to comes from the exact truth
+/// (the upper lip stays within 15 % of the largest drop, the lower lip drops
+/// by more than half of it; the corners in between are not judged).
+#[test]
+fn jaw_open_separates_the_lips_of_the_ict_derived_target() {
+    let s = setup();
+    let jaw = s
+        .names
+        .iter()
+        .position(|n| n == "jawOpen")
+        .expect("jawOpen");
+    let truth = &s.truth[jaw];
+    let lips: Vec<u32> = s
+        .face
+        .iter()
+        .copied()
+        .filter(|&v| s.lips.contains(&v))
+        .collect();
+    let max_drop = lips
+        .iter()
+        .map(|&v| -truth[v as usize].y)
+        .fold(0.0f32, f32::max);
+    assert!(
+        max_drop > 5.0,
+        "jawOpen drops the lower lip by {max_drop} mm"
+    );
+    let upper: Vec<u32> = lips
+        .iter()
+        .copied()
+        .filter(|&v| -truth[v as usize].y < 0.15 * max_drop)
+        .collect();
+    let lower: Vec<u32> = lips
+        .iter()
+        .copied()
+        .filter(|&v| -truth[v as usize].y > 0.5 * max_drop)
+        .collect();
+    let hidden = |set: &[u32]| set.iter().filter(|v| s.inner_lips.contains(v)).count();
+    assert!(
+        upper.len() > 100 && lower.len() > 100,
+        "{} upper, {} lower",
+        upper.len(),
+        lower.len()
+    );
+    assert!(
+        hidden(&upper) > 20 && hidden(&lower) > 20,
+        "inner lips on both sides"
+    );
+    let reference = ReferenceSurface {
+        positions: &s.reference_positions,
+        triangles: &s.reference_triangles,
+        deltas: &s.reference_deltas,
+        options: SurfaceOptions::default(),
+    };
+    let result = rig_vertices_surface(
+        &s.maps,
+        &s.frame,
+        &s.w110,
+        &s.positions,
+        &s.triangles,
+        &reference,
+        &RigOptions::default(),
+    );
+    let predicted = &result.deltas[jaw];
+    let mut drops: Vec<f32> = lower.iter().map(|&v| predicted[v as usize].y).collect();
+    drops.sort_by(f32::total_cmp);
+    let lower_drop = drops[drops.len() / 2];
+    assert!(
+        lower_drop < -0.5 * max_drop,
+        "lower lip median drop {lower_drop} mm"
+    );
+    for &v in &upper {
+        let y = predicted[v as usize].y;
+        assert!(
+            y > 0.5 * lower_drop,
+            "upper-lip vertex {v} follows the lower lip: {y} mm"
+        );
+    }
+    for &v in &lower {
+        let y = predicted[v as usize].y;
+        assert!(y < 0.5 * lower_drop, "lower-lip vertex {v} stays: {y} mm");
+    }
 }
