@@ -217,13 +217,19 @@ impl Session {
         let reference = load_reference(&project, progress)?;
         let target = load_target(&project, progress)?;
         progress.step(0.65, "anchors and warp".into())?;
-        let reference_set = match &project.reference_anchors {
-            Some(set) => set.clone(),
-            None => {
-                movemap_io::anchors_json::read_anchors(&bundled_assets()?.join("ict/anchors.json"))?
-            }
+        // The bundled anchors belong to the bundled reference only; another
+        // reference starts without anchors (place them in the align view).
+        let reference_set = match (&project.reference_anchors, &project.reference_mesh) {
+            (Some(set), _) => Some(set.clone()),
+            (None, None) => Some(movemap_io::anchors_json::read_anchors(
+                &bundled_assets()?.join("ict/anchors.json"),
+            )?),
+            (None, Some(_)) => None,
         };
-        let reference_px = anchors_in_pixels(&reference_set, &reference.maps.frame, "reference")?;
+        let reference_px = match &reference_set {
+            Some(set) => anchors_in_pixels(set, &reference.maps.frame, "reference")?,
+            None => BTreeMap::new(),
+        };
         let target_px = match (&project.target_anchors, &target) {
             (Some(set), Some(t)) => anchors_in_pixels(set, &t.frame, "target")?,
             _ => BTreeMap::new(),
