@@ -200,6 +200,31 @@ pub fn read_au_csv(bytes: &[u8], path: &Path, fps: f64) -> FormatResult<AuTrack>
     Ok(track)
 }
 
+impl AuTrack {
+    /// The intensities with every frame that has no face (`success` 0) or a
+    /// confidence below `min_confidence` holding the last good frame (leading
+    /// bad frames hold the first good one), and how many frames were held;
+    /// `None` when no frame is good.
+    pub fn held_intensities(&self, min_confidence: f32) -> Option<(Vec<Vec<f32>>, usize)> {
+        let good: Vec<bool> = self
+            .success
+            .iter()
+            .zip(&self.confidence)
+            .map(|(s, c)| *s && *c >= min_confidence)
+            .collect();
+        let first = good.iter().position(|g| *g)?;
+        let mut held = Vec::with_capacity(good.len());
+        let mut last = &self.intensities[first];
+        for (row, g) in self.intensities.iter().zip(&good) {
+            if *g {
+                last = row;
+            }
+            held.push(last.clone());
+        }
+        Some((held, good.iter().filter(|g| !**g).count()))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

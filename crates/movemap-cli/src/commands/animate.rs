@@ -70,24 +70,9 @@ fn clean_intensities(
     min_confidence: f32,
     smooth: usize,
 ) -> Result<(Vec<Vec<f32>>, usize)> {
-    let good: Vec<bool> = track
-        .success
-        .iter()
-        .zip(&track.confidence)
-        .map(|(s, c)| *s && *c >= min_confidence)
-        .collect();
-    let Some(first) = good.iter().position(|g| *g) else {
+    let Some((held, held_count)) = track.held_intensities(min_confidence) else {
         bail!("no frame has success = 1 and confidence ≥ {min_confidence}");
     };
-    let mut held = Vec::with_capacity(good.len());
-    let mut last = &track.intensities[first];
-    for (row, g) in track.intensities.iter().zip(&good) {
-        if *g {
-            last = row;
-        }
-        held.push(last.clone());
-    }
-    let held_count = good.iter().filter(|g| !**g).count();
     if smooth <= 1 {
         return Ok((held, held_count));
     }

@@ -118,30 +118,12 @@ impl SynthesisView {
         let bytes =
             std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
         let track = movemap_io::au_csv::read_au_csv(&bytes, path, 30.0)?;
-        let good: Vec<bool> = track
-            .success
-            .iter()
-            .zip(&track.confidence)
-            .map(|(s, c)| *s && *c >= MIN_CONFIDENCE)
-            .collect();
-        let Some(first) = good.iter().position(|g| *g) else {
+        let Some((intensities, _)) = track.held_intensities(MIN_CONFIDENCE) else {
             bail!(
                 "{}: no frame has success = 1 and confidence ≥ {MIN_CONFIDENCE}",
                 path.display()
             );
         };
-        let mut last = track.intensities[first].clone();
-        let intensities = track
-            .intensities
-            .iter()
-            .zip(&good)
-            .map(|(row, g)| {
-                if *g {
-                    last = row.clone();
-                }
-                last.clone()
-            })
-            .collect();
         self.track = Some(Track {
             path: path.to_path_buf(),
             aus: track.aus,
