@@ -508,3 +508,52 @@ fn the_placement_rule_assistant_places_a_group_from_four_clicks() {
     }
     assert!(app.history.can_undo());
 }
+
+#[test]
+fn opening_a_mesh_starts_a_project_that_a_template_rigs() {
+    let config = tempfile::tempdir().expect("tempdir");
+    let mesh = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../assets/mediapipe/canonical_face_model.obj");
+    let start = StartOptions {
+        config_dir: Some(config.path().to_path_buf()),
+        ..StartOptions::default()
+    };
+    let mut harness = Harness::builder()
+        .with_size(egui::vec2(1280.0, 800.0))
+        .wgpu()
+        .build_eframe(move |cc| MovemapApp::new(cc, start));
+    // The canonical face's OBJ records no unit: it is in centimetres.
+    harness
+        .state_mut()
+        .open_with_unit(&mesh, Some(movemap_core::LengthUnit::Centimetre));
+    harness.state_mut().wait_for_jobs();
+    harness.run();
+    let app = harness.state();
+    assert!(app.errors.is_empty(), "{:?}", app.errors);
+    assert!(
+        app.project_path.is_none() && app.dirty,
+        "an unsaved new project"
+    );
+    assert_eq!(app.view, View::Align, "no anchors yet: the align view");
+    let session = app.session.as_ref().expect("session");
+    assert_eq!(
+        session.target.as_ref().expect("target").mesh.vertex_count(),
+        468
+    );
+    assert!(session.alignment.warp.is_none() && session.rig.is_none());
+    harness
+        .get_by_label("Fill target anchors from a template")
+        .click();
+    harness.run();
+    harness.state_mut().wait_for_jobs();
+    harness.run();
+    let app = harness.state();
+    assert!(app.errors.is_empty(), "{:?}", app.errors);
+    let session = app.session.as_ref().expect("session");
+    assert_eq!(
+        session.alignment.target_px.len(),
+        100,
+        "MediaPipe has no neck anchors"
+    );
+    assert!(session.rig.is_some(), "rigged after the template");
+}
