@@ -79,7 +79,12 @@ fn slider(c: &mut Criterion) {
         .position(|n| n == "AU12")
         .expect("AU12");
     let framing = Framing::of(&session.posed);
-    let (camera, style, size_px) = (Camera::default(), Style::default(), [960, 720]);
+    let style = Style {
+        cull: movemap_gui::viewport::outward_winding(&session.posed, &triangles),
+        ..Style::default()
+    };
+    assert_eq!(style.cull, 1, "ICT winds counter-clockwise from outside");
+    let (camera, size_px) = (Camera::default(), [960, 720]);
     let mut raster = Rasteriser::default();
     let mut rgba = Vec::new();
     let mut weight = 0.0f32;

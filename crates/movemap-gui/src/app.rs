@@ -99,6 +99,9 @@ pub struct MovemapApp {
     pub synthesis: SynthesisView,
     config: PathBuf,
     start: StartOptions,
+    /// `MOVEMAP_GUI_FRAME_LOG=1`: print the time of every frame that redrew the viewport.
+    frame_log: bool,
+    drew_last_frame: bool,
     autosave_every: Duration,
     last_autosave: Instant,
     ctx: Option<egui::Context>,
@@ -141,6 +144,8 @@ impl MovemapApp {
             synthesis: SynthesisView::default(),
             config,
             start: options.clone(),
+            frame_log: std::env::var("MOVEMAP_GUI_FRAME_LOG").is_ok_and(|v| v == "1"),
+            drew_last_frame: false,
             autosave_every: Duration::from_secs_f64(options.autosave_s.unwrap_or(30.0)),
             last_autosave: Instant::now(),
             ctx: None,
@@ -787,8 +792,19 @@ impl MovemapApp {
 }
 
 impl eframe::App for MovemapApp {
-    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         let ctx = ui.ctx().clone();
+        if self.frame_log && self.drew_last_frame {
+            if let Some(cpu) = frame.info().cpu_usage {
+                // eframe's CPU time of the previous frame: ui() and rendering.
+                eprintln!(
+                    "movemap-gui frame: {:.2} ms (viewport draw {:.2} ms)",
+                    cpu * 1e3,
+                    self.synthesis.last_draw_ms
+                );
+            }
+        }
+        self.synthesis.drew = false;
         self.poll_jobs();
         if self.dirty && self.last_autosave.elapsed() >= self.autosave_every {
             self.autosave();
@@ -822,6 +838,7 @@ impl eframe::App for MovemapApp {
             },
         });
         self.prompt_window(&ctx);
+        self.drew_last_frame = self.synthesis.drew;
         if self.busy() {
             ctx.request_repaint_after(Duration::from_millis(100));
         }

@@ -90,6 +90,10 @@ pub struct Style {
     pub wireframe: bool,
     /// Surface colour.
     pub colour: [u8; 3],
+    /// Skip triangles that face away from the camera: +1 for meshes whose
+    /// triangles wind counter-clockwise seen from outside, −1 for the
+    /// opposite, 0 to draw both sides (see [`outward_winding`]).
+    pub cull: i8,
 }
 
 impl Default for Style {
@@ -97,7 +101,32 @@ impl Default for Style {
         Style {
             wireframe: false,
             colour: [222, 196, 178],
+            cull: 0,
         }
+    }
+}
+
+/// How a mesh's triangles wind seen from outside: +1 counter-clockwise, −1
+/// clockwise, 0 when it cannot tell (a flat or mixed mesh). The sign of the
+/// volume the triangles enclose about their centroid, which is positive when
+/// the normals point away from it, for closed heads and open face masks alike.
+pub fn outward_winding(positions: &[Vec3], triangles: &[[u32; 3]]) -> i8 {
+    let framing = Framing::of(positions);
+    let o = framing.centre;
+    let volume: f64 = triangles
+        .par_iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|v| positions[v as usize] - o);
+            a.dot(b.cross(c)) as f64
+        })
+        .sum();
+    let scale = (framing.radius as f64).powi(3);
+    if volume > 1e-3 * scale {
+        1
+    } else if volume < -1e-3 * scale {
+        -1
+    } else {
+        0
     }
 }
 
@@ -226,6 +255,7 @@ impl Rasteriser {
         let shade = &self.shade;
         let bins = &self.bins;
         let colour = style.colour.map(|c| c as f32);
+        let cull = style.cull as f32;
         rgba.par_chunks_mut(w * BAND_ROWS)
             .enumerate()
             .for_each(|(band, pixels)| {
@@ -237,7 +267,9 @@ impl Rasteriser {
                     let t = triangles[k as usize];
                     let [a, b, c] = t.map(|v| screen[v as usize]);
                     let area = (b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y);
-                    if area.abs() < 1e-12 {
+                    // Screen y points down: a triangle facing the camera has a
+                    // negative area when it winds counter-clockwise from outside.
+                    if area.abs() < 1e-12 || area * cull > 0.0 {
                         continue;
                     }
                     let inv_area = 1.0 / area;
@@ -404,6 +436,78 @@ mod tests {
         );
         let lines = rgba.iter().filter(|p| p[2] > p[0] && p[2] > 60).count() as f32;
         assert!(lines > side * 2.0, "edges drawn: {lines} px");
+    }
+
+    #[test]
+    fn back_faces_are_culled_only_for_meshes_of_known_winding() {
+        // A closed box wound counter-clockwise from outside.
+        let mut p = Vec::new();
+        for z in [-1.0, 1.0] {
+            for (x, y) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
+                p.push(Vec3::new(x, y, z));
+            }
+        }
+        let quads = [
+            [4, 5, 6, 7],
+            [3, 2, 1, 0],
+            [0, 1, 5, 4],
+            [2, 3, 7, 6],
+            [1, 2, 6, 5],
+            [3, 0, 4, 7],
+        ];
+        let t: Vec<[u32; 3]> = quads
+            .iter()
+            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+            .collect();
+        assert_eq!(outward_winding(&p, &t), 1);
+        let flipped: Vec<[u32; 3]> = t.iter().map(|t| [t[0], t[2], t[1]]).collect();
+        assert_eq!(outward_winding(&p, &flipped), -1);
+        let (flat, flat_t) = quad();
+        assert_eq!(outward_winding(&flat, &flat_t), 0);
+        // Culling does not change the picture of a closed, well-wound mesh.
+        let framing = Framing::of(&p);
+        let camera = Camera {
+            yaw: 0.6,
+            pitch: 0.4,
+            ..Camera::default()
+        };
+        let mut raster = Rasteriser::default();
+        let (mut both, mut culled, mut wrong) = (Vec::new(), Vec::new(), Vec::new());
+        raster.draw(
+            scene(&p, &t),
+            &camera,
+            &framing,
+            &Style::default(),
+            [120, 120],
+            &mut both,
+        );
+        let style = Style {
+            cull: 1,
+            ..Style::default()
+        };
+        raster.draw(
+            scene(&p, &t),
+            &camera,
+            &framing,
+            &style,
+            [120, 120],
+            &mut culled,
+        );
+        assert_eq!(both, culled);
+        // With the wrong sign the front faces go and the inside shows.
+        let style = Style {
+            cull: -1,
+            ..Style::default()
+        };
+        raster.draw(
+            scene(&p, &t),
+            &camera,
+            &framing,
+            &style,
+            [120, 120],
+            &mut wrong,
+        );
+        assert_ne!(both, wrong);
     }
 
     #[test]

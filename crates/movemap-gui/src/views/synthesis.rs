@@ -65,6 +65,8 @@ pub struct SynthesisView {
     pub show_timing: bool,
     /// Time of the last viewport draw, ms.
     pub last_draw_ms: f64,
+    /// Whether the viewport was drawn in this frame.
+    pub drew: bool,
     playing: bool,
     last_tick: Option<Instant>,
     generation: u64,
@@ -89,6 +91,7 @@ impl Default for SynthesisView {
             time_s: 0.0,
             show_timing: false,
             last_draw_ms: 0.0,
+            drew: false,
             playing: false,
             last_tick: None,
             generation: 0,
@@ -357,9 +360,12 @@ fn viewport(app: &mut MovemapApp, ui: &mut egui::Ui) {
     if response.double_clicked() {
         view.camera = Camera::default();
     }
-    let framing = *view
-        .framing
-        .get_or_insert_with(|| Framing::of(target.mesh.positions()));
+    let framing = *view.framing.get_or_insert_with(|| {
+        // Cull back faces when the mesh's winding is known: half the work.
+        view.style.cull =
+            crate::viewport::outward_winding(target.mesh.positions(), &target.triangles);
+        Framing::of(target.mesh.positions())
+    });
     let key = (view.camera, view.style, size_px, view.generation);
     if view.drawn != Some(key) {
         let started = Instant::now();
@@ -378,6 +384,7 @@ fn viewport(app: &mut MovemapApp, ui: &mut egui::Ui) {
         view.slot.invalidate();
         view.drawn = Some(key);
         view.last_draw_ms = started.elapsed().as_secs_f64() * 1e3;
+        view.drew = true;
     }
     let rgba = &view.rgba;
     let texture = view.slot.texture_with(ui.ctx(), "viewport", || {
