@@ -6,7 +6,7 @@ use egui::{Color32, Sense};
 use movemap_core::render::RgbImage;
 use movemap_core::MovementMaps;
 
-use super::{fit, show_image, ImageSlot};
+use super::{colour_image_of, fit, show_image, ImageSlot};
 use crate::app::MovemapApp;
 
 /// How magnitudes are coloured.
@@ -156,10 +156,7 @@ pub fn show(app: &mut MovemapApp, ui: &mut egui::Ui) {
         let (colours, opacity) = (view.colours, view.opacity);
         let texture = view.slot.texture_with(ui.ctx(), "magnitude", || {
             let image = magnitude_image(maps, channel, &session.reference.image, colours, opacity);
-            egui::ColorImage::from_rgb(
-                image.size_px.map(|s| s as usize),
-                image.pixels.as_flattened(),
-            )
+            colour_image_of(&image)
         });
         let size = fit(
             ui.available_size() - egui::vec2(0.0, 28.0),

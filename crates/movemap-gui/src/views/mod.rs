@@ -24,11 +24,7 @@ impl ImageSlot {
 
     /// The texture of `image`, uploaded if new or stale.
     pub fn texture(&mut self, ctx: &egui::Context, name: &str, image: &RgbImage) -> TextureHandle {
-        let colour = egui::ColorImage::from_rgb(
-            image.size_px.map(|s| s as usize),
-            image.pixels.as_flattened(),
-        );
-        self.texture_with(ctx, name, || colour)
+        self.texture_with(ctx, name, || colour_image_of(image))
     }
 
     /// The texture made by `make`, called only when new or stale.
@@ -53,6 +49,14 @@ impl ImageSlot {
             }
         }
     }
+}
+
+/// An RGB image as egui's texture image.
+pub fn colour_image_of(image: &RgbImage) -> egui::ColorImage {
+    egui::ColorImage::from_rgb(
+        image.size_px.map(|s| s as usize),
+        image.pixels.as_flattened(),
+    )
 }
 
 /// Where an image of `size_px` pixels is on screen.
