@@ -199,29 +199,42 @@ impl ScanDepth {
     /// spread by more than `max_spread` (a steep slope or a depth cliff, where
     /// a small error in x, y would give a large error in z).
     pub fn sample_smooth(&self, pixel: Vec2, max_spread: f32) -> Option<f32> {
-        let (w, h) = (self.size_px[0] as i64, self.size_px[1] as i64);
-        let (i0, j0) = (
-            (pixel.x - 0.5).floor() as i64,
-            (pixel.y - 0.5).floor() as i64,
-        );
-        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-        for (di, dj) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-            let (i, j) = (i0 + di, j0 + dj);
-            if i < 0 || j < 0 || i >= w || j >= h {
-                return None;
-            }
-            let at = (j * w + i) as usize;
-            if !self.covered[at] {
-                return None;
-            }
-            lo = lo.min(self.depth[at]);
-            hi = hi.max(self.depth[at]);
-        }
-        if hi - lo > max_spread {
+        sample_bilinear_smooth(self.size_px, &self.covered, &self.depth, pixel, max_spread)
+    }
+}
+
+/// [`sample_bilinear`] of a depth image where it is smooth: `None` off it, at
+/// its edge (a neighbour uncovered), or where the four neighbouring depths
+/// spread by more than `max_spread`.
+pub fn sample_bilinear_smooth(
+    size_px: [u32; 2],
+    covered: &[bool],
+    depth: &[f32],
+    pixel: Vec2,
+    max_spread: f32,
+) -> Option<f32> {
+    let (w, h) = (size_px[0] as i64, size_px[1] as i64);
+    let (i0, j0) = (
+        (pixel.x - 0.5).floor() as i64,
+        (pixel.y - 0.5).floor() as i64,
+    );
+    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+    for (di, dj) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+        let (i, j) = (i0 + di, j0 + dj);
+        if i < 0 || j < 0 || i >= w || j >= h {
             return None;
         }
-        self.sample(pixel)
+        let at = (j * w + i) as usize;
+        if !covered[at] {
+            return None;
+        }
+        lo = lo.min(depth[at]);
+        hi = hi.max(depth[at]);
     }
+    if hi - lo > max_spread {
+        return None;
+    }
+    sample_bilinear(size_px, covered, depth, pixel)
 }
 
 /// Replaces the z component of `displacement` (one channel of `maps`) by

@@ -28,7 +28,7 @@ use rayon::prelude::*;
 use crate::maps::project;
 use crate::raster::{rasterize, Raster, NO_TRIANGLE};
 use crate::rbf::RbfTransform;
-use crate::warp::{linear, taps, Taps, VectorMode, WARP_GRID_STEP_PX};
+use crate::warp::{linear, taps, unit_ratio, Taps, VectorMode, WARP_GRID_STEP_PX};
 use crate::{MapFrame, MovementMaps};
 
 /// How vertices without a map sample get their displacement.
@@ -693,11 +693,22 @@ pub fn line_pixels(maps: &MovementMaps, guard_px: u32, jump: f32) -> Vec<bool> {
 /// Cell size, in target pixels, of the depth registration in [`keep_consistent_taps`].
 const DEPTH_CELL_PX: f64 = 16.0;
 
+/// Cell of the surface lookup's depth registration (target pixels): finer
+/// than the map pass's, since its samples are screened for smooth depth.
+const SURFACE_DEPTH_CELL_PX: f64 = 8.0;
+
+/// Largest spread of the reference's four neighbouring depths, in pixels'
+/// worth, for a sample of the surface lookup's depth registration: on
+/// steeper slopes and at depth cliffs (nostrils, the lips' crease, eyelid
+/// folds) a small error in x, y gives a large one in z.
+const SURFACE_DEPTH_SPREAD_PX: f64 = 2.0;
+
 /// Offsets between the reference's depth and a target's (registered by the
 /// warp's scale) on a grid of 16-px target cells: per cell, the median over
 /// the samples in its 3×3 block; the global median where a block has none.
 struct DepthOffsets {
     frame: MapFrame,
+    cell_px: f64,
     cols: usize,
     rows: usize,
     local: Vec<Option<f32>>,
@@ -714,28 +725,33 @@ fn median(values: &mut [f32]) -> Option<f32> {
 }
 
 impl DepthOffsets {
-    fn grid(frame: &MapFrame) -> (usize, usize) {
+    fn grid(frame: &MapFrame, cell_px: f64) -> (usize, usize) {
         let [w, h] = frame.size_px;
         (
-            (w as f64 / DEPTH_CELL_PX).ceil() as usize,
-            (h as f64 / DEPTH_CELL_PX).ceil() as usize,
+            (w as f64 / cell_px).ceil() as usize,
+            (h as f64 / cell_px).ceil() as usize,
         )
     }
 
-    fn cell_of(frame: &MapFrame, cols: usize, rows: usize, q: Vec3) -> Option<usize> {
+    fn cell_of(frame: &MapFrame, cell_px: f64, cols: usize, rows: usize, q: Vec3) -> Option<usize> {
         let p = frame.pixel_from_model_point(q.truncate()).as_dvec2();
-        let (i, j) = ((p.x / DEPTH_CELL_PX).floor(), (p.y / DEPTH_CELL_PX).floor());
+        let (i, j) = ((p.x / cell_px).floor(), (p.y / cell_px).floor());
         (i >= 0.0 && j >= 0.0 && (i as usize) < cols && (j as usize) < rows)
             .then(|| j as usize * cols + i as usize)
     }
 
-    /// From `(target vertex, reference depth − its depth)` samples.
-    fn new(frame: &MapFrame, samples: impl Iterator<Item = (Vec3, f32)>) -> DepthOffsets {
-        let (cols, rows) = Self::grid(frame);
+    /// From `(target vertex, reference depth − its depth)` samples, on cells
+    /// of `cell_px` target pixels.
+    fn new(
+        frame: &MapFrame,
+        cell_px: f64,
+        samples: impl Iterator<Item = (Vec3, f32)>,
+    ) -> DepthOffsets {
+        let (cols, rows) = Self::grid(frame, cell_px);
         let mut cells: Vec<Vec<f32>> = vec![Vec::new(); cols * rows];
         let mut all = Vec::new();
         for (q, offset) in samples {
-            if let Some(cell) = Self::cell_of(frame, cols, rows, q) {
+            if let Some(cell) = Self::cell_of(frame, cell_px, cols, rows, q) {
                 cells[cell].push(offset);
                 all.push(offset);
             }
@@ -758,6 +774,7 @@ impl DepthOffsets {
             .collect();
         DepthOffsets {
             frame: *frame,
+            cell_px,
             cols,
             rows,
             local,
@@ -767,7 +784,8 @@ impl DepthOffsets {
 
     /// The median of the 3×3 block around `q`'s cell (`None`: no samples there).
     fn local(&self, q: Vec3) -> Option<f32> {
-        Self::cell_of(&self.frame, self.cols, self.rows, q).and_then(|c| self.local[c])
+        Self::cell_of(&self.frame, self.cell_px, self.cols, self.rows, q)
+            .and_then(|c| self.local[c])
     }
 
     /// [`DepthOffsets::local`], else the global median, else 0.
@@ -807,6 +825,7 @@ fn keep_consistent_taps(
         .collect();
     let registration = DepthOffsets::new(
         target_frame,
+        DEPTH_CELL_PX,
         positions
             .iter()
             .zip(&offsets)
@@ -865,7 +884,11 @@ pub fn rig_vertices(
     let affine_map = {
         let (m, _) = reference_from_target.affine_part();
         let t = lt_inv * m.inverse() * lr;
-        DMat2::from_diagonal(DVec2::splat(t.determinant().abs().sqrt()))
+        let s = match (options.vectors, unit_ratio(&maps.frame, target_frame)) {
+            (VectorMode::Units, Some(ratio)) => ratio,
+            _ => t.determinant().abs().sqrt(),
+        };
+        DMat2::from_diagonal(DVec2::splat(s))
     };
     let size = maps.frame.size_px;
     let [w, h] = size.map(i64::from);
@@ -902,7 +925,7 @@ pub fn rig_vertices(
             };
             let map = match options.vectors {
                 VectorMode::None => DMat2::IDENTITY,
-                VectorMode::Similarity => affine_map,
+                VectorMode::Similarity | VectorMode::Units => affine_map,
                 VectorMode::Jacobian => lt_inv * reference_from_target.jacobian(p).inverse() * lr,
             };
             Ok((taps, map))
@@ -1054,6 +1077,68 @@ impl Default for SurfaceOptions {
     }
 }
 
+/// Carries each target vertex into the reference's model space for the
+/// surface lookup: x, y by the anchor warp, z by the warp's overall scale
+/// (returned: target units per reference unit) and the local depth offset
+/// between target and reference (the median over 16-px cells of the
+/// vertices the map pass `source` marks sampled). NaN where a vertex leaves
+/// the maps' frame; `None` when the warp is degenerate.
+pub fn carry_into_reference(
+    maps: &MovementMaps,
+    target_frame: &MapFrame,
+    reference_from_target: &RbfTransform,
+    positions: &[Vec3],
+    source: &[VertexSource],
+) -> Option<(f64, Vec<Vec3>)> {
+    let (lr, lt_inv) = (linear(&maps.frame), linear(target_frame).inverse());
+    let scale = {
+        let (m, _) = reference_from_target.affine_part();
+        (lt_inv * m.inverse() * lr).determinant().abs().sqrt()
+    };
+    if !(scale.is_finite() && scale > 0.0) {
+        return None;
+    }
+    // x, y in the reference's model space; z by the warp's scale.
+    let carried: Vec<Option<(DVec2, glam::Vec2)>> = positions
+        .par_iter()
+        .map(|q| {
+            let p = target_frame.pixel_from_model_point(q.truncate()).as_dvec2();
+            let r = reference_from_target.apply(p);
+            let model = maps.frame.model_from_pixel_point(r.as_vec2())?;
+            Some((r, model))
+        })
+        .collect();
+    // Depth offset per 8-px target cell: median of (map depth − z / scale)
+    // over sampled vertices where the reference's depth is smooth.
+    let max_spread = (SURFACE_DEPTH_SPREAD_PX / maps.frame.px_per_unit()) as f32;
+    let samples = positions
+        .iter()
+        .zip(&carried)
+        .zip(source)
+        .filter(|(_, s)| **s == VertexSource::Sampled)
+        .filter_map(|((q, c), _)| {
+            let (r, _) = c.as_ref()?;
+            let depth = crate::maps::sample_bilinear_smooth(
+                maps.frame.size_px,
+                &maps.covered,
+                &maps.depth,
+                r.as_vec2(),
+                max_spread,
+            )?;
+            Some((*q, depth - (q.z as f64 / scale) as f32))
+        });
+    let registration = DepthOffsets::new(target_frame, SURFACE_DEPTH_CELL_PX, samples);
+    let points: Vec<Vec3> = positions
+        .iter()
+        .zip(&carried)
+        .map(|(q, c)| match c {
+            Some((_, model)) => model.extend((q.z as f64 / scale) as f32 + registration.at(*q)),
+            None => Vec3::splat(f32::NAN),
+        })
+        .collect();
+    Some((scale, points))
+}
+
 /// Rigs a target by 3D correspondence (issue 7): each vertex is carried into
 /// the reference's space (x, y by the anchor warp; z by the warp's scale and
 /// the local depth offset between target and reference, the median over
@@ -1086,57 +1171,26 @@ pub fn rig_vertices_surface(
             ..*options
         },
     );
-    let (lr, lt_inv) = (linear(&maps.frame), linear(target_frame).inverse());
-    let scale = {
-        let (m, _) = reference_from_target.affine_part();
-        (lt_inv * m.inverse() * lr).determinant().abs().sqrt()
-    };
-    if !(scale.is_finite() && scale > 0.0) {
+    let Some((scale, points)) = carry_into_reference(
+        maps,
+        target_frame,
+        reference_from_target,
+        positions,
+        &result.source,
+    ) else {
         return result;
-    }
-    // x, y in the reference's model space; z by the warp's scale.
-    let carried: Vec<Option<(DVec2, glam::Vec2)>> = positions
-        .par_iter()
-        .map(|q| {
-            let p = target_frame.pixel_from_model_point(q.truncate()).as_dvec2();
-            let r = reference_from_target.apply(p);
-            let model = maps.frame.model_from_pixel_point(r.as_vec2())?;
-            Some((r, model))
-        })
-        .collect();
-    // Depth offset per 16-px target cell: median of (map depth − z / scale)
-    // over sampled vertices.
-    let samples = positions
-        .iter()
-        .zip(&carried)
-        .zip(&result.source)
-        .filter(|(_, s)| **s == VertexSource::Sampled)
-        .filter_map(|((q, c), _)| {
-            let (r, _) = c.as_ref()?;
-            let depth = crate::maps::sample_bilinear(
-                maps.frame.size_px,
-                &maps.covered,
-                &maps.depth,
-                r.as_vec2(),
-            )?;
-            Some((*q, depth - (q.z as f64 / scale) as f32))
-        });
-    let registration = DepthOffsets::new(target_frame, samples);
+    };
     let normals = crate::render::vertex_normals(positions, triangles);
-    let points: Vec<Vec3> = positions
-        .iter()
-        .zip(&carried)
-        .map(|(q, c)| match c {
-            Some((_, model)) => model.extend((q.z as f64 / scale) as f32 + registration.at(*q)),
-            None => Vec3::splat(f32::NAN),
-        })
-        .collect();
     let lookup_cell = (surface.max_distance_px / maps.frame.px_per_unit()) as f32;
     let lookup =
         crate::surface::SurfaceLookup::new(reference.positions, reference.triangles, lookup_cell);
     let max_distance = (surface.max_distance_px / maps.frame.px_per_unit()) as f32;
     let matches = lookup.closest_all(&points, &normals, max_distance, surface.min_normal_dot);
-    let vector_scale = scale as f32;
+    // Vectors by the warp's scale, or by the change of units alone.
+    let vector_scale = match (options.vectors, unit_ratio(&maps.frame, target_frame)) {
+        (VectorMode::Units, Some(ratio)) => ratio as f32,
+        _ => scale as f32,
+    };
     result
         .deltas
         .par_iter_mut()
@@ -1270,6 +1324,39 @@ mod tests {
         for d in &result.deltas[0] {
             assert!((*d - Vec3::new(10.0, 20.0, 30.0)).length() < 1e-3, "{d}");
         }
+    }
+
+    #[test]
+    fn unit_vectors_keep_the_physical_length_on_a_smaller_face() {
+        // A face 0.8 times the reference's size, in millimetres: the warp's
+        // scale shrinks vectors to 8 mm per reference cm, units alone keep 10.
+        let maps = flat_maps();
+        let (positions, triangles) = grid(9, |_, _| 0.0);
+        let small: Vec<Vec3> = positions.iter().map(|p| *p * 8.0).collect();
+        let mut frame = maps.frame;
+        frame.pixel_from_model[0][0] /= 8.0;
+        frame.pixel_from_model[1][1] /= 8.0;
+        frame.unit = crate::LengthUnit::Millimetre;
+        let warp = identity_warp(&maps.frame);
+        let rig = |frame: &MapFrame, vectors| {
+            let options = RigOptions {
+                vectors,
+                ..RigOptions::default()
+            };
+            rig_vertices(&maps, frame, &warp, &small, &triangles, &options)
+        };
+        for (mode, factor) in [(VectorMode::Similarity, 8.0), (VectorMode::Units, 10.0)] {
+            let result = rig(&frame, mode);
+            assert!(result.source.iter().all(|s| *s == VertexSource::Sampled));
+            for d in &result.deltas[0] {
+                let want = Vec3::new(1.0, 2.0, 3.0) * factor;
+                assert!((*d - want).length() < 1e-3, "{mode:?}: {d}");
+            }
+        }
+        // Without a known unit, units fall back to the warp's scale.
+        frame.unit = crate::LengthUnit::Unknown;
+        let result = rig(&frame, VectorMode::Units);
+        assert!((result.deltas[0][0] - Vec3::new(8.0, 16.0, 24.0)).length() < 1e-3);
     }
 
     #[test]

@@ -18,12 +18,23 @@ pub enum VectorMode {
     Jacobian,
     /// By the warp's overall scale (of its affine part) on all three axes.
     Similarity,
+    /// By the change of units alone: a movement keeps its physical length
+    /// whatever the size of the face, as in statistical face models
+    /// (ICT-FaceKit, FLAME) whose expression offsets do not depend on
+    /// identity. For life-size models whose units are known; falls back to
+    /// [`VectorMode::Similarity`] where either frame's unit is unknown.
+    Units,
     /// Copied as they are.
     None,
 }
 
 /// Grid spacing, in pixels, at which the warp is evaluated exactly.
 pub const WARP_GRID_STEP_PX: u32 = 4;
+
+/// Target model units per reference model unit, when both units are known.
+pub fn unit_ratio(reference: &MapFrame, target: &MapFrame) -> Option<f64> {
+    Some(reference.unit.metres_per_unit()? / target.unit.metres_per_unit()?)
+}
 
 pub(crate) fn linear(frame: &MapFrame) -> DMat2 {
     let [a, b] = frame.pixel_from_model;
@@ -54,10 +65,14 @@ pub fn warp_field(
     let (lr, lt_inv) = (linear(reference_frame), linear(&target_frame).inverse());
     let vector_map = match mode {
         VectorMode::None => vec![DMat2::IDENTITY; reference_px.len()],
-        VectorMode::Similarity => {
-            let (m, _) = reference_from_target.affine_part();
-            let t = lt_inv * m.inverse() * lr;
-            let s = t.determinant().abs().sqrt();
+        VectorMode::Similarity | VectorMode::Units => {
+            let s = match (mode, unit_ratio(reference_frame, &target_frame)) {
+                (VectorMode::Units, Some(ratio)) => ratio,
+                _ => {
+                    let (m, _) = reference_from_target.affine_part();
+                    (lt_inv * m.inverse() * lr).determinant().abs().sqrt()
+                }
+            };
             vec![DMat2::from_diagonal(DVec2::splat(s)); reference_px.len()]
         }
         VectorMode::Jacobian => reference_from_target

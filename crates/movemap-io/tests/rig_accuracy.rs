@@ -351,7 +351,11 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
     let map = |warp: &RbfTransform, options: &RigOptions| {
         rig_vertices(&s.maps, &s.frame, warp, &s.positions, &s.triangles, options)
     };
-    let surface = |warp: &RbfTransform| {
+    let units = RigOptions {
+        vectors: VectorMode::Units,
+        ..default
+    };
+    let surface_with = |warp: &RbfTransform, options: &RigOptions| {
         rig_vertices_surface(
             &s.maps,
             &s.frame,
@@ -359,9 +363,10 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
             &s.positions,
             &s.triangles,
             &reference,
-            &default,
+            options,
         )
     };
+    let surface = |warp: &RbfTransform| surface_with(warp, &default);
     let cases: Vec<(&str, movemap_core::rig::RigResult)> = vec![
         ("110 anchors (default)", map(&s.w110, &default)),
         ("110 anchors, Jacobian vectors", map(&s.w110, &jacobian)),
@@ -380,6 +385,15 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
             surface(&s.w_both),
         ),
         ("110 anchors + landmarks", map(&s.w_both, &default)),
+        ("110 anchors, unit vectors", map(&s.w110, &units)),
+        (
+            "surface lookup, 110 anchors, unit vectors",
+            surface_with(&s.w110, &units),
+        ),
+        (
+            "surface lookup, 68 landmarks, unit vectors",
+            surface_with(&s.w68, &units),
+        ),
     ];
     let variants: Vec<Variant> = cases
         .iter()
@@ -492,7 +506,11 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
          is carried into the reference's space in 3D (x, y by the warp, z by a registered depth) and \
          takes the displacement of the closest point of the reference surface whose normal agrees \
          with its own, exactly (barycentric), so the lips and the hidden parts keep their own \
-         movement.\n\nPer channel (visible / hidden / all face), %:\n"
+         movement. *Unit vectors* (`movemap rig --vectors units`) carry each movement by the \
+         change of units alone (cm to mm), keeping its physical length, where the default scales \
+         it by the warp's overall scale (the ratio of the two faces' sizes, here 0.970 for the \
+         110 anchors): ICT's expressions, like those of other statistical face models, do not \
+         depend on identity, so a smaller face moves by as many millimetres.\n\nPer channel (visible / hidden / all face), %:\n"
     )
     .ok();
     write!(doc, "| channel |").ok();

@@ -33,6 +33,9 @@ pub enum Vectors {
     Jacobian,
     /// The warp's overall scale on all axes.
     Similarity,
+    /// The change of units alone: movements keep their physical length
+    /// (life-size models with known units).
+    Units,
     /// Unchanged.
     None,
 }
@@ -43,6 +46,7 @@ impl Vectors {
         match self {
             Vectors::Jacobian => VectorMode::Jacobian,
             Vectors::Similarity => VectorMode::Similarity,
+            Vectors::Units => VectorMode::Units,
             Vectors::None => VectorMode::None,
         }
     }
