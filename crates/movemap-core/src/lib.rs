@@ -24,6 +24,7 @@ pub mod maps;
 pub mod maps_eval;
 mod mesh;
 mod morph;
+pub mod mouth;
 pub mod normalise;
 pub mod placement;
 pub mod raster;

@@ -291,22 +291,27 @@ impl MovemapApp {
         let Some(session) = &self.session else {
             return;
         };
-        let (Some(target), Some(warp)) = (session.target.clone(), session.alignment.warp.clone())
-        else {
+        let (Some(target), Some(warp), Some(pairs)) = (
+            session.target.clone(),
+            session.alignment.warp.clone(),
+            session.alignment.pairs.clone(),
+        ) else {
             return;
         };
         if let Some((job, _)) = &self.rigging {
             job.progress.cancel();
         }
         let reference = session.reference.clone();
-        let lookup = session.project.settings.lookup;
+        let settings = session.project.settings.clone();
         let names = session.channel_names.clone();
         let job = Job::spawn("rigging the target", self.ctx.clone(), move |p| {
             p.step(
                 0.1,
                 format!("rigging {} vertices", target.mesh.vertex_count()),
             )?;
-            Ok(rig_target(&reference, &target, &warp, lookup, &names))
+            Ok(rig_target(
+                &reference, &target, &warp, &pairs, &settings, &names,
+            ))
         });
         self.rigging = Some((job, self.anchors_generation));
     }

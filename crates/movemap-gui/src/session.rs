@@ -9,9 +9,10 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::{bail, Context, Result};
-use movemap_core::anchors::{shared_pairs, AnchorSet, AnchorSpace};
+use movemap_core::anchors::{shared_pairs, AnchorPairs, AnchorSet, AnchorSpace};
 use movemap_core::build::{build_reference_maps, BuildOptions, ChannelSelection};
 use movemap_core::glam::{DVec2, Vec3};
+use movemap_core::mouth::fit_with_mouth_line;
 use movemap_core::normalise::Normalisation;
 use movemap_core::rbf::{Kernel, RbfTransform};
 use movemap_core::render::{render_frontal, RgbImage};
@@ -24,7 +25,7 @@ use movemap_core::{LengthUnit, MapFrame, Mesh, MovementMaps};
 use movemap_io::reference_sidecar::ReferenceSidecar;
 
 use crate::jobs::Progress;
-use crate::project::{KernelName, Lookup, Project};
+use crate::project::{KernelName, Lookup, Project, Settings};
 
 /// The bundled assets: `assets/` under the working folder, else the one this
 /// binary was built from.
@@ -167,6 +168,8 @@ pub struct Alignment {
     pub target_px: BTreeMap<String, DVec2>,
     /// W: target pixel → reference pixel (None with fewer than 3 shared anchors).
     pub warp: Option<RbfTransform>,
+    /// The anchor pairs W was fitted on (with W).
+    pub pairs: Option<AnchorPairs>,
     /// Why there is no warp.
     pub warp_error: Option<String>,
     /// The reference image warped onto the target frame.
@@ -256,6 +259,7 @@ impl Session {
                 reference_px,
                 target_px,
                 warp: None,
+                pairs: None,
                 warp_error: None,
                 warped: None,
                 blend: None,
@@ -279,7 +283,7 @@ impl Session {
     /// (the rig goes stale: [`Session::build_rig`] makes a new one).
     pub fn refit(&mut self) {
         let a = &mut self.alignment;
-        (a.warp, a.warped, a.blend, a.warp_error) = (None, None, None, None);
+        (a.warp, a.pairs, a.warped, a.blend, a.warp_error) = (None, None, None, None, None);
         let Some(target) = &self.target else {
             return;
         };
@@ -318,6 +322,7 @@ impl Session {
                     pixels: warped,
                 });
                 a.warp = Some(warp);
+                a.pairs = Some(pairs);
             }
             Err(e) => a.warp_error = Some(e.to_string()),
         }
@@ -325,14 +330,17 @@ impl Session {
 
     /// Rigs the target with the current warp (None without target or warp).
     pub fn build_rig(&self) -> Result<Option<Rig>> {
-        let (Some(target), Some(warp)) = (&self.target, &self.alignment.warp) else {
+        let (Some(target), Some(warp), Some(pairs)) =
+            (&self.target, &self.alignment.warp, &self.alignment.pairs)
+        else {
             return Ok(None);
         };
         Ok(Some(rig_target(
             &self.reference,
             target,
             warp,
-            self.project.settings.lookup,
+            pairs,
+            &self.project.settings,
             &self.channel_names,
         )))
     }
@@ -427,17 +435,20 @@ impl Session {
     }
 }
 
-/// The rig of `target` from `reference`'s maps through `warp` (what `movemap
-/// rig` does, with its default options).
+/// The rig of `target` from `reference`'s maps through `warp`, fitted on
+/// `pairs` with `settings`' kernel and smoothing (what `movemap rig` does,
+/// with its default options: the surface lookup adds the mouth line to the
+/// anchors).
 pub fn rig_target(
     reference: &Reference,
     target: &Target,
     warp: &RbfTransform,
-    lookup: Lookup,
+    pairs: &AnchorPairs,
+    settings: &Settings,
     names: &[String],
 ) -> Rig {
     let options = RigOptions::default();
-    let result = match lookup {
+    let result = match settings.lookup {
         Lookup::Map => rig_vertices(
             &reference.maps,
             &target.frame,
@@ -446,15 +457,26 @@ pub fn rig_target(
             &target.triangles,
             &options,
         ),
-        Lookup::Surface => rig_vertices_surface(
-            &reference.maps,
-            &target.frame,
-            warp,
-            target.mesh.positions(),
-            &target.triangles,
-            &reference.surface.surface(SurfaceOptions::default()),
-            &options,
-        ),
+        Lookup::Surface => {
+            let surface_warp = fit_with_mouth_line(
+                pairs,
+                kernel_of(settings.kernel),
+                settings.smoothing,
+                &reference.maps,
+                &target.frame,
+                target.mesh.positions(),
+                &target.triangles,
+            );
+            rig_vertices_surface(
+                &reference.maps,
+                &target.frame,
+                surface_warp.as_ref().unwrap_or(warp),
+                target.mesh.positions(),
+                &target.triangles,
+                &reference.surface.surface(SurfaceOptions::default()),
+                &options,
+            )
+        }
     };
     result.into_rig(names, RELATIVE_EPSILON)
 }

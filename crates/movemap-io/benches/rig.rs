@@ -66,6 +66,11 @@ fn rig(c: &mut Criterion) {
         })
         .unzip();
     let warp = RbfTransform::fit(&target_px, &reference_px, Kernel::ThinPlate, 0.0).expect("warp");
+    let pairs = movemap_core::anchors::AnchorPairs {
+        names: anchors.points.keys().cloned().collect(),
+        reference: reference_px.clone(),
+        target: target_px.clone(),
+    };
     eprintln!(
         "target: {} vertices, {} triangles, {} channels",
         positions.len(),
@@ -93,12 +98,24 @@ fn rig(c: &mut Criterion) {
             )
         })
     });
+    // The whole mode, as `movemap rig --lookup surface` runs it: the warp
+    // with the mouth line, then the lookup.
     group.bench_function("rig_100k_vertices_57_channels_surface_lookup", |b| {
         b.iter(|| {
+            let surface_warp = movemap_core::mouth::fit_with_mouth_line(
+                &pairs,
+                Kernel::ThinPlate,
+                0.0,
+                black_box(&maps),
+                &frame,
+                &positions,
+                &triangles,
+            )
+            .expect("warp");
             movemap_core::rig::rig_vertices_surface(
                 black_box(&maps),
                 &frame,
-                &warp,
+                &surface_warp,
                 &positions,
                 &triangles,
                 &mesh.surface(Default::default()),

@@ -17,6 +17,7 @@ use std::path::{Path, PathBuf};
 use movemap_core::anchors::shared_pairs;
 use movemap_core::build::{build_reference_maps, BuildOptions, ChannelSelection};
 use movemap_core::glam::{DVec2, Vec3};
+use movemap_core::mouth::{fit_with_mouth_line, with_mouth_line, MOUTH_LINE_POINTS};
 use movemap_core::placement::{filled_silhouette, inside_polygon, place_anchors};
 use movemap_core::rbf::{Kernel, RbfTransform};
 use movemap_core::rig::{
@@ -73,6 +74,8 @@ struct Setup {
     lips: std::collections::HashSet<u32>,
     scored: Vec<usize>,
     w110: RbfTransform,
+    /// The 110 anchors and the mouth line (issue 7's surface lookup).
+    w110_mouth: RbfTransform,
     w68: RbfTransform,
     w178: RbfTransform,
     w_both: RbfTransform,
@@ -242,6 +245,25 @@ fn setup() -> Setup {
         RbfTransform::fit(&pairs.target, &pairs.reference, Kernel::ThinPlate, 0.0).expect("fit")
     };
     let w110 = fit(&ref_px, &to_px(&target_model, &frame));
+    let w110_mouth = {
+        let pairs = shared_pairs(&ref_px, &to_px(&target_model, &frame)).expect("pairs");
+        let with_line = with_mouth_line(&pairs, &maps, &frame, &positions, &remesh.triangles);
+        assert_eq!(
+            with_line.names.len(),
+            110 + MOUTH_LINE_POINTS,
+            "a mouth line on both faces"
+        );
+        fit_with_mouth_line(
+            &pairs,
+            Kernel::ThinPlate,
+            0.0,
+            &maps,
+            &frame,
+            &positions,
+            &remesh.triangles,
+        )
+        .expect("fit")
+    };
     let features_only = |a: &BTreeMap<String, DVec2>| -> BTreeMap<String, DVec2> {
         a.iter()
             .filter(|(n, _)| !n.starts_with("face.") && !n.starts_with("neck."))
@@ -318,6 +340,7 @@ fn setup() -> Setup {
         lips,
         scored,
         w110,
+        w110_mouth,
         w68,
         w178,
         w_both,
@@ -378,21 +401,29 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
         ),
         ("110 anchors, affine part only", map(&affine, &default)),
         ("no warp", map(&s.no_warp, &default)),
-        ("surface lookup, 110 anchors", surface(&s.w110)),
-        ("surface lookup, 68 landmarks", surface(&s.w68)),
-        (
-            "surface lookup, 110 anchors + landmarks",
-            surface(&s.w_both),
-        ),
-        ("110 anchors + landmarks", map(&s.w_both, &default)),
         ("110 anchors, unit vectors", map(&s.w110, &units)),
+        ("110 anchors + landmarks", map(&s.w_both, &default)),
         (
-            "surface lookup, 110 anchors, unit vectors",
+            "surface lookup (110 anchors + mouth line)",
+            surface(&s.w110_mouth),
+        ),
+        (
+            "surface lookup, unit vectors",
+            surface_with(&s.w110_mouth, &units),
+        ),
+        ("surface lookup without the mouth line", surface(&s.w110)),
+        (
+            "surface lookup without the mouth line, unit vectors",
             surface_with(&s.w110, &units),
         ),
+        ("surface lookup, 68 landmarks", surface(&s.w68)),
         (
             "surface lookup, 68 landmarks, unit vectors",
             surface_with(&s.w68, &units),
+        ),
+        (
+            "surface lookup, 110 anchors + landmarks",
+            surface(&s.w_both),
         ),
     ];
     let variants: Vec<Variant> = cases
@@ -510,7 +541,12 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
          change of units alone (cm to mm), keeping its physical length, where the default scales \
          it by the warp's overall scale (the ratio of the two faces' sizes, here 0.970 for the \
          110 anchors): ICT's expressions, like those of other statistical face models, do not \
-         depend on identity, so a smaller face moves by as many millimetres.\n\nPer channel (visible / hidden / all face), %:\n"
+         depend on identity, so a smaller face moves by as many millimetres. *Mouth line*: the surface lookup's warp \
+         (what `movemap rig --lookup surface` fits) adds to the anchors 5 points where the lips \
+         meet on each face, found in its frontal depth image (the deepest point between the lips, \
+         or the middle of the gap of an open mouth) at sixths of the way between the lip corners: \
+         the paper's anchors follow only the outer lip contour, and between the lips, where the \
+         movements of the two lips part, a warp of those alone slides by a millimetre.\n\nPer channel (visible / hidden / all face), %:\n"
     )
     .ok();
     write!(doc, "| channel |").ok();
@@ -551,13 +587,23 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
     for worse in [2, 5, 6] {
         assert!(best < mean(&variants[worse], 0), "{}", variants[worse].name);
     }
-    // The surface lookup (issue 7) beats the map on every set.
-    for k in 0..3 {
-        assert!(
-            mean(&variants[7], k) < mean(&variants[0], k),
-            "surface, set {k}"
-        );
+    // The surface lookup (issue 7) beats the map on every set, and the
+    // mouth line helps it; with unit vectors it meets issue 7's goal:
+    // ≤ 3 % on visible face vertices, ≤ 6 % on all.
+    let named = |name: &str| {
+        variants
+            .iter()
+            .find(|v| v.name == name)
+            .expect("a variant of that name")
+    };
+    let surface = named("surface lookup (110 anchors + mouth line)");
+    for k in 0..5 {
+        assert!(mean(surface, k) < mean(&variants[0], k), "surface, set {k}");
     }
+    assert!(mean(surface, 0) < mean(named("surface lookup without the mouth line"), 0));
+    let goal = named("surface lookup, unit vectors");
+    assert!(mean(goal, 0) <= 0.03, "visible {}", mean(goal, 0));
+    assert!(mean(goal, 2) <= 0.06, "all face {}", mean(goal, 2));
     let _ = Mesh::from_triangles(s.positions, &s.triangles).expect("a valid mesh");
 }
 
@@ -620,7 +666,7 @@ fn jaw_open_separates_the_lips_of_the_ict_derived_target() {
     let result = rig_vertices_surface(
         &s.maps,
         &s.frame,
-        &s.w110,
+        &s.w110_mouth,
         &s.positions,
         &s.triangles,
         &reference,

@@ -77,6 +77,10 @@ pub struct AnchorWarp {
     pub transform: RbfTransform,
     /// Largest distance between W(target anchor) and its reference anchor, px.
     pub residual_px: f64,
+    /// The anchor pairs W was fitted on.
+    pub pairs: movemap_core::anchors::AnchorPairs,
+    /// The smoothing W was fitted with.
+    pub smoothing: f64,
 }
 
 impl AnchorWarp {
@@ -121,10 +125,12 @@ impl AnchorWarp {
             .map(|(a, b)| (transform.apply(*a) - *b).length())
             .fold(0.0, f64::max);
         Ok(AnchorWarp {
-            names: pairs.names,
+            names: pairs.names.clone(),
             kernel,
             transform,
             residual_px,
+            pairs,
+            smoothing,
         })
     }
 }

@@ -13,6 +13,7 @@ use movemap_core::{LengthUnit, MapFrame, Mesh, MorphTarget};
 use serde_json::json;
 
 use super::align::{AnchorWarp, Vectors, WarpArgs};
+use movemap_core::mouth::fit_with_mouth_line;
 
 /// How vertices the frontal map cannot see are filled.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -31,7 +32,8 @@ pub enum Lookup {
     /// The paper's rule: sample the frontal maps where the warp sends the vertex.
     Map,
     /// 3D correspondence: the closest point of the reference surface with a
-    /// compatible normal (the reference mesh stored in the maps file).
+    /// compatible normal (the reference mesh stored in the maps file); the
+    /// warp adds the mouth line of both faces to the anchors.
     Surface,
 }
 
@@ -216,15 +218,27 @@ pub fn run(args: &Args) -> Result<()> {
             &triangles,
             &options,
         ),
-        Some(mesh) => rig_vertices_surface(
-            &maps,
-            &target_frame,
-            &warp.transform,
-            target.positions(),
-            &triangles,
-            &mesh.surface(SurfaceOptions::default()),
-            &options,
-        ),
+        Some(mesh) => {
+            // The anchors and the mouth line of both faces.
+            let surface_warp = fit_with_mouth_line(
+                &warp.pairs,
+                warp.kernel,
+                warp.smoothing,
+                &maps,
+                &target_frame,
+                target.positions(),
+                &triangles,
+            )?;
+            rig_vertices_surface(
+                &maps,
+                &target_frame,
+                &surface_warp,
+                target.positions(),
+                &triangles,
+                &mesh.surface(SurfaceOptions::default()),
+                &options,
+            )
+        }
     };
     let rig_ms = rig_started.elapsed().as_secs_f64() * 1e3;
     let [sampled, hidden, uncovered, on_line, matched] = result.source_counts();
