@@ -1077,6 +1077,13 @@ fn jaw_open_separates_the_makehuman_lips_in_both_lookups() {
             &p(out_name),
         ]);
         assert!(out.status.success(), "{}", text(&out.stderr));
+        // The surface lookup finds the mouth line on both faces.
+        assert_eq!(
+            lookup == "surface",
+            text(&out.stderr).contains("and 5 mouth-line points"),
+            "{}",
+            text(&out.stderr)
+        );
         movemap_io::read_mesh(Path::new(&p(out_name))).expect("rig")
     };
     let head = movemap_io::read_mesh(&repo_root().join("assets/makehuman/head.obj")).expect("head");

@@ -197,8 +197,9 @@ pub fn with_mouth_line(
 
 /// The backward warp (target pixels → reference pixels) of the surface
 /// lookup: `pairs` with the mouth line ([`with_mouth_line`]), fitted with
-/// `kernel` and `smoothing`; the warp of `pairs` alone where the mouth line
-/// makes the fit fail.
+/// `kernel` and `smoothing`, and how many mouth-line points it holds (0: the
+/// warp of `pairs` alone, where either face has no mouth line or it makes
+/// the fit fail).
 pub fn fit_with_mouth_line(
     pairs: &AnchorPairs,
     kernel: Kernel,
@@ -207,10 +208,16 @@ pub fn fit_with_mouth_line(
     target_frame: &MapFrame,
     positions: &[Vec3],
     triangles: &[[u32; 3]],
-) -> Result<RbfTransform, RbfError> {
+) -> Result<(RbfTransform, usize), RbfError> {
     let with_line = with_mouth_line(pairs, maps, target_frame, positions, triangles);
-    RbfTransform::fit(&with_line.target, &with_line.reference, kernel, smoothing)
-        .or_else(|_| RbfTransform::fit(&pairs.target, &pairs.reference, kernel, smoothing))
+    let added = with_line.names.len() - pairs.names.len();
+    match RbfTransform::fit(&with_line.target, &with_line.reference, kernel, smoothing) {
+        Ok(warp) => Ok((warp, added)),
+        Err(_) => Ok((
+            RbfTransform::fit(&pairs.target, &pairs.reference, kernel, smoothing)?,
+            0,
+        )),
+    }
 }
 
 #[cfg(test)]

@@ -470,7 +470,7 @@ pub fn rig_target(
             rig_vertices_surface(
                 &reference.maps,
                 &target.frame,
-                surface_warp.as_ref().unwrap_or(warp),
+                surface_warp.as_ref().map_or(warp, |(w, _)| w),
                 target.mesh.positions(),
                 &target.triangles,
                 &reference.surface.surface(SurfaceOptions::default()),

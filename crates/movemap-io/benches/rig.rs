@@ -111,7 +111,8 @@ fn rig(c: &mut Criterion) {
                 &positions,
                 &triangles,
             )
-            .expect("warp");
+            .expect("warp")
+            .0;
             movemap_core::rig::rig_vertices_surface(
                 black_box(&maps),
                 &frame,

@@ -253,6 +253,26 @@ fn setup() -> Setup {
             110 + MOUTH_LINE_POINTS,
             "a mouth line on both faces"
         );
+        // The target's mouth line lies on the inner lip contour its landmarks
+        // mark (60–67: where the closed lips meet), within 0.5 mm (measured: ≤ 0.15).
+        let inner: Vec<DVec2> = lm_target[60..68]
+            .iter()
+            .map(|p| frame.pixel_from_model_point(p.as_vec2()).as_dvec2())
+            .collect();
+        let to_segment = |p: DVec2, a: DVec2, b: DVec2| {
+            let t = ((p - a).dot(b - a) / (b - a).length_squared()).clamp(0.0, 1.0);
+            (a + (b - a) * t - p).length()
+        };
+        for p in &with_line.target[110..] {
+            let d = (0..8)
+                .map(|k| to_segment(*p, inner[k], inner[(k + 1) % 8]))
+                .fold(f64::INFINITY, f64::min)
+                / frame.px_per_unit();
+            assert!(
+                d <= 0.5,
+                "mouth-line point {p} is {d:.2} mm off the inner lips"
+            );
+        }
         fit_with_mouth_line(
             &pairs,
             Kernel::ThinPlate,
@@ -263,6 +283,7 @@ fn setup() -> Setup {
             &remesh.triangles,
         )
         .expect("fit")
+        .0
     };
     let features_only = |a: &BTreeMap<String, DVec2>| -> BTreeMap<String, DVec2> {
         a.iter()

@@ -209,6 +209,7 @@ pub fn run(args: &Args) -> Result<()> {
     let read_ms = started.elapsed().as_secs_f64() * 1e3;
     let rig_started = Instant::now();
     let triangles = target.triangles();
+    let mut mouth_line_points = 0;
     let result = match &reference {
         None => rig_vertices(
             &maps,
@@ -220,7 +221,7 @@ pub fn run(args: &Args) -> Result<()> {
         ),
         Some(mesh) => {
             // The anchors and the mouth line of both faces.
-            let surface_warp = fit_with_mouth_line(
+            let (surface_warp, added) = fit_with_mouth_line(
                 &warp.pairs,
                 warp.kernel,
                 warp.smoothing,
@@ -229,6 +230,7 @@ pub fn run(args: &Args) -> Result<()> {
                 target.positions(),
                 &triangles,
             )?;
+            mouth_line_points = added;
             rig_vertices_surface(
                 &maps,
                 &target_frame,
@@ -277,7 +279,7 @@ pub fn run(args: &Args) -> Result<()> {
     let total_ms = started.elapsed().as_secs_f64() * 1e3;
     let share = |k: usize| 100.0 * k as f64 / n as f64;
     eprintln!(
-        "wrote {} ({} channels on {} vertices, {}; matched on the reference surface {:.1} %, sampled {:.1} %, hidden {:.1} %, outside the map {:.1} %, on a line of the map {:.1} %; {} anchors; rig {:.0} ms, total {:.0} ms)",
+        "wrote {} ({} channels on {} vertices, {}; matched on the reference surface {:.1} %, sampled {:.1} %, hidden {:.1} %, outside the map {:.1} %, on a line of the map {:.1} %; {} anchors{}; rig {:.0} ms, total {:.0} ms)",
         args.out.display(),
         maps.channels.len(),
         n,
@@ -288,6 +290,11 @@ pub fn run(args: &Args) -> Result<()> {
         share(uncovered),
         share(on_line),
         warp.names.len(),
+        match (args.lookup, mouth_line_points) {
+            (Lookup::Map, _) => String::new(),
+            (Lookup::Surface, 0) => " (no mouth line found: anchors alone)".to_string(),
+            (Lookup::Surface, k) => format!(" and {k} mouth-line points"),
+        },
         rig_ms,
         total_ms
     );
@@ -304,6 +311,7 @@ pub fn run(args: &Args) -> Result<()> {
             "matched_on_surface": matched,
             "lookup": format!("{:?}", args.lookup),
             "anchors_used": warp.names,
+            "mouth_line_points": mouth_line_points,
             "max_anchor_residual_px": warp.residual_px,
             "hidden_fill": format!("{:?}", options.hidden),
             "time_ms": {"read": read_ms, "rig": rig_ms, "total": total_ms},
