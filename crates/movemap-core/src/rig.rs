@@ -704,7 +704,8 @@ const SURFACE_DEPTH_CELL_PX: f64 = 8.0;
 const SURFACE_DEPTH_SPREAD_PX: f64 = 2.0;
 
 /// Offsets between the reference's depth and a target's (registered by the
-/// warp's scale) on a grid of 16-px target cells: per cell, the median over
+/// warp's scale) on a grid of target cells (16 px for the map pass's taps,
+/// 8 px for the surface lookup): per cell, the median over
 /// the samples in its 3×3 block; the global median where a block has none.
 struct DepthOffsets {
     frame: MapFrame,
@@ -1080,10 +1081,11 @@ impl Default for SurfaceOptions {
 /// Carries each target vertex into the reference's model space for the
 /// surface lookup: x, y by the anchor warp, z by the warp's overall scale
 /// (returned: target units per reference unit) and the local depth offset
-/// between target and reference (the median over 16-px cells of the
-/// vertices the map pass `source` marks sampled). NaN where a vertex leaves
-/// the maps' frame; `None` when the warp is degenerate.
-pub fn carry_into_reference(
+/// between target and reference (the median over 8-px cells of the vertices
+/// the map pass `source` marks sampled, where the reference's depth is
+/// smooth). NaN where a vertex leaves the maps' frame; `None` when the warp
+/// is degenerate.
+fn carry_into_reference(
     maps: &MovementMaps,
     target_frame: &MapFrame,
     reference_from_target: &RbfTransform,
@@ -1142,11 +1144,14 @@ pub fn carry_into_reference(
 /// Rigs a target by 3D correspondence (issue 7): each vertex is carried into
 /// the reference's space (x, y by the anchor warp; z by the warp's scale and
 /// the local depth offset between target and reference, the median over
-/// 16-px cells of the vertices the maps see), matched to the closest point of
-/// the reference surface whose normal agrees with its own
-/// ([`crate::surface::SurfaceLookup`]), and takes the reference's
-/// displacement there exactly, scaled by the warp's overall scale. Vertices
-/// without a match keep [`rig_vertices`]'s result.
+/// 8-px cells of the vertices the maps see where the reference's depth is
+/// smooth), matched to the closest point of the reference surface whose
+/// normal agrees with its own ([`crate::surface::SurfaceLookup`]), and takes
+/// the reference's displacement there exactly, scaled by the warp's overall
+/// scale (or by the change of units alone with [`VectorMode::Units`]).
+/// Vertices without a match keep [`rig_vertices`]'s result. `movemap rig
+/// --lookup surface` fits `reference_from_target` on the anchors and the
+/// mouth line ([`crate::mouth::fit_with_mouth_line`]).
 pub fn rig_vertices_surface(
     maps: &MovementMaps,
     target_frame: &MapFrame,
