@@ -693,10 +693,6 @@ pub fn line_pixels(maps: &MovementMaps, guard_px: u32, jump: f32) -> Vec<bool> {
 /// Cell size, in target pixels, of the depth registration in [`keep_consistent_taps`].
 const DEPTH_CELL_PX: f64 = 16.0;
 
-/// Cell of the surface lookup's depth registration (target pixels): finer
-/// than the map pass's, since its samples are screened for smooth depth.
-const SURFACE_DEPTH_CELL_PX: f64 = 8.0;
-
 /// Largest spread of the reference's four neighbouring depths, in pixels'
 /// worth, for a sample of the surface lookup's depth registration: on
 /// steeper slopes and at depth cliffs (nostrils, the lips' crease, eyelid
@@ -704,12 +700,10 @@ const SURFACE_DEPTH_CELL_PX: f64 = 8.0;
 const SURFACE_DEPTH_SPREAD_PX: f64 = 2.0;
 
 /// Offsets between the reference's depth and a target's (registered by the
-/// warp's scale) on a grid of target cells (16 px for the map pass's taps,
-/// 8 px for the surface lookup): per cell, the median over
+/// warp's scale) on a grid of 16-px target cells: per cell, the median over
 /// the samples in its 3×3 block; the global median where a block has none.
 struct DepthOffsets {
     frame: MapFrame,
-    cell_px: f64,
     cols: usize,
     rows: usize,
     local: Vec<Option<f32>>,
@@ -726,33 +720,28 @@ fn median(values: &mut [f32]) -> Option<f32> {
 }
 
 impl DepthOffsets {
-    fn grid(frame: &MapFrame, cell_px: f64) -> (usize, usize) {
+    fn grid(frame: &MapFrame) -> (usize, usize) {
         let [w, h] = frame.size_px;
         (
-            (w as f64 / cell_px).ceil() as usize,
-            (h as f64 / cell_px).ceil() as usize,
+            (w as f64 / DEPTH_CELL_PX).ceil() as usize,
+            (h as f64 / DEPTH_CELL_PX).ceil() as usize,
         )
     }
 
-    fn cell_of(frame: &MapFrame, cell_px: f64, cols: usize, rows: usize, q: Vec3) -> Option<usize> {
+    fn cell_of(frame: &MapFrame, cols: usize, rows: usize, q: Vec3) -> Option<usize> {
         let p = frame.pixel_from_model_point(q.truncate()).as_dvec2();
-        let (i, j) = ((p.x / cell_px).floor(), (p.y / cell_px).floor());
+        let (i, j) = ((p.x / DEPTH_CELL_PX).floor(), (p.y / DEPTH_CELL_PX).floor());
         (i >= 0.0 && j >= 0.0 && (i as usize) < cols && (j as usize) < rows)
             .then(|| j as usize * cols + i as usize)
     }
 
-    /// From `(target vertex, reference depth − its depth)` samples, on cells
-    /// of `cell_px` target pixels.
-    fn new(
-        frame: &MapFrame,
-        cell_px: f64,
-        samples: impl Iterator<Item = (Vec3, f32)>,
-    ) -> DepthOffsets {
-        let (cols, rows) = Self::grid(frame, cell_px);
+    /// From `(target vertex, reference depth − its depth)` samples.
+    fn new(frame: &MapFrame, samples: impl Iterator<Item = (Vec3, f32)>) -> DepthOffsets {
+        let (cols, rows) = Self::grid(frame);
         let mut cells: Vec<Vec<f32>> = vec![Vec::new(); cols * rows];
         let mut all = Vec::new();
         for (q, offset) in samples {
-            if let Some(cell) = Self::cell_of(frame, cell_px, cols, rows, q) {
+            if let Some(cell) = Self::cell_of(frame, cols, rows, q) {
                 cells[cell].push(offset);
                 all.push(offset);
             }
@@ -775,7 +764,6 @@ impl DepthOffsets {
             .collect();
         DepthOffsets {
             frame: *frame,
-            cell_px,
             cols,
             rows,
             local,
@@ -785,13 +773,43 @@ impl DepthOffsets {
 
     /// The median of the 3×3 block around `q`'s cell (`None`: no samples there).
     fn local(&self, q: Vec3) -> Option<f32> {
-        Self::cell_of(&self.frame, self.cell_px, self.cols, self.rows, q)
-            .and_then(|c| self.local[c])
+        Self::cell_of(&self.frame, self.cols, self.rows, q).and_then(|c| self.local[c])
     }
 
     /// [`DepthOffsets::local`], else the global median, else 0.
     fn at(&self, q: Vec3) -> f32 {
         self.local(q).or(self.global).unwrap_or(0.0)
+    }
+
+    /// The cells' medians interpolated bilinearly between cell centres (over
+    /// the neighbouring cells that have one), else [`DepthOffsets::at`]:
+    /// no steps at cell borders.
+    fn smooth_at(&self, q: Vec3) -> f32 {
+        let p = self.frame.pixel_from_model_point(q.truncate()).as_dvec2() / DEPTH_CELL_PX
+            - glam::DVec2::splat(0.5);
+        let (i0, j0) = (p.x.floor(), p.y.floor());
+        let (fx, fy) = ((p.x - i0) as f32, (p.y - j0) as f32);
+        let (mut sum, mut total) = (0.0f32, 0.0f32);
+        for (di, dj, w) in [
+            (0, 0, (1.0 - fx) * (1.0 - fy)),
+            (1, 0, fx * (1.0 - fy)),
+            (0, 1, (1.0 - fx) * fy),
+            (1, 1, fx * fy),
+        ] {
+            let (i, j) = (i0 as i64 + di, j0 as i64 + dj);
+            if i < 0 || j < 0 || i as usize >= self.cols || j as usize >= self.rows {
+                continue;
+            }
+            if let Some(v) = self.local[j as usize * self.cols + i as usize] {
+                sum += v * w;
+                total += w;
+            }
+        }
+        if total > 1e-6 {
+            sum / total
+        } else {
+            self.at(q)
+        }
     }
 }
 
@@ -826,7 +844,6 @@ fn keep_consistent_taps(
         .collect();
     let registration = DepthOffsets::new(
         target_frame,
-        DEPTH_CELL_PX,
         positions
             .iter()
             .zip(&offsets)
@@ -1081,9 +1098,9 @@ impl Default for SurfaceOptions {
 /// Carries each target vertex into the reference's model space for the
 /// surface lookup: x, y by the anchor warp, z by the warp's overall scale
 /// (returned: target units per reference unit) and the local depth offset
-/// between target and reference (the median over 8-px cells of the vertices
-/// the map pass `source` marks sampled, where the reference's depth is
-/// smooth). NaN where a vertex leaves the maps' frame; `None` when the warp
+/// between target and reference (the median over 16-px cells of the
+/// vertices the map pass `source` marks sampled, where the reference's depth
+/// is smooth, interpolated bilinearly between cell centres). NaN where a vertex leaves the maps' frame; `None` when the warp
 /// is degenerate.
 fn carry_into_reference(
     maps: &MovementMaps,
@@ -1110,8 +1127,9 @@ fn carry_into_reference(
             Some((r, model))
         })
         .collect();
-    // Depth offset per 8-px target cell: median of (map depth − z / scale)
-    // over sampled vertices where the reference's depth is smooth.
+    // Depth offset per 16-px target cell: median of (map depth − z / scale)
+    // over sampled vertices where the reference's depth is smooth,
+    // interpolated between cell centres.
     let max_spread = (SURFACE_DEPTH_SPREAD_PX / maps.frame.px_per_unit()) as f32;
     let samples = positions
         .iter()
@@ -1129,12 +1147,14 @@ fn carry_into_reference(
             )?;
             Some((*q, depth - (q.z as f64 / scale) as f32))
         });
-    let registration = DepthOffsets::new(target_frame, SURFACE_DEPTH_CELL_PX, samples);
+    let registration = DepthOffsets::new(target_frame, samples);
     let points: Vec<Vec3> = positions
         .iter()
         .zip(&carried)
         .map(|(q, c)| match c {
-            Some((_, model)) => model.extend((q.z as f64 / scale) as f32 + registration.at(*q)),
+            Some((_, model)) => {
+                model.extend((q.z as f64 / scale) as f32 + registration.smooth_at(*q))
+            }
             None => Vec3::splat(f32::NAN),
         })
         .collect();
@@ -1144,8 +1164,8 @@ fn carry_into_reference(
 /// Rigs a target by 3D correspondence (issue 7): each vertex is carried into
 /// the reference's space (x, y by the anchor warp; z by the warp's scale and
 /// the local depth offset between target and reference, the median over
-/// 8-px cells of the vertices the maps see where the reference's depth is
-/// smooth), matched to the closest point of the reference surface whose
+/// 16-px cells of the vertices the maps see where the reference's depth is
+/// smooth, interpolated between cell centres), matched to the closest point of the reference surface whose
 /// normal agrees with its own ([`crate::surface::SurfaceLookup`]), and takes
 /// the reference's displacement there exactly, scaled by the warp's overall
 /// scale (or by the change of units alone with [`VectorMode::Units`]).
