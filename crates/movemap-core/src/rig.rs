@@ -899,14 +899,16 @@ pub fn rig_vertices(
         options.depth_tolerance_px,
     );
     let (lr, lt_inv) = (linear(&maps.frame), linear(target_frame).inverse());
-    let affine_map = {
+    // The warp's overall scale: the vector map of `Similarity`, and what
+    // registers target depths with the reference's for every mode.
+    let (affine_map, units_factor) = {
         let (m, _) = reference_from_target.affine_part();
-        let t = lt_inv * m.inverse() * lr;
-        let s = match (options.vectors, unit_ratio(&maps.frame, target_frame)) {
-            (VectorMode::Units, Some(ratio)) => ratio,
-            _ => t.determinant().abs().sqrt(),
+        let s = (lt_inv * m.inverse() * lr).determinant().abs().sqrt();
+        let factor = match (options.vectors, unit_ratio(&maps.frame, target_frame)) {
+            (VectorMode::Units, Some(ratio)) => (ratio / s) as f32,
+            _ => 1.0,
         };
-        DMat2::from_diagonal(DVec2::splat(s))
+        (DMat2::from_diagonal(DVec2::splat(s)), factor)
     };
     let size = maps.frame.size_px;
     let [w, h] = size.map(i64::from);
@@ -1027,7 +1029,7 @@ pub fn rig_vertices(
                     let d: Vec3 = (0..4)
                         .map(|k| channel.displacement[taps.index[k] as usize] * taps.weight[k])
                         .sum();
-                    (*map * d.truncate()).extend(d.z * z_scale)
+                    (*map * d.truncate()).extend(d.z * z_scale) * units_factor
                 })
                 .collect()
         })

@@ -59,6 +59,17 @@ pub enum Lookup {
     Surface,
 }
 
+/// How movements are carried into the target (see `movemap rig --vectors`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Vectors {
+    /// By the warp's overall scale (the faces' size ratio) and the units.
+    #[default]
+    Similarity,
+    /// By the change of units alone: movements keep their physical length.
+    Units,
+}
+
 /// Radial function of the anchor warp.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -84,6 +95,8 @@ pub struct Settings {
     pub kernel: KernelName,
     /// Warp smoothing λ ≥ 0.
     pub smoothing: f64,
+    /// How movements are carried into the target.
+    pub vectors: Vectors,
 }
 
 impl Default for Settings {
@@ -94,6 +107,7 @@ impl Default for Settings {
             lookup: Lookup::Map,
             kernel: KernelName::ThinPlate,
             smoothing: 0.0,
+            vectors: Vectors::Similarity,
         }
     }
 }

@@ -25,7 +25,7 @@ use movemap_core::{LengthUnit, MapFrame, Mesh, MovementMaps};
 use movemap_io::reference_sidecar::ReferenceSidecar;
 
 use crate::jobs::Progress;
-use crate::project::{KernelName, Lookup, Project, Settings};
+use crate::project::{KernelName, Lookup, Project, Settings, Vectors};
 
 /// The bundled assets: `assets/` under the working folder, else the one this
 /// binary was built from.
@@ -447,7 +447,13 @@ pub fn rig_target(
     settings: &Settings,
     names: &[String],
 ) -> Rig {
-    let options = RigOptions::default();
+    let options = RigOptions {
+        vectors: match settings.vectors {
+            Vectors::Similarity => VectorMode::Similarity,
+            Vectors::Units => VectorMode::Units,
+        },
+        ..RigOptions::default()
+    };
     let result = match settings.lookup {
         Lookup::Map => rig_vertices(
             &reference.maps,

@@ -429,6 +429,61 @@ fn choosing_the_surface_lookup_rerigs_the_target() {
 }
 
 #[test]
+fn unit_vectors_rescale_every_movement_by_the_units_over_the_face_scale() {
+    let config = tempfile::tempdir().expect("tempdir");
+    let mut harness = harness(&demo_project(), config.path());
+    let face_scale_rig = harness
+        .state()
+        .session
+        .as_ref()
+        .expect("session")
+        .rig
+        .clone()
+        .expect("rig");
+    harness.get_by_label("Align").click();
+    harness.run();
+    harness.get_by_label("vectors").click();
+    harness.run();
+    harness.get_by_label("units (physical length)").click();
+    harness.run();
+    harness.state_mut().wait_for_jobs();
+    harness.run();
+    let app = harness.state();
+    let session = app.session.as_ref().expect("session");
+    assert_eq!(
+        session.project.settings.vectors,
+        movemap_gui::project::Vectors::Units
+    );
+    let units_rig = session.rig.as_ref().expect("rig");
+    // The MakeHuman head is in dm, the reference in cm: units alone give
+    // 0.1; the face scale is the warp's, so every vector changes by 0.1 / s.
+    let target = session.target.as_ref().expect("target");
+    let (m, _) = session.alignment.warp.as_ref().expect("warp").affine_part();
+    let face_scale = session.reference.maps.frame.px_per_unit()
+        / (target.frame.px_per_unit() * m.determinant().abs().sqrt());
+    let expected = (0.1 / face_scale) as f32;
+    assert!(
+        (expected - 1.0).abs() > 0.02,
+        "the two scales differ: {expected}"
+    );
+    let n = units_rig.vertex_count;
+    let mut compared = 0;
+    for (a, b) in face_scale_rig.channels.iter().zip(&units_rig.channels) {
+        let (a, b) = (a.to_dense(n), b.to_dense(n));
+        for (x, y) in a.iter().zip(&b) {
+            if x.length() > 1e-3 {
+                assert!(
+                    (*y - *x * expected).length() <= 1e-3 * x.length() + 1e-5,
+                    "{x} → {y}, expected × {expected}"
+                );
+                compared += 1;
+            }
+        }
+    }
+    assert!(compared > 10_000, "{compared} moving vertices compared");
+}
+
+#[test]
 fn the_placement_rule_assistant_places_a_group_from_four_clicks() {
     let config = tempfile::tempdir().expect("tempdir");
     let mut harness = harness(&demo_project(), config.path());

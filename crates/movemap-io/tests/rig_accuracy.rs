@@ -713,4 +713,3 @@ fn jaw_open_separates_the_lips_of_the_ict_derived_target() {
         assert!(y < 0.5 * lower_drop, "lower-lip vertex {v} stays: {y} mm");
     }
 }
-

@@ -14,7 +14,7 @@ use movemap_core::render::RgbImage;
 
 use super::{fit, show_image, ImageSlot, PixelRect};
 use crate::app::MovemapApp;
-use crate::project::{KernelName, Lookup};
+use crate::project::{KernelName, Lookup, Vectors};
 
 /// Which image an anchor is on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -360,6 +360,24 @@ pub fn show(app: &mut MovemapApp, ui: &mut egui::Ui) {
                     ui.selectable_value(&mut settings.kernel, KernelName::ThinPlate, "thin-plate");
                     ui.selectable_value(&mut settings.kernel, KernelName::Linear, "linear");
                 });
+            egui::ComboBox::from_label("vectors")
+                .selected_text(match settings.vectors {
+                    Vectors::Similarity => "face scale",
+                    Vectors::Units => "units (physical length)",
+                })
+                .show_ui(ui, |ui| {
+                    ui.selectable_value(&mut settings.vectors, Vectors::Similarity, "face scale");
+                    ui.selectable_value(
+                        &mut settings.vectors,
+                        Vectors::Units,
+                        "units (physical length)",
+                    );
+                })
+                .response
+                .on_hover_text(
+                    "face scale: movements grow with the target face's size (the paper); \
+                     units: they keep their length in millimetres (life-size models)",
+                );
             ui.add(
                 egui::DragValue::new(&mut settings.smoothing)
                     .range(0.0..=1000.0)
