@@ -693,6 +693,12 @@ pub fn line_pixels(maps: &MovementMaps, guard_px: u32, jump: f32) -> Vec<bool> {
 /// Cell size, in target pixels, of the depth registration in [`keep_consistent_taps`].
 const DEPTH_CELL_PX: f64 = 16.0;
 
+/// Cell of the surface lookup's depth registration (target pixels). Its
+/// offsets are interpolated between cells, so finer cells follow the lips'
+/// own depth: with 16-px cells a lower-lip vertex of the MakeHuman head took
+/// the upper lip's depth and movement (the CLI's lips-open test).
+const SURFACE_DEPTH_CELL_PX: f64 = 8.0;
+
 /// Largest spread of the reference's four neighbouring depths, in pixels'
 /// worth, for a sample of the surface lookup's depth registration: on
 /// steeper slopes and at depth cliffs (nostrils, the lips' crease, eyelid
@@ -700,10 +706,12 @@ const DEPTH_CELL_PX: f64 = 16.0;
 const SURFACE_DEPTH_SPREAD_PX: f64 = 2.0;
 
 /// Offsets between the reference's depth and a target's (registered by the
-/// warp's scale) on a grid of 16-px target cells: per cell, the median over
+/// warp's scale) on a grid of target cells (16 px for the map pass's taps,
+/// 8 px for the surface lookup): per cell, the median over
 /// the samples in its 3×3 block; the global median where a block has none.
 struct DepthOffsets {
     frame: MapFrame,
+    cell_px: f64,
     cols: usize,
     rows: usize,
     local: Vec<Option<f32>>,
@@ -720,33 +728,47 @@ fn median(values: &mut [f32]) -> Option<f32> {
 }
 
 impl DepthOffsets {
-    fn grid(frame: &MapFrame) -> (usize, usize) {
+    fn grid(frame: &MapFrame, cell_px: f64) -> (usize, usize) {
         let [w, h] = frame.size_px;
         (
-            (w as f64 / DEPTH_CELL_PX).ceil() as usize,
-            (h as f64 / DEPTH_CELL_PX).ceil() as usize,
+            (w as f64 / cell_px).ceil() as usize,
+            (h as f64 / cell_px).ceil() as usize,
         )
     }
 
-    fn cell_of(frame: &MapFrame, cols: usize, rows: usize, q: Vec3) -> Option<usize> {
-        let p = frame.pixel_from_model_point(q.truncate()).as_dvec2();
-        let (i, j) = ((p.x / DEPTH_CELL_PX).floor(), (p.y / DEPTH_CELL_PX).floor());
+    fn cell_of(&self, q: Vec3) -> Option<usize> {
+        let p = self.frame.pixel_from_model_point(q.truncate()).as_dvec2();
+        let (i, j) = ((p.x / self.cell_px).floor(), (p.y / self.cell_px).floor());
+        let (cols, rows) = (self.cols, self.rows);
         (i >= 0.0 && j >= 0.0 && (i as usize) < cols && (j as usize) < rows)
             .then(|| j as usize * cols + i as usize)
     }
 
-    /// From `(target vertex, reference depth − its depth)` samples.
-    fn new(frame: &MapFrame, samples: impl Iterator<Item = (Vec3, f32)>) -> DepthOffsets {
-        let (cols, rows) = Self::grid(frame);
+    /// From `(target vertex, reference depth − its depth)` samples, on cells
+    /// of `cell_px` target pixels.
+    fn new(
+        frame: &MapFrame,
+        cell_px: f64,
+        samples: impl Iterator<Item = (Vec3, f32)>,
+    ) -> DepthOffsets {
+        let (cols, rows) = Self::grid(frame, cell_px);
+        let mut offsets = DepthOffsets {
+            frame: *frame,
+            cell_px,
+            cols,
+            rows,
+            local: Vec::new(),
+            global: None,
+        };
         let mut cells: Vec<Vec<f32>> = vec![Vec::new(); cols * rows];
         let mut all = Vec::new();
         for (q, offset) in samples {
-            if let Some(cell) = Self::cell_of(frame, cols, rows, q) {
+            if let Some(cell) = offsets.cell_of(q) {
                 cells[cell].push(offset);
                 all.push(offset);
             }
         }
-        let local = (0..cols * rows)
+        offsets.local = (0..cols * rows)
             .into_par_iter()
             .map(|c| {
                 let (i, j) = ((c % cols) as i64, (c / cols) as i64);
@@ -762,18 +784,13 @@ impl DepthOffsets {
                 median(&mut block)
             })
             .collect();
-        DepthOffsets {
-            frame: *frame,
-            cols,
-            rows,
-            local,
-            global: median(&mut all),
-        }
+        offsets.global = median(&mut all);
+        offsets
     }
 
     /// The median of the 3×3 block around `q`'s cell (`None`: no samples there).
     fn local(&self, q: Vec3) -> Option<f32> {
-        Self::cell_of(&self.frame, self.cols, self.rows, q).and_then(|c| self.local[c])
+        self.cell_of(q).and_then(|c| self.local[c])
     }
 
     /// [`DepthOffsets::local`], else the global median, else 0.
@@ -785,7 +802,7 @@ impl DepthOffsets {
     /// the neighbouring cells that have one), else [`DepthOffsets::at`]:
     /// no steps at cell borders.
     fn smooth_at(&self, q: Vec3) -> f32 {
-        let p = self.frame.pixel_from_model_point(q.truncate()).as_dvec2() / DEPTH_CELL_PX
+        let p = self.frame.pixel_from_model_point(q.truncate()).as_dvec2() / self.cell_px
             - glam::DVec2::splat(0.5);
         let (i0, j0) = (p.x.floor(), p.y.floor());
         let (fx, fy) = ((p.x - i0) as f32, (p.y - j0) as f32);
@@ -844,6 +861,7 @@ fn keep_consistent_taps(
         .collect();
     let registration = DepthOffsets::new(
         target_frame,
+        DEPTH_CELL_PX,
         positions
             .iter()
             .zip(&offsets)
@@ -1100,7 +1118,7 @@ impl Default for SurfaceOptions {
 /// Carries each target vertex into the reference's model space for the
 /// surface lookup: x, y by the anchor warp, z by the warp's overall scale
 /// (returned: target units per reference unit) and the local depth offset
-/// between target and reference (the median over 16-px cells of the
+/// between target and reference (the median over 8-px cells of the
 /// vertices the map pass `source` marks sampled, where the reference's depth
 /// is smooth, interpolated bilinearly between cell centres). NaN where a vertex leaves the maps' frame; `None` when the warp
 /// is degenerate.
@@ -1129,7 +1147,7 @@ fn carry_into_reference(
             Some((r, model))
         })
         .collect();
-    // Depth offset per 16-px target cell: median of (map depth − z / scale)
+    // Depth offset per 8-px target cell: median of (map depth − z / scale)
     // over sampled vertices where the reference's depth is smooth,
     // interpolated between cell centres.
     let max_spread = (SURFACE_DEPTH_SPREAD_PX / maps.frame.px_per_unit()) as f32;
@@ -1149,7 +1167,7 @@ fn carry_into_reference(
             )?;
             Some((*q, depth - (q.z as f64 / scale) as f32))
         });
-    let registration = DepthOffsets::new(target_frame, samples);
+    let registration = DepthOffsets::new(target_frame, SURFACE_DEPTH_CELL_PX, samples);
     let points: Vec<Vec3> = positions
         .iter()
         .zip(&carried)
@@ -1166,7 +1184,7 @@ fn carry_into_reference(
 /// Rigs a target by 3D correspondence (issue 7): each vertex is carried into
 /// the reference's space (x, y by the anchor warp; z by the warp's scale and
 /// the local depth offset between target and reference, the median over
-/// 16-px cells of the vertices the maps see where the reference's depth is
+/// 8-px cells of the vertices the maps see where the reference's depth is
 /// smooth, interpolated between cell centres), matched to the closest point of the reference surface whose
 /// normal agrees with its own ([`crate::surface::SurfaceLookup`]), and takes
 /// the reference's displacement there exactly, scaled by the warp's overall
