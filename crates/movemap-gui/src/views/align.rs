@@ -12,7 +12,7 @@ use movemap_core::guides::Guides;
 use movemap_core::placement::{closed_curve, inside_polygon};
 use movemap_core::render::RgbImage;
 
-use super::{fit, show_image, ImageSlot, PixelRect};
+use super::{choice, fit, show_image, ImageSlot, PixelRect};
 use crate::app::MovemapApp;
 use crate::project::{KernelName, Lookup, Vectors};
 
@@ -342,39 +342,25 @@ pub fn show(app: &mut MovemapApp, ui: &mut egui::Ui) {
             ui.separator();
             ui.label(egui::RichText::new("Warp and rig").strong());
             let settings = &mut settings_edit;
-            egui::ComboBox::from_label("lookup")
-                .selected_text(match settings.lookup {
-                    Lookup::Map => "map (paper)",
-                    Lookup::Surface => "surface (3D)",
-                })
-                .show_ui(ui, |ui| {
-                    ui.selectable_value(&mut settings.lookup, Lookup::Map, "map (paper)");
-                    ui.selectable_value(&mut settings.lookup, Lookup::Surface, "surface (3D)");
-                });
-            egui::ComboBox::from_label("kernel")
-                .selected_text(match settings.kernel {
-                    KernelName::ThinPlate => "thin-plate",
-                    KernelName::Linear => "linear",
-                })
-                .show_ui(ui, |ui| {
-                    ui.selectable_value(&mut settings.kernel, KernelName::ThinPlate, "thin-plate");
-                    ui.selectable_value(&mut settings.kernel, KernelName::Linear, "linear");
-                });
-            egui::ComboBox::from_label("vectors")
-                .selected_text(match settings.vectors {
-                    Vectors::Similarity => "face scale",
-                    Vectors::Units => "units (physical length)",
-                })
-                .show_ui(ui, |ui| {
-                    ui.selectable_value(&mut settings.vectors, Vectors::Similarity, "face scale");
-                    ui.selectable_value(
-                        &mut settings.vectors,
-                        Vectors::Units,
-                        "units (physical length)",
-                    );
-                })
-                .response
-                .on_hover_text(
+            choice(
+                ui,
+                "lookup",
+                &mut settings.lookup,
+                &[(Lookup::Map, "map (paper)"), (Lookup::Surface, "surface (3D)")],
+            );
+            choice(
+                ui,
+                "kernel",
+                &mut settings.kernel,
+                &[(KernelName::ThinPlate, "thin-plate"), (KernelName::Linear, "linear")],
+            );
+            choice(
+                ui,
+                "vectors",
+                &mut settings.vectors,
+                &[(Vectors::Similarity, "face scale"), (Vectors::Units, "units (physical length)")],
+            )
+            .on_hover_text(
                     "face scale: movements grow with the target face's size (the paper); \
                      units: they keep their length in millimetres (life-size models)",
                 );

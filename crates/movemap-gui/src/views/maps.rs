@@ -6,7 +6,7 @@ use egui::{Color32, Sense};
 use movemap_core::render::RgbImage;
 use movemap_core::MovementMaps;
 
-use super::{colour_image_of, fit, show_image, ImageSlot};
+use super::{choice, colour_image_of, fit, show_image, ImageSlot};
 use crate::app::MovemapApp;
 
 /// How magnitudes are coloured.
@@ -137,15 +137,12 @@ pub fn show(app: &mut MovemapApp, ui: &mut egui::Ui) {
         ui.horizontal(|ui| {
             ui.heading(&current.name);
             ui.separator();
-            egui::ComboBox::from_label("colours")
-                .selected_text(match view.colours {
-                    ColourMap::Grey => "grey",
-                    ColourMap::Turbo => "turbo",
-                })
-                .show_ui(ui, |ui| {
-                    ui.selectable_value(&mut view.colours, ColourMap::Grey, "grey");
-                    ui.selectable_value(&mut view.colours, ColourMap::Turbo, "turbo");
-                });
+            choice(
+                ui,
+                "colours",
+                &mut view.colours,
+                &[(ColourMap::Grey, "grey"), (ColourMap::Turbo, "turbo")],
+            );
             ui.add(egui::Slider::new(&mut view.opacity, 0.0..=1.0).text("opacity"));
         });
         let key = (channel, view.colours, view.opacity.to_bits());

@@ -86,6 +86,28 @@ impl PixelRect {
     }
 }
 
+/// A combo box labelled `label` choosing `value` among `choices` (value,
+/// text shown), each text written once.
+pub fn choice<T: Copy + PartialEq>(
+    ui: &mut egui::Ui,
+    label: &str,
+    value: &mut T,
+    choices: &[(T, &str)],
+) -> egui::Response {
+    let selected = choices
+        .iter()
+        .find(|(v, _)| v == value)
+        .map_or("", |(_, text)| text);
+    egui::ComboBox::from_label(label)
+        .selected_text(selected)
+        .show_ui(ui, |ui| {
+            for (v, text) in choices {
+                ui.selectable_value(value, *v, *text);
+            }
+        })
+        .response
+}
+
 /// The largest size of an image of `size_px` that fits `available`.
 pub fn fit(available: Vec2, size_px: [u32; 2]) -> Vec2 {
     let (w, h) = (size_px[0].max(1) as f32, size_px[1].max(1) as f32);
