@@ -394,11 +394,14 @@ fn a_template_fills_all_target_anchors_of_a_known_topology() {
         .is_some());
 }
 
-#[test]
-fn choosing_the_surface_lookup_rerigs_the_target() {
-    let config = tempfile::tempdir().expect("tempdir");
-    let mut harness = harness(&demo_project(), config.path());
-    let map_rig = harness
+/// The demo project's rig, then `option` chosen in the align view's combo
+/// box `combo` and the re-rig waited for.
+fn rig_then_choose(
+    harness: &mut Harness<'static, MovemapApp>,
+    combo: &str,
+    option: &str,
+) -> movemap_core::rig::Rig {
+    let rig = harness
         .state()
         .session
         .as_ref()
@@ -408,12 +411,20 @@ fn choosing_the_surface_lookup_rerigs_the_target() {
         .expect("rig");
     harness.get_by_label("Align").click();
     harness.run();
-    harness.get_by_label("lookup").click();
+    harness.get_by_label(combo).click();
     harness.run();
-    harness.get_by_label("surface (3D)").click();
+    harness.get_by_label(option).click();
     harness.run();
     harness.state_mut().wait_for_jobs();
     harness.run();
+    rig
+}
+
+#[test]
+fn choosing_the_surface_lookup_rerigs_the_target() {
+    let config = tempfile::tempdir().expect("tempdir");
+    let mut harness = harness(&demo_project(), config.path());
+    let map_rig = rig_then_choose(&mut harness, "lookup", "surface (3D)");
     let app = harness.state();
     let session = app.session.as_ref().expect("session");
     assert_eq!(
@@ -432,22 +443,7 @@ fn choosing_the_surface_lookup_rerigs_the_target() {
 fn unit_vectors_rescale_every_movement_by_the_units_over_the_face_scale() {
     let config = tempfile::tempdir().expect("tempdir");
     let mut harness = harness(&demo_project(), config.path());
-    let face_scale_rig = harness
-        .state()
-        .session
-        .as_ref()
-        .expect("session")
-        .rig
-        .clone()
-        .expect("rig");
-    harness.get_by_label("Align").click();
-    harness.run();
-    harness.get_by_label("vectors").click();
-    harness.run();
-    harness.get_by_label("units (physical length)").click();
-    harness.run();
-    harness.state_mut().wait_for_jobs();
-    harness.run();
+    let face_scale_rig = rig_then_choose(&mut harness, "vectors", "units (physical length)");
     let app = harness.state();
     let session = app.session.as_ref().expect("session");
     assert_eq!(
