@@ -457,7 +457,7 @@ fn placed_anchors_follow_the_standard_names_and_match_the_committed_files() {
             110,
         ),
     ];
-    let standard = movemap_core::anchors::standard_anchor_names();
+    let standard = movemap_core::align::anchors::standard_anchor_names();
     for (args, committed, count) in cases {
         let out = dir.path().join("a.json");
         let mut full = vec!["anchors", "place"];

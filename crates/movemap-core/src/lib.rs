@@ -1,8 +1,13 @@
 //! # movemap-core
 //!
-//! Domain types and algorithms of movemap: meshes, units, and (in later
-//! modules) geometry movement maps, the anchor warp and the rig. No file
-//! formats and no I/O live here; see `movemap-io` for those.
+//! Domain types and algorithms of movemap, laid out by the method's three
+//! processes: [`maps`] (process 1: movement maps of a reference subject),
+//! [`align`] (process 2: anchors and the radial-basis-function warp onto a
+//! target) and [`rig`] (process 3: every target vertex's movement, and the
+//! rig that poses it); beside them the mesh model ([`Mesh`], [`LengthUnit`]),
+//! FACS data ([`facs`], [`expressions`]), ICT-FaceKit facts ([`ict`]) and a
+//! frontal renderer ([`render`]). No file formats and no I/O live here; see
+//! `movemap-io` for those.
 //!
 //! Coordinate conventions (written once in ARCHITECTURE.md):
 //! - **model space**: x right (the subject's left), y up, z toward the viewer;
@@ -13,31 +18,20 @@
 #![warn(missing_docs)]
 
 mod aabb;
-pub mod anchors;
-pub mod build;
+pub mod align;
 pub mod expressions;
 pub mod facs;
-mod frame;
-pub mod guides;
 pub mod ict;
 pub mod maps;
-pub mod maps_eval;
 mod mesh;
 mod morph;
-pub mod mouth;
-pub mod normalise;
-pub mod placement;
-pub mod raster;
-pub mod rbf;
 pub mod render;
 pub mod rig;
 mod similarity;
-pub mod surface;
 mod unit;
-pub mod warp;
 
 pub use aabb::Aabb;
-pub use frame::MapFrame;
+pub use maps::frame::MapFrame;
 pub use maps::{build_movement_maps, MapChannel, MovementMaps};
 pub use mesh::{
     CornerAttribute, FaceLabels, Mesh, MeshError, MeshParts, MorphTarget, Triangulation,

@@ -4,7 +4,7 @@
 use glam::{Vec2, Vec3};
 
 use crate::maps::project;
-use crate::raster::{rasterize, NO_TRIANGLE};
+use crate::maps::raster::{rasterize, NO_TRIANGLE};
 use crate::{MapFrame, Mesh};
 
 /// An 8-bit RGB image, row-major from the top-left.

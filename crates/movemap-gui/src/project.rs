@@ -16,7 +16,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use movemap_core::anchors::AnchorSet;
+use movemap_core::align::anchors::AnchorSet;
 use movemap_core::LengthUnit;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};

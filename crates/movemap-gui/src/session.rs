@@ -9,18 +9,18 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::{bail, Context, Result};
-use movemap_core::anchors::{shared_pairs, AnchorPairs, AnchorSet, AnchorSpace};
-use movemap_core::build::{build_reference_maps, BuildOptions, ChannelSelection};
+use movemap_core::align::anchors::{shared_pairs, AnchorPairs, AnchorSet, AnchorSpace};
+use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelection};
 use movemap_core::glam::{DVec2, Vec3};
-use movemap_core::mouth::fit_with_mouth_line;
-use movemap_core::normalise::Normalisation;
-use movemap_core::rbf::{Kernel, RbfTransform};
+use movemap_core::align::mouth::fit_with_mouth_line;
+use movemap_core::maps::normalise::Normalisation;
+use movemap_core::align::rbf::{Kernel, RbfTransform};
 use movemap_core::render::{render_frontal, RgbImage};
 use movemap_core::rig::{
     rig_vertices, rig_vertices_surface, ReferenceMesh, Rig, RigOptions, SurfaceOptions,
     RELATIVE_EPSILON,
 };
-use movemap_core::warp::{blend_half, warp_field, warp_image_rgb, VectorMode};
+use movemap_core::align::warp::{blend_half, warp_field, warp_image_rgb, VectorMode};
 use movemap_core::{LengthUnit, MapFrame, Mesh, MovementMaps};
 use movemap_io::reference_sidecar::ReferenceSidecar;
 

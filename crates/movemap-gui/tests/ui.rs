@@ -542,7 +542,7 @@ fn the_placement_rule_assistant_places_a_group_from_four_clicks() {
     // The 12 crossings lie on the curve through the clicked extremes, near
     // the template's own (which follow the landmark ring).
     let extremes: Vec<DVec2> = (0..4).map(|k| after[&format!("eye_l.{k:02}")]).collect();
-    let curve = movemap_core::placement::closed_curve(&extremes, 400);
+    let curve = movemap_core::align::placement::closed_curve(&extremes, 400);
     for k in 4..16 {
         let name = format!("eye_l.{k:02}");
         let p = after[&name];

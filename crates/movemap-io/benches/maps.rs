@@ -8,9 +8,9 @@ use std::hint::black_box;
 use std::path::Path;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use movemap_core::build::{build_reference_maps, BuildOptions, ChannelSelection};
+use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelection};
 use movemap_core::maps::project;
-use movemap_core::raster::rasterize;
+use movemap_core::maps::raster::rasterize;
 
 fn maps(c: &mut Criterion) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/ict/reference.glb");

@@ -7,9 +7,9 @@ use std::hint::black_box;
 use std::path::Path;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use movemap_core::build::{build_reference_maps, BuildOptions, ChannelSelection};
+use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelection};
 use movemap_core::glam::{DVec2, Vec3};
-use movemap_core::rbf::{Kernel, RbfTransform};
+use movemap_core::align::rbf::{Kernel, RbfTransform};
 use movemap_core::rig::{rig_vertices, RigOptions};
 use movemap_core::{LengthUnit, MapFrame};
 
@@ -66,7 +66,7 @@ fn rig(c: &mut Criterion) {
         })
         .unzip();
     let warp = RbfTransform::fit(&target_px, &reference_px, Kernel::ThinPlate, 0.0).expect("warp");
-    let pairs = movemap_core::anchors::AnchorPairs {
+    let pairs = movemap_core::align::anchors::AnchorPairs {
         names: anchors.points.keys().cloned().collect(),
         reference: reference_px.clone(),
         target: target_px.clone(),
@@ -102,7 +102,7 @@ fn rig(c: &mut Criterion) {
     // with the mouth line, then the lookup.
     group.bench_function("rig_100k_vertices_57_channels_surface_lookup", |b| {
         b.iter(|| {
-            let surface_warp = movemap_core::mouth::fit_with_mouth_line(
+            let surface_warp = movemap_core::align::mouth::fit_with_mouth_line(
                 &pairs,
                 Kernel::ThinPlate,
                 0.0,

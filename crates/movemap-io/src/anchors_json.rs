@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::path::Path;
 
-use movemap_core::anchors::{AnchorSet, AnchorSpace};
+use movemap_core::align::anchors::{AnchorSet, AnchorSpace};
 use movemap_core::glam::DVec2;
 use movemap_core::LengthUnit;
 use serde::de::{MapAccess, Visitor};

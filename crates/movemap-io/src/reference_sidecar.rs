@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use movemap_core::normalise::Normalisation;
+use movemap_core::maps::normalise::Normalisation;
 use serde_json::Value;
 
 /// What a reference's sidecar says.

@@ -8,7 +8,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use movemap_core::anchors::{AnchorSet, AnchorSpace};
+use movemap_core::align::anchors::{AnchorSet, AnchorSpace};
 use movemap_core::glam::DVec2;
 use movemap_core::Mesh;
 use serde::Deserialize;
@@ -126,9 +126,9 @@ pub fn place_anchors_from_template(
         })?;
     }
     let silhouette = |groups: Option<&[String]>| {
-        let triangles = movemap_core::build::triangles_of_groups(mesh, groups)
+        let triangles = movemap_core::maps::build::triangles_of_groups(mesh, groups)
             .map_err(|e| FormatError::item(path, "groups", e.to_string()))?;
-        movemap_core::placement::filled_silhouette(mesh.positions(), &triangles, mesh.unit())
+        movemap_core::align::placement::filled_silhouette(mesh.positions(), &triangles, mesh.unit())
             .ok_or_else(|| {
                 FormatError::item(path, "groups", format!("no faces in the groups {groups:?}"))
             })
@@ -140,7 +140,7 @@ pub fn place_anchors_from_template(
     };
     let neck_ref: Option<&dyn Fn(DVec2) -> bool> =
         neck.as_ref().map(|f| f as &dyn Fn(DVec2) -> bool);
-    let points = movemap_core::placement::place_anchors(&lm, &face, neck_ref)
+    let points = movemap_core::align::placement::place_anchors(&lm, &face, neck_ref)
         .map_err(|e| FormatError::item(path, "placement", e.to_string()))?;
     Ok(AnchorSet {
         space: AnchorSpace::Model,

@@ -6,10 +6,10 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use movemap_core::build::{build_reference_maps, BuildOptions, BuiltMaps, ChannelSelection};
+use movemap_core::maps::build::{build_reference_maps, BuildOptions, BuiltMaps, ChannelSelection};
 use movemap_core::glam::{DVec2, Vec3};
 use movemap_core::maps::{apply_scan_depth, project, ScanDepth};
-use movemap_core::maps_eval::{mean_relative_rms, reproduction_errors, EvalOptions, SetError};
+use movemap_core::maps::eval::{mean_relative_rms, reproduction_errors, EvalOptions, SetError};
 use movemap_core::{MapFrame, Mesh};
 
 fn repo_root() -> PathBuf {
@@ -42,7 +42,7 @@ fn reference_maps() -> &'static BuiltMaps {
     MAPS.get_or_init(|| built(ChannelSelection::Both))
 }
 
-/// A plain z-buffer written independently of `movemap_core::raster`:
+/// A plain z-buffer written independently of `movemap_core::maps::raster`:
 /// barycentrics by Cramer's rule on `λ1 (p1 − p0) + λ2 (p2 − p0) = c − p0`.
 fn brute_force(
     points: &[Vec3],

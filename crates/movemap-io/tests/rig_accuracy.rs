@@ -14,17 +14,17 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use movemap_core::anchors::shared_pairs;
-use movemap_core::build::{build_reference_maps, BuildOptions, ChannelSelection};
+use movemap_core::align::anchors::shared_pairs;
+use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelection};
 use movemap_core::glam::{DVec2, Vec3};
-use movemap_core::mouth::{fit_with_mouth_line, with_mouth_line, MOUTH_LINE_POINTS};
-use movemap_core::placement::{filled_silhouette, inside_polygon, place_anchors};
-use movemap_core::rbf::{Kernel, RbfTransform};
+use movemap_core::align::mouth::{fit_with_mouth_line, with_mouth_line, MOUTH_LINE_POINTS};
+use movemap_core::align::placement::{filled_silhouette, inside_polygon, place_anchors};
+use movemap_core::align::rbf::{Kernel, RbfTransform};
 use movemap_core::rig::{
     rig_vertices, rig_vertices_surface, visible_vertices, ReferenceSurface, RigOptions,
     SurfaceOptions,
 };
-use movemap_core::warp::VectorMode;
+use movemap_core::align::warp::VectorMode;
 use movemap_core::{LengthUnit, MapFrame, Mesh, MovementMaps};
 
 fn repo_root() -> PathBuf {

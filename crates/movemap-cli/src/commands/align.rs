@@ -5,10 +5,10 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use movemap_core::anchors::shared_pairs;
-use movemap_core::rbf::{Kernel, RbfTransform};
+use movemap_core::align::anchors::shared_pairs;
+use movemap_core::align::rbf::{Kernel, RbfTransform};
 use movemap_core::render::RgbImage;
-use movemap_core::warp::{blend_half, warp_field, warp_image_rgb, warp_maps, VectorMode};
+use movemap_core::align::warp::{blend_half, warp_field, warp_image_rgb, warp_maps, VectorMode};
 use serde_json::json;
 
 /// Radial function of the transform.
@@ -78,7 +78,7 @@ pub struct AnchorWarp {
     /// Largest distance between W(target anchor) and its reference anchor, px.
     pub residual_px: f64,
     /// The anchor pairs W was fitted on.
-    pub pairs: movemap_core::anchors::AnchorPairs,
+    pub pairs: movemap_core::align::anchors::AnchorPairs,
     /// The smoothing W was fitted with.
     pub smoothing: f64,
 }

@@ -197,7 +197,7 @@ pub fn render_over_photo(
     }
     let drawn = render_posed(neutral, posed, frame, Some(photo), false)?;
     let triangles = neutral.triangles();
-    let raster = movemap_core::raster::rasterize(
+    let raster = movemap_core::maps::raster::rasterize(
         &movemap_core::maps::project(frame, posed),
         &triangles,
         frame.size_px,

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use movemap_core::build::triangles_of_groups;
+use movemap_core::maps::build::triangles_of_groups;
 use movemap_core::render::{render_frontal, Texture};
 use movemap_core::{LengthUnit, MapFrame};
 use serde_json::json;

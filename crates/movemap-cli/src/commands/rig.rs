@@ -13,7 +13,7 @@ use movemap_core::{LengthUnit, MapFrame, Mesh, MorphTarget};
 use serde_json::json;
 
 use super::align::{AnchorWarp, Vectors, WarpArgs};
-use movemap_core::mouth::fit_with_mouth_line;
+use movemap_core::align::mouth::fit_with_mouth_line;
 
 /// How vertices the frontal map cannot see are filled.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -386,7 +386,7 @@ pub fn photo_target(photo: &Path, anchors_path: &Path, grid: u32) -> Result<(Mes
     let (w, h) = image::image_dimensions(photo)
         .with_context(|| format!("cannot read image {}", photo.display()))?;
     let anchors = movemap_io::anchors_json::read_anchors(anchors_path)?;
-    let movemap_core::anchors::AnchorSpace::Image { size_px } = anchors.space else {
+    let movemap_core::align::anchors::AnchorSpace::Image { size_px } = anchors.space else {
         bail!(
             "{}: a photo target needs image-space anchors (\"space\": \"image\")",
             anchors_path.display()

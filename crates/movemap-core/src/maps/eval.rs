@@ -89,13 +89,13 @@ fn near_each_other(rings: &[Vec<u32>], t: [u32; 3], u: [u32; 3]) -> bool {
 
 /// Pixels on lines where surfaces meet or end (see [`EvalOptions`]), dilated by `radius_px`.
 fn line_mask(
-    raster: &crate::raster::Raster,
+    raster: &crate::maps::raster::Raster,
     triangles: &[[u32; 3]],
     rings: &[Vec<u32>],
     boundary: &[bool],
     radius_px: f64,
 ) -> Vec<bool> {
-    use crate::raster::NO_TRIANGLE;
+    use crate::maps::raster::NO_TRIANGLE;
     let [w, h] = raster.size_px;
     let (w, h) = (w as usize, h as usize);
     let mut line = boundary.to_vec();
@@ -228,7 +228,7 @@ pub fn reproduction_errors(
     options: EvalOptions,
 ) -> Vec<ChannelError> {
     let points = project(&maps.frame, positions);
-    let raster = crate::raster::rasterize(&points, triangles, maps.frame.size_px);
+    let raster = crate::maps::raster::rasterize(&points, triangles, maps.frame.size_px);
     let rings = two_rings(positions.len(), triangles);
     let boundary = near_mask(
         maps.frame.size_px,
@@ -258,7 +258,7 @@ pub fn reproduction_errors(
             }
             let at = (j as u32 * w + i as u32) as usize;
             let front = raster.triangle[at];
-            let visible = front != crate::raster::NO_TRIANGLE
+            let visible = front != crate::maps::raster::NO_TRIANGLE
                 && triangles[front as usize]
                     .iter()
                     .any(|b| rings[v].binary_search(b).is_ok());

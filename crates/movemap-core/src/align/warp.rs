@@ -6,7 +6,7 @@ use glam::{DMat2, DVec2, Vec2, Vec3};
 use rayon::prelude::*;
 
 use crate::maps::sample_bilinear;
-use crate::rbf::RbfTransform;
+use crate::align::rbf::RbfTransform;
 use crate::{MapChannel, MapFrame, MovementMaps};
 
 /// How displacement vectors are carried from the reference to the target.
@@ -251,7 +251,7 @@ pub fn blend_half(a: &[[u8; 3]], b: &[[u8; 3]]) -> Vec<[u8; 3]> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rbf::Kernel;
+    use crate::align::rbf::Kernel;
     use crate::LengthUnit;
 
     fn plane_maps(frame: MapFrame) -> MovementMaps {

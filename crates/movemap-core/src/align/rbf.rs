@@ -132,7 +132,7 @@ impl RbfTransform {
     ///
     /// ```
     /// use glam::DVec2;
-    /// use movemap_core::rbf::{Kernel, RbfTransform};
+    /// use movemap_core::align::rbf::{Kernel, RbfTransform};
     /// let from = [DVec2::new(0.0, 0.0), DVec2::new(1.0, 0.0), DVec2::new(0.0, 1.0), DVec2::new(1.0, 1.0)];
     /// let to = from.map(|p| p * 2.0 + DVec2::new(3.0, 0.0));
     /// let w = RbfTransform::fit(&from, &to, Kernel::ThinPlate, 0.0).unwrap();

@@ -5,7 +5,7 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 use crate::facs::compose_au_channels;
-use crate::normalise::{normalise_shape, Normalisation, NormaliseError};
+use crate::maps::normalise::{normalise_shape, Normalisation, NormaliseError};
 use crate::{build_movement_maps, MapFrame, Mesh, MovementMaps};
 
 /// Which channels the maps hold.

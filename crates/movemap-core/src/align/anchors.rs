@@ -220,7 +220,7 @@ fn degeneracy(names: &[String], points: &[DVec2]) -> Option<String> {
             }
         }
     }
-    crate::rbf::is_collinear(points, 1e-10).then(|| "all points lie on one line".to_string())
+    crate::align::rbf::is_collinear(points, 1e-10).then(|| "all points lie on one line".to_string())
 }
 
 #[cfg(test)]

@@ -25,7 +25,7 @@ use std::collections::BTreeMap;
 
 use glam::DVec2;
 
-use crate::guides::Guides;
+use crate::align::guides::Guides;
 
 /// Points of a closed Catmull–Rom curve through `points`, `per_segment` per span.
 pub fn closed_curve(points: &[DVec2], per_segment: usize) -> Vec<DVec2> {
@@ -285,7 +285,7 @@ pub fn filled_silhouette(
 ) -> Option<impl Fn(DVec2) -> bool> {
     const N: usize = 1024;
     let frame = crate::MapFrame::fit_to_triangles(positions, triangles, N as u32, 0.05, unit)?;
-    let raster = crate::raster::rasterize(
+    let raster = crate::maps::raster::rasterize(
         &crate::maps::project(&frame, positions),
         triangles,
         frame.size_px,

@@ -29,7 +29,7 @@ impl Guides {
     ///
     /// ```
     /// use glam::DVec2;
-    /// use movemap_core::guides::Guides;
+    /// use movemap_core::align::guides::Guides;
     /// // a diamond: l horizontal, m vertical, crossing at the origin
     /// let g = Guides::new([DVec2::new(-1.0, 0.0), DVec2::new(0.0, 1.0), DVec2::new(1.0, 0.0), DVec2::new(0.0, -1.0)]).unwrap();
     /// assert!(g.crossing.length() < 1e-12);

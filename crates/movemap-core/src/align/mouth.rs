@@ -15,9 +15,9 @@ use std::collections::BTreeMap;
 
 use glam::{DVec2, Vec3};
 
-use crate::anchors::AnchorPairs;
+use crate::align::anchors::AnchorPairs;
 use crate::maps::{sample_bilinear, ScanDepth};
-use crate::rbf::{Kernel, RbfError, RbfTransform};
+use crate::align::rbf::{Kernel, RbfError, RbfTransform};
 use crate::{MapFrame, MovementMaps};
 
 /// How many mouth-line points [`mouth_line`] gives by default.

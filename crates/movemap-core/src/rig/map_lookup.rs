@@ -1,0 +1,434 @@
+//! The paper's lookup (§4): each vertex samples the frontal maps where the
+//! anchor warp sends it, with the depth and line guards.
+
+
+use glam::{DMat2, DVec2, Vec3};
+use rayon::prelude::*;
+
+use crate::align::rbf::RbfTransform;
+use crate::align::warp::{linear, taps, unit_ratio, Taps, VectorMode, WARP_GRID_STEP_PX};
+use crate::{MapFrame, MovementMaps};
+
+use super::depth::{DepthOffsets, DEPTH_CELL_PX};
+use super::fill::fill;
+use super::lines::line_pixels;
+use super::options::{RigOptions, VertexSource};
+use super::visibility::visible_vertices;
+use super::RigResult;
+
+/// Keeps, of each vertex's four bilinear taps, those whose reference depth
+/// agrees with the vertex's own: where the map's pixels hold another surface
+/// (the inside of the head seen through an eye opening, a fold), that
+/// surface's movement is not mixed in. Target depths are put into the
+/// reference's depth by the vector map's scale and a local offset, the
+/// median of (reference depth − target depth) over the sampled vertices of
+/// the surrounding 3×3 cells of 16 px; taps more than `tolerance_px`
+/// reference pixels (as a depth) away are dropped, and a vertex left without
+/// taps is hidden.
+fn keep_consistent_taps(
+    per_vertex: &mut [Result<(Taps, DMat2), VertexSource>],
+    maps: &MovementMaps,
+    target_frame: &MapFrame,
+    positions: &[Vec3],
+    tolerance_px: f64,
+) {
+    // Per sampled vertex: reference depth minus its own depth in reference units.
+    let offsets: Vec<Option<f32>> = per_vertex
+        .par_iter()
+        .zip(positions)
+        .map(|(r, q)| {
+            let (taps, map) = r.as_ref().ok()?;
+            let depth: f32 = (0..4)
+                .map(|k| maps.depth[taps.index[k] as usize] * taps.weight[k])
+                .sum();
+            let scale = map.determinant().abs().sqrt();
+            (scale > 0.0).then(|| depth - (q.z as f64 / scale) as f32)
+        })
+        .collect();
+    let registration = DepthOffsets::new(
+        target_frame,
+        DEPTH_CELL_PX,
+        positions
+            .iter()
+            .zip(&offsets)
+            .filter_map(|(q, o)| o.map(|o| (*q, o))),
+    );
+    let tolerance = (tolerance_px / maps.frame.px_per_unit()) as f32;
+    per_vertex
+        .par_iter_mut()
+        .zip(positions)
+        .zip(&offsets)
+        .for_each(|((r, q), o)| {
+            let (Some(_), Ok((taps, map))) = (o, r.as_mut()) else {
+                return;
+            };
+            let Some(m) = registration.local(*q) else {
+                return;
+            };
+            let expected = (q.z as f64 / map.determinant().abs().sqrt()) as f32 + m;
+            let mut total = 0.0;
+            for k in 0..4 {
+                if taps.weight[k] > 0.0
+                    && (maps.depth[taps.index[k] as usize] - expected).abs() > tolerance
+                {
+                    taps.weight[k] = 0.0;
+                }
+                total += taps.weight[k];
+            }
+            if total <= 0.0 {
+                *r = Err(VertexSource::Hidden);
+            } else {
+                taps.weight.iter_mut().for_each(|w| *w /= total);
+            }
+        });
+}
+
+/// Rigs a target: per channel of `maps`, one displacement per vertex of the
+/// target mesh (`positions`, `triangles`), in the target's model space and
+/// units. `target_frame` is the target's frontal frame (the one its anchors
+/// were given in) and `reference_from_target` the backward anchor warp from
+/// target pixels to the maps' pixels.
+pub fn rig_vertices(
+    maps: &MovementMaps,
+    target_frame: &MapFrame,
+    reference_from_target: &RbfTransform,
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+    options: &RigOptions,
+) -> RigResult {
+    let visible = visible_vertices(
+        target_frame,
+        positions,
+        triangles,
+        options.depth_tolerance_px,
+    );
+    let (lr, lt_inv) = (linear(&maps.frame), linear(target_frame).inverse());
+    // The warp's overall scale: the vector map of `Similarity`, and what
+    // registers target depths with the reference's for every mode.
+    let (affine_map, units_factor) = {
+        let (m, _) = reference_from_target.affine_part();
+        let s = (lt_inv * m.inverse() * lr).determinant().abs().sqrt();
+        let factor = match (options.vectors, unit_ratio(&maps.frame, target_frame)) {
+            (VectorMode::Units, Some(ratio)) => (ratio / s) as f32,
+            _ => 1.0,
+        };
+        (DMat2::from_diagonal(DVec2::splat(s)), factor)
+    };
+    let size = maps.frame.size_px;
+    let [w, h] = size.map(i64::from);
+    // W on the target's pixel grid (exact every 4 px, bilinear between, as
+    // `align` does), read bilinearly at each vertex; exact off the grid.
+    let grid =
+        reference_from_target.apply_to_pixel_centres_fast(target_frame.size_px, WARP_GRID_STEP_PX);
+    let [gw, gh] = target_frame.size_px.map(i64::from);
+    let warp_at = |p: DVec2| -> DVec2 {
+        let (u, v) = (p.x - 0.5, p.y - 0.5);
+        let (i, j) = (u.floor() as i64, v.floor() as i64);
+        if i < 0 || j < 0 || i + 1 >= gw || j + 1 >= gh {
+            return reference_from_target.apply(p);
+        }
+        let (fx, fy) = (u - i as f64, v - j as f64);
+        let at = |di: i64, dj: i64| grid[((j + dj) * gw + i + di) as usize];
+        (at(0, 0) * (1.0 - fx) + at(1, 0) * fx) * (1.0 - fy)
+            + (at(0, 1) * (1.0 - fx) + at(1, 1) * fx) * fy
+    };
+    // Per vertex: its taps into the reference map and its vector map.
+    let per_vertex: Vec<Result<(Taps, DMat2), VertexSource>> = positions
+        .par_iter()
+        .zip(&visible)
+        .map(|(q, visible)| {
+            if !visible {
+                return Err(VertexSource::Hidden);
+            }
+            let p = target_frame.pixel_from_model_point(q.truncate()).as_dvec2();
+            let r = warp_at(p);
+            let (i, j) = (r.x.floor() as i64, r.y.floor() as i64);
+            let on = i >= 0 && j >= 0 && i < w && j < h && maps.covered[(j * w + i) as usize];
+            let Some(taps) = on.then(|| taps(size, &maps.covered, r)).flatten() else {
+                return Err(VertexSource::Uncovered);
+            };
+            let map = match options.vectors {
+                VectorMode::None => DMat2::IDENTITY,
+                VectorMode::Similarity | VectorMode::Units => affine_map,
+                VectorMode::Jacobian => lt_inv * reference_from_target.jacobian(p).inverse() * lr,
+            };
+            Ok((taps, map))
+        })
+        .collect();
+    let mut per_vertex = per_vertex;
+    if options.occlusion_px > 0.0 {
+        keep_consistent_taps(
+            &mut per_vertex,
+            maps,
+            target_frame,
+            positions,
+            options.occlusion_px,
+        );
+    }
+    if options.line_guard_px > 0 {
+        let line = line_pixels(maps, options.line_guard_px, options.line_jump);
+        let normals = crate::render::vertex_normals(positions, triangles);
+        let on_line = |t: &Taps| (0..4).any(|k| t.weight[k] > 0.0 && line[t.index[k] as usize]);
+        per_vertex
+            .par_iter_mut()
+            .zip(positions)
+            .zip(&normals)
+            .for_each(|((r, q), n)| {
+                let Ok((taps, _)) = r else {
+                    return;
+                };
+                if !on_line(taps) {
+                    return;
+                }
+                // Step off the line toward the vertex's own side: against its
+                // normal as seen in the frontal view (the upper lip's edge faces
+                // down, so its side of the line is up).
+                let p = target_frame.pixel_from_model_point(q.truncate()).as_dvec2();
+                let facing = DVec2::new(n.x as f64, -(n.y as f64));
+                let escaped = (facing.length() > options.line_side_min).then(|| {
+                    let step = -facing.normalize() * 0.5;
+                    (1..=options.line_escape_px * 2).find_map(|k| {
+                        let r = reference_from_target.apply(p + step * k as f64);
+                        let (i, j) = (r.x.floor() as i64, r.y.floor() as i64);
+                        let on = i >= 0
+                            && j >= 0
+                            && i < w
+                            && j < h
+                            && maps.covered[(j * w + i) as usize];
+                        on.then(|| crate::align::warp::taps(size, &maps.covered, r))
+                            .flatten()
+                            .filter(|t| !on_line(t))
+                    })
+                });
+                match escaped.flatten() {
+                    Some(t) => *taps = t,
+                    None => *r = Err(VertexSource::OnLine),
+                }
+            });
+    }
+    let source: Vec<VertexSource> = per_vertex
+        .iter()
+        .map(|r| r.as_ref().map_or_else(|s| *s, |_| VertexSource::Sampled))
+        .collect();
+    // Per vertex, once: its taps and the vector map as f32 (x, y rows and z scale).
+    let carried: Vec<Option<(Taps, glam::Mat2, f32)>> = per_vertex
+        .par_iter()
+        .map(|r| {
+            r.as_ref().ok().map(|(taps, map)| {
+                let z = map.determinant().abs().sqrt() as f32;
+                (*taps, map.as_mat2(), z)
+            })
+        })
+        .collect();
+    let mut deltas: Vec<Vec<Vec3>> = maps
+        .channels
+        .par_iter()
+        .map(|channel| {
+            carried
+                .iter()
+                .map(|r| {
+                    let Some((taps, map, z_scale)) = r else {
+                        return Vec3::ZERO;
+                    };
+                    let d: Vec3 = (0..4)
+                        .map(|k| channel.displacement[taps.index[k] as usize] * taps.weight[k])
+                        .sum();
+                    (*map * d.truncate()).extend(d.z * z_scale) * units_factor
+                })
+                .collect()
+        })
+        .collect();
+    let sampled: Vec<bool> = source.iter().map(|s| *s == VertexSource::Sampled).collect();
+    let fade = (options.fade_px / target_frame.px_per_unit()) as f32;
+    fill(&mut deltas, positions, triangles, &sampled, fade, options);
+    RigResult { deltas, source }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::align::rbf::Kernel;
+    use crate::rig::HiddenFill;
+    use crate::MapChannel;
+
+    /// A flat square of 2×2 cm in a 64 px frame, moving uniformly by (1, 2, 3).
+    fn flat_maps() -> MovementMaps {
+        let frame = MapFrame {
+            size_px: [64, 64],
+            pixel_from_model: [[16.0, 0.0, 32.0], [0.0, -16.0, 32.0]],
+            unit: crate::LengthUnit::Centimetre,
+        };
+        let n = frame.pixel_count();
+        MovementMaps {
+            frame,
+            covered: vec![true; n],
+            depth: vec![0.0; n],
+            channels: vec![MapChannel {
+                name: "up".into(),
+                displacement: vec![Vec3::new(1.0, 2.0, 3.0); n],
+            }],
+        }
+    }
+
+    fn grid(n: usize, z: impl Fn(f32, f32) -> f32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+        let mut p = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                let (x, y) = (
+                    -1.0 + 2.0 * i as f32 / (n - 1) as f32,
+                    -1.0 + 2.0 * j as f32 / (n - 1) as f32,
+                );
+                p.push(Vec3::new(x, y, z(x, y)));
+            }
+        }
+        let mut t = Vec::new();
+        for j in 0..n - 1 {
+            for i in 0..n - 1 {
+                let a = (j * n + i) as u32;
+                t.push([a, a + 1, a + n as u32 + 1]);
+                t.push([a, a + n as u32 + 1, a + n as u32]);
+            }
+        }
+        (p, t)
+    }
+
+    fn identity_warp(frame: &MapFrame) -> RbfTransform {
+        let pts: Vec<DVec2> = [
+            (-1.0, -1.0),
+            (1.0, -1.0),
+            (1.0, 1.0),
+            (-1.0, 1.0),
+            (0.0, 0.3),
+            (0.4, -0.2),
+        ]
+        .iter()
+        .map(|(x, y)| {
+            frame
+                .pixel_from_model_point(glam::Vec2::new(*x, *y))
+                .as_dvec2()
+        })
+        .collect();
+        RbfTransform::fit(&pts, &pts, Kernel::ThinPlate, 0.0).expect("fit")
+    }
+
+    #[test]
+    fn identity_rig_copies_the_map_and_converts_units() {
+        let maps = flat_maps();
+        let (positions, triangles) = grid(9, |_, _| 0.0);
+        let warp = identity_warp(&maps.frame);
+        let result = rig_vertices(
+            &maps,
+            &maps.frame,
+            &warp,
+            &positions,
+            &triangles,
+            &RigOptions::default(),
+        );
+        assert!(result.source.iter().all(|s| *s == VertexSource::Sampled));
+        for d in &result.deltas[0] {
+            assert!((*d - Vec3::new(1.0, 2.0, 3.0)).length() < 1e-4, "{d}");
+        }
+        // The same target in millimetres: the vectors come out ten times longer.
+        let mm: Vec<Vec3> = positions.iter().map(|p| *p * 10.0).collect();
+        let mut frame_mm = maps.frame;
+        frame_mm.pixel_from_model[0][0] /= 10.0;
+        frame_mm.pixel_from_model[1][1] /= 10.0;
+        frame_mm.unit = crate::LengthUnit::Millimetre;
+        let result = rig_vertices(
+            &maps,
+            &frame_mm,
+            &warp,
+            &mm,
+            &triangles,
+            &RigOptions::default(),
+        );
+        for d in &result.deltas[0] {
+            assert!((*d - Vec3::new(10.0, 20.0, 30.0)).length() < 1e-3, "{d}");
+        }
+    }
+
+    #[test]
+    fn unit_vectors_keep_the_physical_length_on_a_smaller_face() {
+        // A face 0.8 times the reference's size, in millimetres: the warp's
+        // scale shrinks vectors to 8 mm per reference cm, units alone keep 10.
+        let maps = flat_maps();
+        let (positions, triangles) = grid(9, |_, _| 0.0);
+        let small: Vec<Vec3> = positions.iter().map(|p| *p * 8.0).collect();
+        let mut frame = maps.frame;
+        frame.pixel_from_model[0][0] /= 8.0;
+        frame.pixel_from_model[1][1] /= 8.0;
+        frame.unit = crate::LengthUnit::Millimetre;
+        let warp = identity_warp(&maps.frame);
+        let rig = |frame: &MapFrame, vectors| {
+            let options = RigOptions {
+                vectors,
+                ..RigOptions::default()
+            };
+            rig_vertices(&maps, frame, &warp, &small, &triangles, &options)
+        };
+        for (mode, factor) in [(VectorMode::Similarity, 8.0), (VectorMode::Units, 10.0)] {
+            let result = rig(&frame, mode);
+            assert!(result.source.iter().all(|s| *s == VertexSource::Sampled));
+            for d in &result.deltas[0] {
+                let want = Vec3::new(1.0, 2.0, 3.0) * factor;
+                assert!((*d - want).length() < 1e-3, "{mode:?}: {d}");
+            }
+        }
+        // Without a known unit, units fall back to the warp's scale.
+        frame.unit = crate::LengthUnit::Unknown;
+        let result = rig(&frame, VectorMode::Units);
+        assert!((result.deltas[0][0] - Vec3::new(8.0, 16.0, 24.0)).length() < 1e-3);
+    }
+
+    #[test]
+    fn vertices_behind_a_surface_are_hidden_and_filled_smoothly() {
+        let maps = flat_maps();
+        // A sheet at z = 0 and, in front of its left half, a cover at z = 0.5.
+        let (mut positions, triangles) = grid(21, |_, _| 0.0);
+        let cover_offset = positions.len() as u32;
+        let (cover, cover_t) = grid(21, |_, _| 0.5);
+        for p in &cover {
+            positions.push(Vec3::new(p.x * 0.5 - 0.5, p.y, 0.5));
+        }
+        let mut all_t = triangles.clone();
+        all_t.extend(cover_t.iter().map(|t| t.map(|i| i + cover_offset)));
+        let warp = identity_warp(&maps.frame);
+        let result = rig_vertices(
+            &maps,
+            &maps.frame,
+            &warp,
+            &positions,
+            &all_t,
+            &RigOptions::default(),
+        );
+        let hidden: Vec<usize> = (0..cover_offset as usize)
+            .filter(|&v| result.source[v] == VertexSource::Hidden)
+            .collect();
+        // Vertices of the sheet under the cover (x < 0) are hidden, the others not.
+        assert!(
+            hidden.iter().all(|&v| positions[v].x < 0.01),
+            "hidden at x > 0"
+        );
+        assert!(result.source[cover_offset as usize..]
+            .iter()
+            .all(|s| *s == VertexSource::Sampled));
+        assert!(hidden.len() >= 21 * 9, "{} hidden", hidden.len());
+        // Filled values never exceed the sampled ones and fade with distance.
+        for &v in &hidden {
+            let d = result.deltas[0][v];
+            assert!(d.length() <= Vec3::new(1.0, 2.0, 3.0).length() + 1e-4);
+        }
+        let zero = rig_vertices(
+            &maps,
+            &maps.frame,
+            &warp,
+            &positions,
+            &all_t,
+            &RigOptions {
+                hidden: HiddenFill::Zero,
+                ..RigOptions::default()
+            },
+        );
+        assert!(hidden.iter().all(|&v| zero.deltas[0][v] == Vec3::ZERO));
+    }
+}

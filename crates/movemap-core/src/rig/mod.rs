@@ -1,0 +1,72 @@
+//! Deformation rules (paper §4): every vertex of a target mesh, whatever its
+//! count or topology, takes its displacement per channel from the reference
+//! movement maps through the anchor warp.
+//!
+//! A target vertex at model point `q` lies at target pixel `p = F_t(q)`; the
+//! backward warp `W` (fitted from target-pixel anchors to reference-pixel
+//! anchors) sends it to reference pixel `W(p)`, where the maps are sampled
+//! (bilinear over covered pixels). The reference vector is carried into the
+//! target's model space by the warp's overall scale (default,
+//! [`VectorMode::Similarity`]) or by `L_t⁻¹ J_W(p)⁻¹ L_r` for x, y (L: the
+//! frames' linear parts, so units convert too) and that map's scale for z,
+//! as in [`crate::align::warp`].
+//!
+//! Two guards keep a sample on the vertex's own surface (see [`RigOptions`]):
+//! taps whose depth disagrees with the vertex's are dropped, and a vertex on
+//! a line where the maps jump steps off it to the side its normal faces.
+//! Vertices the frontal map cannot speak for are filled over the mesh
+//! ([`HiddenFill`]): those behind other surfaces of the target in its frontal
+//! view, those whose warped position falls outside the reference's coverage,
+//! and those left on a line. docs/rig-accuracy.md measures each choice.
+
+use glam::Vec3;
+
+mod depth;
+mod fill;
+mod lines;
+mod map_lookup;
+mod options;
+mod storage;
+pub mod surface;
+mod surface_lookup;
+mod visibility;
+
+pub use lines::line_pixels;
+pub use map_lookup::rig_vertices;
+pub use options::{HiddenFill, RigOptions, VertexSource};
+pub use storage::{PoseError, Rig, RigChannel, RELATIVE_EPSILON};
+pub use surface_lookup::{rig_vertices_surface, ReferenceMesh, ReferenceSurface, SurfaceOptions};
+pub use visibility::visible_vertices;
+
+/// What [`super::rig_vertices`] found.
+#[derive(Clone, Debug)]
+pub struct RigResult {
+    /// Per channel, one displacement per target vertex (target model units).
+    pub deltas: Vec<Vec<Vec3>>,
+    /// Per vertex, where its displacement came from.
+    pub source: Vec<VertexSource>,
+}
+
+impl RigResult {
+    /// Counts of sampled, hidden, uncovered, on-line and surface-matched vertices.
+    pub fn source_counts(&self) -> [usize; 5] {
+        let mut counts = [0; 5];
+        for s in &self.source {
+            counts[*s as usize] += 1;
+        }
+        counts
+    }
+
+    /// The compact rig ([`RigChannel::from_dense`] with `relative_epsilon`).
+    pub fn into_rig(self, names: &[String], relative_epsilon: f32) -> Rig {
+        let vertex_count = self.source.len();
+        Rig {
+            vertex_count,
+            channels: names
+                .iter()
+                .zip(&self.deltas)
+                .map(|(n, d)| RigChannel::from_dense(n.clone(), d, relative_epsilon))
+                .collect(),
+        }
+    }
+}

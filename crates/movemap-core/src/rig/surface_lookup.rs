@@ -1,0 +1,227 @@
+//! The surface lookup (issue 7): 3D correspondence with the reference's own
+//! mesh for what a frontal map cannot see.
+
+
+use glam::{DVec2, Vec3};
+use rayon::prelude::*;
+
+use crate::align::rbf::RbfTransform;
+use crate::align::warp::{linear, unit_ratio, VectorMode};
+use crate::{MapFrame, MovementMaps};
+
+use super::depth::{DepthOffsets, SURFACE_DEPTH_CELL_PX, SURFACE_DEPTH_SPREAD_PX};
+use super::fill::fill;
+use super::map_lookup::rig_vertices;
+use super::options::{HiddenFill, RigOptions, VertexSource};
+use super::RigResult;
+
+/// The reference's own mesh, stored with its maps so that the surface
+/// lookup needs nothing else: the neutral positions, the mapped triangles,
+/// and per channel (in the maps' order) one displacement per vertex.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReferenceMesh {
+    /// Neutral positions (reference model units).
+    pub positions: Vec<Vec3>,
+    /// Triangles of the mapped parts.
+    pub triangles: Vec<[u32; 3]>,
+    /// Per channel, per vertex displacement.
+    pub deltas: Vec<Vec<Vec3>>,
+}
+
+impl ReferenceMesh {
+    /// Borrowed as a [`ReferenceSurface`] with `options`.
+    pub fn surface(&self, options: SurfaceOptions) -> ReferenceSurface<'_> {
+        ReferenceSurface {
+            positions: &self.positions,
+            triangles: &self.triangles,
+            deltas: &self.deltas,
+            options,
+        }
+    }
+}
+
+/// The reference itself for [`rig_vertices_surface`]: its neutral surface
+/// and, per channel of the maps (same order), one displacement per vertex.
+pub struct ReferenceSurface<'a> {
+    /// Neutral positions (reference model units).
+    pub positions: &'a [Vec3],
+    /// Triangles of the mapped parts.
+    pub triangles: &'a [[u32; 3]],
+    /// Per channel, per vertex displacement.
+    pub deltas: &'a [Vec<Vec3>],
+    /// How matches are found.
+    pub options: SurfaceOptions,
+}
+
+/// Settings of the surface lookup.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfaceOptions {
+    /// Farthest match, in reference pixels (as a length).
+    pub max_distance_px: f64,
+    /// Least dot product between the target vertex's normal and the
+    /// reference triangle's.
+    pub min_normal_dot: f32,
+}
+
+impl Default for SurfaceOptions {
+    fn default() -> Self {
+        SurfaceOptions {
+            max_distance_px: 6.0,
+            min_normal_dot: 0.3,
+        }
+    }
+}
+
+/// Carries each target vertex into the reference's model space for the
+/// surface lookup: x, y by the anchor warp, z by the warp's overall scale
+/// (returned: target units per reference unit) and the local depth offset
+/// between target and reference (the median over 8-px cells of the
+/// vertices the map pass `source` marks sampled, where the reference's depth
+/// is smooth, interpolated bilinearly between cell centres). NaN where a vertex leaves the maps' frame; `None` when the warp
+/// is degenerate.
+fn carry_into_reference(
+    maps: &MovementMaps,
+    target_frame: &MapFrame,
+    reference_from_target: &RbfTransform,
+    positions: &[Vec3],
+    source: &[VertexSource],
+) -> Option<(f64, Vec<Vec3>)> {
+    let (lr, lt_inv) = (linear(&maps.frame), linear(target_frame).inverse());
+    let scale = {
+        let (m, _) = reference_from_target.affine_part();
+        (lt_inv * m.inverse() * lr).determinant().abs().sqrt()
+    };
+    if !(scale.is_finite() && scale > 0.0) {
+        return None;
+    }
+    // x, y in the reference's model space; z by the warp's scale.
+    let carried: Vec<Option<(DVec2, glam::Vec2)>> = positions
+        .par_iter()
+        .map(|q| {
+            let p = target_frame.pixel_from_model_point(q.truncate()).as_dvec2();
+            let r = reference_from_target.apply(p);
+            let model = maps.frame.model_from_pixel_point(r.as_vec2())?;
+            Some((r, model))
+        })
+        .collect();
+    // Depth offset per 8-px target cell: median of (map depth − z / scale)
+    // over sampled vertices where the reference's depth is smooth,
+    // interpolated between cell centres.
+    let max_spread = (SURFACE_DEPTH_SPREAD_PX / maps.frame.px_per_unit()) as f32;
+    let samples = positions
+        .iter()
+        .zip(&carried)
+        .zip(source)
+        .filter(|(_, s)| **s == VertexSource::Sampled)
+        .filter_map(|((q, c), _)| {
+            let (r, _) = c.as_ref()?;
+            let depth = crate::maps::sample_bilinear_smooth(
+                maps.frame.size_px,
+                &maps.covered,
+                &maps.depth,
+                r.as_vec2(),
+                max_spread,
+            )?;
+            Some((*q, depth - (q.z as f64 / scale) as f32))
+        });
+    let registration = DepthOffsets::new(target_frame, SURFACE_DEPTH_CELL_PX, samples);
+    let points: Vec<Vec3> = positions
+        .iter()
+        .zip(&carried)
+        .map(|(q, c)| match c {
+            Some((_, model)) => {
+                model.extend((q.z as f64 / scale) as f32 + registration.smooth_at(*q))
+            }
+            None => Vec3::splat(f32::NAN),
+        })
+        .collect();
+    Some((scale, points))
+}
+
+/// Rigs a target by 3D correspondence (issue 7): each vertex is carried into
+/// the reference's space (x, y by the anchor warp; z by the warp's scale and
+/// the local depth offset between target and reference, the median over
+/// 8-px cells of the vertices the maps see where the reference's depth is
+/// smooth, interpolated between cell centres), matched to the closest point of the reference surface whose
+/// normal agrees with its own ([`crate::rig::surface::SurfaceLookup`]), and takes
+/// the reference's displacement there exactly, scaled by the warp's overall
+/// scale (or by the change of units alone with [`VectorMode::Units`]).
+/// Vertices without a match keep [`rig_vertices`]'s result. `movemap rig
+/// --lookup surface` fits `reference_from_target` on the anchors and the
+/// mouth line ([`crate::align::mouth::fit_with_mouth_line`]).
+pub fn rig_vertices_surface(
+    maps: &MovementMaps,
+    target_frame: &MapFrame,
+    reference_from_target: &RbfTransform,
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+    reference: &ReferenceSurface,
+    options: &RigOptions,
+) -> RigResult {
+    let surface = &reference.options;
+    // The map pass for what the surface cannot match, without its line guard
+    // and fill (done below for the unmatched vertices only).
+    let mut result = rig_vertices(
+        maps,
+        target_frame,
+        reference_from_target,
+        positions,
+        triangles,
+        &RigOptions {
+            line_guard_px: 0,
+            hidden: HiddenFill::Zero,
+            ..*options
+        },
+    );
+    let Some((scale, points)) = carry_into_reference(
+        maps,
+        target_frame,
+        reference_from_target,
+        positions,
+        &result.source,
+    ) else {
+        return result;
+    };
+    let normals = crate::render::vertex_normals(positions, triangles);
+    let lookup_cell = (surface.max_distance_px / maps.frame.px_per_unit()) as f32;
+    let lookup =
+        crate::rig::surface::SurfaceLookup::new(reference.positions, reference.triangles, lookup_cell);
+    let max_distance = (surface.max_distance_px / maps.frame.px_per_unit()) as f32;
+    let matches = lookup.closest_all(&points, &normals, max_distance, surface.min_normal_dot);
+    // Vectors by the warp's scale, or by the change of units alone.
+    let vector_scale = match (options.vectors, unit_ratio(&maps.frame, target_frame)) {
+        (VectorMode::Units, Some(ratio)) => ratio as f32,
+        _ => scale as f32,
+    };
+    result
+        .deltas
+        .par_iter_mut()
+        .zip(reference.deltas)
+        .for_each(|(out, deltas)| {
+            for (v, m) in matches.iter().enumerate() {
+                if let Some(m) = m {
+                    out[v] = lookup.interpolate(m, deltas) * vector_scale;
+                }
+            }
+        });
+    for (s, m) in result.source.iter_mut().zip(&matches) {
+        if m.is_some() {
+            *s = VertexSource::Surface;
+        }
+    }
+    let known: Vec<bool> = result
+        .source
+        .iter()
+        .map(|s| matches!(s, VertexSource::Surface | VertexSource::Sampled))
+        .collect();
+    let fade = (options.fade_px / target_frame.px_per_unit()) as f32;
+    fill(
+        &mut result.deltas,
+        positions,
+        triangles,
+        &known,
+        fade,
+        options,
+    );
+    result
+}

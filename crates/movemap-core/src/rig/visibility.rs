@@ -1,0 +1,82 @@
+//! Which vertices of a mesh its frontal view shows.
+
+
+use glam::{DVec2, Vec3};
+use rayon::prelude::*;
+
+use crate::maps::project;
+use crate::maps::raster::{rasterize, Raster, NO_TRIANGLE};
+use crate::MapFrame;
+
+fn front_depth(
+    raster: &Raster,
+    points: &[Vec3],
+    triangles: &[[u32; 3]],
+    pixel: usize,
+    at: DVec2,
+) -> Option<(u32, f64)> {
+    let t = raster.triangle[pixel];
+    if t == NO_TRIANGLE {
+        return None;
+    }
+    let [a, b, c] = triangles[t as usize].map(|i| points[i as usize].as_dvec3());
+    let det = (b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y);
+    if det.abs() < 1e-18 {
+        return Some((t, raster.depth[pixel] as f64));
+    }
+    let l1 = ((at.x - a.x) * (c.y - a.y) - (c.x - a.x) * (at.y - a.y)) / det;
+    let l2 = ((b.x - a.x) * (at.y - a.y) - (at.x - a.x) * (b.y - a.y)) / det;
+    Some((t, a.z + l1 * (b.z - a.z) + l2 * (c.z - a.z)))
+}
+
+/// Which vertices of a mesh its frontal view shows: a vertex is visible
+/// unless the front surface over it (the plane of the front triangle at its
+/// pixel or a neighbouring one, evaluated at the vertex's own x, y) lies
+/// more than `tolerance_px` pixels (in the frame's scale) in front of it.
+pub fn visible_vertices(
+    frame: &MapFrame,
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+    tolerance_px: f64,
+) -> Vec<bool> {
+    let points = project(frame, positions);
+    let raster = rasterize(&points, triangles, frame.size_px);
+    let tolerance = tolerance_px / frame.px_per_unit();
+    let [w, h] = frame.size_px.map(i64::from);
+    points
+        .par_iter()
+        .enumerate()
+        .map(|(v, p)| {
+            let at = DVec2::new(p.x as f64, p.y as f64);
+            let (i, j) = ((at.x - 0.5).round() as i64, (at.y - 0.5).round() as i64);
+            // The nearest pixel centre first, then its neighbours.
+            let mut front: Option<f64> = None;
+            'search: for (di, dj) in [
+                (0, 0),
+                (-1, 0),
+                (1, 0),
+                (0, -1),
+                (0, 1),
+                (-1, -1),
+                (1, -1),
+                (-1, 1),
+                (1, 1),
+            ] {
+                let (x, y) = (i + di, j + dj);
+                if x < 0 || y < 0 || x >= w || y >= h {
+                    continue;
+                }
+                if let Some((t, z)) =
+                    front_depth(&raster, &points, triangles, (y * w + x) as usize, at)
+                {
+                    if triangles[t as usize].contains(&(v as u32)) {
+                        return true;
+                    }
+                    front = Some(z);
+                    break 'search;
+                }
+            }
+            front.is_none_or(|z| (p.z as f64) >= z - tolerance)
+        })
+        .collect()
+}
