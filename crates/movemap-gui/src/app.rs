@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use egui::{Color32, RichText};
-use movemap_core::rig::Rig;
+use movemap_core::rig::{Rig, RigReport};
 
 use crate::history::{AnchorState, History};
 use crate::jobs::{Job, Outcome};
@@ -90,7 +90,7 @@ pub struct MovemapApp {
     /// Open path prompt.
     pub prompt: Option<PathPrompt>,
     pub(crate) loading: Option<Job<Session>>,
-    pub(crate) rigging: Option<(Job<Rig>, u64)>,
+    pub(crate) rigging: Option<(Job<(Rig, RigReport)>, u64)>,
     /// Bumped whenever anchors change (a rig started for an older one is stale).
     pub(crate) anchors_generation: u64,
     pub(crate) maps: MapsView,
@@ -291,9 +291,9 @@ impl MovemapApp {
         let Some(session) = &self.session else {
             return;
         };
-        let (Some(target), Some(warp), Some(pairs)) = (
+        let (Some(target), Some(_), Some(pairs)) = (
             session.target.clone(),
-            session.alignment.warp.clone(),
+            session.alignment.warp.as_ref(),
             session.alignment.pairs.clone(),
         ) else {
             return;
@@ -309,18 +309,21 @@ impl MovemapApp {
                 0.1,
                 format!("rigging {} vertices", target.mesh.vertex_count()),
             )?;
-            Ok(rig_target(
-                &reference, &target, &warp, &pairs, &settings, &names,
-            ))
+            rig_target(&reference, &target, &pairs, &settings, &names)
         });
         self.rigging = Some((job, self.anchors_generation));
     }
 
-    fn finish_rigging(&mut self, outcome: Outcome<Rig>, generation: u64) {
+    fn finish_rigging(&mut self, outcome: Outcome<(Rig, RigReport)>, generation: u64) {
         match outcome {
-            Outcome::Done(rig) => {
+            Outcome::Done((rig, report)) => {
                 if let Some(session) = &mut self.session {
+                    if let Some(why) = report.mouth_line.as_ref().and_then(|m| m.fallback.as_ref()) {
+                        self.errors
+                            .push(format!("surface lookup: the anchors alone: {why}"));
+                    }
                     session.rig = Some(rig);
+                    session.rig_report = Some(report);
                     session.pose();
                     self.synthesis.mesh_changed();
                 }

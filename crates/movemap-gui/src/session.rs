@@ -12,13 +12,12 @@ use anyhow::{bail, Context, Result};
 use movemap_core::align::anchors::{shared_pairs, AnchorPairs, AnchorSet, AnchorSpace};
 use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelection};
 use movemap_core::glam::{DVec2, Vec3};
-use movemap_core::align::mouth::fit_with_mouth_line;
 use movemap_core::maps::normalise::Normalisation;
 use movemap_core::align::rbf::{Kernel, RbfTransform};
 use movemap_core::render::{render_frontal, RgbImage};
 use movemap_core::rig::{
-    rig_vertices, rig_vertices_surface, ReferenceMesh, Rig, RigOptions, SurfaceOptions,
-    RELATIVE_EPSILON,
+    rig_target as rig_with_settings, ReferenceMesh, Rig, RigOptions, RigReport, RigSettings,
+    RigTarget, RELATIVE_EPSILON,
 };
 use movemap_core::align::warp::{blend_half, warp_field, warp_image_rgb, VectorMode};
 use movemap_core::{LengthUnit, MapFrame, Mesh, MovementMaps};
@@ -100,6 +99,9 @@ pub fn load_reference(project: &Project, progress: &Progress) -> Result<Referenc
     progress.step(0.15, "building the movement maps".into())?;
     let mut built = build_reference_maps(&mesh, &mesh.morph_target_shapes(), &options)
         .with_context(|| format!("{}: building the maps", path.display()))?;
+    let surface = built
+        .take_reference_mesh(mesh.positions())
+        .with_context(|| format!("{}: the reference mesh", path.display()))?;
     progress.step(0.3, "rendering the reference".into())?;
     let image = render_frontal(
         &mesh,
@@ -113,11 +115,7 @@ pub fn load_reference(project: &Project, progress: &Progress) -> Result<Referenc
         .collect();
     Ok(Reference {
         path,
-        surface: ReferenceMesh {
-            positions: mesh.positions().to_vec(),
-            triangles: std::mem::take(&mut built.triangles),
-            deltas: std::mem::take(&mut built.vertex_deltas),
-        },
+        surface,
         maps: built.maps,
         image,
         max_length,
@@ -130,25 +128,17 @@ pub fn load_target(project: &Project, progress: &Progress) -> Result<Option<Targ
         return Ok(None);
     };
     progress.step(0.45, format!("reading {}", path.display()))?;
-    let mesh = movemap_io::read_mesh_with_unit(&path, project.target_unit)?;
-    if mesh.vertex_count() == 0 || mesh.face_count() == 0 {
-        bail!("{}: the mesh is empty", path.display());
-    }
-    if mesh.unit() == LengthUnit::Unknown {
-        bail!(
-            "{}: the unit is not recorded in the file; set the target's unit",
-            path.display()
-        );
-    }
-    let triangles = mesh.triangles();
-    let frame = MapFrame::fit_to_triangles(
-        mesh.positions(),
-        &triangles,
-        project.settings.frame_size_px,
-        0.05,
-        mesh.unit(),
-    )
-    .with_context(|| format!("{}: no faces", path.display()))?;
+    let movemap_io::target::LoadedTarget {
+        mesh,
+        triangles,
+        frame,
+    } = movemap_io::target::load_target(
+        &path,
+        project.target_unit,
+        movemap_io::target::TargetFrame::Fit {
+            size_px: project.settings.frame_size_px,
+        },
+    )?;
     progress.step(0.55, "rendering the target".into())?;
     let image = render_frontal(&mesh, None, &frame, &mesh.triangulate().corners, None);
     Ok(Some(Target {
@@ -190,6 +180,9 @@ pub struct Session {
     pub alignment: Alignment,
     /// The rig of the target (None until rigged or after anchors moved).
     pub rig: Option<Rig>,
+    /// What the last rig did (where each vertex's movement came from, the
+    /// mouth line or why the anchors were used alone).
+    pub rig_report: Option<RigReport>,
     /// Channel names of the rig (the maps' channels).
     pub channel_names: Vec<String>,
     /// Weights per channel, in channel order.
@@ -265,6 +258,7 @@ impl Session {
                 blend: None,
             },
             rig: None,
+            rig_report: None,
             channel_names,
             weights,
             posed,
@@ -272,7 +266,10 @@ impl Session {
         session.refit();
         if session.alignment.warp.is_some() {
             progress.step(0.75, "rigging the target".into())?;
-            session.rig = session.build_rig()?;
+            if let Some((rig, report)) = session.build_rig_with_report()? {
+                session.rig = Some(rig);
+                session.rig_report = Some(report);
+            }
             session.pose();
         }
         progress.step(1.0, "ready".into())?;
@@ -328,21 +325,26 @@ impl Session {
         }
     }
 
-    /// Rigs the target with the current warp (None without target or warp).
+    /// Rigs the target on the current anchors (None without target or warp).
     pub fn build_rig(&self) -> Result<Option<Rig>> {
-        let (Some(target), Some(warp), Some(pairs)) =
+        Ok(self.build_rig_with_report()?.map(|(rig, _)| rig))
+    }
+
+    /// [`Session::build_rig`] with the rig's report.
+    pub fn build_rig_with_report(&self) -> Result<Option<(Rig, RigReport)>> {
+        let (Some(target), Some(_), Some(pairs)) =
             (&self.target, &self.alignment.warp, &self.alignment.pairs)
         else {
             return Ok(None);
         };
-        Ok(Some(rig_target(
+        rig_target(
             &self.reference,
             target,
-            warp,
             pairs,
             &self.project.settings,
             &self.channel_names,
-        )))
+        )
+        .map(Some)
     }
 
     /// Recomputes `posed` from `weights` (the target's neutral without a rig).
@@ -435,54 +437,47 @@ impl Session {
     }
 }
 
-/// The rig of `target` from `reference`'s maps through `warp`, fitted on
-/// `pairs` with `settings`' kernel and smoothing (what `movemap rig` does,
-/// with its default options: the surface lookup adds the mouth line to the
-/// anchors).
+/// The settings of [`movemap_core::rig::rig_target`] a project's settings give
+/// (what `movemap rig` does with the same flags).
+pub fn rig_settings(settings: &Settings) -> RigSettings {
+    RigSettings {
+        lookup: match settings.lookup {
+            Lookup::Map => movemap_core::rig::Lookup::Map,
+            Lookup::Surface => movemap_core::rig::Lookup::Surface,
+        },
+        kernel: kernel_of(settings.kernel),
+        smoothing: settings.smoothing,
+        options: RigOptions {
+            vectors: match settings.vectors {
+                Vectors::Similarity => VectorMode::Similarity,
+                Vectors::Units => VectorMode::Units,
+            },
+            ..RigOptions::default()
+        },
+        ..RigSettings::default()
+    }
+}
+
+/// The rig of `target` from `reference`'s maps on the anchor `pairs` with
+/// `settings`, through the one rig path ([`movemap_core::rig::rig_target`]),
+/// and its report.
 pub fn rig_target(
     reference: &Reference,
     target: &Target,
-    warp: &RbfTransform,
     pairs: &AnchorPairs,
     settings: &Settings,
     names: &[String],
-) -> Rig {
-    let options = RigOptions {
-        vectors: match settings.vectors {
-            Vectors::Similarity => VectorMode::Similarity,
-            Vectors::Units => VectorMode::Units,
+) -> Result<(Rig, RigReport)> {
+    let rigged = rig_with_settings(
+        &reference.maps,
+        Some(&reference.surface),
+        &RigTarget {
+            positions: target.mesh.positions(),
+            triangles: &target.triangles,
+            frame: &target.frame,
         },
-        ..RigOptions::default()
-    };
-    let result = match settings.lookup {
-        Lookup::Map => rig_vertices(
-            &reference.maps,
-            &target.frame,
-            warp,
-            target.mesh.positions(),
-            &target.triangles,
-            &options,
-        ),
-        Lookup::Surface => {
-            let surface_warp = fit_with_mouth_line(
-                pairs,
-                kernel_of(settings.kernel),
-                settings.smoothing,
-                &reference.maps,
-                &target.frame,
-                target.mesh.positions(),
-                &target.triangles,
-            );
-            rig_vertices_surface(
-                &reference.maps,
-                &target.frame,
-                surface_warp.as_ref().map_or(warp, |(w, _)| w),
-                target.mesh.positions(),
-                &target.triangles,
-                &reference.surface.surface(SurfaceOptions::default()),
-                &options,
-            )
-        }
-    };
-    result.into_rig(names, RELATIVE_EPSILON)
+        pairs,
+        &rig_settings(settings),
+    )?;
+    Ok((rigged.result.into_rig(names, RELATIVE_EPSILON), rigged.report))
 }

@@ -9,8 +9,7 @@ use std::path::Path;
 use criterion::{criterion_group, criterion_main, Criterion};
 use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelection};
 use movemap_core::glam::{DVec2, Vec3};
-use movemap_core::align::rbf::{Kernel, RbfTransform};
-use movemap_core::rig::{rig_vertices, RigOptions};
+use movemap_core::rig::{rig_target, Lookup, RigSettings, RigTarget};
 use movemap_core::{LengthUnit, MapFrame};
 
 #[path = "../tests/support/midpoint.rs"]
@@ -26,12 +25,10 @@ fn rig(c: &mut Criterion) {
         groups: Some(vec!["face".into(), "head_neck".into()]),
         ..Default::default()
     };
-    let built = build_reference_maps(&reference, &shapes, &options).expect("maps");
-    let mesh = movemap_core::rig::ReferenceMesh {
-        positions: reference.positions().to_vec(),
-        triangles: built.triangles,
-        deltas: built.vertex_deltas,
-    };
+    let mut built = build_reference_maps(&reference, &shapes, &options).expect("maps");
+    let mesh = built
+        .take_reference_mesh(reference.positions())
+        .expect("reference mesh");
     let maps = built.maps;
     let subject =
         movemap_io::read_mesh(&root.join("assets/eval/identity_skin.obj")).expect("subject");
@@ -65,11 +62,10 @@ fn rig(c: &mut Criterion) {
             )
         })
         .unzip();
-    let warp = RbfTransform::fit(&target_px, &reference_px, Kernel::ThinPlate, 0.0).expect("warp");
     let pairs = movemap_core::align::anchors::AnchorPairs {
         names: anchors.points.keys().cloned().collect(),
-        reference: reference_px.clone(),
-        target: target_px.clone(),
+        reference: reference_px,
+        target: target_px,
     };
     eprintln!(
         "target: {} vertices, {} triangles, {} channels",
@@ -79,7 +75,20 @@ fn rig(c: &mut Criterion) {
     );
     let mut group = c.benchmark_group("rig");
     group.sample_size(10);
-    let options = RigOptions::default();
+    let target = RigTarget {
+        positions: &positions,
+        triangles: &triangles,
+        frame: &frame,
+    };
+    // The one rig path, as `movemap rig` runs it (the warp fitted, with the
+    // mouth line for the surface lookup, then the lookup and the fill).
+    let rig_with = |lookup: Lookup| {
+        let settings = RigSettings {
+            lookup,
+            ..RigSettings::default()
+        };
+        rig_target(black_box(&maps), Some(&mesh), &target, &pairs, &settings).expect("rig")
+    };
     group.bench_function("line_pixels", |b| {
         b.iter(|| movemap_core::rig::line_pixels(black_box(&maps), 1, 0.6))
     });
@@ -87,44 +96,12 @@ fn rig(c: &mut Criterion) {
         b.iter(|| movemap_core::render::vertex_normals(black_box(&positions), &triangles))
     });
     group.bench_function("rig_100k_vertices_57_channels", |b| {
-        b.iter(|| {
-            rig_vertices(
-                black_box(&maps),
-                &frame,
-                &warp,
-                &positions,
-                &triangles,
-                &options,
-            )
-        })
+        b.iter(|| rig_with(Lookup::Map))
     });
-    // The whole mode, as `movemap rig --lookup surface` runs it: the warp
-    // with the mouth line, then the lookup.
     group.bench_function("rig_100k_vertices_57_channels_surface_lookup", |b| {
-        b.iter(|| {
-            let surface_warp = movemap_core::align::mouth::fit_with_mouth_line(
-                &pairs,
-                Kernel::ThinPlate,
-                0.0,
-                black_box(&maps),
-                &frame,
-                &positions,
-                &triangles,
-            )
-            .expect("warp")
-            .0;
-            movemap_core::rig::rig_vertices_surface(
-                black_box(&maps),
-                &frame,
-                &surface_warp,
-                &positions,
-                &triangles,
-                &mesh.surface(Default::default()),
-                &options,
-            )
-        })
+        b.iter(|| rig_with(Lookup::Surface))
     });
-    let result = rig_vertices(&maps, &frame, &warp, &positions, &triangles, &options);
+    let result = rig_with(Lookup::Map).result;
     let names: Vec<String> = maps.channels.iter().map(|c| c.name.clone()).collect();
     let rig = result.into_rig(&names, movemap_core::rig::RELATIVE_EPSILON);
     let moving: usize = rig.channels.iter().map(|c| c.moving_count()).sum();

@@ -52,6 +52,16 @@ pub enum FormatError {
         /// The file.
         path: PathBuf,
     },
+    /// The file was read but cannot serve the purpose it was given for (an
+    /// empty target, a unit that is needed but not recorded, a frame in
+    /// another unit than its mesh).
+    #[error("{}: {message}", path.display())]
+    Unusable {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong and how to fix it.
+        message: String,
+    },
     /// The file parsed but does not describe a valid mesh.
     #[error("{}: {error}", path.display())]
     Mesh {
@@ -117,6 +127,13 @@ impl FormatError {
                 mesh.vertex_count()
             ),
         ))
+    }
+
+    pub(crate) fn unusable(path: &Path, message: impl Into<String>) -> Self {
+        FormatError::Unusable {
+            path: path.to_path_buf(),
+            message: message.into(),
+        }
     }
 
     pub(crate) fn mesh(path: &Path, error: MeshError) -> Self {

@@ -19,6 +19,7 @@ pub mod obj;
 pub mod ply;
 pub mod preview;
 pub mod reference_sidecar;
+pub mod target;
 pub mod template_json;
 
 use std::path::Path;

@@ -166,12 +166,12 @@ pub fn encode_maps_exr_with_reference(
     let mut layers: SmallVec<[Layer<AnyChannels<FlatSamples>>; 2]> = SmallVec::new();
     layers.push(layer);
     if let Some(reference) = reference {
-        let n = reference.positions.len();
-        if n == 0 || reference.triangles.is_empty() {
+        let n = reference.positions().len();
+        if n == 0 || reference.triangles().is_empty() {
             return Err(FormatError::item(path, "reference", "an empty mesh"));
         }
-        if reference.deltas.len() != maps.channels.len()
-            || reference.deltas.iter().any(|d| d.len() != n)
+        if reference.deltas().len() != maps.channels.len()
+            || reference.deltas().iter().any(|d| d.len() != n)
         {
             return Err(FormatError::item(
                 path,
@@ -179,8 +179,8 @@ pub fn encode_maps_exr_with_reference(
                 "needs one displacement per vertex for every channel",
             ));
         }
-        let rows: Vec<&[Vec3]> = std::iter::once(reference.positions.as_slice())
-            .chain(reference.deltas.iter().map(Vec::as_slice))
+        let rows: Vec<&[Vec3]> = std::iter::once(reference.positions())
+            .chain(reference.deltas().iter().map(Vec::as_slice))
             .collect();
         let axis = |k: usize| -> Vec<f32> {
             rows.iter()
@@ -198,14 +198,14 @@ pub fn encode_maps_exr_with_reference(
             encoding(),
             AnyChannels::sort(channels),
         ));
-        let corner = |k: usize| -> Vec<u32> { reference.triangles.iter().map(|t| t[k]).collect() };
+        let corner = |k: usize| -> Vec<u32> { reference.triangles().iter().map(|t| t[k]).collect() };
         let channels = ["A", "B", "C"]
             .iter()
             .enumerate()
             .map(|(k, name)| AnyChannel::new(*name, FlatSamples::U32(corner(k))))
             .collect();
         layers.push(Layer::new(
-            (reference.triangles.len(), 1),
+            (reference.triangles().len(), 1),
             LayerAttributes::named("triangles"),
             encoding(),
             AnyChannels::sort(channels),
@@ -300,22 +300,15 @@ pub fn read_maps_reference(path: &Path) -> FormatResult<Option<ReferenceMesh>> {
         .zip(&c)
         .map(|((&a, &b), &c)| [a, b, c])
         .collect();
-    if let Some(t) = triangles
-        .iter()
-        .find(|t| t.iter().any(|&v| v as usize >= n))
-    {
-        return Err(bad(
-            "triangles",
-            format!("corner {t:?} beyond the {n} reference vertices"),
-        ));
-    }
+    let header = match image.layer_data.first() {
+        Some(first) => header_in(&first.attributes, &image.attributes, path)?,
+        None => return Err(bad("OpenEXR", "no parts".into())),
+    };
     let mut chunks = vectors.chunks_exact(n).map(<[Vec3]>::to_vec);
     let positions = chunks.next().unwrap_or_default();
-    Ok(Some(ReferenceMesh {
-        positions,
-        triangles,
-        deltas: chunks.collect(),
-    }))
+    ReferenceMesh::new(positions, triangles, header.channels, chunks.collect())
+        .map(Some)
+        .map_err(|e| bad("reference", e.to_string()))
 }
 
 /// Writes maps to an OpenEXR file, atomically.
@@ -335,6 +328,32 @@ pub fn read_maps_exr(path: &Path) -> FormatResult<(MovementMaps, MapsHeader)> {
     decode_maps_exr(&bytes, path)
 }
 
+/// The JSON header of a maps file, from its first part's attributes (or the
+/// file's).
+fn header_in(
+    layer: &LayerAttributes,
+    image: &ImageAttributes,
+    path: &Path,
+) -> FormatResult<MapsHeader> {
+    let bad = |item: &str, message: String| FormatError::item(path, item, message);
+    let header_text = layer
+        .other
+        .get(&Text::from(HEADER_ATTRIBUTE))
+        .or_else(|| image.other.get(&Text::from(HEADER_ATTRIBUTE)));
+    let Some(AttributeValue::Text(text)) = header_text else {
+        return Err(bad(
+            "header",
+            format!("no `{HEADER_ATTRIBUTE}` string attribute: not a movemap maps file"),
+        ));
+    };
+    serde_json::from_str(&text.to_string()).map_err(|e| {
+        bad(
+            "header",
+            format!("`{HEADER_ATTRIBUTE}` is not valid JSON: {e}"),
+        )
+    })
+}
+
 /// [`read_maps_exr`] from bytes; `path` names the file in errors.
 pub fn decode_maps_exr(bytes: &[u8], path: &Path) -> FormatResult<(MovementMaps, MapsHeader)> {
     let bad = |item: &str, message: String| FormatError::item(path, item, message);
@@ -347,23 +366,7 @@ pub fn decode_maps_exr(bytes: &[u8], path: &Path) -> FormatResult<(MovementMaps,
         .from_buffered(Cursor::new(bytes))
         .map_err(|e| bad("OpenEXR", e.to_string()))?;
     let layer = &image.layer_data;
-    let header_text = layer
-        .attributes
-        .other
-        .get(&Text::from(HEADER_ATTRIBUTE))
-        .or_else(|| image.attributes.other.get(&Text::from(HEADER_ATTRIBUTE)));
-    let Some(AttributeValue::Text(text)) = header_text else {
-        return Err(bad(
-            "header",
-            format!("no `{HEADER_ATTRIBUTE}` string attribute: not a movemap maps file"),
-        ));
-    };
-    let header: MapsHeader = serde_json::from_str(&text.to_string()).map_err(|e| {
-        bad(
-            "header",
-            format!("`{HEADER_ATTRIBUTE}` is not valid JSON: {e}"),
-        )
-    })?;
+    let header = header_in(&layer.attributes, &image.attributes, path)?;
     let (w, h) = (layer.size.0, layer.size.1);
     if [w as u32, h as u32] != header.size_px {
         return Err(bad(
@@ -458,15 +461,15 @@ mod tests {
     #[test]
     fn reference_mesh_round_trips_in_extra_parts() {
         let maps = sample_maps();
-        let reference = ReferenceMesh {
-            positions: vec![
+        let reference = ReferenceMesh::new(
+            vec![
                 Vec3::new(0.0, 1.0, 2.0),
                 Vec3::new(-1.5, 0.25, 3.0),
                 Vec3::new(7.0, 8.0, 9.0),
             ],
-            triangles: vec![[0, 1, 2], [2, 1, 0]],
-            deltas: maps
-                .channels
+            vec![[0, 1, 2], [2, 1, 0]],
+            maps.channels.iter().map(|c| c.name.clone()).collect(),
+            maps.channels
                 .iter()
                 .enumerate()
                 .map(|(c, _)| {
@@ -477,7 +480,8 @@ mod tests {
                     ]
                 })
                 .collect(),
-        };
+        )
+        .expect("valid");
         let dir = tempfile::tempdir().expect("tempdir");
         let path = dir.path().join("m.exr");
         write_maps_exr_with_reference(&path, &maps, &reference, serde_json::json!({}))

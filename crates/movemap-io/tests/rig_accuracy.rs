@@ -14,15 +14,15 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use movemap_core::align::anchors::shared_pairs;
+use movemap_core::align::anchors::{shared_pairs, AnchorPairs};
 use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelection};
 use movemap_core::glam::{DVec2, Vec3};
-use movemap_core::align::mouth::{fit_with_mouth_line, with_mouth_line, MOUTH_LINE_POINTS};
+use movemap_core::align::mouth::{with_mouth_line, MOUTH_LINE_POINTS};
 use movemap_core::align::placement::{filled_silhouette, inside_polygon, place_anchors};
 use movemap_core::align::rbf::{Kernel, RbfTransform};
 use movemap_core::rig::{
-    rig_vertices, rig_vertices_surface, visible_vertices, ReferenceSurface, RigOptions,
-    SurfaceOptions,
+    rig_target, rig_with_warp, visible_vertices, Lookup, ReferenceMesh, RigOptions, RigResult,
+    RigSettings, RigTarget, SurfaceOptions,
 };
 use movemap_core::align::warp::VectorMode;
 use movemap_core::{LengthUnit, MapFrame, Mesh, MovementMaps};
@@ -74,15 +74,14 @@ struct Setup {
     lips: std::collections::HashSet<u32>,
     scored: Vec<usize>,
     w110: RbfTransform,
-    /// The 110 anchors and the mouth line (issue 7's surface lookup).
-    w110_mouth: RbfTransform,
+    /// The 110 anchor pairs (what `movemap rig` fits, with the mouth line
+    /// for the surface lookup).
+    pairs110: AnchorPairs,
     w68: RbfTransform,
     w178: RbfTransform,
     w_both: RbfTransform,
     no_warp: RbfTransform,
-    reference_positions: Vec<Vec3>,
-    reference_triangles: Vec<[u32; 3]>,
-    reference_deltas: Vec<Vec<Vec3>>,
+    reference_mesh: ReferenceMesh,
 }
 
 fn setup() -> Setup {
@@ -115,9 +114,11 @@ fn setup() -> Setup {
         }),
         ..BuildOptions::default()
     };
-    let built = build_reference_maps(&reference, &shapes, &options).expect("maps");
-    let (maps, reference_triangles, reference_deltas) =
-        (built.maps, built.triangles, built.vertex_deltas);
+    let mut built = build_reference_maps(&reference, &shapes, &options).expect("maps");
+    let reference_mesh = built
+        .take_reference_mesh(reference.positions())
+        .expect("reference mesh");
+    let maps = built.maps;
     let names: Vec<String> = maps.channels.iter().map(|c| c.name.clone()).collect();
 
     // The target: midpoints of the subject's ICT edges, in mm.
@@ -245,9 +246,10 @@ fn setup() -> Setup {
         RbfTransform::fit(&pairs.target, &pairs.reference, Kernel::ThinPlate, 0.0).expect("fit")
     };
     let w110 = fit(&ref_px, &to_px(&target_model, &frame));
-    let w110_mouth = {
-        let pairs = shared_pairs(&ref_px, &to_px(&target_model, &frame)).expect("pairs");
-        let with_line = with_mouth_line(&pairs, &maps, &frame, &positions, &remesh.triangles);
+    let pairs110 = shared_pairs(&ref_px, &to_px(&target_model, &frame)).expect("pairs");
+    {
+        let pairs = &pairs110;
+        let with_line = with_mouth_line(pairs, &maps, &frame, &positions, &remesh.triangles);
         assert_eq!(
             with_line.names.len(),
             110 + MOUTH_LINE_POINTS,
@@ -273,18 +275,7 @@ fn setup() -> Setup {
                 "mouth-line point {p} is {d:.2} mm off the inner lips"
             );
         }
-        fit_with_mouth_line(
-            &pairs,
-            Kernel::ThinPlate,
-            0.0,
-            &maps,
-            &frame,
-            &positions,
-            &remesh.triangles,
-        )
-        .expect("fit")
-        .0
-    };
+    }
     let features_only = |a: &BTreeMap<String, DVec2>| -> BTreeMap<String, DVec2> {
         a.iter()
             .filter(|(n, _)| !n.starts_with("face.") && !n.starts_with("neck."))
@@ -361,14 +352,39 @@ fn setup() -> Setup {
         lips,
         scored,
         w110,
-        w110_mouth,
+        pairs110,
         w68,
         w178,
         w_both,
         no_warp,
-        reference_positions: reference.positions().to_vec(),
-        reference_triangles,
-        reference_deltas,
+        reference_mesh,
+    }
+}
+
+impl Setup {
+    fn target(&self) -> RigTarget<'_> {
+        RigTarget {
+            positions: &self.positions,
+            triangles: &self.triangles,
+            frame: &self.frame,
+        }
+    }
+
+    /// The rig `movemap rig` makes with `settings` on the 110 anchors.
+    fn rig(&self, settings: &RigSettings) -> RigResult {
+        let rigged = rig_target(
+            &self.maps,
+            Some(&self.reference_mesh),
+            &self.target(),
+            &self.pairs110,
+            settings,
+        )
+        .expect("rig");
+        if settings.lookup == Lookup::Surface && settings.mouth_line {
+            let line = rigged.report.mouth_line.as_ref().expect("mouth line");
+            assert_eq!(line.target_px.len(), MOUTH_LINE_POINTS, "{:?}", line.fallback);
+        }
+        rigged.result
     }
 }
 
@@ -386,33 +402,32 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
         ..default
     };
     let affine = s.w110.affine_only();
-    let reference = ReferenceSurface {
-        positions: &s.reference_positions,
-        triangles: &s.reference_triangles,
-        deltas: &s.reference_deltas,
-        options: SurfaceOptions::default(),
+    let names: Vec<&str> = s.names.iter().map(String::as_str).collect();
+    let reference = s
+        .reference_mesh
+        .surface_for(&names, SurfaceOptions::default())
+        .expect("surface");
+    let target = s.target();
+    // What `movemap rig` does (the one rig path), with these settings.
+    let rig = |lookup: Lookup, options: RigOptions, mouth_line: bool| {
+        s.rig(&RigSettings {
+            lookup,
+            options,
+            mouth_line,
+            ..RigSettings::default()
+        })
     };
+    // Through a given warp, for the rows that compare warps.
     let map = |warp: &RbfTransform, options: &RigOptions| {
-        rig_vertices(&s.maps, &s.frame, warp, &s.positions, &s.triangles, options)
+        rig_with_warp(&s.maps, None, &target, warp, options)
     };
     let units = RigOptions {
         vectors: VectorMode::Units,
         ..default
     };
-    let surface_with = |warp: &RbfTransform, options: &RigOptions| {
-        rig_vertices_surface(
-            &s.maps,
-            &s.frame,
-            warp,
-            &s.positions,
-            &s.triangles,
-            &reference,
-            options,
-        )
-    };
-    let surface = |warp: &RbfTransform| surface_with(warp, &default);
-    let cases: Vec<(&str, movemap_core::rig::RigResult)> = vec![
-        ("110 anchors (default)", map(&s.w110, &default)),
+    let surface = |warp: &RbfTransform| rig_with_warp(&s.maps, Some(&reference), &target, warp, &default);
+    let cases: Vec<(&str, RigResult)> = vec![
+        ("110 anchors (default)", rig(Lookup::Map, default, true)),
         ("110 anchors, Jacobian vectors", map(&s.w110, &jacobian)),
         ("110 anchors, plain sampling", map(&s.w110, &plain)),
         ("68 landmarks", map(&s.w68, &default)),
@@ -426,21 +441,24 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
         ("110 anchors + landmarks", map(&s.w_both, &default)),
         (
             "surface lookup (110 anchors + mouth line)",
-            surface(&s.w110_mouth),
+            rig(Lookup::Surface, default, true),
         ),
         (
             "surface lookup, unit vectors",
-            surface_with(&s.w110_mouth, &units),
+            rig(Lookup::Surface, units, true),
         ),
-        ("surface lookup without the mouth line", surface(&s.w110)),
+        (
+            "surface lookup without the mouth line",
+            rig(Lookup::Surface, default, false),
+        ),
         (
             "surface lookup without the mouth line, unit vectors",
-            surface_with(&s.w110, &units),
+            rig(Lookup::Surface, units, false),
         ),
         ("surface lookup, 68 landmarks", surface(&s.w68)),
         (
             "surface lookup, 68 landmarks, unit vectors",
-            surface_with(&s.w68, &units),
+            rig_with_warp(&s.maps, Some(&reference), &target, &s.w68, &units),
         ),
         (
             "surface lookup, 110 anchors + landmarks",
@@ -678,21 +696,10 @@ fn jaw_open_separates_the_lips_of_the_ict_derived_target() {
         hidden(&upper) > 20 && hidden(&lower) > 20,
         "inner lips on both sides"
     );
-    let reference = ReferenceSurface {
-        positions: &s.reference_positions,
-        triangles: &s.reference_triangles,
-        deltas: &s.reference_deltas,
-        options: SurfaceOptions::default(),
-    };
-    let result = rig_vertices_surface(
-        &s.maps,
-        &s.frame,
-        &s.w110_mouth,
-        &s.positions,
-        &s.triangles,
-        &reference,
-        &RigOptions::default(),
-    );
+    let result = s.rig(&RigSettings {
+        lookup: Lookup::Surface,
+        ..RigSettings::default()
+    });
     let predicted = &result.deltas[jaw];
     let mut drops: Vec<f32> = lower.iter().map(|&v| predicted[v as usize].y).collect();
     drops.sort_by(f32::total_cmp);

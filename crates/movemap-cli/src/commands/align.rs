@@ -77,21 +77,28 @@ pub struct AnchorWarp {
     pub transform: RbfTransform,
     /// Largest distance between W(target anchor) and its reference anchor, px.
     pub residual_px: f64,
-    /// The anchor pairs W was fitted on.
+}
+
+/// The anchor pairs two files share and how to fit them (`rig` fits them
+/// itself, with the mouth line where its lookup wants it).
+pub struct AnchorFit {
+    /// The anchor pairs, reference and target pixels.
     pub pairs: movemap_core::align::anchors::AnchorPairs,
-    /// The smoothing W was fitted with.
+    /// The radial function.
+    pub kernel: Kernel,
+    /// Smoothing λ.
     pub smoothing: f64,
 }
 
 impl AnchorWarp {
-    /// Reads both anchor files and fits the warp between the two frames.
-    pub fn fit(
+    /// Reads both anchor files and pairs their shared names in the two frames.
+    pub fn pairs(
         reference_frame: &movemap_core::MapFrame,
         target_frame: &movemap_core::MapFrame,
         reference_anchors: &std::path::Path,
         target_anchors: &std::path::Path,
         settings: &WarpArgs,
-    ) -> Result<AnchorWarp> {
+    ) -> Result<AnchorFit> {
         let (kernel_width, smoothing) = (settings.kernel_width, settings.smoothing);
         let reference = movemap_io::anchors_json::read_anchors(reference_anchors)?;
         let target = movemap_io::anchors_json::read_anchors(target_anchors)?;
@@ -117,6 +124,32 @@ impl AnchorWarp {
             KernelName::Multiquadric => Kernel::Multiquadric { c: kernel_width },
             KernelName::InverseMultiquadric => Kernel::InverseMultiquadric { c: kernel_width },
         };
+        Ok(AnchorFit {
+            pairs,
+            kernel,
+            smoothing,
+        })
+    }
+
+    /// Reads both anchor files and fits the warp between the two frames.
+    pub fn fit(
+        reference_frame: &movemap_core::MapFrame,
+        target_frame: &movemap_core::MapFrame,
+        reference_anchors: &std::path::Path,
+        target_anchors: &std::path::Path,
+        settings: &WarpArgs,
+    ) -> Result<AnchorWarp> {
+        let AnchorFit {
+            pairs,
+            kernel,
+            smoothing,
+        } = Self::pairs(
+            reference_frame,
+            target_frame,
+            reference_anchors,
+            target_anchors,
+            settings,
+        )?;
         let (r, t) = (&pairs.reference, &pairs.target);
         let transform = RbfTransform::fit(t, r, kernel, smoothing)?;
         let residual_px = t
@@ -129,8 +162,6 @@ impl AnchorWarp {
             kernel,
             transform,
             residual_px,
-            pairs,
-            smoothing,
         })
     }
 }

@@ -307,11 +307,9 @@ pub fn run(args: &Args) -> Result<()> {
     bar.set_message(format!("writing {}", args.out.display()));
     let write_started = Instant::now();
     // The reference's own mesh goes with the maps, for `rig --lookup surface`.
-    let reference = movemap_core::rig::ReferenceMesh {
-        positions: inputs.neutral.positions().to_vec(),
-        triangles: std::mem::take(&mut built.triangles),
-        deltas: std::mem::take(&mut built.vertex_deltas),
-    };
+    let reference = built
+        .take_reference_mesh(inputs.neutral.positions())
+        .context("the reference mesh stored with the maps")?;
     movemap_io::maps_exr::write_maps_exr_with_reference(
         &args.out,
         &built.maps,

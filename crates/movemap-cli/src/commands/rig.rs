@@ -7,13 +7,13 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use movemap_core::glam::{DVec2, Vec2, Vec3};
 use movemap_core::rig::{
-    rig_vertices, rig_vertices_surface, HiddenFill, RigOptions, SurfaceOptions,
+    rig_target, HiddenFill, MouthLineFit, RigOptions, RigSettings, RigTarget,
 };
 use movemap_core::{LengthUnit, MapFrame, Mesh, MorphTarget};
+use movemap_io::target::{load_target, LoadedTarget, TargetFrame};
 use serde_json::json;
 
 use super::align::{AnchorWarp, Vectors, WarpArgs};
-use movemap_core::align::mouth::fit_with_mouth_line;
 
 /// How vertices the frontal map cannot see are filled.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -111,52 +111,46 @@ pub struct Args {
 
 /// The default target frame: the one `movemap render` fits.
 pub fn default_frame(mesh: &Mesh, size: u32) -> Result<MapFrame> {
-    MapFrame::fit_to_triangles(mesh.positions(), &mesh.triangles(), size, 0.05, mesh.unit())
-        .context("the target has no faces")
+    movemap_io::target::fitted_frame(mesh, &mesh.triangles(), size).context("the target has no faces")
+}
+
+impl Lookup {
+    /// The core's lookup.
+    pub fn core(self) -> movemap_core::rig::Lookup {
+        match self {
+            Lookup::Map => movemap_core::rig::Lookup::Map,
+            Lookup::Surface => movemap_core::rig::Lookup::Surface,
+        }
+    }
 }
 
 /// Runs `movemap rig`.
 pub fn run(args: &Args) -> Result<()> {
     let started = Instant::now();
     let (maps, _) = movemap_io::maps_exr::read_maps_exr(&args.maps)?;
-    let (mut target, target_frame, target_name) = match (&args.target, &args.image) {
+    let (target, target_name) = match (&args.target, &args.image) {
         (_, Some(photo)) => {
             let (mesh, frame) = photo_target(photo, &args.target_anchors, args.grid)?;
-            (mesh, frame, photo.clone())
+            let triangles = mesh.triangles();
+            let target = LoadedTarget {
+                mesh,
+                triangles,
+                frame,
+            };
+            (target, photo.clone())
         }
         (Some(path), None) => {
-            let mesh = movemap_io::read_mesh_with_unit(path, args.unit)?;
-            if mesh.vertex_count() == 0 || mesh.face_count() == 0 {
-                bail!("{}: the mesh is empty", path.display());
-            }
-            if mesh.unit() == LengthUnit::Unknown {
-                bail!(
-                    "{}: the unit is not recorded in the file; give it with --unit (mm, cm, dm, m)",
-                    path.display()
-                );
-            }
             let frame = match &args.target_frame {
-                Some(frame_path) => movemap_io::frame_json::read_frame(frame_path)?,
-                None => default_frame(&mesh, args.size)?,
+                Some(frame_path) => TargetFrame::File(frame_path),
+                None => TargetFrame::Fit { size_px: args.size },
             };
-            if frame.unit != mesh.unit() {
-                bail!(
-                    "{}: the frame is in {} but the target in {}",
-                    args.target_frame
-                        .as_deref()
-                        .unwrap_or(Path::new("--target-frame"))
-                        .display(),
-                    frame.unit,
-                    mesh.unit()
-                );
-            }
-            (mesh, frame, path.clone())
+            (load_target(path, args.unit, frame)?, path.clone())
         }
         (None, None) => bail!("give --target MESH or --image PHOTO"),
     };
-    let warp = AnchorWarp::fit(
+    let warp = AnchorWarp::pairs(
         &maps.frame,
-        &target_frame,
+        &target.frame,
         &args.reference_anchors,
         &args.target_anchors,
         &args.warp,
@@ -173,84 +167,55 @@ pub fn run(args: &Args) -> Result<()> {
             Some(mesh)
         }
     };
-    let all_names: Vec<String> = maps.channels.iter().map(|c| c.name.clone()).collect();
     let maps = select_channels(maps, args.channels.as_deref(), &args.maps)?;
-    let reference = reference.map(|mut mesh| {
-        // Keep the displacements of the selected channels, in their order.
-        let mut by_name: std::collections::HashMap<&str, Vec<movemap_core::glam::Vec3>> = all_names
-            .iter()
-            .map(String::as_str)
-            .zip(std::mem::take(&mut mesh.deltas))
-            .collect();
-        mesh.deltas = maps
-            .channels
-            .iter()
-            .map(|c| by_name.remove(c.name.as_str()).unwrap_or_default())
-            .collect();
-        mesh
-    });
-    let options = RigOptions {
-        vectors: args.vectors.mode(),
-        hidden: match args.hidden {
-            Hidden::Zero => HiddenFill::Zero,
-            Hidden::Nearest => HiddenFill::Nearest,
-            Hidden::Diffuse => HiddenFill::Diffuse,
+    let settings = RigSettings {
+        lookup: args.lookup.core(),
+        kernel: warp.kernel,
+        smoothing: warp.smoothing,
+        options: RigOptions {
+            vectors: args.vectors.mode(),
+            hidden: match args.hidden {
+                Hidden::Zero => HiddenFill::Zero,
+                Hidden::Nearest => HiddenFill::Nearest,
+                Hidden::Diffuse => HiddenFill::Diffuse,
+            },
+            fade_px: args.fade_px,
+            // A photo is flat: its depth says nothing about which surface of the
+            // reference a point belongs to.
+            occlusion_px: if args.image.is_some() {
+                0.0
+            } else {
+                RigOptions::default().occlusion_px
+            },
+            ..RigOptions::default()
         },
-        fade_px: args.fade_px,
-        // A photo is flat: its depth says nothing about which surface of the
-        // reference a point belongs to.
-        occlusion_px: if args.image.is_some() {
-            0.0
-        } else {
-            RigOptions::default().occlusion_px
-        },
-        ..RigOptions::default()
+        ..RigSettings::default()
     };
     let read_ms = started.elapsed().as_secs_f64() * 1e3;
     let rig_started = Instant::now();
-    let triangles = target.triangles();
-    let mut mouth_line_points = 0;
-    let result = match &reference {
-        None => rig_vertices(
-            &maps,
-            &target_frame,
-            &warp.transform,
-            target.positions(),
-            &triangles,
-            &options,
-        ),
-        Some(mesh) => {
-            // The anchors and the mouth line of both faces.
-            let (surface_warp, added) = fit_with_mouth_line(
-                &warp.pairs,
-                warp.kernel,
-                warp.smoothing,
-                &maps,
-                &target_frame,
-                target.positions(),
-                &triangles,
-            )?;
-            mouth_line_points = added;
-            rig_vertices_surface(
-                &maps,
-                &target_frame,
-                &surface_warp,
-                target.positions(),
-                &triangles,
-                &mesh.surface(SurfaceOptions::default()),
-                &options,
-            )
-        }
-    };
+    let rigged = rig_target(
+        &maps,
+        reference.as_ref(),
+        &RigTarget {
+            positions: target.positions(),
+            triangles: &target.triangles,
+            frame: &target.frame,
+        },
+        &warp.pairs,
+        &settings,
+    )
+    .with_context(|| format!("rigging {}", target_name.display()))?;
     let rig_ms = rig_started.elapsed().as_secs_f64() * 1e3;
-    let [sampled, hidden, uncovered, on_line, matched] = result.source_counts();
-    let n = target.vertex_count();
+    let report = &rigged.report;
+    let counts = report.counts;
+    let n = target.mesh.vertex_count();
+    let target_frame = target.frame;
     // Replace whatever morph targets the input had.
-    let mut parts = target.into_parts();
+    let mut parts = target.mesh.into_parts();
     parts.morph_targets.clear();
-    target = Mesh::new(parts)?;
-    for (channel, deltas) in maps.channels.iter().zip(result.deltas) {
-        target.push_morph_target(MorphTarget {
+    let mut mesh = Mesh::new(parts)?;
+    for (channel, deltas) in maps.channels.iter().zip(rigged.result.deltas) {
+        mesh.push_morph_target(MorphTarget {
             name: channel.name.clone(),
             position_deltas: deltas,
         })?;
@@ -263,9 +228,9 @@ pub fn run(args: &Args) -> Result<()> {
                     args.out.display()
                 );
             }
-            movemap_io::write_mesh(&args.out, &target, &movemap_io::WriteOptions::default())?;
+            movemap_io::write_mesh(&args.out, &mesh, &movemap_io::WriteOptions::default())?;
         }
-        RigFormat::ObjDir => write_obj_dir(&args.out, &target)?,
+        RigFormat::ObjDir => write_obj_dir(&args.out, &mesh)?,
     }
     if let Some(photo) = &args.image {
         // The photo's frame, for `pose --frame` (written after the rig, so a
@@ -278,22 +243,23 @@ pub fn run(args: &Args) -> Result<()> {
     }
     let total_ms = started.elapsed().as_secs_f64() * 1e3;
     let share = |k: usize| 100.0 * k as f64 / n as f64;
+    let mouth_line_points = report.mouth_line.as_ref().map_or(0, |m| m.target_px.len());
     eprintln!(
         "wrote {} ({} channels on {} vertices, {}; matched on the reference surface {:.1} %, sampled {:.1} %, hidden {:.1} %, outside the map {:.1} %, on a line of the map {:.1} %; {} anchors{}; rig {:.0} ms, total {:.0} ms)",
         args.out.display(),
         maps.channels.len(),
         n,
-        target.unit(),
-        share(matched),
-        share(sampled),
-        share(hidden),
-        share(uncovered),
-        share(on_line),
-        warp.names.len(),
-        match (args.lookup, mouth_line_points) {
-            (Lookup::Map, _) => String::new(),
-            (Lookup::Surface, 0) => " (no mouth line found: anchors alone)".to_string(),
-            (Lookup::Surface, k) => format!(" and {k} mouth-line points"),
+        mesh.unit(),
+        share(counts.matched_on_surface),
+        share(counts.sampled),
+        share(counts.hidden),
+        share(counts.outside_map),
+        share(counts.on_line),
+        report.anchors.len(),
+        match &report.mouth_line {
+            None => String::new(),
+            Some(MouthLineFit { fallback: Some(why), .. }) => format!(" (anchors alone: {why})"),
+            Some(m) => format!(" and {} mouth-line points", m.target_px.len()),
         },
         rig_ms,
         total_ms
@@ -304,18 +270,20 @@ pub fn run(args: &Args) -> Result<()> {
             "target": target_name.display().to_string(),
             "vertices": n,
             "channels": maps.channels.iter().map(|c| c.name.clone()).collect::<Vec<_>>(),
-            "sampled": sampled,
-            "hidden": hidden,
-            "outside_map": uncovered,
-            "on_line": on_line,
-            "matched_on_surface": matched,
+            "sampled": counts.sampled,
+            "hidden": counts.hidden,
+            "outside_map": counts.outside_map,
+            "on_line": counts.on_line,
+            "matched_on_surface": counts.matched_on_surface,
             "lookup": format!("{:?}", args.lookup),
-            "anchors_used": warp.names,
+            "anchors_used": report.anchors,
             "mouth_line_points": mouth_line_points,
-            "max_anchor_residual_px": warp.residual_px,
-            "hidden_fill": format!("{:?}", options.hidden),
-            "time_ms": {"read": read_ms, "rig": rig_ms, "total": total_ms},
-            "vertex_source": result.source.iter().map(|s| *s as u8).collect::<Vec<_>>(),
+            "mouth_line_px": report.mouth_line.as_ref().map(|m| m.target_px.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>()),
+            "mouth_line_fallback": report.mouth_line.as_ref().and_then(|m| m.fallback.clone()),
+            "max_anchor_residual_px": report.max_anchor_residual_px,
+            "hidden_fill": format!("{:?}", settings.options.hidden),
+            "time_ms": {"read": read_ms, "warp": report.warp_ms, "lookup": report.lookup_ms, "rig": rig_ms, "total": total_ms},
+            "vertex_source": rigged.result.source.iter().map(|s| *s as u8).collect::<Vec<_>>(),
         });
         movemap_io::write_json_atomic(path, &report)?;
     }

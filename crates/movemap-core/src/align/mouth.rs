@@ -17,7 +17,6 @@ use glam::{DVec2, Vec3};
 
 use crate::align::anchors::AnchorPairs;
 use crate::maps::{sample_bilinear, ScanDepth};
-use crate::align::rbf::{Kernel, RbfError, RbfTransform};
 use crate::{MapFrame, MovementMaps};
 
 /// How many mouth-line points [`mouth_line`] gives by default.
@@ -193,31 +192,6 @@ pub fn with_mouth_line(
         }
     }
     out
-}
-
-/// The backward warp (target pixels → reference pixels) of the surface
-/// lookup: `pairs` with the mouth line ([`with_mouth_line`]), fitted with
-/// `kernel` and `smoothing`, and how many mouth-line points it holds (0: the
-/// warp of `pairs` alone, where either face has no mouth line or it makes
-/// the fit fail).
-pub fn fit_with_mouth_line(
-    pairs: &AnchorPairs,
-    kernel: Kernel,
-    smoothing: f64,
-    maps: &MovementMaps,
-    target_frame: &MapFrame,
-    positions: &[Vec3],
-    triangles: &[[u32; 3]],
-) -> Result<(RbfTransform, usize), RbfError> {
-    let with_line = with_mouth_line(pairs, maps, target_frame, positions, triangles);
-    let added = with_line.names.len() - pairs.names.len();
-    match RbfTransform::fit(&with_line.target, &with_line.reference, kernel, smoothing) {
-        Ok(warp) => Ok((warp, added)),
-        Err(_) => Ok((
-            RbfTransform::fit(&pairs.target, &pairs.reference, kernel, smoothing)?,
-            0,
-        )),
-    }
 }
 
 #[cfg(test)]

@@ -66,6 +66,27 @@ pub struct BuiltMaps {
     pub missing_action_units: Vec<&'static str>,
 }
 
+impl BuiltMaps {
+    /// Splits off the reference's own mesh for the surface lookup: the
+    /// neutral `positions` the maps were built on, the rasterised triangles
+    /// and the per-vertex displacements of each channel (taken out of `self`).
+    ///
+    /// # Errors
+    /// When `positions` is not the neutral the maps were built from (see
+    /// [`crate::rig::ReferenceMesh::new`]).
+    pub fn take_reference_mesh(
+        &mut self,
+        positions: &[Vec3],
+    ) -> Result<crate::rig::ReferenceMesh, crate::rig::ReferenceMeshError> {
+        crate::rig::ReferenceMesh::new(
+            positions.to_vec(),
+            std::mem::take(&mut self.triangles),
+            self.maps.channels.iter().map(|c| c.name.clone()).collect(),
+            std::mem::take(&mut self.vertex_deltas),
+        )
+    }
+}
+
 /// Why maps cannot be built.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum BuildError {

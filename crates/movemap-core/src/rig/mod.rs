@@ -26,6 +26,8 @@ mod fill;
 mod lines;
 mod map_lookup;
 mod options;
+mod pipeline;
+mod reference;
 mod storage;
 pub mod surface;
 mod surface_lookup;
@@ -35,7 +37,14 @@ pub use lines::line_pixels;
 pub use map_lookup::rig_vertices;
 pub use options::{HiddenFill, RigOptions, VertexSource};
 pub use storage::{PoseError, Rig, RigChannel, RELATIVE_EPSILON};
-pub use surface_lookup::{rig_vertices_surface, ReferenceMesh, ReferenceSurface, SurfaceOptions};
+pub use pipeline::{
+    rig_target, rig_with_warp, Lookup, MouthLineFit, RigError, RigReport, RigSettings, RigTarget,
+    RiggedTarget, SourceCounts,
+};
+pub use reference::{
+    ReferenceMesh, ReferenceMeshError, ReferenceSurface, MAX_REFERENCE_COORDINATE,
+};
+pub use surface_lookup::{rig_vertices_surface, SurfaceOptions};
 pub use visibility::visible_vertices;
 
 /// What [`super::rig_vertices`] found.

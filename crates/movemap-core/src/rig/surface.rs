@@ -10,6 +10,9 @@ use std::collections::HashMap;
 use glam::Vec3;
 use rayon::prelude::*;
 
+/// Most (cell, triangle) entries of a [`SurfaceLookup`]'s grid.
+pub const MAX_GRID_ENTRIES: usize = 1 << 21;
+
 /// A reference surface with a uniform grid over its triangles for
 /// closest-point queries.
 pub struct SurfaceLookup {
@@ -71,8 +74,29 @@ fn closest_on_triangle(p: Vec3, a: Vec3, b: Vec3, c: Vec3) -> [f32; 3] {
 }
 
 impl SurfaceLookup {
-    /// The grid over `triangles` with cells of `cell` model units.
+    /// The grid over `triangles` with cells of `cell` model units, or
+    /// coarser: the cell is doubled until the triangles' boxes cover at most
+    /// [`MAX_GRID_ENTRIES`] cells in all (a crafted file's huge triangle
+    /// cannot make it loop over (extent / cell)³ cells). Matches do not
+    /// depend on the cell size; only the search's speed does.
+    ///
+    /// `positions` must be finite (as [`super::ReferenceMesh`] checks).
     pub fn new(positions: &[Vec3], triangles: &[[u32; 3]], cell: f32) -> SurfaceLookup {
+        let entries = |cell: f32| -> f64 {
+            let key = |p: Vec3| (p / cell).floor();
+            triangles
+                .iter()
+                .map(|tri| {
+                    let [a, b, c] = tri.map(|v| positions[v as usize]);
+                    let span = key(a.max(b).max(c)) - key(a.min(b).min(c)) + Vec3::ONE;
+                    span.x as f64 * span.y as f64 * span.z as f64
+                })
+                .sum()
+        };
+        let mut cell = if cell.is_finite() && cell > 0.0 { cell } else { 1.0 };
+        while entries(cell) > MAX_GRID_ENTRIES as f64 {
+            cell *= 2.0;
+        }
         let key = |p: Vec3| (p / cell).floor().as_ivec3().to_array();
         let mut grid: HashMap<[i32; 3], Vec<u32>> = HashMap::new();
         let mut normals = Vec::with_capacity(triangles.len());
@@ -229,5 +253,23 @@ mod tests {
         assert!(lookup
             .closest(Vec3::splat(5.0), Vec3::Z, 1.0, 0.3)
             .is_none());
+    }
+
+    #[test]
+    fn a_huge_triangle_coarsens_the_grid_and_finds_the_same_match() {
+        // One triangle 2000 units across with cells of 0.001: 4·10¹² cells
+        // if taken as asked; the grid coarsens and the match is unchanged.
+        let positions = vec![
+            Vec3::new(-1e3, -1e3, 0.0),
+            Vec3::new(1e3, -1e3, 0.0),
+            Vec3::new(0.0, 1e3, 0.0),
+        ];
+        let triangles = vec![[0, 1, 2]];
+        let fine = SurfaceLookup::new(&positions, &triangles, 0.001);
+        assert!(fine.grid.values().map(Vec::len).sum::<usize>() <= MAX_GRID_ENTRIES);
+        let p = Vec3::new(3.0, 4.0, 0.05);
+        let found = fine.closest(p, Vec3::Z, 0.1, 0.3).expect("match");
+        assert_eq!(found.triangle, 0);
+        assert!((found.distance - 0.05).abs() < 1e-4, "{}", found.distance);
     }
 }

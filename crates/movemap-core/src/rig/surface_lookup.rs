@@ -13,45 +13,8 @@ use super::depth::{DepthOffsets, SURFACE_DEPTH_CELL_PX, SURFACE_DEPTH_SPREAD_PX}
 use super::fill::fill;
 use super::map_lookup::rig_vertices;
 use super::options::{HiddenFill, RigOptions, VertexSource};
+use super::reference::ReferenceSurface;
 use super::RigResult;
-
-/// The reference's own mesh, stored with its maps so that the surface
-/// lookup needs nothing else: the neutral positions, the mapped triangles,
-/// and per channel (in the maps' order) one displacement per vertex.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ReferenceMesh {
-    /// Neutral positions (reference model units).
-    pub positions: Vec<Vec3>,
-    /// Triangles of the mapped parts.
-    pub triangles: Vec<[u32; 3]>,
-    /// Per channel, per vertex displacement.
-    pub deltas: Vec<Vec<Vec3>>,
-}
-
-impl ReferenceMesh {
-    /// Borrowed as a [`ReferenceSurface`] with `options`.
-    pub fn surface(&self, options: SurfaceOptions) -> ReferenceSurface<'_> {
-        ReferenceSurface {
-            positions: &self.positions,
-            triangles: &self.triangles,
-            deltas: &self.deltas,
-            options,
-        }
-    }
-}
-
-/// The reference itself for [`rig_vertices_surface`]: its neutral surface
-/// and, per channel of the maps (same order), one displacement per vertex.
-pub struct ReferenceSurface<'a> {
-    /// Neutral positions (reference model units).
-    pub positions: &'a [Vec3],
-    /// Triangles of the mapped parts.
-    pub triangles: &'a [[u32; 3]],
-    /// Per channel, per vertex displacement.
-    pub deltas: &'a [Vec<Vec3>],
-    /// How matches are found.
-    pub options: SurfaceOptions,
-}
 
 /// Settings of the surface lookup.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -196,7 +159,7 @@ pub fn rig_vertices_surface(
     result
         .deltas
         .par_iter_mut()
-        .zip(reference.deltas)
+        .zip(&reference.deltas)
         .for_each(|(out, deltas)| {
             for (v, m) in matches.iter().enumerate() {
                 if let Some(m) = m {

@@ -1,0 +1,281 @@
+//! The one rig path (process 3 end to end): the reference's maps, both
+//! faces' anchors and a target in, the target's per-vertex movements and a
+//! report out. The command line, the GUI, the demo, the benches and the
+//! accuracy evaluation all call [`rig_target`].
+//!
+//! ```text
+//! AnchorPairs ──fit──▶ RbfTransform (W: target px → reference px)
+//!      │ surface lookup: + mouth line of both faces (with_mouth_line)
+//!      ▼
+//! rig_with_warp ──Lookup::Map──▶ rig_vertices ─────────────┐
+//!      └─────────Lookup::Surface─▶ rig_vertices_surface ───┴▶ RigResult ──into_rig──▶ Rig
+//! ```
+//!
+//! **A failed mouth line.** The mouth line is an addition to the anchors of
+//! the surface lookup, never a condition of it: where either face has no
+//! mouth line (no `lips.00`/`lips.02` anchors, no surface between the lips)
+//! or the warp with it cannot be fitted, the rig uses the warp of the anchors
+//! alone, and [`MouthLineFit::fallback`] says why. Every front end reports it.
+
+use std::time::Instant;
+
+use glam::Vec3;
+
+use super::reference::{ReferenceMesh, ReferenceMeshError, ReferenceSurface};
+use super::surface_lookup::SurfaceOptions;
+use super::{rig_vertices, rig_vertices_surface, RigOptions, RigResult, VertexSource};
+use crate::align::anchors::AnchorPairs;
+use crate::align::mouth::with_mouth_line;
+use crate::align::rbf::{Kernel, RbfError, RbfTransform};
+use crate::{MapFrame, MovementMaps};
+
+/// How each vertex finds its movement.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Lookup {
+    /// The paper's rule: sample the frontal maps where the warp sends the vertex.
+    #[default]
+    Map,
+    /// 3D correspondence with the reference's own mesh (issue 7); its warp
+    /// adds the mouth line of both faces to the anchors.
+    Surface,
+}
+
+/// The target as the rig sees it.
+#[derive(Clone, Copy, Debug)]
+pub struct RigTarget<'a> {
+    /// Vertex positions, target model space.
+    pub positions: &'a [Vec3],
+    /// Triangles (vertex ids).
+    pub triangles: &'a [[u32; 3]],
+    /// The frontal frame the target's anchors are given in.
+    pub frame: &'a MapFrame,
+}
+
+/// Everything [`rig_target`] may be told.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RigSettings {
+    /// How each vertex finds its movement.
+    pub lookup: Lookup,
+    /// Radial function of the anchor warp.
+    pub kernel: Kernel,
+    /// Smoothing λ ≥ 0 of the anchor warp (0 interpolates the anchors).
+    pub smoothing: f64,
+    /// Surface lookup only: add the mouth line of both faces to the anchors.
+    pub mouth_line: bool,
+    /// Vectors, fill, guards.
+    pub options: RigOptions,
+    /// Matching of the surface lookup.
+    pub surface: SurfaceOptions,
+}
+
+impl Default for RigSettings {
+    fn default() -> Self {
+        RigSettings {
+            lookup: Lookup::Map,
+            kernel: Kernel::ThinPlate,
+            smoothing: 0.0,
+            mouth_line: true,
+            options: RigOptions::default(),
+            surface: SurfaceOptions::default(),
+        }
+    }
+}
+
+/// The mouth line of the surface lookup's warp.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MouthLineFit {
+    /// Target pixels of the points added to the anchors (empty: none).
+    pub target_px: Vec<glam::DVec2>,
+    /// Why the warp uses the anchors alone, where it does.
+    pub fallback: Option<String>,
+}
+
+/// How many vertices took their movement from where.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SourceCounts {
+    /// Sampled from the maps.
+    pub sampled: usize,
+    /// Hidden in the target's frontal view; filled.
+    pub hidden: usize,
+    /// Warped outside the maps' coverage; filled.
+    pub outside_map: usize,
+    /// On a line of the maps; filled.
+    pub on_line: usize,
+    /// Matched on the reference surface.
+    pub matched_on_surface: usize,
+}
+
+impl SourceCounts {
+    /// Counts of `source`.
+    pub fn of(source: &[VertexSource]) -> SourceCounts {
+        let mut c = SourceCounts::default();
+        for s in source {
+            *match s {
+                VertexSource::Sampled => &mut c.sampled,
+                VertexSource::Hidden => &mut c.hidden,
+                VertexSource::Uncovered => &mut c.outside_map,
+                VertexSource::OnLine => &mut c.on_line,
+                VertexSource::Surface => &mut c.matched_on_surface,
+            } += 1;
+        }
+        c
+    }
+}
+
+/// What [`rig_target`] did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RigReport {
+    /// Where the vertices' movements came from.
+    pub counts: SourceCounts,
+    /// The anchor names the warp was fitted on (without the mouth line).
+    pub anchors: Vec<String>,
+    /// The surface lookup's mouth line (`None` for the map lookup or with
+    /// [`RigSettings::mouth_line`] off).
+    pub mouth_line: Option<MouthLineFit>,
+    /// Largest distance between W(target anchor) and its reference anchor, px.
+    pub max_anchor_residual_px: f64,
+    /// Fitting the warp, mouth line included, ms.
+    pub warp_ms: f64,
+    /// The lookup and the fill, ms.
+    pub lookup_ms: f64,
+}
+
+/// A rigged target: per channel of the maps one displacement per vertex,
+/// the warp used, and the report.
+#[derive(Clone, Debug)]
+pub struct RiggedTarget {
+    /// Displacements and their sources.
+    pub result: RigResult,
+    /// W: target pixel → reference pixel, as used.
+    pub warp: RbfTransform,
+    /// What was done.
+    pub report: RigReport,
+}
+
+/// Why a target could not be rigged.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum RigError {
+    /// The surface lookup was asked for without the reference's mesh.
+    #[error("the surface lookup needs the reference's own mesh, which these maps do not hold (rebuild them with `movemap build-maps`)")]
+    NoReferenceMesh,
+    /// The reference's mesh does not fit the maps.
+    #[error("the reference mesh: {0}")]
+    Reference(#[from] ReferenceMeshError),
+    /// The anchors give no warp.
+    #[error("the anchor warp: {0}")]
+    Warp(#[from] RbfError),
+}
+
+/// Rigs `target` from the reference's `maps` (and, for the surface lookup,
+/// its own mesh `reference`) through the warp fitted on the anchor `pairs`.
+///
+/// # Errors
+/// [`RigError::NoReferenceMesh`] for the surface lookup without `reference`;
+/// [`RigError::Reference`] when `reference` lacks one of the maps' channels;
+/// [`RigError::Warp`] when the anchors cannot be fitted.
+pub fn rig_target(
+    maps: &MovementMaps,
+    reference: Option<&ReferenceMesh>,
+    target: &RigTarget,
+    pairs: &AnchorPairs,
+    settings: &RigSettings,
+) -> Result<RiggedTarget, RigError> {
+    let started = Instant::now();
+    let surface = match (settings.lookup, reference) {
+        (Lookup::Map, _) => None,
+        (Lookup::Surface, None) => return Err(RigError::NoReferenceMesh),
+        (Lookup::Surface, Some(mesh)) => {
+            let names: Vec<&str> = maps.channels.iter().map(|c| c.name.as_str()).collect();
+            Some(mesh.surface_for(&names, settings.surface)?)
+        }
+    };
+    let fit = |p: &AnchorPairs| {
+        RbfTransform::fit(&p.target, &p.reference, settings.kernel, settings.smoothing)
+    };
+    let (warp, mouth_line) = if surface.is_some() && settings.mouth_line {
+        let with_line = with_mouth_line(pairs, maps, target.frame, target.positions, target.triangles);
+        let added = with_line.target[pairs.target.len()..].to_vec();
+        match (added.is_empty(), fit(&with_line)) {
+            (false, Ok(warp)) => (
+                warp,
+                Some(MouthLineFit {
+                    target_px: added,
+                    fallback: None,
+                }),
+            ),
+            (true, _) => (
+                fit(pairs)?,
+                Some(MouthLineFit {
+                    target_px: Vec::new(),
+                    fallback: Some(
+                        "no mouth line found (lip corner anchors lips.00/lips.02 missing on a face, or no surface between the lips)"
+                            .into(),
+                    ),
+                }),
+            ),
+            (false, Err(e)) => (
+                fit(pairs)?,
+                Some(MouthLineFit {
+                    target_px: Vec::new(),
+                    fallback: Some(format!("the warp with the mouth line cannot be fitted ({e})")),
+                }),
+            ),
+        }
+    } else {
+        (fit(pairs)?, None)
+    };
+    let max_anchor_residual_px = pairs
+        .target
+        .iter()
+        .zip(&pairs.reference)
+        .map(|(t, r)| (warp.apply(*t) - *r).length())
+        .fold(0.0, f64::max);
+    let warp_ms = started.elapsed().as_secs_f64() * 1e3;
+    let lookup_started = Instant::now();
+    let result = rig_with_warp(maps, surface.as_ref(), target, &warp, &settings.options);
+    let report = RigReport {
+        counts: SourceCounts::of(&result.source),
+        anchors: pairs.names.clone(),
+        mouth_line,
+        max_anchor_residual_px,
+        warp_ms,
+        lookup_ms: lookup_started.elapsed().as_secs_f64() * 1e3,
+    };
+    Ok(RiggedTarget {
+        result,
+        warp,
+        report,
+    })
+}
+
+/// The lookup of [`rig_target`] through a given warp: the surface lookup
+/// where `reference` is given, else the map lookup. For evaluations that
+/// compare warps (an affine part alone, no warp); everything else calls
+/// [`rig_target`].
+pub fn rig_with_warp(
+    maps: &MovementMaps,
+    reference: Option<&ReferenceSurface>,
+    target: &RigTarget,
+    reference_from_target: &RbfTransform,
+    options: &RigOptions,
+) -> RigResult {
+    match reference {
+        None => rig_vertices(
+            maps,
+            target.frame,
+            reference_from_target,
+            target.positions,
+            target.triangles,
+            options,
+        ),
+        Some(surface) => rig_vertices_surface(
+            maps,
+            target.frame,
+            reference_from_target,
+            target.positions,
+            target.triangles,
+            surface,
+            options,
+        ),
+    }
+}
