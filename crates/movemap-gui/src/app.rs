@@ -318,7 +318,8 @@ impl MovemapApp {
         match outcome {
             Outcome::Done((rig, report)) => {
                 if let Some(session) = &mut self.session {
-                    if let Some(why) = report.mouth_line.as_ref().and_then(|m| m.fallback.as_ref()) {
+                    if let Some(why) = report.mouth_line.as_ref().and_then(|m| m.fallback.as_ref())
+                    {
                         self.errors
                             .push(format!("surface lookup: the anchors alone: {why}"));
                     }

@@ -10,16 +10,16 @@ use std::sync::Arc;
 
 use anyhow::{bail, Context, Result};
 use movemap_core::align::anchors::{shared_pairs, AnchorPairs, AnchorSet, AnchorSpace};
-use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelection};
-use movemap_core::glam::{DVec2, Vec3};
-use movemap_core::maps::normalise::Normalisation;
 use movemap_core::align::rbf::{Kernel, RbfTransform};
+use movemap_core::align::warp::{blend_half, warp_field, warp_image_rgb, VectorMode};
+use movemap_core::glam::{DVec2, Vec3};
+use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelection};
+use movemap_core::maps::normalise::Normalisation;
 use movemap_core::render::{render_frontal, RgbImage};
 use movemap_core::rig::{
     rig_target as rig_with_settings, ReferenceMesh, Rig, RigOptions, RigReport, RigSettings,
     RigTarget, RELATIVE_EPSILON,
 };
-use movemap_core::align::warp::{blend_half, warp_field, warp_image_rgb, VectorMode};
 use movemap_core::{LengthUnit, MapFrame, Mesh, MovementMaps};
 use movemap_io::reference_sidecar::ReferenceSidecar;
 
@@ -479,5 +479,8 @@ pub fn rig_target(
         pairs,
         &rig_settings(settings),
     )?;
-    Ok((rigged.result.into_rig(names, RELATIVE_EPSILON), rigged.report))
+    Ok((
+        rigged.result.into_rig(names, RELATIVE_EPSILON),
+        rigged.report,
+    ))
 }

@@ -8,10 +8,10 @@ use std::hint::black_box;
 use std::path::Path;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelection};
-use movemap_core::glam::DVec2;
 use movemap_core::align::rbf::{Kernel, RbfTransform};
 use movemap_core::align::warp::{warp_field, warp_maps, VectorMode};
+use movemap_core::glam::DVec2;
+use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelection};
 
 /// 110 anchor pairs on the 512² frame: a jittered 11×10 grid over the face
 /// area and a smooth deformation of it (written to `target/align-anchors.json`

@@ -7,8 +7,8 @@ use std::hint::black_box;
 use std::path::Path;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelection};
 use movemap_core::glam::{DVec2, Vec3};
+use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelection};
 use movemap_core::rig::{rig_target, Lookup, RigSettings, RigTarget};
 use movemap_core::{LengthUnit, MapFrame};
 

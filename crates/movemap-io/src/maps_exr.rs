@@ -198,7 +198,8 @@ pub fn encode_maps_exr_with_reference(
             encoding(),
             AnyChannels::sort(channels),
         ));
-        let corner = |k: usize| -> Vec<u32> { reference.triangles().iter().map(|t| t[k]).collect() };
+        let corner =
+            |k: usize| -> Vec<u32> { reference.triangles().iter().map(|t| t[k]).collect() };
         let channels = ["A", "B", "C"]
             .iter()
             .enumerate()

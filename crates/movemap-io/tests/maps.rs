@@ -6,10 +6,10 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use movemap_core::maps::build::{build_reference_maps, BuildOptions, BuiltMaps, ChannelSelection};
 use movemap_core::glam::{DVec2, Vec3};
-use movemap_core::maps::{apply_scan_depth, project, ScanDepth};
+use movemap_core::maps::build::{build_reference_maps, BuildOptions, BuiltMaps, ChannelSelection};
 use movemap_core::maps::eval::{mean_relative_rms, reproduction_errors, EvalOptions, SetError};
+use movemap_core::maps::{apply_scan_depth, project, ScanDepth};
 use movemap_core::{MapFrame, Mesh};
 
 fn repo_root() -> PathBuf {

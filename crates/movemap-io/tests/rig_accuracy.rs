@@ -15,16 +15,16 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use movemap_core::align::anchors::{shared_pairs, AnchorPairs};
-use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelection};
-use movemap_core::glam::{DVec2, Vec3};
 use movemap_core::align::mouth::{with_mouth_line, MOUTH_LINE_POINTS};
 use movemap_core::align::placement::{filled_silhouette, inside_polygon, place_anchors};
 use movemap_core::align::rbf::{Kernel, RbfTransform};
+use movemap_core::align::warp::VectorMode;
+use movemap_core::glam::{DVec2, Vec3};
+use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelection};
 use movemap_core::rig::{
     rig_target, rig_with_warp, visible_vertices, Lookup, ReferenceMesh, RigOptions, RigResult,
     RigSettings, RigTarget, SurfaceOptions,
 };
-use movemap_core::align::warp::VectorMode;
 use movemap_core::{LengthUnit, MapFrame, Mesh, MovementMaps};
 
 fn repo_root() -> PathBuf {
@@ -382,7 +382,12 @@ impl Setup {
         .expect("rig");
         if settings.lookup == Lookup::Surface && settings.mouth_line {
             let line = rigged.report.mouth_line.as_ref().expect("mouth line");
-            assert_eq!(line.target_px.len(), MOUTH_LINE_POINTS, "{:?}", line.fallback);
+            assert_eq!(
+                line.target_px.len(),
+                MOUTH_LINE_POINTS,
+                "{:?}",
+                line.fallback
+            );
         }
         rigged.result
     }
@@ -425,7 +430,8 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
         vectors: VectorMode::Units,
         ..default
     };
-    let surface = |warp: &RbfTransform| rig_with_warp(&s.maps, Some(&reference), &target, warp, &default);
+    let surface =
+        |warp: &RbfTransform| rig_with_warp(&s.maps, Some(&reference), &target, warp, &default);
     let cases: Vec<(&str, RigResult)> = vec![
         ("110 anchors (default)", rig(Lookup::Map, default, true)),
         ("110 anchors, Jacobian vectors", map(&s.w110, &jacobian)),

@@ -7,8 +7,8 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use movemap_core::align::anchors::shared_pairs;
 use movemap_core::align::rbf::{Kernel, RbfTransform};
-use movemap_core::render::RgbImage;
 use movemap_core::align::warp::{blend_half, warp_field, warp_image_rgb, warp_maps, VectorMode};
+use movemap_core::render::RgbImage;
 use serde_json::json;
 
 /// Radial function of the transform.

@@ -4,8 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use movemap_core::align::anchors::AnchorSpace;
-use movemap_core::glam::DVec2;
 use movemap_core::align::guides::Guides;
+use movemap_core::glam::DVec2;
 use movemap_core::LengthUnit;
 
 /// `movemap anchors` subcommands.
@@ -86,7 +86,10 @@ pub struct GuidesArgs {
 }
 
 /// Writes model-space anchors and says so.
-fn write_and_report(path: &std::path::Path, set: &movemap_core::align::anchors::AnchorSet) -> Result<()> {
+fn write_and_report(
+    path: &std::path::Path,
+    set: &movemap_core::align::anchors::AnchorSet,
+) -> Result<()> {
     movemap_io::anchors_json::write_anchors(path, set)?;
     eprintln!(
         "wrote {} ({} anchors, model space, {})",

@@ -4,11 +4,11 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelection};
 use movemap_core::glam::Vec3;
-use movemap_core::maps::{apply_scan_depth, ScanDepth};
+use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelection};
 use movemap_core::maps::eval::{mean_relative_rms, reproduction_errors, EvalOptions};
 use movemap_core::maps::normalise::Normalisation;
+use movemap_core::maps::{apply_scan_depth, ScanDepth};
 use movemap_core::{LengthUnit, Mesh};
 use movemap_io::reference_sidecar::ReferenceSidecar;
 use serde_json::{json, Value};

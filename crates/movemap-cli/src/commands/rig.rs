@@ -6,9 +6,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use movemap_core::glam::{DVec2, Vec2, Vec3};
-use movemap_core::rig::{
-    rig_target, HiddenFill, MouthLineFit, RigOptions, RigSettings, RigTarget,
-};
+use movemap_core::rig::{rig_target, HiddenFill, MouthLineFit, RigOptions, RigSettings, RigTarget};
 use movemap_core::{LengthUnit, MapFrame, Mesh, MorphTarget};
 use movemap_io::target::{load_target, LoadedTarget, TargetFrame};
 use serde_json::json;
@@ -111,7 +109,8 @@ pub struct Args {
 
 /// The default target frame: the one `movemap render` fits.
 pub fn default_frame(mesh: &Mesh, size: u32) -> Result<MapFrame> {
-    movemap_io::target::fitted_frame(mesh, &mesh.triangles(), size).context("the target has no faces")
+    movemap_io::target::fitted_frame(mesh, &mesh.triangles(), size)
+        .context("the target has no faces")
 }
 
 impl Lookup {

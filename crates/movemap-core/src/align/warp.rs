@@ -5,8 +5,8 @@
 use glam::{DMat2, DVec2, Vec2, Vec3};
 use rayon::prelude::*;
 
-use crate::maps::sample_bilinear;
 use crate::align::rbf::RbfTransform;
+use crate::maps::sample_bilinear;
 use crate::{MapChannel, MapFrame, MovementMaps};
 
 /// How displacement vectors are carried from the reference to the target.

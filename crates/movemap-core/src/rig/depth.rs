@@ -1,7 +1,6 @@
 //! Registration of a target's depths with the reference's: median offsets
 //! over cells of the target's frontal frame.
 
-
 use glam::Vec3;
 use rayon::prelude::*;
 

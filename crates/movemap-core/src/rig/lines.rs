@@ -1,7 +1,6 @@
 //! Lines where the maps jump between neighbouring pixels: two surfaces
 //! meeting in the frontal view (closed lips, eyelids).
 
-
 use rayon::prelude::*;
 
 use crate::MovementMaps;

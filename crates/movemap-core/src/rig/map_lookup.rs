@@ -1,7 +1,6 @@
 //! The paper's lookup (§4): each vertex samples the frontal maps where the
 //! anchor warp sends it, with the depth and line guards.
 
-
 use glam::{DMat2, DVec2, Vec3};
 use rayon::prelude::*;
 

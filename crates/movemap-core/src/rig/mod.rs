@@ -36,7 +36,6 @@ mod visibility;
 pub use lines::line_pixels;
 pub use map_lookup::rig_vertices;
 pub use options::{HiddenFill, RigOptions, VertexSource};
-pub use storage::{PoseError, Rig, RigChannel, RELATIVE_EPSILON};
 pub use pipeline::{
     rig_target, rig_with_warp, Lookup, MouthLineFit, RigError, RigReport, RigSettings, RigTarget,
     RiggedTarget, SourceCounts,
@@ -44,6 +43,7 @@ pub use pipeline::{
 pub use reference::{
     ReferenceMesh, ReferenceMeshError, ReferenceSurface, MAX_REFERENCE_COORDINATE,
 };
+pub use storage::{PoseError, Rig, RigChannel, RELATIVE_EPSILON};
 pub use surface_lookup::{rig_vertices_surface, SurfaceOptions};
 pub use visibility::visible_vertices;
 

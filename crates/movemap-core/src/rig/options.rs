@@ -1,7 +1,5 @@
 //! Settings of the rig and where each vertex's movement came from.
 
-
-
 use crate::align::warp::VectorMode;
 
 /// How vertices without a map sample get their displacement.

@@ -193,7 +193,13 @@ pub fn rig_target(
         RbfTransform::fit(&p.target, &p.reference, settings.kernel, settings.smoothing)
     };
     let (warp, mouth_line) = if surface.is_some() && settings.mouth_line {
-        let with_line = with_mouth_line(pairs, maps, target.frame, target.positions, target.triangles);
+        let with_line = with_mouth_line(
+            pairs,
+            maps,
+            target.frame,
+            target.positions,
+            target.triangles,
+        );
         let added = with_line.target[pairs.target.len()..].to_vec();
         match (added.is_empty(), fit(&with_line)) {
             (false, Ok(warp)) => (

@@ -44,7 +44,9 @@ pub enum ReferenceMeshError {
     },
     /// A position or displacement is NaN, infinite or beyond
     /// [`MAX_REFERENCE_COORDINATE`].
-    #[error("{what} of vertex {vertex} is {value}: not finite or beyond ±{MAX_REFERENCE_COORDINATE}")]
+    #[error(
+        "{what} of vertex {vertex} is {value}: not finite or beyond ±{MAX_REFERENCE_COORDINATE}"
+    )]
     Coordinate {
         /// `position`, or the channel's displacement.
         what: String,
@@ -231,7 +233,10 @@ mod tests {
         };
         assert!(matches!(
             new(p.clone(), t.clone(), vec![p.clone()]),
-            ReferenceMeshError::ChannelCount { rows: 1, channels: 2 }
+            ReferenceMeshError::ChannelCount {
+                rows: 1,
+                channels: 2
+            }
         ));
         assert!(matches!(
             new(p.clone(), t.clone(), vec![p.clone(), p[..2].to_vec()]),

@@ -1,9 +1,7 @@
 //! A rig stored for fast posing: runs of moving vertices quantised to 16 bits.
 
-
 use glam::Vec3;
 use rayon::prelude::*;
-
 
 /// One channel of a rig, stored for fast posing: runs of consecutive moving
 /// vertices and their displacements quantised to 16 bits per component on

@@ -93,7 +93,11 @@ impl SurfaceLookup {
                 })
                 .sum()
         };
-        let mut cell = if cell.is_finite() && cell > 0.0 { cell } else { 1.0 };
+        let mut cell = if cell.is_finite() && cell > 0.0 {
+            cell
+        } else {
+            1.0
+        };
         while entries(cell) > MAX_GRID_ENTRIES as f64 {
             cell *= 2.0;
         }

@@ -1,7 +1,6 @@
 //! The surface lookup (issue 7): 3D correspondence with the reference's own
 //! mesh for what a frontal map cannot see.
 
-
 use glam::{DVec2, Vec3};
 use rayon::prelude::*;
 
@@ -147,8 +146,11 @@ pub fn rig_vertices_surface(
     };
     let normals = crate::render::vertex_normals(positions, triangles);
     let lookup_cell = (surface.max_distance_px / maps.frame.px_per_unit()) as f32;
-    let lookup =
-        crate::rig::surface::SurfaceLookup::new(reference.positions, reference.triangles, lookup_cell);
+    let lookup = crate::rig::surface::SurfaceLookup::new(
+        reference.positions,
+        reference.triangles,
+        lookup_cell,
+    );
     let max_distance = (surface.max_distance_px / maps.frame.px_per_unit()) as f32;
     let matches = lookup.closest_all(&points, &normals, max_distance, surface.min_normal_dot);
     // Vectors by the warp's scale, or by the change of units alone.

@@ -1,6 +1,5 @@
 //! Which vertices of a mesh its frontal view shows.
 
-
 use glam::{DVec2, Vec3};
 use rayon::prelude::*;
 

@@ -7,9 +7,9 @@ use std::collections::BTreeMap;
 
 use egui::{Color32, Sense, Stroke, Vec2};
 use movemap_core::align::anchors::ANCHOR_GROUPS;
-use movemap_core::glam::DVec2;
 use movemap_core::align::guides::Guides;
 use movemap_core::align::placement::{closed_curve, inside_polygon};
+use movemap_core::glam::DVec2;
 use movemap_core::render::RgbImage;
 
 use super::{choice, fit, show_image, ImageSlot, PixelRect};

@@ -1,0 +1,103 @@
+//! Checks of the container before the `gltf` crate parses it.
+
+use std::path::Path;
+
+use serde_json::Value;
+
+use crate::{FormatError, FormatResult};
+
+/// Checks the container before the `gltf` crate parses it: a clear error for
+/// bytes that are neither GLB nor JSON and for a GLB whose chunks do not fit
+/// its length; then the accessor indices of mesh primitives.
+pub(super) fn check_container(bytes: &[u8], path: &Path) -> FormatResult<()> {
+    use ::gltf::binary::Error as GlbError;
+    if bytes.starts_with(b"glTF") {
+        // gltf 1.4.1 subtracts the 12-byte header from the declared length
+        // unchecked (a panic with overflow checks; found by the fuzzer).
+        if let Some(length) = bytes.get(8..12) {
+            let length = u32::from_le_bytes([length[0], length[1], length[2], length[3]]);
+            if length < 20 {
+                return Err(FormatError::item(
+                    path,
+                    "GLB",
+                    format!("header says the file is {length} bytes, less than a GLB header and JSON chunk header"),
+                ));
+            }
+        }
+        let glb = ::gltf::binary::Glb::from_slice(bytes).map_err(|error| {
+            FormatError::item(
+                path,
+                "GLB",
+                match error {
+                    ::gltf::Error::Binary(GlbError::Length { length, length_read }) => format!(
+                        "header says {length} bytes but the file has {length_read} (truncated?)"
+                    ),
+                    ::gltf::Error::Binary(GlbError::ChunkLength { ty, length, length_read }) => format!(
+                        "{ty:?} chunk says {length} bytes but only {length_read} follow (truncated?)"
+                    ),
+                    ::gltf::Error::Binary(GlbError::Version(v)) => format!("version {v}; only glTF 2 is supported"),
+                    other => other.to_string(),
+                },
+            )
+        })?;
+        return check_primitive_accessors(&glb.json, path);
+    }
+    let first = bytes.iter().find(|b| !b.is_ascii_whitespace());
+    if first != Some(&b'{') && !bytes.starts_with(b"\xEF\xBB\xBF{") {
+        return Err(FormatError::item(
+            path,
+            "document",
+            "not glTF: neither a GLB (starting with `glTF`) nor a JSON object",
+        ));
+    }
+    check_primitive_accessors(bytes, path)
+}
+
+/// Accessor indices in mesh primitives, checked before the `gltf` crate sees
+/// the document: its validation of POSITION's min/max indexes the accessor
+/// list before checking the index, and panics on a bad one (gltf-json 1.4.1;
+/// found by the fuzzer, `fuzz/regressions/crash-gltf-json-position-index.glb`).
+pub(super) fn check_primitive_accessors(json: &[u8], path: &Path) -> FormatResult<()> {
+    // Refuse what we cannot parse rather than pass it on: the gltf crate
+    // accepts JSON with invalid UTF-8, which glTF forbids (found by the fuzzer).
+    let doc = serde_json::from_slice::<Value>(json)
+        .map_err(|e| FormatError::item(path, "document", format!("not valid glTF JSON: {e}")))?;
+    let accessors = doc["accessors"].as_array().map_or(0, Vec::len);
+    let check = |value: &Value, item: String| -> FormatResult<()> {
+        match value.as_u64() {
+            Some(i) if (i as usize) < accessors => Ok(()),
+            _ => Err(FormatError::item(
+                path,
+                item,
+                format!("{value} is not an accessor index (the file has {accessors} accessors)"),
+            )),
+        }
+    };
+    for (m, mesh) in doc["meshes"].as_array().into_iter().flatten().enumerate() {
+        for (p, primitive) in mesh["primitives"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .enumerate()
+        {
+            let at = format!("meshes[{m}].primitives[{p}]");
+            for (name, value) in primitive["attributes"].as_object().into_iter().flatten() {
+                check(value, format!("{at}.attributes.{name}"))?;
+            }
+            if !primitive["indices"].is_null() {
+                check(&primitive["indices"], format!("{at}.indices"))?;
+            }
+            for (t, target) in primitive["targets"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .enumerate()
+            {
+                for (name, value) in target.as_object().into_iter().flatten() {
+                    check(value, format!("{at}.targets[{t}].{name}"))?;
+                }
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,441 @@
+//! Reading: primitives of the default scene with node transforms, joined
+//! into one mesh, or the source mesh rebuilt from movemap's own extras.
+
+use std::path::Path;
+
+use ::gltf::accessor::{DataType, Dimensions};
+use ::gltf::mesh::Mode;
+use movemap_core::glam::{Mat3, Mat4, Vec2, Vec3};
+use movemap_core::{CornerAttribute, FaceLabels, LengthUnit, Mesh, MeshParts, MorphTarget};
+use serde_json::Value;
+
+use super::accessors::{read_accessor, to_vec3s};
+use super::buffers::{load_buffers, Buffers};
+use super::container::check_container;
+use super::extras::{expand_runs, read_extras, LabelRuns, MovemapExtras};
+use crate::{FormatError, FormatResult};
+
+/// One primitive's data, in glTF vertex space.
+pub(super) struct Piece {
+    pub(super) positions: Vec<Vec3>,
+    pub(super) normals: Option<Vec<Vec3>>,
+    pub(super) uvs: Option<Vec<Vec2>>,
+    pub(super) triangles: Vec<[u32; 3]>,
+    pub(super) targets: Vec<(String, Vec<Vec3>)>,
+    pub(super) movemap: Option<Value>,
+    pub(super) item: String,
+}
+
+pub(super) fn read_primitive(
+    mesh: &::gltf::Mesh,
+    primitive: &::gltf::Primitive,
+    world_from_node: Mat4,
+    buffers: &Buffers,
+    path: &Path,
+) -> FormatResult<Piece> {
+    let item = format!("meshes[{}].primitives[{}]", mesh.index(), primitive.index());
+    let Some(position_accessor) = primitive.get(&::gltf::Semantic::Positions) else {
+        return Err(FormatError::item(path, &item, "has no POSITION attribute"));
+    };
+    if position_accessor.view().is_none() && position_accessor.sparse().is_none() {
+        return Err(FormatError::item(
+            path,
+            &item,
+            "POSITION accessor has no data",
+        ));
+    }
+    let (raw, _) = read_accessor(&position_accessor, buffers, &[3], 0, path)?;
+    let mut positions = to_vec3s(&raw);
+    let n = positions.len();
+    let normals = match primitive.get(&::gltf::Semantic::Normals) {
+        Some(a) => Some(to_vec3s(&read_accessor(&a, buffers, &[3], n, path)?.0)),
+        None => None,
+    };
+    let uvs = match primitive.get(&::gltf::Semantic::TexCoords(0)) {
+        Some(a) => Some(
+            read_accessor(&a, buffers, &[2], n, path)?
+                .0
+                .chunks_exact(2)
+                // glTF's v points down; movemap keeps OBJ's v up.
+                .map(|c| Vec2::new(c[0] as f32, 1.0 - c[1] as f32))
+                .collect::<Vec<_>>(),
+        ),
+        None => None,
+    };
+    for (what, len) in [
+        ("NORMAL", normals.as_ref().map(Vec::len)),
+        ("TEXCOORD_0", uvs.as_ref().map(Vec::len)),
+    ] {
+        if let Some(len) = len.filter(|&len| len != n) {
+            return Err(FormatError::item(
+                path,
+                &item,
+                format!("{what} has {len} elements but POSITION has {n}"),
+            ));
+        }
+    }
+    let indices: Vec<u32> = match primitive.indices() {
+        Some(a) => {
+            if a.data_type() == DataType::F32 || a.dimensions() != Dimensions::Scalar {
+                return Err(FormatError::item(
+                    path,
+                    format!("accessors[{}]", a.index()),
+                    "indices must be unsigned integer scalars",
+                ));
+            }
+            let (values, _) = read_accessor(&a, buffers, &[1], 0, path)?;
+            let mut out = Vec::with_capacity(values.len());
+            for v in values {
+                if v < 0.0 || v >= n as f64 {
+                    return Err(FormatError::item(
+                        path,
+                        format!("accessors[{}]", a.index()),
+                        format!("vertex index {v} is out of range ({n} vertices)"),
+                    ));
+                }
+                out.push(v as u32);
+            }
+            out
+        }
+        None => (0..n as u32).collect(),
+    };
+    let triangles: Vec<[u32; 3]> = match primitive.mode() {
+        Mode::Triangles => indices
+            .chunks_exact(3)
+            .map(|c| [c[0], c[1], c[2]])
+            .collect(),
+        Mode::TriangleStrip => (2..indices.len())
+            .map(|i| {
+                if i % 2 == 0 {
+                    [indices[i - 2], indices[i - 1], indices[i]]
+                } else {
+                    [indices[i - 1], indices[i - 2], indices[i]]
+                }
+            })
+            .collect(),
+        Mode::TriangleFan => (2..indices.len())
+            .map(|i| [indices[0], indices[i - 1], indices[i]])
+            .collect(),
+        other => {
+            return Err(FormatError::item(
+                path,
+                &item,
+                format!("mode {other:?} has no faces; only triangles, strips and fans are read"),
+            ))
+        }
+    };
+    let (names, movemap) = read_extras(mesh.extras());
+    let mut targets = Vec::new();
+    for (t, target) in primitive.morph_targets().enumerate() {
+        let deltas = match target.positions() {
+            Some(a) => {
+                let deltas = to_vec3s(&read_accessor(&a, buffers, &[3], n, path)?.0);
+                if deltas.len() != n {
+                    return Err(FormatError::item(
+                        path,
+                        format!("{item}.targets[{t}]"),
+                        format!("POSITION has {} elements, expected {n}", deltas.len()),
+                    ));
+                }
+                deltas
+            }
+            None => vec![Vec3::ZERO; n],
+        };
+        let name = names
+            .as_ref()
+            .and_then(|names| names.get(t).cloned())
+            .unwrap_or_else(|| format!("target_{t}"));
+        targets.push((name, deltas));
+    }
+    let mut normals = normals;
+    if world_from_node != Mat4::IDENTITY {
+        let linear = Mat3::from_mat4(world_from_node);
+        let normal_matrix = linear.inverse().transpose();
+        for p in &mut positions {
+            *p = world_from_node.transform_point3(*p);
+        }
+        for (_, deltas) in &mut targets {
+            for d in deltas.iter_mut() {
+                *d = linear * *d;
+            }
+        }
+        if let Some(normals) = &mut normals {
+            for nrm in normals.iter_mut() {
+                *nrm = (normal_matrix * *nrm).normalize_or_zero();
+            }
+        }
+    }
+    Ok(Piece {
+        positions,
+        normals,
+        uvs,
+        triangles,
+        targets,
+        movemap,
+        item,
+    })
+}
+
+pub(super) fn collect_pieces(
+    document: &::gltf::Document,
+    buffers: &Buffers,
+    path: &Path,
+) -> FormatResult<Vec<Piece>> {
+    let mut pieces = Vec::new();
+    let scene = document
+        .default_scene()
+        .or_else(|| document.scenes().next());
+    match scene {
+        Some(scene) => {
+            let mut stack: Vec<(::gltf::Node, Mat4, usize)> =
+                scene.nodes().map(|n| (n, Mat4::IDENTITY, 0)).collect();
+            stack.reverse();
+            let mut visited = 0usize;
+            while let Some((node, parent, depth)) = stack.pop() {
+                visited += 1;
+                if depth > 64 || visited > 100_000 {
+                    return Err(FormatError::item(
+                        path,
+                        format!("nodes[{}]", node.index()),
+                        "node hierarchy is too deep or has a cycle",
+                    ));
+                }
+                let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
+                if let Some(mesh) = node.mesh() {
+                    for primitive in mesh.primitives() {
+                        pieces.push(read_primitive(&mesh, &primitive, world, buffers, path)?);
+                    }
+                }
+                let children: Vec<_> = node.children().collect();
+                for child in children.into_iter().rev() {
+                    stack.push((child, world, depth + 1));
+                }
+            }
+        }
+        None => {
+            for mesh in document.meshes() {
+                for primitive in mesh.primitives() {
+                    pieces.push(read_primitive(
+                        &mesh,
+                        &primitive,
+                        Mat4::IDENTITY,
+                        buffers,
+                        path,
+                    )?);
+                }
+            }
+        }
+    }
+    if pieces.is_empty() {
+        return Err(FormatError::item(
+            path,
+            "meshes",
+            "the file holds no mesh primitive",
+        ));
+    }
+    Ok(pieces)
+}
+
+/// Rebuilds the source mesh from a single primitive written by [`write_glb`].
+pub(super) fn rebuild_from_movemap(
+    piece: Piece,
+    extras: MovemapExtras,
+    path: &Path,
+) -> FormatResult<Mesh> {
+    let item = format!("{}: mesh.extras.movemap", piece.item);
+    let bad = |why: String| FormatError::item(path, &item, why);
+    let n = extras.vertex_count;
+    let total = piece.positions.len();
+    if n.checked_add(extras.seam_copy_source.len()) != Some(total) {
+        return Err(bad(format!(
+            "vertexCount {n} plus {} seam copies does not match the {total} vertices",
+            extras.seam_copy_source.len()
+        )));
+    }
+    let mut source_of: Vec<u32> = (0..n as u32).collect();
+    for (k, &s) in extras.seam_copy_source.iter().enumerate() {
+        if s as usize >= n || piece.positions[s as usize] != piece.positions[n + k] {
+            return Err(bad(format!(
+                "seam copy {} has an invalid source {s}",
+                n + k
+            )));
+        }
+        source_of.push(s);
+    }
+    // Check the runs against the triangles before expanding them, so that a
+    // crafted run length cannot make us allocate.
+    let mut triangle_total: u64 = 0;
+    for &[size, count] in &extras.face_sizes {
+        if size < 3 {
+            return Err(bad(format!("faceSizes has a polygon of {size} corners")));
+        }
+        triangle_total =
+            triangle_total.saturating_add((size as u64 - 2).saturating_mul(count as u64));
+    }
+    if triangle_total != piece.triangles.len() as u64 {
+        return Err(bad(format!(
+            "faceSizes describe {triangle_total} triangles, the primitive has {}",
+            piece.triangles.len()
+        )));
+    }
+    let face_count: usize = extras.face_sizes.iter().map(|r| r[1] as usize).sum();
+    let sizes = expand_runs(&extras.face_sizes, face_count)
+        .ok_or_else(|| bad("faceSizes is malformed".into()))?;
+    let mut face_offsets = vec![0u32];
+    let mut corner_gltf: Vec<u32> = Vec::with_capacity(piece.triangles.len() + 2 * sizes.len());
+    let mut t = 0;
+    for &size in &sizes {
+        let fan = &piece.triangles[t..t + size as usize - 2];
+        corner_gltf.extend_from_slice(&fan[0]);
+        for k in 1..fan.len() {
+            if fan[k][0] != fan[0][0] || fan[k][1] != fan[k - 1][2] {
+                return Err(bad(format!(
+                    "triangles {t}.. do not form the fan of a polygon"
+                )));
+            }
+            corner_gltf.push(fan[k][2]);
+        }
+        t += fan.len();
+        face_offsets.push(corner_gltf.len() as u32);
+    }
+    let labels = |runs: Option<LabelRuns>, what: &str| -> FormatResult<FaceLabels> {
+        let Some(runs) = runs else {
+            return Ok(FaceLabels::default());
+        };
+        let of_face = expand_runs(&runs.runs, face_count)
+            .ok_or_else(|| bad(format!("{what} runs do not cover the {face_count} faces")))?;
+        Ok(FaceLabels {
+            names: runs.names,
+            of_face,
+        })
+    };
+    let groups = labels(extras.groups.clone(), "groups")?;
+    let materials = labels(extras.materials.clone(), "materials")?;
+    let unit = extras
+        .unit
+        .as_deref()
+        .and_then(|u| u.parse().ok())
+        .unwrap_or(LengthUnit::Metre);
+    let corner_positions = corner_gltf.iter().map(|&v| source_of[v as usize]).collect();
+    let mut positions = piece.positions;
+    positions.truncate(n);
+    fn attribute<T>(values: Option<Vec<T>>, corners: &[u32]) -> Option<CornerAttribute<T>> {
+        values.map(|values| CornerAttribute {
+            values,
+            indices: corners.to_vec(),
+        })
+    }
+    Mesh::new(MeshParts {
+        positions,
+        face_offsets,
+        uvs: attribute(piece.uvs, &corner_gltf),
+        normals: attribute(piece.normals, &corner_gltf),
+        corner_positions,
+        groups,
+        materials,
+        unit,
+        morph_targets: piece
+            .targets
+            .into_iter()
+            .map(|(name, mut position_deltas)| {
+                position_deltas.truncate(n);
+                MorphTarget {
+                    name,
+                    position_deltas,
+                }
+            })
+            .collect(),
+    })
+    .map_err(|e| FormatError::mesh(path, e))
+}
+
+/// Joins primitives into one triangle mesh in glTF vertex order.
+pub(super) fn join_pieces(pieces: Vec<Piece>, path: &Path) -> FormatResult<Mesh> {
+    let total: usize = pieces.iter().map(|p| p.positions.len()).sum();
+    let all_uvs = pieces.iter().all(|p| p.uvs.is_some());
+    let all_normals = pieces.iter().all(|p| p.normals.is_some());
+    let mut target_names: Vec<String> = Vec::new();
+    for piece in &pieces {
+        for (name, _) in &piece.targets {
+            if !target_names.contains(name) {
+                target_names.push(name.clone());
+            }
+        }
+    }
+    let mut targets: Vec<MorphTarget> = target_names
+        .iter()
+        .map(|name| MorphTarget {
+            name: name.clone(),
+            position_deltas: Vec::with_capacity(total),
+        })
+        .collect();
+    let mut parts = MeshParts {
+        unit: LengthUnit::Metre,
+        ..Default::default()
+    };
+    let mut uvs = Vec::new();
+    let mut normals = Vec::new();
+    for piece in pieces {
+        let base = parts.positions.len() as u32;
+        for tri in &piece.triangles {
+            parts.corner_positions.extend(tri.iter().map(|&v| v + base));
+            parts.face_offsets.push(parts.corner_positions.len() as u32);
+        }
+        let n = piece.positions.len();
+        for target in &mut targets {
+            match piece.targets.iter().find(|(name, _)| *name == target.name) {
+                Some((_, deltas)) => target.position_deltas.extend_from_slice(deltas),
+                None => target
+                    .position_deltas
+                    .extend(std::iter::repeat_n(Vec3::ZERO, n)),
+            }
+        }
+        parts.positions.extend(piece.positions);
+        uvs.extend(piece.uvs.unwrap_or_default());
+        normals.extend(piece.normals.unwrap_or_default());
+    }
+    if !parts.face_offsets.is_empty() {
+        parts.face_offsets.insert(0, 0);
+    }
+    if all_uvs {
+        parts.uvs = Some(CornerAttribute::per_vertex(uvs, &parts.corner_positions));
+    }
+    if all_normals {
+        parts.normals = Some(CornerAttribute::per_vertex(
+            normals,
+            &parts.corner_positions,
+        ));
+    }
+    parts.morph_targets = targets;
+    Mesh::new(parts).map_err(|e| FormatError::mesh(path, e))
+}
+
+/// Reads a `.gltf` or `.glb` file's bytes. External buffers are looked up in
+/// `base_dir` (the file's folder); with `None`, only GLB and `data:` buffers
+/// are allowed. `path` is used in error messages.
+pub fn read_gltf(bytes: &[u8], path: &Path, base_dir: Option<&Path>) -> FormatResult<Mesh> {
+    check_container(bytes, path)?;
+    let gltf = ::gltf::Gltf::from_slice(bytes)
+        .map_err(|e| FormatError::item(path, "document", e.to_string()))?;
+    let buffers = load_buffers(&gltf.document, gltf.blob, path, base_dir)?;
+    let mut pieces = collect_pieces(&gltf.document, &buffers, path)?;
+    if pieces.len() == 1 {
+        if let Some(value) = pieces[0].movemap.clone() {
+            let extras: MovemapExtras = serde_json::from_value(value).map_err(|e| {
+                FormatError::item(
+                    path,
+                    format!("{}: mesh.extras.movemap", pieces[0].item),
+                    e.to_string(),
+                )
+            })?;
+            let piece = pieces.remove(0);
+            return rebuild_from_movemap(piece, extras, path);
+        }
+    }
+    let unit = pieces
+        .iter()
+        .find_map(|p| p.movemap.as_ref()?.get("unit")?.as_str()?.parse().ok());
+    let mut mesh = join_pieces(pieces, path)?;
+    mesh.set_unit(unit.unwrap_or(LengthUnit::Metre));
+    Ok(mesh)
+}

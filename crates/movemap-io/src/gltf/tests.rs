@@ -1,0 +1,222 @@
+//! Tests of the glTF reader and writer.
+
+use std::path::Path;
+
+use super::read::read_gltf;
+use super::write::{split_seams, write_glb, write_gltf_embedded};
+use movemap_core::glam::{Vec2, Vec3};
+use movemap_core::{CornerAttribute, FaceLabels, LengthUnit, Mesh, MeshParts, MorphTarget};
+use serde_json::{json, Value};
+
+fn sample() -> Mesh {
+    let parts = MeshParts {
+        positions: vec![
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(1.0, 1.0, 0.0),
+            Vec3::new(0.0, 1.0, 0.25),
+            Vec3::new(2.0, 0.5, 0.0),
+        ],
+        face_offsets: vec![0, 4, 7],
+        corner_positions: vec![0, 1, 2, 3, 1, 4, 2],
+        uvs: Some(CornerAttribute {
+            values: vec![
+                Vec2::new(0.0, 0.0),
+                Vec2::new(0.5, 0.0),
+                Vec2::new(0.5, 0.5),
+                Vec2::new(0.0, 0.5),
+                Vec2::new(0.75, 0.0),
+                Vec2::new(1.0, 0.25),
+            ],
+            // vertex 1 and 2 get other uvs in the second face: seams
+            indices: vec![0, 1, 2, 3, 4, 5, 2],
+        }),
+        groups: FaceLabels {
+            names: vec!["a".into(), "b".into()],
+            of_face: vec![0, 1],
+        },
+        unit: LengthUnit::Centimetre,
+        morph_targets: vec![
+            MorphTarget {
+                name: "up".into(),
+                position_deltas: vec![Vec3::ZERO, Vec3::ZERO, Vec3::Y, Vec3::ZERO, Vec3::ZERO],
+            },
+            MorphTarget {
+                name: "all".into(),
+                position_deltas: vec![Vec3::splat(0.1); 5],
+            },
+        ],
+        ..Default::default()
+    };
+    Mesh::new(parts).expect("valid")
+}
+
+fn glb(mesh: &Mesh) -> Vec<u8> {
+    let mut out = Vec::new();
+    write_glb(mesh, "sample", &mut out, Path::new("t.glb")).expect("write");
+    out
+}
+
+#[test]
+fn glb_round_trip_keeps_polygons_order_and_targets() {
+    let mesh = sample();
+    let bytes = glb(&mesh);
+    let back = read_gltf(&bytes, Path::new("t.glb"), None).expect("read");
+    assert_eq!(back.positions(), mesh.positions());
+    assert_eq!(back.corner_positions(), mesh.corner_positions());
+    assert_eq!(back.face_offsets(), mesh.face_offsets());
+    assert_eq!(back.groups(), mesh.groups());
+    assert_eq!(back.unit(), LengthUnit::Centimetre);
+    assert_eq!(back.morph_targets(), mesh.morph_targets());
+    let (a, b) = (mesh.uvs().expect("uvs"), back.uvs().expect("uvs"));
+    for c in 0..mesh.corner_count() {
+        let (ta, tb) = (
+            a.values[a.indices[c] as usize],
+            b.values[b.indices[c] as usize],
+        );
+        assert!((ta - tb).abs().max_element() < 1e-7, "corner {c}");
+    }
+}
+
+#[test]
+fn seam_copies_follow_the_vertices() {
+    let mesh = sample();
+    let split = split_seams(&mesh);
+    assert_eq!(split.copy_source, vec![1]);
+    assert_eq!(split.vertex_of_corner, vec![0, 1, 2, 3, 5, 4, 2]);
+}
+
+#[test]
+fn embedded_gltf_reads_back() {
+    let mesh = sample();
+    let mut out = Vec::new();
+    write_gltf_embedded(&mesh, "sample", &mut out, Path::new("t.gltf")).expect("write");
+    let back = read_gltf(&out, Path::new("t.gltf"), None).expect("read");
+    assert_eq!(back.positions(), mesh.positions());
+    assert_eq!(back.morph_targets(), mesh.morph_targets());
+}
+
+#[test]
+fn plain_gltf_without_movemap_extras() {
+    // two triangles, non-indexed, one sparse morph target, named
+    use base64::Engine as _;
+    let mut bin: Vec<u8> = Vec::new();
+    for v in [
+        [0.0f32, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [1.0, 1.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [1.0, 0.0, 0.0],
+    ] {
+        bin.extend(v.iter().flat_map(|c| c.to_le_bytes()));
+    }
+    bin.extend(2u16.to_le_bytes());
+    bin.extend([0, 0]);
+    bin.extend([0.0f32, 0.0, 3.0].iter().flat_map(|c| c.to_le_bytes()));
+    let uri = format!(
+        "data:application/gltf-buffer;base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(&bin)
+    );
+    let doc = json!({
+        "asset": {"version": "2.0"},
+        "buffers": [{"byteLength": bin.len(), "uri": uri}],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": 72},
+            {"buffer": 0, "byteOffset": 72, "byteLength": 4},
+            {"buffer": 0, "byteOffset": 76, "byteLength": 12}
+        ],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 6, "type": "VEC3", "min": [0,0,0], "max": [1,1,0]},
+            {"componentType": 5126, "count": 6, "type": "VEC3",
+             "sparse": {"count": 1, "indices": {"bufferView": 1, "componentType": 5123}, "values": {"bufferView": 2}}}
+        ],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "targets": [{"POSITION": 1}]}],
+                    "extras": {"targetNames": ["lift"]}}],
+        "nodes": [{"mesh": 0, "translation": [0, 0, 1]}],
+        "scenes": [{"nodes": [0]}]
+    });
+    let text = serde_json::to_vec(&doc).expect("json");
+    let mesh = read_gltf(&text, Path::new("t.gltf"), None).expect("read");
+    assert_eq!(mesh.vertex_count(), 6);
+    assert_eq!(mesh.face_count(), 2);
+    assert_eq!(mesh.positions()[1], Vec3::new(1.0, 0.0, 1.0));
+    assert_eq!(mesh.unit(), LengthUnit::Metre);
+    let lift = mesh.morph_target("lift").expect("named");
+    assert_eq!(lift.position_deltas[2], Vec3::new(0.0, 0.0, 3.0));
+    assert_eq!(lift.moved_vertices(), vec![2]);
+}
+
+#[test]
+fn external_uris_are_confined() {
+    let doc = |uri: &str| {
+        serde_json::to_vec(&json!({
+            "asset": {"version": "2.0"},
+            "buffers": [{"byteLength": 4, "uri": uri}],
+        }))
+        .expect("json")
+    };
+    let dir = tempfile::tempdir().expect("tempdir");
+    for uri in [
+        "../secret.bin",
+        "/etc/passwd",
+        "file:///etc/passwd",
+        "a/../../b.bin",
+        "%2e%2e/x.bin",
+        "C:\\x.bin",
+    ] {
+        let err = read_gltf(&doc(uri), Path::new("t.gltf"), Some(dir.path())).expect_err(uri);
+        assert!(err.to_string().contains("buffers[0]"), "{uri}: {err}");
+    }
+    let err = read_gltf(&doc("x.bin"), Path::new("t.gltf"), None).expect_err("no base");
+    assert!(err.to_string().contains("not allowed"), "{err}");
+}
+
+#[test]
+fn external_buffer_beside_the_file_is_read_and_links_out_are_not() {
+    use base64::Engine as _;
+    let mut out = Vec::new();
+    write_gltf_embedded(&sample(), "s", &mut out, Path::new("t.gltf")).expect("write");
+    let mut doc: Value = serde_json::from_slice(&out).expect("json");
+    let uri = doc["buffers"][0]["uri"].as_str().expect("uri").to_string();
+    let (_, data) = uri.split_once(',').expect("data uri");
+    let bin = base64::engine::general_purpose::STANDARD
+        .decode(data)
+        .expect("base64");
+    let root = tempfile::tempdir().expect("tempdir");
+    let dir = root.path().join("model");
+    std::fs::create_dir(&dir).expect("mkdir");
+    std::fs::write(dir.join("my mesh.bin"), &bin).expect("bin");
+    doc["buffers"][0]["uri"] = json!("my%20mesh.bin");
+    let text = serde_json::to_vec(&doc).expect("json");
+    let mesh = read_gltf(&text, &dir.join("m.gltf"), Some(&dir)).expect("external buffer");
+    assert_eq!(mesh.positions(), sample().positions());
+    #[cfg(unix)]
+    {
+        std::fs::write(root.path().join("outside.bin"), &bin).expect("bin");
+        std::os::unix::fs::symlink(root.path().join("outside.bin"), dir.join("link.bin"))
+            .expect("symlink");
+        doc["buffers"][0]["uri"] = json!("link.bin");
+        let text = serde_json::to_vec(&doc).expect("json");
+        let err = read_gltf(&text, &dir.join("m.gltf"), Some(&dir)).expect_err("escapes");
+        assert!(err.to_string().contains("through a link"), "{err}");
+    }
+}
+
+#[test]
+fn accessor_bounds_are_checked() {
+    let mut doc: Value = serde_json::from_slice(&{
+        let mut out = Vec::new();
+        write_gltf_embedded(&sample(), "s", &mut out, Path::new("t.gltf")).expect("write");
+        out
+    })
+    .expect("json");
+    doc["accessors"][0]["count"] = json!(1_000_000);
+    let err = read_gltf(
+        &serde_json::to_vec(&doc).expect("json"),
+        Path::new("t.gltf"),
+        None,
+    )
+    .expect_err("too many");
+    assert!(err.to_string().contains("accessors[0]"), "{err}");
+}

@@ -1,0 +1,393 @@
+//! Writing one GLB (or a `.gltf` with its buffer embedded): one mesh, one
+//! triangle primitive, seam copies after the mesh's own vertices, morph
+//! targets sparse where smaller.
+
+use std::collections::HashMap;
+use std::io::Write;
+use std::path::Path;
+
+use movemap_core::glam::{Vec2, Vec3};
+use movemap_core::Mesh;
+use serde_json::{json, Value};
+
+use super::animation::{animation_json, MorphAnimation};
+use super::extras::{label_runs, runs_of, MovemapExtras};
+use crate::{FormatError, FormatResult};
+
+// ---------------------------------------------------------------- writing
+
+/// The GLB's vertices: the mesh's own, then seam copies.
+pub(super) struct SplitVertices {
+    /// glTF vertex of every corner.
+    pub(super) vertex_of_corner: Vec<u32>,
+    /// Source vertex of each copy past the mesh's vertex count.
+    pub(super) copy_source: Vec<u32>,
+    pub(super) uvs: Option<Vec<Vec2>>,
+    pub(super) normals: Option<Vec<Vec3>>,
+}
+
+pub(super) fn split_seams(mesh: &Mesh) -> SplitVertices {
+    let n = mesh.vertex_count();
+    let corner_key = |c: usize| -> [u32; 5] {
+        let mut key = [0u32; 5];
+        if let Some(uvs) = mesh.uvs() {
+            let t = uvs.values[uvs.indices[c] as usize];
+            key[0] = t.x.to_bits();
+            key[1] = t.y.to_bits();
+        }
+        if let Some(normals) = mesh.normals() {
+            let v = normals.values[normals.indices[c] as usize];
+            key[2] = v.x.to_bits();
+            key[3] = v.y.to_bits();
+            key[4] = v.z.to_bits();
+        }
+        key
+    };
+    let mut claimed: Vec<Option<[u32; 5]>> = vec![None; n];
+    let mut copies: HashMap<(u32, [u32; 5]), u32> = HashMap::new();
+    let mut copy_source = Vec::new();
+    let mut vertex_of_corner = Vec::with_capacity(mesh.corner_count());
+    let mut corner_of_vertex: Vec<usize> = vec![usize::MAX; n];
+    for (c, &v) in mesh.corner_positions().iter().enumerate() {
+        let key = corner_key(c);
+        let slot = &mut claimed[v as usize];
+        let out = match slot {
+            None => {
+                *slot = Some(key);
+                corner_of_vertex[v as usize] = c;
+                v
+            }
+            Some(existing) if *existing == key => v,
+            Some(_) => *copies.entry((v, key)).or_insert_with(|| {
+                copy_source.push(v);
+                corner_of_vertex.push(c);
+                (n + copy_source.len() - 1) as u32
+            }),
+        };
+        vertex_of_corner.push(out);
+    }
+    let uvs = mesh.uvs().map(|a| {
+        corner_of_vertex
+            .iter()
+            .map(|&c| {
+                if c == usize::MAX {
+                    Vec2::ZERO
+                } else {
+                    a.values[a.indices[c] as usize]
+                }
+            })
+            .collect()
+    });
+    let normals = mesh.normals().map(|a| {
+        corner_of_vertex
+            .iter()
+            .map(|&c| {
+                if c == usize::MAX {
+                    Vec3::Z
+                } else {
+                    a.values[a.indices[c] as usize]
+                }
+            })
+            .collect()
+    });
+    SplitVertices {
+        vertex_of_corner,
+        copy_source,
+        uvs,
+        normals,
+    }
+}
+
+/// Builds the BIN chunk and the JSON lists that describe it.
+#[derive(Default)]
+pub(super) struct BinBuilder {
+    pub(super) bin: Vec<u8>,
+    pub(super) views: Vec<Value>,
+    pub(super) accessors: Vec<Value>,
+}
+
+pub(super) const ARRAY_BUFFER: u32 = 34962;
+pub(super) const ELEMENT_ARRAY_BUFFER: u32 = 34963;
+pub(super) const FLOAT: u32 = 5126;
+pub(super) const UNSIGNED_SHORT: u32 = 5123;
+pub(super) const UNSIGNED_INT: u32 = 5125;
+
+impl BinBuilder {
+    pub(super) fn view(&mut self, bytes: &[u8], target: Option<u32>) -> usize {
+        while !self.bin.len().is_multiple_of(4) {
+            self.bin.push(0);
+        }
+        let mut view =
+            json!({"buffer": 0, "byteOffset": self.bin.len(), "byteLength": bytes.len()});
+        if let Some(target) = target {
+            view["target"] = json!(target);
+        }
+        self.bin.extend_from_slice(bytes);
+        self.views.push(view);
+        self.views.len() - 1
+    }
+
+    pub(super) fn accessor(&mut self, accessor: Value) -> usize {
+        self.accessors.push(accessor);
+        self.accessors.len() - 1
+    }
+
+    fn floats<const N: usize>(&mut self, values: &[[f32; N]], with_bounds: bool) -> usize {
+        let bytes: Vec<u8> = values
+            .iter()
+            .flatten()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        let view = self.view(&bytes, Some(ARRAY_BUFFER));
+        let type_name = ["SCALAR", "VEC2", "VEC3", "VEC4"][N - 1];
+        let mut accessor = json!({
+            "bufferView": view, "componentType": FLOAT, "count": values.len(), "type": type_name,
+        });
+        if with_bounds {
+            let (min, max) = bounds(values.iter().copied());
+            accessor["min"] = json!(min);
+            accessor["max"] = json!(max);
+        }
+        self.accessor(accessor)
+    }
+
+    /// A morph target's POSITION deltas: sparse when fewer than about 3/4 of
+    /// the vertices move, dense otherwise.
+    fn deltas(&mut self, deltas: &[[f32; 3]]) -> usize {
+        let moved: Vec<u32> = deltas
+            .iter()
+            .enumerate()
+            .filter(|(_, d)| d.iter().any(|c| c.to_bits() != 0))
+            .map(|(i, _)| i as u32)
+            .collect();
+        if moved.len() * 16 >= deltas.len() * 12 {
+            return self.floats(deltas, true);
+        }
+        // A sparse accessor needs at least one entry: store vertex 0 as is.
+        let moved = if moved.is_empty() { vec![0] } else { moved };
+        let (min, max) = bounds(
+            moved
+                .iter()
+                .map(|&i| deltas[i as usize])
+                .chain((moved.len() < deltas.len()).then_some([0.0; 3])),
+        );
+        let (index_bytes, index_type): (Vec<u8>, u32) = if deltas.len() <= u16::MAX as usize {
+            (
+                moved
+                    .iter()
+                    .flat_map(|&i| (i as u16).to_le_bytes())
+                    .collect(),
+                UNSIGNED_SHORT,
+            )
+        } else {
+            (
+                moved.iter().flat_map(|&i| i.to_le_bytes()).collect(),
+                UNSIGNED_INT,
+            )
+        };
+        let index_view = self.view(&index_bytes, None);
+        let value_bytes: Vec<u8> = moved
+            .iter()
+            .flat_map(|&i| deltas[i as usize])
+            .flat_map(f32::to_le_bytes)
+            .collect();
+        let value_view = self.view(&value_bytes, None);
+        self.accessor(json!({
+            "componentType": FLOAT, "count": deltas.len(), "type": "VEC3",
+            "min": min, "max": max,
+            "sparse": {
+                "count": moved.len(),
+                "indices": {"bufferView": index_view, "componentType": index_type},
+                "values": {"bufferView": value_view},
+            },
+        }))
+    }
+}
+
+pub(super) fn bounds<const N: usize>(
+    values: impl Iterator<Item = [f32; N]>,
+) -> (Vec<f32>, Vec<f32>) {
+    let mut min = [f32::INFINITY; N];
+    let mut max = [f32::NEG_INFINITY; N];
+    for v in values {
+        for k in 0..N {
+            min[k] = min[k].min(v[k]);
+            max[k] = max[k].max(v[k]);
+        }
+    }
+    (min.to_vec(), max.to_vec())
+}
+
+/// The JSON document and BIN chunk of a mesh.
+pub(super) fn build_document(
+    mesh: &Mesh,
+    name: &str,
+    animation: Option<&MorphAnimation>,
+    path: &Path,
+) -> FormatResult<(Value, Vec<u8>)> {
+    if mesh.face_count() == 0 {
+        return Err(FormatError::item(
+            path,
+            "mesh",
+            "has no faces; a glTF mesh needs at least one triangle",
+        ));
+    }
+    let split = split_seams(mesh);
+    let n = mesh.vertex_count();
+    let source_of = |v: usize| {
+        if v < n {
+            v
+        } else {
+            split.copy_source[v - n] as usize
+        }
+    };
+    let total = n + split.copy_source.len();
+    let positions: Vec<[f32; 3]> = (0..total)
+        .map(|v| mesh.positions()[source_of(v)].to_array())
+        .collect();
+    let mut bin = BinBuilder::default();
+    let mut attributes = serde_json::Map::new();
+    attributes.insert("POSITION".into(), json!(bin.floats(&positions, true)));
+    if let Some(normals) = &split.normals {
+        let values: Vec<[f32; 3]> = normals.iter().map(|v| v.to_array()).collect();
+        attributes.insert("NORMAL".into(), json!(bin.floats(&values, false)));
+    }
+    if let Some(uvs) = &split.uvs {
+        let values: Vec<[f32; 2]> = uvs.iter().map(|t| [t.x, 1.0 - t.y]).collect();
+        attributes.insert("TEXCOORD_0".into(), json!(bin.floats(&values, false)));
+    }
+    let triangulation = mesh.triangulate();
+    let indices: Vec<u32> = triangulation
+        .corners
+        .iter()
+        .flatten()
+        .map(|&c| split.vertex_of_corner[c as usize])
+        .collect();
+    let (index_bytes, index_type): (Vec<u8>, u32) = if total <= u16::MAX as usize {
+        (
+            indices
+                .iter()
+                .flat_map(|&i| (i as u16).to_le_bytes())
+                .collect(),
+            UNSIGNED_SHORT,
+        )
+    } else {
+        (
+            indices.iter().flat_map(|&i| i.to_le_bytes()).collect(),
+            UNSIGNED_INT,
+        )
+    };
+    let index_view = bin.view(&index_bytes, Some(ELEMENT_ARRAY_BUFFER));
+    let index_accessor = bin.accessor(json!({
+        "bufferView": index_view, "componentType": index_type, "count": indices.len(), "type": "SCALAR",
+    }));
+    let targets: Vec<Value> = mesh
+        .morph_targets()
+        .iter()
+        .map(|t| {
+            let deltas: Vec<[f32; 3]> = (0..total)
+                .map(|v| t.position_deltas[source_of(v)].to_array())
+                .collect();
+            json!({"POSITION": bin.deltas(&deltas)})
+        })
+        .collect();
+    let movemap = MovemapExtras {
+        version: 1,
+        unit: Some(mesh.unit().symbol().to_string()),
+        vertex_count: n,
+        seam_copy_source: split.copy_source.clone(),
+        face_sizes: runs_of(mesh.faces().map(|f| f.len() as u32)),
+        groups: label_runs(mesh.groups()),
+        materials: label_runs(mesh.materials()),
+    };
+    let names: Vec<&str> = mesh
+        .morph_targets()
+        .iter()
+        .map(|t| t.name.as_str())
+        .collect();
+    let mut primitive = json!({"attributes": attributes, "indices": index_accessor, "mode": 4});
+    let mut gltf_mesh = json!({
+        "name": name,
+        "primitives": [],
+        "extras": {"targetNames": names, "movemap": movemap},
+    });
+    if !targets.is_empty() {
+        primitive["targets"] = json!(targets);
+        gltf_mesh["weights"] = json!(vec![0.0f32; targets.len()]);
+    }
+    gltf_mesh["primitives"] = json!([primitive]);
+    let animations = match animation {
+        Some(animation) => vec![animation_json(animation, targets.len(), &mut bin, path)?],
+        None => Vec::new(),
+    };
+    let mut document = json!({
+        "asset": {"version": "2.0", "generator": concat!("movemap ", env!("CARGO_PKG_VERSION"))},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0, "name": name}],
+        "meshes": [gltf_mesh],
+        "accessors": bin.accessors,
+        "bufferViews": bin.views,
+        "buffers": [{"byteLength": bin.bin.len()}],
+    });
+    if !animations.is_empty() {
+        document["animations"] = json!(animations);
+    }
+    Ok((document, bin.bin))
+}
+
+/// Writes `mesh` (base shape and morph targets) as a binary glTF (GLB).
+/// `name` names the glTF mesh and node.
+pub fn write_glb(mesh: &Mesh, name: &str, out: &mut dyn Write, path: &Path) -> FormatResult<()> {
+    write_glb_animated(mesh, name, None, out, path)
+}
+
+/// [`write_glb`] with, optionally, an animation of the morph-target weights.
+pub fn write_glb_animated(
+    mesh: &Mesh,
+    name: &str,
+    animation: Option<&MorphAnimation>,
+    out: &mut dyn Write,
+    path: &Path,
+) -> FormatResult<()> {
+    let (document, mut bin) = build_document(mesh, name, animation, path)?;
+    let mut json_bytes = serde_json::to_vec(&document)
+        .map_err(|e| FormatError::item(path, "document", e.to_string()))?;
+    while json_bytes.len() % 4 != 0 {
+        json_bytes.push(b' ');
+    }
+    while bin.len() % 4 != 0 {
+        bin.push(0);
+    }
+    let length = 12 + 8 + json_bytes.len() + 8 + bin.len();
+    let length = u32::try_from(length)
+        .map_err(|_| FormatError::item(path, "buffers[0]", "GLB would exceed 4 GiB"))?;
+    let glb = ::gltf::binary::Glb {
+        header: ::gltf::binary::Header {
+            magic: *b"glTF",
+            version: 2,
+            length,
+        },
+        json: std::borrow::Cow::Owned(json_bytes),
+        bin: Some(std::borrow::Cow::Owned(bin)),
+    };
+    glb.to_writer(out)
+        .map_err(|e| FormatError::item(path, "GLB", e.to_string()))
+}
+
+/// Writes `mesh` as a `.gltf` JSON file with its buffer embedded as a `data:` URI.
+pub fn write_gltf_embedded(
+    mesh: &Mesh,
+    name: &str,
+    out: &mut dyn Write,
+    path: &Path,
+) -> FormatResult<()> {
+    use base64::Engine as _;
+    let (mut document, bin) = build_document(mesh, name, None, path)?;
+    document["buffers"][0]["uri"] = json!(format!(
+        "data:application/octet-stream;base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(&bin)
+    ));
+    serde_json::to_writer(out, &document)
+        .map_err(|e| FormatError::item(path, "document", e.to_string()))
+}
