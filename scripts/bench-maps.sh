@@ -5,6 +5,10 @@
 # Python peer: pip install numpy OpenEXR
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# The raw output is kept in docs/benchmarks/ (docs/benchmarks.md quotes it).
+mkdir -p docs/benchmarks
+exec > >(tee "docs/benchmarks/maps.txt") 2>&1
+echo "# $(date -u +%F) $(git rev-parse --short HEAD) $(nproc) cores"
 cargo build --release -q
 cargo bench -p movemap-io --bench maps 2>&1 | grep -E "^maps_512|time:"
 out=$(mktemp -d)

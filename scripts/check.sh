@@ -7,3 +7,5 @@ cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --locked -- -D warnings
 cargo build --manifest-path fuzz/Cargo.toml --locked
 cargo test --workspace --locked
+# The library example in the README, built and run.
+cargo run --locked -q -p movemap-io --example rig_a_mesh
