@@ -10,8 +10,10 @@ use movemap_core::rig::{Rig, RigReport};
 use crate::history::{AnchorState, History};
 use crate::jobs::{Job, Outcome};
 use crate::project::{autosave_path, config_dir, pending_recovery, Project, RecentFiles};
+pub use crate::prompt::{PathPrompt, PathPurpose};
 use crate::session::{rig_target, Session};
-use crate::views::{align::AlignView, maps::MapsView, synthesis::SynthesisView};
+use crate::views::align::{AlignView, EditState};
+use crate::views::{maps::MapsView, synthesis::SynthesisView, Action};
 
 /// The three views of the paper's tools.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -39,64 +41,37 @@ pub struct StartOptions {
     pub emotion: Option<String>,
 }
 
-/// What a path prompt is for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum PathPurpose {
-    /// Open a project, or a mesh as a new project's target.
-    Open,
-    /// Save the project under a new name.
-    SaveAs,
-    /// Load an OpenFace / Py-Feat CSV.
-    Track,
-    /// Write the rig as GLB.
-    ExportRig,
-    /// Write the posed mesh (OBJ, PLY, GLB).
-    ExportPosed,
-    /// Write the viewport as PNG.
-    ExportPng,
-}
-
-/// A path prompt (the file dialog).
-#[derive(Clone, Debug)]
-pub struct PathPrompt {
-    /// What it is for.
-    pub purpose: PathPurpose,
-    /// The path typed so far.
-    pub text: String,
-    /// For a mesh opened as a target: its unit when the file records none.
-    pub unit: Option<movemap_core::LengthUnit>,
-}
-
-/// The application.
+/// The application: the project's life, the jobs, and the three views,
+/// which draw from the session and hand back [`Action`]s that it applies.
 pub struct MovemapApp {
     /// The loaded project.
-    pub session: Option<Session>,
+    session: Option<Session>,
     /// Where it is saved (None: untitled).
-    pub project_path: Option<PathBuf>,
+    project_path: Option<PathBuf>,
     /// The view shown.
-    pub view: View,
+    view: View,
     /// Errors to show (newest last), dismissable.
-    pub errors: Vec<String>,
+    errors: Vec<String>,
     /// A one-line notice (saved, exported …).
-    pub notice: Option<String>,
+    notice: Option<String>,
     /// Unsaved changes.
-    pub dirty: bool,
+    dirty: bool,
     /// An autosave newer than the project, offered for recovery.
-    pub recovery: Option<PathBuf>,
+    recovery: Option<PathBuf>,
     /// Undo and redo of anchor edits.
-    pub history: History,
+    history: History,
     /// Recently opened projects.
-    pub recent: RecentFiles,
+    recent: RecentFiles,
     /// Open path prompt.
-    pub prompt: Option<PathPrompt>,
-    pub(crate) loading: Option<Job<Session>>,
-    pub(crate) rigging: Option<(Job<(Rig, RigReport)>, u64)>,
+    prompt: Option<PathPrompt>,
+    loading: Option<Job<Session>>,
+    rigging: Option<(Job<(Rig, RigReport)>, u64)>,
     /// Bumped whenever anchors change (a rig started for an older one is stale).
-    pub(crate) anchors_generation: u64,
-    pub(crate) maps: MapsView,
-    pub(crate) align: AlignView,
+    anchors_generation: u64,
+    maps: MapsView,
+    align: AlignView,
     /// State of the synthesis view (camera, presets, the loaded CSV).
-    pub synthesis: SynthesisView,
+    synthesis: SynthesisView,
     config: PathBuf,
     start: StartOptions,
     /// `MOVEMAP_GUI_FRAME_LOG=1`: print the time of every frame that redrew the viewport.
@@ -155,6 +130,100 @@ impl MovemapApp {
     /// The channel the maps view shows.
     pub fn maps_channel(&self) -> usize {
         self.maps.channel
+    }
+
+    /// The loaded project, once loading has finished.
+    pub fn session(&self) -> Option<&Session> {
+        self.session.as_ref()
+    }
+
+    /// The view shown.
+    pub fn view(&self) -> View {
+        self.view
+    }
+
+    /// Errors shown in the window (newest last).
+    pub fn errors(&self) -> &[String] {
+        &self.errors
+    }
+
+    /// Whether the project has unsaved changes.
+    pub fn is_dirty(&self) -> bool {
+        self.dirty
+    }
+
+    /// Where the project is saved (None: untitled).
+    pub fn project_path(&self) -> Option<&Path> {
+        self.project_path.as_deref()
+    }
+
+    /// The autosave offered for recovery, if any.
+    pub fn recovery(&self) -> Option<&Path> {
+        self.recovery.as_deref()
+    }
+
+    /// Recently opened projects, newest first.
+    pub fn recent_files(&self) -> &[PathBuf] {
+        &self.recent.paths
+    }
+
+    /// Whether an anchor edit can be undone.
+    pub fn can_undo(&self) -> bool {
+        self.history.can_undo()
+    }
+
+    /// The synthesis view's state (camera, presets, the loaded track).
+    pub fn synthesis(&self) -> &SynthesisView {
+        &self.synthesis
+    }
+
+    /// Loads an OpenFace or Py-Feat CSV onto the synthesis view's timeline.
+    pub fn load_track(&mut self, path: &Path) -> anyhow::Result<()> {
+        self.synthesis.load_track(path)
+    }
+
+    /// Sets one channel's weight and reposes, as its slider does.
+    pub fn set_weight(&mut self, channel: usize, weight: f32) {
+        if let Some(session) = &mut self.session {
+            session.set_weight(channel, weight);
+            self.synthesis.mesh_changed();
+            self.dirty = true;
+        }
+    }
+
+    /// Replaces the anchors as an edit of the user's: the current ones go to
+    /// the undo history, then [`MovemapApp::set_anchor_state`].
+    pub fn edit_anchors(&mut self, state: AnchorState) {
+        let before = self.anchor_state();
+        self.history.record(before);
+        self.set_anchor_state(state);
+    }
+
+    /// Fills the target's anchors from the bundled template whose topology
+    /// matches (the align view's button).
+    pub fn fill_target_anchors_from_template(&mut self) {
+        let Some(session) = &mut self.session else {
+            return;
+        };
+        let mut actions = Vec::new();
+        crate::views::align::fill_from_template(&mut self.align, session, &mut actions);
+        self.apply(actions);
+    }
+
+    /// Applies what a view asked for.
+    fn apply(&mut self, actions: Vec<Action>) {
+        for action in actions {
+            match action {
+                Action::RecordAnchors(state) => self.history.record(state),
+                Action::AnchorsChanged { finished } => self.anchors_changed(finished),
+                Action::Undo => self.undo(),
+                Action::Redo => self.redo(),
+                Action::PoseChanged => self.dirty = true,
+                Action::Notice(text) => self.notice = Some(text),
+                Action::Error(text) => self.errors.push(text),
+                Action::AskPath(purpose) => self.ask_path(purpose),
+            }
+        }
     }
 
     /// Whether a load or a rig is running.
@@ -358,10 +427,7 @@ impl MovemapApp {
     pub fn anchor_state(&self) -> AnchorState {
         self.session
             .as_ref()
-            .map(|s| AnchorState {
-                reference_px: s.alignment.reference_px.clone(),
-                target_px: s.alignment.target_px.clone(),
-            })
+            .map(crate::views::align::anchor_state)
             .unwrap_or_default()
     }
 
@@ -383,14 +449,6 @@ impl MovemapApp {
         if finished {
             self.start_rigging();
         }
-    }
-
-    /// Applies changed warp or rig settings: refits, re-rigs, marks unsaved.
-    pub fn settings_changed(&mut self) {
-        if let Some(session) = &mut self.session {
-            session.refit();
-        }
-        self.anchors_changed(true);
     }
 
     /// Undoes the last anchor edit.
@@ -824,7 +882,13 @@ impl eframe::App for MovemapApp {
             self.messages(ui);
         });
         egui::Panel::bottom("status").show(ui, |ui| self.status_bar(ui));
-        egui::CentralPanel::default_margins().show(ui, |ui| match self.session {
+        let edit = EditState {
+            can_undo: self.history.can_undo(),
+            can_redo: self.history.can_redo(),
+            keys_free: self.prompt.is_none(),
+        };
+        let mut actions = Vec::new();
+        egui::CentralPanel::default_margins().show(ui, |ui| match &mut self.session {
             None => {
                 ui.vertical_centered(|ui| {
                     ui.add_space(80.0);
@@ -840,12 +904,13 @@ impl eframe::App for MovemapApp {
                     }
                 });
             }
-            Some(_) => match self.view {
-                View::Maps => crate::views::maps::show(self, ui),
-                View::Align => crate::views::align::show(self, ui),
-                View::Synthesis => crate::views::synthesis::show(self, ui),
+            Some(session) => match self.view {
+                View::Maps => self.maps.show(ui, session),
+                View::Align => actions = self.align.show(ui, session, edit),
+                View::Synthesis => actions = self.synthesis.show(ui, session),
             },
         });
+        self.apply(actions);
         self.prompt_window(&ctx);
         self.drew_last_frame = self.synthesis.drew;
         if self.busy() {

@@ -10,6 +10,7 @@ pub mod app;
 pub mod history;
 pub mod jobs;
 pub mod project;
+pub mod prompt;
 pub mod session;
 pub mod viewport;
 pub mod views;

@@ -28,16 +28,16 @@ fn harness(open: &Path, config: &Path) -> Harness<'static, MovemapApp> {
     harness.state_mut().wait_for_jobs();
     harness.run();
     assert!(
-        harness.state().errors.is_empty(),
+        harness.state().errors().is_empty(),
         "errors: {:?}",
-        harness.state().errors
+        harness.state().errors()
     );
-    assert!(harness.state().session.is_some(), "the project loaded");
+    assert!(harness.state().session().is_some(), "the project loaded");
     harness
 }
 
 fn channel(app: &MovemapApp, name: &str) -> usize {
-    let session = app.session.as_ref().expect("session");
+    let session = app.session().expect("session");
     session
         .channel_names
         .iter()
@@ -49,14 +49,8 @@ fn channel(app: &MovemapApp, name: &str) -> usize {
 fn an_au_slider_moves_the_mesh_as_movemap_pose_says() {
     let config = tempfile::tempdir().expect("tempdir");
     let mut harness = harness(&demo_project(), config.path());
-    assert_eq!(harness.state().view, View::Synthesis);
-    let neutral: Vec<Vec3> = harness
-        .state()
-        .session
-        .as_ref()
-        .expect("session")
-        .posed
-        .clone();
+    assert_eq!(harness.state().view(), View::Synthesis);
+    let neutral: Vec<Vec3> = harness.state().session().expect("session").posed.clone();
 
     harness
         .get_by_role_and_label(egui::Role::Slider, "AU12")
@@ -65,7 +59,7 @@ fn an_au_slider_moves_the_mesh_as_movemap_pose_says() {
 
     let app = harness.state();
     let au12 = channel(app, "AU12");
-    let session = app.session.as_ref().expect("session");
+    let session = app.session().expect("session");
     assert!((session.weights[au12] - 0.8).abs() < 1e-6);
     assert!(session
         .weights
@@ -108,10 +102,10 @@ fn dragging_an_anchor_refits_the_warp_and_the_blend_and_undo_restores_it() {
     let mut harness = harness(&demo_project(), config.path());
     harness.get_by_label("Align").click();
     harness.run();
-    assert_eq!(harness.state().view, View::Align);
+    assert_eq!(harness.state().view(), View::Align);
 
     let alignment = |h: &Harness<MovemapApp>| {
-        let a = &h.state().session.as_ref().expect("session").alignment;
+        let a = &h.state().session().expect("session").alignment;
         (
             a.target_px["lips.00"],
             a.warp
@@ -148,7 +142,7 @@ fn dragging_an_anchor_refits_the_warp_and_the_blend_and_undo_restores_it() {
         .filter(|(a, b)| a != b)
         .count();
     assert!(changed > 500, "{changed} blend pixels changed");
-    assert!(harness.state().dirty);
+    assert!(harness.state().is_dirty());
 
     harness.state_mut().undo();
     harness.state_mut().wait_for_jobs();
@@ -166,26 +160,22 @@ fn save_and_reopen_give_the_same_state() {
     {
         let app = harness.state_mut();
         let au1 = channel(app, "AU1");
-        let session = app.session.as_mut().expect("session");
-        session.set_weight(au1, 0.35);
-        if let Some(p) = session.alignment.target_px.get_mut("brow_l.03") {
+        app.set_weight(au1, 0.35);
+        let mut anchors = app.anchor_state();
+        if let Some(p) = anchors.target_px.get_mut("brow_l.03") {
             *p += DVec2::new(1.5, -2.0);
         }
-        session.refit();
-        app.anchors_changed(true);
+        app.edit_anchors(anchors);
         app.wait_for_jobs();
     }
     let dir = tempfile::tempdir().expect("tempdir");
     let path = dir.path().join("saved.movemap.json");
     harness.state_mut().save_as(&path);
-    assert!(!harness.state().dirty && harness.state().errors.is_empty());
+    assert!(!harness.state().is_dirty() && harness.state().errors().is_empty());
 
     let reopened = self::harness(&path, config.path());
     let (a, b) = (harness.state(), reopened.state());
-    let (sa, sb) = (
-        a.session.as_ref().expect("a"),
-        b.session.as_ref().expect("b"),
-    );
+    let (sa, sb) = (a.session().expect("a"), b.session().expect("b"));
     assert_eq!(sa.weights, sb.weights);
     assert_eq!(sa.alignment.target_px.len(), sb.alignment.target_px.len());
     for (name, p) in &sa.alignment.target_px {
@@ -208,7 +198,7 @@ fn save_and_reopen_give_the_same_state() {
     );
     // The reopened project is in the recent files.
     assert_eq!(
-        b.recent.paths.first(),
+        b.recent_files().first(),
         Some(&std::path::absolute(&path).expect("abs"))
     );
 }
@@ -225,21 +215,21 @@ fn a_crash_leaves_an_autosave_that_is_offered_for_recovery() {
     {
         let app = harness.state_mut();
         let au4 = channel(app, "AU4");
-        app.session.as_mut().expect("session").set_weight(au4, 0.5);
-        app.dirty = true;
+        app.set_weight(au4, 0.5);
+        assert!(app.is_dirty());
         app.autosave();
     }
     drop(harness); // the "crash": no save
     let mut reopened = self::harness(&path, config.path());
-    assert!(reopened.state().recovery.is_some(), "recovery offered");
+    assert!(reopened.state().recovery().is_some(), "recovery offered");
     reopened.get_by_label("Recover").click();
     reopened.run();
     reopened.state_mut().wait_for_jobs();
     reopened.run();
     let app = reopened.state();
     let au4 = channel(app, "AU4");
-    assert_eq!(app.session.as_ref().expect("session").weights[au4], 0.5);
-    assert!(app.dirty);
+    assert_eq!(app.session().expect("session").weights[au4], 0.5);
+    assert!(app.is_dirty());
 }
 
 #[test]
@@ -259,7 +249,7 @@ fn bad_files_show_an_error_in_the_window() {
         .wgpu()
         .build_eframe(move |cc| MovemapApp::new(cc, start));
     harness.run();
-    let errors = &harness.state().errors;
+    let errors = &harness.state().errors();
     assert_eq!(errors.len(), 1);
     assert!(
         errors[0].contains("bad.movemap.json") && errors[0].contains("line 1"),
@@ -271,7 +261,7 @@ fn bad_files_show_an_error_in_the_window() {
     harness.state_mut().open(&dir.path().join("missing.obj"));
     harness.state_mut().wait_for_jobs();
     harness.run();
-    let errors = &harness.state().errors;
+    let errors = &harness.state().errors();
     assert!(
         errors.iter().any(|e| e.contains("missing.obj")),
         "{errors:?}"
@@ -311,13 +301,9 @@ fn an_openface_csv_plays_on_the_timeline() {
     let config = tempfile::tempdir().expect("tempdir");
     let mut harness = harness(&demo_project(), config.path());
     let csv = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/openface/OpenFace_Test.csv");
-    harness
-        .state_mut()
-        .synthesis
-        .load_track(&csv)
-        .expect("track");
+    harness.state_mut().load_track(&csv).expect("track");
     harness.run();
-    let track = harness.state().synthesis.track.clone().expect("track");
+    let track = harness.state().synthesis().track.clone().expect("track");
     let last = track.times_s.len() - 1;
     let t = track.times_s[last];
     harness
@@ -325,7 +311,7 @@ fn an_openface_csv_plays_on_the_timeline() {
         .set_value_accesskit(t);
     harness.run();
     let app = harness.state();
-    let session = app.session.as_ref().expect("session");
+    let session = app.session().expect("session");
     let expected =
         movemap_gui::views::synthesis::track_weights(&track, last, &session.channel_names);
     assert_eq!(session.weights, expected);
@@ -344,8 +330,7 @@ fn a_template_fills_all_target_anchors_of_a_known_topology() {
     let mut harness = harness(&demo_project(), config.path());
     let committed = harness
         .state()
-        .session
-        .as_ref()
+        .session()
         .expect("session")
         .alignment
         .target_px
@@ -354,17 +339,14 @@ fn a_template_fills_all_target_anchors_of_a_known_topology() {
     harness.run();
     {
         let app = harness.state_mut();
-        let before = app.anchor_state();
-        app.history.record(before);
-        let session = app.session.as_mut().expect("session");
-        session.alignment.target_px.clear();
-        session.refit();
+        let mut anchors = app.anchor_state();
+        anchors.target_px.clear();
+        app.edit_anchors(anchors);
     }
     harness.run();
     assert!(harness
         .state()
-        .session
-        .as_ref()
+        .session()
         .expect("session")
         .alignment
         .warp
@@ -375,8 +357,8 @@ fn a_template_fills_all_target_anchors_of_a_known_topology() {
     harness.run();
     harness.state_mut().wait_for_jobs();
     let app = harness.state();
-    assert!(app.errors.is_empty(), "{:?}", app.errors);
-    let placed = &app.session.as_ref().expect("session").alignment.target_px;
+    assert!(app.errors().is_empty(), "{:?}", app.errors());
+    let placed = &app.session().expect("session").alignment.target_px;
     assert_eq!(placed.len(), 110);
     for (name, p) in &committed {
         let q = placed[name];
@@ -385,13 +367,7 @@ fn a_template_fills_all_target_anchors_of_a_known_topology() {
             "{name}: committed {p}, template {q}"
         );
     }
-    assert!(app
-        .session
-        .as_ref()
-        .expect("session")
-        .alignment
-        .warp
-        .is_some());
+    assert!(app.session().expect("session").alignment.warp.is_some());
 }
 
 /// The demo project's rig, then `option` chosen in the align view's combo
@@ -403,8 +379,7 @@ fn rig_then_choose(
 ) -> movemap_core::rig::Rig {
     let rig = harness
         .state()
-        .session
-        .as_ref()
+        .session()
         .expect("session")
         .rig
         .clone()
@@ -426,7 +401,7 @@ fn choosing_the_surface_lookup_rerigs_the_target() {
     let mut harness = harness(&demo_project(), config.path());
     let map_rig = rig_then_choose(&mut harness, "lookup", "surface (3D)");
     let app = harness.state();
-    let session = app.session.as_ref().expect("session");
+    let session = app.session().expect("session");
     assert_eq!(
         session.project.settings.lookup,
         movemap_gui::project::Lookup::Surface
@@ -436,7 +411,7 @@ fn choosing_the_surface_lookup_rerigs_the_target() {
     // It is the rig the library makes with the surface lookup.
     let expected = session.build_rig().expect("rig").expect("some");
     assert_eq!(&expected, surface_rig);
-    assert!(app.dirty);
+    assert!(app.is_dirty());
 }
 
 #[test]
@@ -445,7 +420,7 @@ fn unit_vectors_rescale_every_movement_by_the_units_over_the_face_scale() {
     let mut harness = harness(&demo_project(), config.path());
     let face_scale_rig = rig_then_choose(&mut harness, "vectors", "units (physical length)");
     let app = harness.state();
-    let session = app.session.as_ref().expect("session");
+    let session = app.session().expect("session");
     assert_eq!(
         session.project.settings.vectors,
         movemap_gui::project::Vectors::Units
@@ -487,8 +462,7 @@ fn the_placement_rule_assistant_places_a_group_from_four_clicks() {
     harness.run();
     let before = harness
         .state()
-        .session
-        .as_ref()
+        .session()
         .expect("session")
         .alignment
         .target_px
@@ -529,8 +503,8 @@ fn the_placement_rule_assistant_places_a_group_from_four_clicks() {
     }
     harness.state_mut().wait_for_jobs();
     let app = harness.state();
-    assert!(app.errors.is_empty(), "{:?}", app.errors);
-    let after = &app.session.as_ref().expect("session").alignment.target_px;
+    assert!(app.errors().is_empty(), "{:?}", app.errors());
+    let after = &app.session().expect("session").alignment.target_px;
     let px = 1.0 / scale; // one screen point, in image pixels
     for k in 0..4 {
         let name = format!("eye_l.{k:02}");
@@ -557,7 +531,7 @@ fn the_placement_rule_assistant_places_a_group_from_four_clicks() {
             (p - before[&name]).length()
         );
     }
-    assert!(app.history.can_undo());
+    assert!(app.can_undo());
 }
 
 #[test]
@@ -580,13 +554,13 @@ fn opening_a_mesh_starts_a_project_that_a_template_rigs() {
     harness.state_mut().wait_for_jobs();
     harness.run();
     let app = harness.state();
-    assert!(app.errors.is_empty(), "{:?}", app.errors);
+    assert!(app.errors().is_empty(), "{:?}", app.errors());
     assert!(
-        app.project_path.is_none() && app.dirty,
+        app.project_path().is_none() && app.is_dirty(),
         "an unsaved new project"
     );
-    assert_eq!(app.view, View::Align, "no anchors yet: the align view");
-    let session = app.session.as_ref().expect("session");
+    assert_eq!(app.view(), View::Align, "no anchors yet: the align view");
+    let session = app.session().expect("session");
     assert_eq!(
         session.target.as_ref().expect("target").mesh.vertex_count(),
         468
@@ -599,8 +573,8 @@ fn opening_a_mesh_starts_a_project_that_a_template_rigs() {
     harness.state_mut().wait_for_jobs();
     harness.run();
     let app = harness.state();
-    assert!(app.errors.is_empty(), "{:?}", app.errors);
-    let session = app.session.as_ref().expect("session");
+    assert!(app.errors().is_empty(), "{:?}", app.errors());
+    let session = app.session().expect("session");
     assert_eq!(
         session.alignment.target_px.len(),
         100,

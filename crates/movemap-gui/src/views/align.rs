@@ -12,9 +12,10 @@ use movemap_core::align::placement::{closed_curve, inside_polygon};
 use movemap_core::glam::DVec2;
 use movemap_core::render::RgbImage;
 
-use super::{choice, fit, show_image, ImageSlot, PixelRect};
-use crate::app::MovemapApp;
+use super::{choice, fit, show_image, Action, ImageSlot, PixelRect};
+use crate::history::AnchorState;
 use crate::project::{KernelName, Lookup, Vectors};
+use crate::session::Session;
 
 /// Which image an anchor is on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -95,10 +96,35 @@ impl Default for AlignView {
     }
 }
 
+/// What the align view needs to know of the application's edit state.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct EditState {
+    /// An anchor edit can be undone.
+    pub can_undo: bool,
+    /// An undone edit can be redone.
+    pub can_redo: bool,
+    /// The keyboard is the view's (no prompt open): arrow keys nudge.
+    pub keys_free: bool,
+}
+
 impl AlignView {
     /// The blend check changed: upload it again.
     pub fn images_changed(&mut self) {
         self.slots[2].invalidate();
+    }
+
+    /// Draws the align view of `session`, applies the anchor edits made in
+    /// it to `session` (refitting it), and returns what the application
+    /// must do.
+    pub fn show(
+        &mut self,
+        ui: &mut egui::Ui,
+        session: &mut Session,
+        edit: EditState,
+    ) -> Vec<Action> {
+        let mut actions = Vec::new();
+        show(self, ui, session, edit, &mut actions);
+        actions
     }
 }
 
@@ -267,20 +293,20 @@ fn draw_assistant(ui: &egui::Ui, at: &PixelRect, assistant: &Assistant) {
     }
 }
 
-/// Draws the align view.
-pub fn show(app: &mut MovemapApp, ui: &mut egui::Ui) {
+fn show(
+    view: &mut AlignView,
+    ui: &mut egui::Ui,
+    session: &mut Session,
+    edit: EditState,
+    actions: &mut Vec<Action>,
+) {
     let mut events = Vec::new();
     let mut template_clicked = false;
     let mut start_assistant = false;
     let (mut undo, mut redo) = (false, false);
-    let Some(mut settings_edit) = app.session.as_ref().map(|s| s.project.settings.clone()) else {
-        return;
-    };
+    let mut settings_edit = session.project.settings.clone();
     {
-        let Some(session) = &app.session else {
-            return;
-        };
-        let view = &mut app.align;
+        let session = &*session;
         egui::Panel::left("anchors panel").default_size(230.0).show(ui, |ui| {
             ui.heading("Anchors");
             let a = &session.alignment;
@@ -296,8 +322,8 @@ pub fn show(app: &mut MovemapApp, ui: &mut egui::Ui) {
                 (None, None) => ui.label("no target"),
             };
             ui.horizontal(|ui| {
-                undo = ui.add_enabled(app.history.can_undo(), egui::Button::new("Undo")).clicked();
-                redo = ui.add_enabled(app.history.can_redo(), egui::Button::new("Redo")).clicked();
+                undo = ui.add_enabled(edit.can_undo, egui::Button::new("Undo")).clicked();
+                redo = ui.add_enabled(edit.can_redo, egui::Button::new("Redo")).clicked();
             });
             ui.separator();
             for (g, (group, n)) in ANCHOR_GROUPS.iter().enumerate() {
@@ -435,67 +461,78 @@ pub fn show(app: &mut MovemapApp, ui: &mut egui::Ui) {
             });
         });
     }
-    if let Some(session) = &mut app.session {
-        if session.project.settings != settings_edit {
-            session.project.settings = settings_edit;
-            app.settings_changed();
-        }
+    if session.project.settings != settings_edit {
+        session.project.settings = settings_edit;
+        session.refit();
+        changed(view, actions, true);
     }
     if undo {
-        app.undo();
+        actions.push(Action::Undo);
     }
     if redo {
-        app.redo();
+        actions.push(Action::Redo);
     }
     if start_assistant {
-        app.align.assistant = Some(Assistant {
-            side: app.align.assistant_side,
-            group: ASSISTANT_GROUPS[app.align.assistant_group],
+        view.assistant = Some(Assistant {
+            side: view.assistant_side,
+            group: ASSISTANT_GROUPS[view.assistant_group],
             clicks: Vec::new(),
             guides: None,
         });
     }
     if template_clicked {
-        fill_from_template(app);
+        fill_from_template(view, session, actions);
     }
-    nudge(app, ui.ctx());
+    if edit.keys_free {
+        nudge(view, session, ui.ctx(), actions);
+    }
     for event in events {
-        apply(app, event);
+        apply(view, session, event, actions);
     }
 }
 
-fn a_blend(session: &crate::session::Session) -> Option<&RgbImage> {
+fn a_blend(session: &Session) -> Option<&RgbImage> {
     session.alignment.blend.as_ref()
 }
 
-fn anchors_of(app: &mut MovemapApp, side: Side) -> Option<&mut BTreeMap<String, DVec2>> {
-    let a = &mut app.session.as_mut()?.alignment;
-    Some(match side {
+fn anchors_of(session: &mut Session, side: Side) -> &mut BTreeMap<String, DVec2> {
+    let a = &mut session.alignment;
+    match side {
         Side::Reference => &mut a.reference_px,
         Side::Target => &mut a.target_px,
-    })
+    }
 }
 
-fn apply(app: &mut MovemapApp, event: Event) {
+/// The anchors of `session` as they are (for undo).
+pub fn anchor_state(session: &Session) -> AnchorState {
+    AnchorState {
+        reference_px: session.alignment.reference_px.clone(),
+        target_px: session.alignment.target_px.clone(),
+    }
+}
+
+/// After an edit the session is refitted: the blend changed, and the
+/// application is told (`finished`: re-rig).
+fn changed(view: &mut AlignView, actions: &mut Vec<Action>, finished: bool) {
+    view.images_changed();
+    actions.push(Action::AnchorsChanged { finished });
+}
+
+fn apply(view: &mut AlignView, session: &mut Session, event: Event, actions: &mut Vec<Action>) {
     match event {
-        Event::Select(side, name) => app.align.selected = Some((side, name)),
+        Event::Select(side, name) => view.selected = Some((side, name)),
         Event::DragStart(side, name) => {
-            let before = app.anchor_state();
-            app.history.record(before);
-            app.align.selected = Some((side, name));
+            actions.push(Action::RecordAnchors(anchor_state(session)));
+            view.selected = Some((side, name));
         }
         Event::DragTo(side, name, p) => {
-            if let Some(anchors) = anchors_of(app, side) {
-                anchors.insert(name, p);
-            }
-            if let Some(s) = &mut app.session {
-                s.refit();
-            }
-            app.anchors_changed(false);
+            anchors_of(session, side).insert(name, p);
+            session.refit();
+            changed(view, actions, false);
         }
-        Event::DragEnd => app.anchors_changed(true),
+        Event::DragEnd => changed(view, actions, true),
         Event::AssistantClick(p) => {
-            let Some(assistant) = &mut app.align.assistant else {
+            let Some(assistant) = &mut view.assistant else {
                 return;
             };
             assistant.clicks.push(p);
@@ -505,13 +542,10 @@ fn apply(app: &mut MovemapApp, event: Event) {
             let (side, group) = (assistant.side, assistant.group);
             let extremes = [0, 1, 2, 3].map(|k| assistant.clicks[k]);
             let Some(guides) = Guides::new(extremes) else {
-                app.errors.push(format!(
+                actions.push(Action::Error(format!(
                     "{group}: the lines P1–P3 and P2–P4 do not cross between their ends; click the extremes again in order around the feature"
-                ));
-                app.align.assistant = None;
-                return;
-            };
-            let Some(session) = &app.session else {
+                )));
+                view.assistant = None;
                 return;
             };
             let image = match side {
@@ -522,31 +556,31 @@ fn apply(app: &mut MovemapApp, event: Event) {
                 },
             };
             let placed = assistant_anchors(group, &guides, image);
-            if let Some(a) = &mut app.align.assistant {
+            if let Some(a) = &mut view.assistant {
                 a.guides = Some(guides);
             }
-            let before = app.anchor_state();
-            app.history.record(before);
-            if let Some(anchors) = anchors_of(app, side) {
-                anchors.extend(placed);
-            }
-            if let Some(s) = &mut app.session {
-                s.refit();
-            }
-            app.anchors_changed(true);
-            app.notice = Some(format!(
+            actions.push(Action::RecordAnchors(anchor_state(session)));
+            anchors_of(session, side).extend(placed);
+            session.refit();
+            changed(view, actions, true);
+            actions.push(Action::Notice(format!(
                 "{group}: 16 anchors placed by the rule on the {}",
                 side.word()
-            ));
+            )));
         }
     }
 }
 
-fn nudge(app: &mut MovemapApp, ctx: &egui::Context) {
-    if ctx.memory(|m| m.focused().is_some()) || app.prompt.is_some() {
+fn nudge(
+    view: &mut AlignView,
+    session: &mut Session,
+    ctx: &egui::Context,
+    actions: &mut Vec<Action>,
+) {
+    if ctx.memory(|m| m.focused().is_some()) {
         return;
     }
-    let Some((side, name)) = app.align.selected.clone() else {
+    let Some((side, name)) = view.selected.clone() else {
         return;
     };
     let step = if ctx.input(|i| i.modifiers.shift) {
@@ -571,33 +605,26 @@ fn nudge(app: &mut MovemapApp, ctx: &egui::Context) {
     if delta == DVec2::ZERO {
         return;
     }
-    let before = app.anchor_state();
-    let Some(anchors) = anchors_of(app, side) else {
-        return;
-    };
-    let Some(p) = anchors.get_mut(&name) else {
+    let before = anchor_state(session);
+    let Some(p) = anchors_of(session, side).get_mut(&name) else {
         return;
     };
     *p += delta;
-    app.history.record(before);
-    if let Some(s) = &mut app.session {
-        s.refit();
-    }
-    app.anchors_changed(true);
+    actions.push(Action::RecordAnchors(before));
+    session.refit();
+    changed(view, actions, true);
 }
 
-/// Fills all target anchors from the bundled template whose topology matches.
-pub fn fill_from_template(app: &mut MovemapApp) {
-    let Some(session) = &app.session else {
-        return;
-    };
+/// Fills all target anchors of `session` from the bundled template whose
+/// topology matches.
+pub fn fill_from_template(view: &mut AlignView, session: &mut Session, actions: &mut Vec<Action>) {
     let Some(target) = &session.target else {
         return;
     };
     let assets = match crate::session::bundled_assets() {
         Ok(a) => a,
         Err(e) => {
-            app.errors.push(e.to_string());
+            actions.push(Action::Error(e.to_string()));
             return;
         }
     };
@@ -618,14 +645,11 @@ pub fn fill_from_template(app: &mut MovemapApp) {
         ) {
             Ok(set) => match set.in_pixels(&target.frame) {
                 Ok(px) => {
-                    let before = app.anchor_state();
-                    app.history.record(before);
-                    if let Some(s) = &mut app.session {
-                        s.alignment.target_px = px;
-                        s.refit();
-                    }
-                    app.anchors_changed(true);
-                    app.notice = Some(format!("target anchors placed from {file}"));
+                    actions.push(Action::RecordAnchors(anchor_state(session)));
+                    session.alignment.target_px = px;
+                    session.refit();
+                    changed(view, actions, true);
+                    actions.push(Action::Notice(format!("target anchors placed from {file}")));
                     return;
                 }
                 Err(e) => tried.push(format!("{file}: {e}")),
@@ -633,11 +657,11 @@ pub fn fill_from_template(app: &mut MovemapApp) {
             Err(e) => tried.push(e.to_string()),
         }
     }
-    app.errors.push(format!(
+    actions.push(Action::Error(format!(
         "no bundled template fits this target ({} vertices): {}",
         target.mesh.vertex_count(),
         tried.join("; ")
-    ));
+    )));
 }
 
 #[cfg(test)]

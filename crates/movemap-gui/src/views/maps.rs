@@ -7,7 +7,7 @@ use movemap_core::render::RgbImage;
 use movemap_core::MovementMaps;
 
 use super::{choice, colour_image_of, fit, show_image, ImageSlot};
-use crate::app::MovemapApp;
+use crate::session::Session;
 
 /// How magnitudes are coloured.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -100,12 +100,14 @@ pub fn magnitude_image(
     }
 }
 
-/// Draws the maps view.
-pub fn show(app: &mut MovemapApp, ui: &mut egui::Ui) {
-    let Some(session) = &app.session else {
-        return;
-    };
-    let view = &mut app.maps;
+impl MapsView {
+    /// Draws the maps view of `session`'s reference.
+    pub fn show(&mut self, ui: &mut egui::Ui, session: &Session) {
+        show(self, ui, session);
+    }
+}
+
+fn show(view: &mut MapsView, ui: &mut egui::Ui, session: &Session) {
     let maps = &session.reference.maps;
     egui::Panel::left("channels")
         .default_size(220.0)

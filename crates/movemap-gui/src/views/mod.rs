@@ -1,5 +1,12 @@
 //! The three views, and what they share: images shown as textures, and the
 //! mapping between an image's pixels and the screen.
+//!
+//! Data flows down, actions flow up: each view holds its own state, draws
+//! from the [`Session`](crate::session::Session) it is handed (editing it
+//! where an edit is the session's own: anchors, weights, settings) and
+//! returns [`Action`]s for what belongs to the application (undo history,
+//! the unsaved flag, jobs, messages, the path prompt). No view knows the
+//! application.
 
 pub mod align;
 pub mod maps;
@@ -8,6 +15,34 @@ pub mod synthesis;
 use egui::{Pos2, Rect, Sense, TextureHandle, TextureOptions, Vec2};
 use movemap_core::glam::DVec2;
 use movemap_core::render::RgbImage;
+
+use crate::history::AnchorState;
+use crate::prompt::PathPurpose;
+
+/// What a view asks the application to do, in the order it happened.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Action {
+    /// Keep the anchors as they were before an edit, for undo.
+    RecordAnchors(AnchorState),
+    /// The anchors or the warp settings changed and the session is refitted;
+    /// `finished` (not in the middle of a drag) re-rigs the target.
+    AnchorsChanged {
+        /// The edit is complete.
+        finished: bool,
+    },
+    /// Undo the last anchor edit.
+    Undo,
+    /// Redo the last undone anchor edit.
+    Redo,
+    /// The pose (weights) changed by the user's hand: unsaved.
+    PoseChanged,
+    /// A one-line notice.
+    Notice(String),
+    /// An error to show.
+    Error(String),
+    /// Ask for a path.
+    AskPath(PathPurpose),
+}
 
 /// A texture that is uploaded again when marked stale.
 #[derive(Default)]

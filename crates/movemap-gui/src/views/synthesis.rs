@@ -11,8 +11,9 @@ use egui::{Sense, Vec2};
 use movemap_core::expressions::{add_channel_weight, emotion_weights, EMOTIONS};
 use movemap_core::glam::Vec2 as GVec2;
 
-use super::{is_upper_face, ImageSlot};
-use crate::app::MovemapApp;
+use super::{is_upper_face, Action, ImageSlot};
+use crate::prompt::PathPurpose;
+use crate::session::Session;
 use crate::viewport::{Camera, Framing, Rasteriser, Scene, Style};
 
 /// Frames of AU intensities read from a CSV, bad frames held.
@@ -179,11 +180,12 @@ pub fn unknown_aus(track: &Track, channels: &[String]) -> Vec<String> {
         .collect()
 }
 
-fn sliders(app: &mut MovemapApp, ui: &mut egui::Ui) {
-    let Some(session) = &mut app.session else {
-        return;
-    };
-    let view = &mut app.synthesis;
+fn sliders(
+    view: &mut SynthesisView,
+    session: &mut Session,
+    ui: &mut egui::Ui,
+    actions: &mut Vec<Action>,
+) {
     ui.heading("Expression");
     ui.horizontal(|ui| {
         egui::ComboBox::from_label("emotion")
@@ -204,7 +206,7 @@ fn sliders(app: &mut MovemapApp, ui: &mut egui::Ui) {
             session.pose();
             view.emotion_active = false;
             view.mesh_changed();
-            app.dirty = true;
+            actions.push(Action::PoseChanged);
         }
     });
     if apply || (master.changed() && view.emotion_active) {
@@ -218,9 +220,9 @@ fn sliders(app: &mut MovemapApp, ui: &mut egui::Ui) {
                 session.pose();
                 view.emotion_active = true;
                 view.mesh_changed();
-                app.dirty = true;
+                actions.push(Action::PoseChanged);
             }
-            Err(e) => app.errors.push(e.to_string()),
+            Err(e) => actions.push(Action::Error(e.to_string())),
         }
     }
     ui.separator();
@@ -257,16 +259,20 @@ fn sliders(app: &mut MovemapApp, ui: &mut egui::Ui) {
         session.set_weight(k, w);
         view.emotion_active = false;
         view.mesh_changed();
-        app.dirty = true;
+        actions.push(Action::PoseChanged);
     }
 }
 
-fn timeline(app: &mut MovemapApp, ui: &mut egui::Ui) {
+fn timeline(
+    view: &mut SynthesisView,
+    session: &mut Session,
+    ui: &mut egui::Ui,
+    actions: &mut Vec<Action>,
+) {
     let mut load = false;
     ui.horizontal(|ui| {
         load = ui.button("Load OpenFace / Py-Feat CSV…").clicked();
-        let view = &mut app.synthesis;
-        let (Some(session), Some(track)) = (&mut app.session, &view.track) else {
+        let Some(track) = &view.track else {
             return;
         };
         let label = if view.playing { "Pause" } else { "Play" };
@@ -310,19 +316,11 @@ fn timeline(app: &mut MovemapApp, ui: &mut egui::Ui) {
         }
     });
     if load {
-        app.prompt = Some(crate::app::PathPrompt {
-            purpose: crate::app::PathPurpose::Track,
-            text: String::new(),
-            unit: None,
-        });
+        actions.push(Action::AskPath(PathPurpose::Track));
     }
 }
 
-fn viewport(app: &mut MovemapApp, ui: &mut egui::Ui) {
-    let Some(session) = &app.session else {
-        return;
-    };
-    let view = &mut app.synthesis;
+fn viewport(view: &mut SynthesisView, session: &Session, ui: &mut egui::Ui) {
     let Some(target) = &session.target else {
         ui.label("No target: File > Open a mesh.");
         return;
@@ -399,11 +397,16 @@ fn viewport(app: &mut MovemapApp, ui: &mut egui::Ui) {
     response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Image, true, "3D viewport"));
 }
 
-/// Draws the synthesis view.
-pub fn show(app: &mut MovemapApp, ui: &mut egui::Ui) {
-    egui::Panel::left("sliders")
-        .default_size(300.0)
-        .show(ui, |ui| sliders(app, ui));
-    egui::Panel::bottom("timeline").show(ui, |ui| timeline(app, ui));
-    egui::CentralPanel::default_margins().show(ui, |ui| viewport(app, ui));
+impl SynthesisView {
+    /// Draws the synthesis view of `session` (sliders, timeline, viewport),
+    /// applies pose edits to it, and returns what the application must do.
+    pub fn show(&mut self, ui: &mut egui::Ui, session: &mut Session) -> Vec<Action> {
+        let mut actions = Vec::new();
+        egui::Panel::left("sliders")
+            .default_size(300.0)
+            .show(ui, |ui| sliders(self, session, ui, &mut actions));
+        egui::Panel::bottom("timeline").show(ui, |ui| timeline(self, session, ui, &mut actions));
+        egui::CentralPanel::default_margins().show(ui, |ui| viewport(self, session, ui));
+        actions
+    }
 }
