@@ -9,6 +9,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod commands;
+mod values;
 
 /// movemap: give any face model a full set of FACS expressions.
 #[derive(Parser)]

@@ -31,7 +31,7 @@ mod similarity;
 mod unit;
 
 pub use aabb::Aabb;
-pub use maps::frame::MapFrame;
+pub use maps::frame::{check_size_px, MapFrame, MAX_SIZE_PX, MIN_SIZE_PX};
 pub use maps::{build_movement_maps, MapChannel, MovementMaps};
 pub use mesh::{
     CornerAttribute, FaceLabels, Mesh, MeshError, MeshParts, MorphTarget, Triangulation,

@@ -252,8 +252,12 @@ impl Project {
             ),
         };
         let s = &file.settings;
-        if !(16..=4096).contains(&s.map_size_px) || !(16..=4096).contains(&s.frame_size_px) {
-            return Err(invalid(path, "settings: sizes must be 16 to 4096 pixels"));
+        for (name, size) in [
+            ("map_size_px", s.map_size_px),
+            ("frame_size_px", s.frame_size_px),
+        ] {
+            movemap_core::check_size_px([size; 2])
+                .map_err(|e| invalid(path, format!("settings.{name}: {e}")))?;
         }
         if !(s.smoothing >= 0.0 && s.smoothing.is_finite()) {
             return Err(invalid(path, "settings.smoothing must be finite and ≥ 0"));

@@ -33,10 +33,8 @@ fn frame_from_value(value: &Value, path: &Path) -> FormatResult<MapFrame> {
         .map_err(|e: movemap_core::ParseLengthUnitError| {
             FormatError::item(path, "unit", e.to_string())
         })?;
-    if size_px[0] == 0
-        || size_px[1] == 0
-        || pixel_from_model.iter().flatten().any(|v| !v.is_finite())
-    {
+    movemap_core::check_size_px(size_px).map_err(|e| FormatError::item(path, "size_px", e))?;
+    if pixel_from_model.iter().flatten().any(|v| !v.is_finite()) {
         return Err(FormatError::item(
             path,
             "frame",

@@ -45,6 +45,31 @@ pub struct MapsHeader {
     pub source: serde_json::Value,
 }
 
+impl MapsHeader {
+    /// Whether these maps were warped onto a target by `movemap align`
+    /// (`source.kind` = `"warped"`, or, in files of earlier versions, a
+    /// `source.reference_maps`): they live in a target's frame and cannot
+    /// serve as a reference's maps.
+    pub fn is_warped(&self) -> bool {
+        self.source.get("kind").and_then(|k| k.as_str()) == Some("warped")
+            || self.source.get("reference_maps").is_some()
+    }
+}
+
+/// Reads maps that must be a reference's own (from `movemap build-maps`),
+/// refusing maps warped onto a target by `movemap align`.
+pub fn read_reference_maps_exr(path: &Path) -> FormatResult<(MovementMaps, MapsHeader)> {
+    let (maps, header) = read_maps_exr(path)?;
+    if header.is_warped() {
+        return Err(FormatError::item(
+            path,
+            "header",
+            "these maps are warped onto a target (made by `movemap align`); give the reference's maps from `movemap build-maps`",
+        ));
+    }
+    Ok((maps, header))
+}
+
 /// Name of the custom header attribute.
 pub const HEADER_ATTRIBUTE: &str = "movemap";
 

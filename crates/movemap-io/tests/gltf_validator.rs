@@ -104,8 +104,13 @@ fn written_gltf_passes_the_khronos_validator() {
         ("mediapipe", "mediapipe/canonical_face_model.obj"),
         ("makehuman", "makehuman/base.obj"),
     ] {
-        if let Ok(mesh) = read_mesh(&data.join(path)) {
-            meshes.push((name.into(), mesh));
+        match read_mesh(&data.join(path)) {
+            Ok(mesh) => meshes.push((name.into(), mesh)),
+            // Under CI the real data is beside the clone: a missing mesh fails.
+            Err(e) if std::env::var("CI").is_ok_and(|v| v == "true") => {
+                panic!("CI=true but a real mesh is missing: {e}")
+            }
+            Err(e) => eprintln!("skipped {name}: {e}"),
         }
     }
     for (name, mesh) in &meshes {

@@ -17,6 +17,11 @@ fn shared_data() -> Option<PathBuf> {
     if dir.join("ict/FaceXModel/generic_neutral_mesh.obj").exists() {
         Some(dir)
     } else {
+        // Under CI the data is laid beside the clone: its absence is a failure.
+        assert!(
+            !std::env::var("CI").is_ok_and(|v| v == "true"),
+            "CI=true but ../shared/data is not present beside the repository"
+        );
         eprintln!("skipped: ../shared/data is not present beside the repository");
         None
     }

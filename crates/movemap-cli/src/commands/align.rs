@@ -59,10 +59,10 @@ pub struct WarpArgs {
     #[arg(long, value_enum, default_value = "thin-plate")]
     pub kernel: KernelName,
     /// σ or c of the Gaussian and multiquadric kernels, in target pixels.
-    #[arg(long, default_value_t = 64.0)]
+    #[arg(long, default_value_t = 64.0, value_parser = crate::values::positive)]
     pub kernel_width: f64,
     /// Smoothing λ ≥ 0 (0 interpolates the anchors exactly).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = crate::values::non_negative)]
     pub smoothing: f64,
 }
 
@@ -204,8 +204,20 @@ pub struct Args {
 /// Runs `movemap align`.
 pub fn run(args: &Args) -> Result<()> {
     let started = Instant::now();
-    let (maps, header) = movemap_io::maps_exr::read_maps_exr(&args.maps)?;
+    let (maps, header) = movemap_io::maps_exr::read_reference_maps_exr(&args.maps)?;
     let target_frame = movemap_io::frame_json::read_frame(&args.target_frame)?;
+    // Per target pixel: W and its Jacobian, the taps, and per channel the
+    // warped displacements and their copy for the EXR encoder.
+    let channels = maps.channels.len() as u64;
+    let [w, h] = target_frame.size_px.map(u64::from);
+    crate::values::check_memory(
+        &format!(
+            "{}: {channels} maps warped to {w}×{h} px",
+            args.target_frame.display()
+        ),
+        target_frame.size_px[0].max(target_frame.size_px[1]),
+        |_| w * h * (96 + channels * 24),
+    )?;
     let warp = AnchorWarp::fit(
         &maps.frame,
         &target_frame,
@@ -220,6 +232,7 @@ pub fn run(args: &Args) -> Result<()> {
     let warped = warp_maps(&maps, &field);
     let source = json!({
         "generator": concat!("movemap ", env!("CARGO_PKG_VERSION")),
+        "kind": "warped",
         "reference_maps": args.maps.display().to_string(),
         "reference_source": header.source,
         "reference_anchors": args.reference_anchors.display().to_string(),

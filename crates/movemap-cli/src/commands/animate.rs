@@ -23,13 +23,13 @@ pub struct Args {
     #[arg(long, short)]
     pub out: PathBuf,
     /// Frames with lower tracker confidence (or `success` = 0) hold the last good frame.
-    #[arg(long, default_value_t = 0.75)]
+    #[arg(long, default_value_t = 0.75, value_parser = crate::values::fraction)]
     pub min_confidence: f32,
     /// Centred moving average over this many frames (1: none).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=1001))]
     pub smooth: usize,
     /// Frame rate of CSVs without timestamps (Py-Feat).
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, value_parser = crate::values::fps)]
     pub fps: f64,
     /// JSON mapping that overrides the FACS table: `{"AU12": {"mouthSmile_L": 1, "mouthSmile_R": 1}}`.
     #[arg(long)]
@@ -76,20 +76,24 @@ fn clean_intensities(
     if smooth <= 1 {
         return Ok((held, held_count));
     }
+    // A centred moving average by running sums (prefix sums in f64): the
+    // cost is frames × AUs whatever the window.
     let half = smooth / 2;
     let n = held.len();
+    let width = held.first().map_or(0, Vec::len);
+    let mut prefix = vec![0.0f64; (n + 1) * width];
+    for (i, row) in held.iter().enumerate() {
+        for (k, v) in row.iter().enumerate() {
+            prefix[(i + 1) * width + k] = prefix[i * width + k] + f64::from(*v);
+        }
+    }
     let smoothed = (0..n)
         .map(|i| {
             let (lo, hi) = (i.saturating_sub(half), (i + half).min(n - 1));
-            let mut mean = vec![0.0; held[i].len()];
-            for row in &held[lo..=hi] {
-                for (m, v) in mean.iter_mut().zip(row) {
-                    *m += v;
-                }
-            }
-            let count = (hi - lo + 1) as f32;
-            mean.iter_mut().for_each(|m| *m /= count);
-            mean
+            let count = (hi - lo + 1) as f64;
+            (0..width)
+                .map(|k| ((prefix[(hi + 1) * width + k] - prefix[lo * width + k]) / count) as f32)
+                .collect()
         })
         .collect();
     Ok((smoothed, held_count))
@@ -117,6 +121,18 @@ pub fn run(args: &Args) -> Result<()> {
         }
         None => BTreeMap::new(),
     };
+    if let (Some(path), Some((au, channel, w))) = (
+        &args.mapping,
+        mapping
+            .iter()
+            .flat_map(|(au, m)| m.iter().map(move |(c, w)| (au, c, *w)))
+            .find(|(_, _, w)| !(w.is_finite() && w.abs() <= 10.0)),
+    ) {
+        bail!(
+            "{}: {au}.{channel}: weight {w} is not finite or beyond ±10",
+            path.display()
+        );
+    }
     let channels: Vec<String> = rig.morph_targets().iter().map(|t| t.name.clone()).collect();
     let per_au = au_to_channels(&track, &channels, &mapping)?;
     let used: Vec<&str> = track

@@ -49,10 +49,10 @@ pub struct Args {
     #[arg(long, short, default_value = "maps.exr")]
     pub out: PathBuf,
     /// Map width and height in pixels.
-    #[arg(long, default_value_t = 512)]
+    #[arg(long, default_value_t = 512, value_parser = crate::values::size_px)]
     pub size: u32,
     /// Free border on each side, as a fraction of the size.
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = 0.05, value_parser = crate::values::margin)]
     pub margin: f64,
     /// Channels to write.
     #[arg(long, value_enum, default_value = "both")]
@@ -233,6 +233,14 @@ pub fn run(args: &Args) -> Result<()> {
     let bar = progress("reading shapes");
     let inputs = load_inputs(args)?;
     let read_s = started.elapsed().as_secs_f64();
+    // Per pixel: the raster (front triangle, weights, depth) and, per
+    // channel, the displacements and their copy for the EXR encoder.
+    let channels = inputs.shapes.len() as u64 + 29;
+    crate::values::check_memory(
+        &format!("--size {}: {channels} maps", args.size),
+        args.size,
+        |s| u64::from(s).pow(2) * (24 + channels * 24),
+    )?;
     bar.set_message("normalising and rasterising");
     let normalisation = choose_normalisation(args, inputs.sidecar.as_ref())?;
     // Groups: as given, else the reference's sidecar `map_groups` (the

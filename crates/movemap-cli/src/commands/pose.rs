@@ -23,13 +23,13 @@ pub struct Args {
     #[arg(long)]
     pub emotion: Option<String>,
     /// Intensity of the emotion preset.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = crate::values::intensity)]
     pub intensity: f32,
     /// Output: .obj, .ply, .glb (the posed mesh) or .png (a frontal render).
     #[arg(long, short)]
     pub out: PathBuf,
     /// Size of the PNG.
-    #[arg(long, default_value_t = 512)]
+    #[arg(long, default_value_t = 512, value_parser = crate::values::size_px)]
     pub size: u32,
     /// Render the PNG in this frame (a frame .json or maps .exr) instead of
     /// the one fitted to the neutral.
@@ -77,13 +77,11 @@ pub fn parse_weights(rig: &Rig, items: &[String]) -> Result<Vec<f32>> {
         let w = match (letters.next(), letters.next()) {
             (Some(c), None) if c.is_ascii_alphabetic() => intensity_of_letter(c)
                 .with_context(|| format!("--weights: {item:?}: FACS letters are A to E"))?,
-            _ => value
-                .parse::<f32>()
-                .ok()
-                .filter(|w| w.is_finite())
-                .with_context(|| {
-                    format!("--weights: {item:?}: {value:?} is not a number or A–E")
-                })?,
+            _ => crate::values::intensity(value).map_err(|e| {
+                anyhow::anyhow!(
+                    "--weights: {item:?}: {e} (a weight, −10 to 10, or a FACS letter A–E)"
+                )
+            })?,
         };
         add_channel_weight(&names, name, w, &mut weights)
             .with_context(|| format!("--weights: {item:?}"))?;

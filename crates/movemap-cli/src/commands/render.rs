@@ -18,10 +18,10 @@ pub struct Args {
     #[arg(long, short)]
     pub out: PathBuf,
     /// Image width and height in pixels.
-    #[arg(long, default_value_t = 512)]
+    #[arg(long, default_value_t = 512, value_parser = crate::values::size_px)]
     pub size: u32,
     /// Free border on each side, as a fraction of the size.
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = 0.05, value_parser = crate::values::margin)]
     pub margin: f64,
     /// Render in this frame instead of fitting one: a maps .exr or a frame .json.
     #[arg(long)]

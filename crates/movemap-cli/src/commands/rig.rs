@@ -87,7 +87,7 @@ pub struct Args {
     #[arg(long, value_enum, default_value = "diffuse")]
     pub hidden: Hidden,
     /// Distance over the mesh, in target frame pixels, over which filled values fade to zero.
-    #[arg(long, default_value_t = 24.0)]
+    #[arg(long, default_value_t = 24.0, value_parser = crate::values::non_negative)]
     pub fade_px: f64,
     /// How displacement vectors are carried into the target (similarity: the
     /// warp's overall scale and the change of units; measured best, see docs/rig-accuracy.md).
@@ -97,7 +97,7 @@ pub struct Args {
     #[command(flatten)]
     pub warp: WarpArgs,
     /// Size of the fitted target frame when --target-frame is not given.
-    #[arg(long, default_value_t = 512)]
+    #[arg(long, default_value_t = 512, value_parser = crate::values::size_px)]
     pub size: u32,
     /// Unit of the target's coordinates when the file does not record one.
     #[arg(long)]
@@ -123,10 +123,18 @@ impl Lookup {
     }
 }
 
+/// Above this share of the anchors' hull where the warp folds, `rig` warns
+/// (the bundled MakeHuman head's warp folds on 0.31 %; above
+/// [`movemap_core::rig::MAX_FOLDED_SHARE`] it refuses).
+const FOLD_WARNING_SHARE: f64 = 0.005;
+
+/// Above this share of vertices outside the maps, `rig` warns.
+const OUTSIDE_WARNING_SHARE: f64 = 0.05;
+
 /// Runs `movemap rig`.
 pub fn run(args: &Args) -> Result<()> {
     let started = Instant::now();
-    let (maps, _) = movemap_io::maps_exr::read_maps_exr(&args.maps)?;
+    let (maps, _) = movemap_io::maps_exr::read_reference_maps_exr(&args.maps)?;
     let (target, target_name) = match (&args.target, &args.image) {
         (_, Some(photo)) => {
             let (mesh, frame) = photo_target(photo, &args.target_anchors, args.grid)?;
@@ -263,6 +271,24 @@ pub fn run(args: &Args) -> Result<()> {
         rig_ms,
         total_ms
     );
+    if report.flipped_winding {
+        eprintln!(
+            "note: {}: its triangles face away from the viewer in the frontal view (flipped winding); the rig took them the other way round",
+            target_name.display()
+        );
+    }
+    if report.folded_share > FOLD_WARNING_SHARE {
+        eprintln!(
+            "warning: the anchor warp folds on {:.2} % of the face: check the anchors",
+            100.0 * report.folded_share
+        );
+    }
+    if counts.outside_share() > OUTSIDE_WARNING_SHARE {
+        eprintln!(
+            "warning: {:.1} % of the target's vertices fall outside the reference's maps and were filled: check the anchors and the target's frame",
+            100.0 * counts.outside_share()
+        );
+    }
     if let Some(path) = &args.report {
         let report = json!({
             "generator": concat!("movemap ", env!("CARGO_PKG_VERSION")),
@@ -280,6 +306,8 @@ pub fn run(args: &Args) -> Result<()> {
             "mouth_line_px": report.mouth_line.as_ref().map(|m| m.target_px.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>()),
             "mouth_line_fallback": report.mouth_line.as_ref().and_then(|m| m.fallback.clone()),
             "max_anchor_residual_px": report.max_anchor_residual_px,
+            "folded_share": report.folded_share,
+            "flipped_winding": report.flipped_winding,
             "hidden_fill": format!("{:?}", settings.options.hidden),
             "time_ms": {"read": read_ms, "warp": report.warp_ms, "lookup": report.lookup_ms, "rig": rig_ms, "total": total_ms},
             "vertex_source": rigged.result.source.iter().map(|s| *s as u8).collect::<Vec<_>>(),

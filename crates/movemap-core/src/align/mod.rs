@@ -7,9 +7,11 @@
 //! pairing), [`guides`] (the placement rule), [`placement`] (the rule applied
 //! to all groups from 68 landmarks and silhouettes), [`rbf`] (the transform),
 //! [`warp`] (backward warp of maps and images, vector transport, blend) and
-//! [`mouth`] (the mouth line added to the anchors of the surface lookup).
+//! [`mouth`] (the mouth line added to the anchors of the surface lookup) and
+//! [`fold`] (whether a warp folds or mirrors inside the anchors).
 
 pub mod anchors;
+pub mod fold;
 pub mod guides;
 pub mod mouth;
 pub mod placement;

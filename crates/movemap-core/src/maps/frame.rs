@@ -4,6 +4,28 @@ use glam::{DVec2, Vec2};
 
 use crate::LengthUnit;
 
+/// Smallest side of a map or a frontal frame, in pixels.
+pub const MIN_SIZE_PX: u32 = 16;
+
+/// Largest side of a map or a frontal frame, in pixels. Commands also check
+/// what their buffers at a given size would take against the memory the
+/// machine has (57 float maps at 8192² take 46 GB).
+pub const MAX_SIZE_PX: u32 = 8192;
+
+/// Checks both sides of `size_px` against [`MIN_SIZE_PX`]..=[`MAX_SIZE_PX`];
+/// the error says what is wrong.
+pub fn check_size_px(size_px: [u32; 2]) -> Result<(), String> {
+    match size_px
+        .iter()
+        .find(|s| !(MIN_SIZE_PX..=MAX_SIZE_PX).contains(s))
+    {
+        None => Ok(()),
+        Some(s) => Err(format!(
+            "size {s} px is out of range ({MIN_SIZE_PX} to {MAX_SIZE_PX} px a side)"
+        )),
+    }
+}
+
 /// An orthographic frontal frame: a square grid of pixels over the model's
 /// xy plane (the view looks along −z).
 ///

@@ -38,14 +38,14 @@ pub use map_lookup::rig_vertices;
 pub use options::{HiddenFill, RigOptions, VertexSource};
 pub use pipeline::{
     rig_target, rig_with_warp, Lookup, MouthLineFit, RigError, RigReport, RigSettings, RigTarget,
-    RiggedTarget, SourceCounts,
+    RiggedTarget, SourceCounts, MAX_FOLDED_SHARE,
 };
 pub use reference::{
     ReferenceMesh, ReferenceMeshError, ReferenceSurface, MAX_REFERENCE_COORDINATE,
 };
 pub use storage::{PoseError, Rig, RigChannel, RELATIVE_EPSILON};
 pub use surface_lookup::{rig_vertices_surface, SurfaceOptions};
-pub use visibility::visible_vertices;
+pub use visibility::{faces_the_viewer, visible_vertices};
 
 /// What [`super::rig_vertices`] found.
 #[derive(Clone, Debug)]

@@ -106,6 +106,13 @@ pub struct SourceCounts {
 }
 
 impl SourceCounts {
+    /// Share of all vertices that fell outside the reference's maps, 0–1.
+    pub fn outside_share(&self) -> f64 {
+        let all =
+            self.sampled + self.hidden + self.outside_map + self.on_line + self.matched_on_surface;
+        self.outside_map as f64 / all.max(1) as f64
+    }
+
     /// Counts of `source`.
     pub fn of(source: &[VertexSource]) -> SourceCounts {
         let mut c = SourceCounts::default();
@@ -134,6 +141,13 @@ pub struct RigReport {
     pub mouth_line: Option<MouthLineFit>,
     /// Largest distance between W(target anchor) and its reference anchor, px.
     pub max_anchor_residual_px: f64,
+    /// Share (0–1) of the target anchors' convex hull where the warp folds
+    /// or mirrors (its Jacobian determinant is not positive); above
+    /// [`MAX_FOLDED_SHARE`] the rig is refused.
+    pub folded_share: f64,
+    /// The target's triangles face away from the viewer in its frontal view
+    /// (its winding is flipped); the rig took them the other way round.
+    pub flipped_winding: bool,
     /// Fitting the warp, mouth line included, ms.
     pub warp_ms: f64,
     /// The lookup and the fill, ms.
@@ -164,7 +178,17 @@ pub enum RigError {
     /// The anchors give no warp.
     #[error("the anchor warp: {0}")]
     Warp(#[from] RbfError),
+    /// The warp folds or mirrors inside the anchors.
+    #[error("the anchor warp folds or mirrors {percent:.0} % of the face (mirrored or left/right-swapped anchors, or anchors under the wrong names?): check the target's anchors against the reference's")]
+    Folded {
+        /// Share of the anchors' hull where it does, %.
+        percent: f64,
+    },
 }
+
+/// Largest share of the target anchors' hull where the warp may fold before
+/// [`rig_target`] refuses it.
+pub const MAX_FOLDED_SHARE: f64 = 0.01;
 
 /// Rigs `target` from the reference's `maps` (and, for the surface lookup,
 /// its own mesh `reference`) through the warp fitted on the anchor `pairs`.
@@ -181,6 +205,25 @@ pub fn rig_target(
     settings: &RigSettings,
 ) -> Result<RiggedTarget, RigError> {
     let started = Instant::now();
+    // A target wound inward (flipped normals) would put every vertex on the
+    // wrong side of the line guard and the surface lookup's normal test: its
+    // triangles are taken the other way round (the mesh itself is not changed).
+    let flipped: Vec<[u32; 3]>;
+    let flipped_winding =
+        super::faces_the_viewer(target.frame, target.positions, target.triangles) == Some(false);
+    let target = &if flipped_winding {
+        flipped = target
+            .triangles
+            .iter()
+            .map(|&[a, b, c]| [a, c, b])
+            .collect();
+        RigTarget {
+            triangles: &flipped,
+            ..*target
+        }
+    } else {
+        *target
+    };
     let surface = match (settings.lookup, reference) {
         (Lookup::Map, _) => None,
         (Lookup::Surface, None) => return Err(RigError::NoReferenceMesh),
@@ -230,6 +273,12 @@ pub fn rig_target(
     } else {
         (fit(pairs)?, None)
     };
+    let folded_share = crate::align::fold::folded_share(&warp, &pairs.target, 48);
+    if folded_share > MAX_FOLDED_SHARE {
+        return Err(RigError::Folded {
+            percent: 100.0 * folded_share,
+        });
+    }
     let max_anchor_residual_px = pairs
         .target
         .iter()
@@ -244,6 +293,8 @@ pub fn rig_target(
         anchors: pairs.names.clone(),
         mouth_line,
         max_anchor_residual_px,
+        folded_share,
+        flipped_winding,
         warp_ms,
         lookup_ms: lookup_started.elapsed().as_secs_f64() * 1e3,
     };

@@ -79,3 +79,57 @@ pub fn visible_vertices(
         })
         .collect()
 }
+
+/// Whether the surface a mesh's frontal view shows is wound to face the
+/// viewer (+z, counter-clockwise seen from the front), by the pixels of its
+/// frontal raster: `Some(false)` when most visible pixels show triangles
+/// wound the other way (a mesh whose winding is flipped, closed or open),
+/// `None` when nothing is visible.
+pub fn faces_the_viewer(
+    frame: &MapFrame,
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+) -> Option<bool> {
+    let raster = rasterize(&project(frame, positions), triangles, frame.size_px);
+    let (mut toward, mut away) = (0usize, 0usize);
+    for &t in &raster.triangle {
+        if t == NO_TRIANGLE {
+            continue;
+        }
+        let [a, b, c] = triangles[t as usize].map(|i| positions[i as usize]);
+        if (b - a).cross(c - a).z >= 0.0 {
+            toward += 1;
+        } else {
+            away += 1;
+        }
+    }
+    (toward + away > 0).then_some(toward >= away)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_flipped_winding_is_seen_from_the_front() {
+        // A square facing +z, counter-clockwise seen from the front.
+        let positions = vec![
+            Vec3::new(-1.0, -1.0, 0.0),
+            Vec3::new(1.0, -1.0, 0.0),
+            Vec3::new(1.0, 1.0, 0.0),
+            Vec3::new(-1.0, 1.0, 0.0),
+        ];
+        let triangles = vec![[0, 1, 2], [0, 2, 3]];
+        let frame = MapFrame::fit_to_triangles(
+            &positions,
+            &triangles,
+            64,
+            0.05,
+            crate::LengthUnit::Centimetre,
+        )
+        .expect("frame");
+        assert_eq!(faces_the_viewer(&frame, &positions, &triangles), Some(true));
+        let flipped: Vec<[u32; 3]> = triangles.iter().map(|&[a, b, c]| [a, c, b]).collect();
+        assert_eq!(faces_the_viewer(&frame, &positions, &flipped), Some(false));
+    }
+}
