@@ -9,6 +9,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod commands;
+mod outputs;
 mod values;
 
 /// movemap: give any face model a full set of FACS expressions.
@@ -74,6 +75,13 @@ pub(crate) fn run_words<S: AsRef<str>>(words: &[S]) -> anyhow::Result<()> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Interrupted (Ctrl-C, SIGTERM): no temporary file of a write in
+    // progress is left behind; the targets were never touched.
+    let _ = ctrlc::set_handler(|| {
+        movemap_io::remove_pending_temp_files();
+        eprintln!("interrupted: the write in progress was abandoned and its temporary file removed");
+        std::process::exit(130);
+    });
     match run(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {

@@ -28,7 +28,7 @@ fn number(text: &str) -> Result<f64, String> {
 fn within(text: &str, lo: f64, hi: f64) -> Result<f64, String> {
     let value = number(text)?;
     if !(lo..=hi).contains(&value) {
-        return Err(format!("{value} is out of range ({lo} to {hi})"));
+        return Err(format!("{} is out of range ({lo} to {hi})", text.trim()));
     }
     Ok(value)
 }

@@ -234,7 +234,9 @@ fn build_maps_refuses_bad_input_and_writes_nothing() {
     for (args, needle) in cases {
         let result = movemap(&args);
         let stderr = text(&result.stderr);
-        assert_eq!(result.status.code(), Some(1), "{args:?}: {stderr}");
+        // A flag's value out of range is refused by the argument parser (2).
+        let code = if needle == "out of range" { 2 } else { 1 };
+        assert_eq!(result.status.code(), Some(code), "{args:?}: {stderr}");
         assert!(stderr.contains(needle), "{args:?}: {stderr}");
         assert!(!out.exists(), "{args:?} wrote {out_s}");
     }

@@ -5,7 +5,7 @@
 //! derived parts stay current.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 
 use anyhow::{bail, Context, Result};
@@ -26,18 +26,9 @@ use movemap_io::reference_sidecar::ReferenceSidecar;
 use crate::jobs::Progress;
 use crate::project::{KernelName, Lookup, Project, Settings, Vectors};
 
-/// The bundled assets: `assets/` under the working folder, else the one this
-/// binary was built from.
+/// The bundled assets ([`movemap_io::bundled::assets_dir`]).
 pub fn bundled_assets() -> Result<PathBuf> {
-    let here = Path::new("assets");
-    if here.join("ict/reference.glb").is_file() {
-        return Ok(std::path::absolute(here)?);
-    }
-    let built = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets");
-    if built.join("ict/reference.glb").is_file() {
-        return Ok(built);
-    }
-    bail!("cannot find the bundled assets (start movemap-gui from the repository root)")
+    movemap_io::bundled::assets_dir().context(movemap_io::bundled::NOT_FOUND)
 }
 
 /// The reference subject, ready to use.

@@ -1,9 +1,46 @@
 //! Atomic file output: write to a temporary file beside the target, then rename.
 
 use std::io::{BufWriter, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 use crate::{FormatError, FormatResult};
+
+/// Temporary files being written right now, for [`remove_pending_temp_files`].
+static PENDING: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// Removes the temporary files of writes in progress: what a signal handler
+/// calls before the process ends (SIGINT, SIGTERM), so that an interrupted
+/// write leaves neither a half-written target nor its temporary file.
+pub fn remove_pending_temp_files() {
+    let pending = match PENDING.lock() {
+        Ok(p) => p.clone(),
+        Err(poisoned) => poisoned.into_inner().clone(),
+    };
+    for path in pending {
+        let _ = std::fs::remove_file(path);
+    }
+}
+
+/// Registers a temporary file while it lives.
+struct Pending(PathBuf);
+
+impl Pending {
+    fn new(path: &Path) -> Pending {
+        if let Ok(mut p) = PENDING.lock() {
+            p.push(path.to_path_buf());
+        }
+        Pending(path.to_path_buf())
+    }
+}
+
+impl Drop for Pending {
+    fn drop(&mut self) {
+        if let Ok(mut p) = PENDING.lock() {
+            p.retain(|q| *q != self.0);
+        }
+    }
+}
 
 /// Writes a file atomically: `write` fills a temporary file in the target's
 /// folder (created if missing), which is renamed over `path` only when
@@ -13,6 +50,13 @@ pub fn write_atomic<F>(path: &Path, write: F) -> FormatResult<()>
 where
     F: FnOnce(&mut dyn Write) -> FormatResult<()>,
 {
+    // A device, FIFO or folder is never replaced by a regular file.
+    if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {
+        return Err(FormatError::unusable(
+            path,
+            "is not a regular file; movemap writes only regular files (a device, FIFO or folder is never replaced)",
+        ));
+    }
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
@@ -23,6 +67,7 @@ where
         .suffix(".tmp")
         .tempfile_in(dir)
         .map_err(|e| FormatError::io(path, e))?;
+    let _pending = Pending::new(temp.path());
     let mut out = BufWriter::new(temp);
     write(&mut out)?;
     let temp = out
@@ -66,6 +111,22 @@ pub fn write_json_atomic(path: &Path, value: &impl serde::Serialize) -> FormatRe
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_device_is_never_replaced_and_pending_files_are_removed() {
+        let err = write_bytes_atomic(Path::new("/dev/null"), b"x").expect_err("device");
+        assert!(err.to_string().contains("not a regular file"), "{err}");
+        let dir = tempfile::tempdir().expect("tempdir");
+        let target = dir.path().join("out.txt");
+        let result = write_atomic(&target, |_| {
+            // Mid-write, as a signal handler would: the temporary file goes.
+            remove_pending_temp_files();
+            Ok(())
+        });
+        assert!(result.is_err(), "the temporary file was removed under it");
+        let left: Vec<_> = std::fs::read_dir(dir.path()).expect("list").collect();
+        assert!(left.is_empty(), "{left:?}");
+    }
 
     #[test]
     fn failed_write_leaves_target_untouched() {

@@ -11,6 +11,7 @@
 pub mod anchors_json;
 mod atomic;
 pub mod au_csv;
+pub mod bundled;
 mod error;
 pub mod frame_json;
 pub mod gltf;
@@ -26,7 +27,7 @@ use std::path::Path;
 
 use movemap_core::{LengthUnit, Mesh};
 
-pub use atomic::{write_atomic, write_bytes_atomic, write_json_atomic};
+pub use atomic::{remove_pending_temp_files, write_atomic, write_bytes_atomic, write_json_atomic};
 pub use error::{FormatError, FormatResult};
 pub use ply::PlyEncoding;
 

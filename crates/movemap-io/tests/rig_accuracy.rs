@@ -364,6 +364,19 @@ fn setup() -> Setup {
     }
 }
 
+fn result_is_flipped(s: &Setup, settings: &RigSettings) -> bool {
+    rig_target(
+        &s.maps,
+        Some(&s.reference_mesh),
+        &s.target(),
+        &s.pairs110,
+        settings,
+    )
+    .expect("rig")
+    .report
+    .flipped_winding
+}
+
 impl Setup {
     fn target(&self) -> RigTarget<'_> {
         RigTarget {
@@ -749,10 +762,27 @@ fn jaw_open_separates_the_lips_of_the_ict_derived_target() {
         hidden(&upper) > 20 && hidden(&lower) > 20,
         "inner lips on both sides"
     );
-    let result = s.rig(&RigSettings {
+    let settings = RigSettings {
         lookup: Lookup::Surface,
         ..RigSettings::default()
-    });
+    };
+    let result = s.rig(&settings);
+    // The same target with its winding flipped gives the same rig (issue 14:
+    // it gave jawOpen 63 % instead of 8 % before the winding was checked).
+    let flipped: Vec<[u32; 3]> = s.triangles.iter().map(|&[a, b, c]| [a, c, b]).collect();
+    let flipped_rig = rig_target(
+        &s.maps,
+        Some(&s.reference_mesh),
+        &RigTarget {
+            triangles: &flipped,
+            ..s.target()
+        },
+        &s.pairs110,
+        &settings,
+    )
+    .expect("rig");
+    assert!(flipped_rig.report.flipped_winding && !result_is_flipped(&s, &settings));
+    assert_eq!(flipped_rig.result.deltas[jaw], result.deltas[jaw]);
     let predicted = &result.deltas[jaw];
     let mut drops: Vec<f32> = lower.iter().map(|&v| predicted[v as usize].y).collect();
     drops.sort_by(f32::total_cmp);

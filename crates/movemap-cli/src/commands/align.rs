@@ -203,6 +203,22 @@ pub struct Args {
 
 /// Runs `movemap align`.
 pub fn run(args: &Args) -> Result<()> {
+    let inputs: Vec<&std::path::Path> = [
+        &args.maps,
+        &args.reference_anchors,
+        &args.target_anchors,
+        &args.target_frame,
+    ]
+    .into_iter()
+    .chain(&args.reference_image)
+    .chain(&args.target_image)
+    .map(|p| p.as_path())
+    .collect();
+    let outputs: Vec<&std::path::Path> = std::iter::once(&args.out)
+        .chain(&args.blend_check)
+        .map(|p| p.as_path())
+        .collect();
+    crate::outputs::check(&inputs, &outputs, &[])?;
     let started = Instant::now();
     let (maps, header) = movemap_io::maps_exr::read_reference_maps_exr(&args.maps)?;
     let target_frame = movemap_io::frame_json::read_frame(&args.target_frame)?;

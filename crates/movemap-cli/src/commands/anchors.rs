@@ -104,6 +104,26 @@ fn write_and_report(
 pub fn run(command: &Command) -> Result<()> {
     match command {
         Command::FromTemplate(args) => {
+            crate::outputs::check(&[&args.mesh, &args.template], &[&args.out], &[])?
+        }
+        Command::Place(args) => {
+            let outputs: Vec<&std::path::Path> = std::iter::once(&args.out)
+                .chain(&args.draw)
+                .map(|p| p.as_path())
+                .collect();
+            crate::outputs::check(&[&args.mesh, &args.landmarks], &outputs, &[])?
+        }
+        Command::Guides(args) => {
+            let inputs: Vec<&std::path::Path> = [&args.image, &args.anchors]
+                .into_iter()
+                .chain(&args.snap_to)
+                .map(|p| p.as_path())
+                .collect();
+            crate::outputs::check(&inputs, &[&args.out], &[])?
+        }
+    }
+    match command {
+        Command::FromTemplate(args) => {
             let mesh = movemap_io::read_mesh_with_unit(&args.mesh, args.unit)?;
             let template = std::fs::read(&args.template)
                 .with_context(|| format!("cannot read {}", args.template.display()))?;

@@ -101,6 +101,12 @@ fn clean_intensities(
 
 /// Runs `movemap animate`.
 pub fn run(args: &Args) -> Result<()> {
+    let inputs: Vec<&std::path::Path> = [&args.rig, &args.openface]
+        .into_iter()
+        .chain(&args.mapping)
+        .map(|p| p.as_path())
+        .collect();
+    crate::outputs::check(&inputs, &[&args.out], &[])?;
     let rig = movemap_io::read_mesh(&args.rig)?;
     if rig.morph_targets().is_empty() {
         bail!("{}: no morph targets (not a rig)", args.rig.display());

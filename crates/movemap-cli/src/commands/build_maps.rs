@@ -145,7 +145,9 @@ fn load_inputs(args: &Args) -> Result<Inputs> {
         });
     }
     let path = match args.inputs.as_slice() {
-        [] => PathBuf::from("assets/ict/reference.glb"),
+        [] => movemap_io::bundled::assets_dir()
+            .context(movemap_io::bundled::NOT_FOUND)?
+            .join("ict/reference.glb"),
         [one] => one.clone(),
         _ => bail!("several inputs need --neutral; or give one glTF/GLB with morph targets"),
     };
@@ -229,6 +231,29 @@ fn progress(message: &str) -> indicatif::ProgressBar {
 
 /// Runs `movemap build-maps`.
 pub fn run(args: &Args) -> Result<()> {
+    let scan_files: Vec<PathBuf> = args
+        .scans
+        .iter()
+        .filter_map(|s| s.split_once('=').map(|(_, f)| PathBuf::from(f)))
+        .collect();
+    let inputs: Vec<&Path> = args
+        .inputs
+        .iter()
+        .chain(&args.neutral)
+        .chain(&args.rigid_vertices)
+        .chain(&args.neutral_scan)
+        .chain(&scan_files)
+        .map(PathBuf::as_path)
+        .collect();
+    crate::outputs::check(
+        &inputs,
+        &[&args.out],
+        &args
+            .preview
+            .iter()
+            .map(PathBuf::as_path)
+            .collect::<Vec<_>>(),
+    )?;
     let started = Instant::now();
     let bar = progress("reading shapes");
     let inputs = load_inputs(args)?;

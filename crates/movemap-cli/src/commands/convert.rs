@@ -23,6 +23,7 @@ pub struct Args {
 
 /// Runs `movemap convert`.
 pub fn run(args: &Args) -> Result<()> {
+    crate::outputs::check(&[&args.input], &[&args.output], &[])?;
     let mesh = movemap_io::read_mesh_with_unit(&args.input, args.unit)?;
     let options = WriteOptions {
         ply_encoding: if args.ascii {

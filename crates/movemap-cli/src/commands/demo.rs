@@ -32,18 +32,9 @@ pub const DEMO_EMOTIONS: [&str; 7] = [
     "contempt",
 ];
 
-/// The bundled assets: `assets/` under the working folder, else the one
-/// this binary was built from.
+/// The bundled assets ([`movemap_io::bundled::assets_dir`]).
 fn assets() -> Result<PathBuf> {
-    let here = Path::new("assets");
-    if here.join("ict/reference.glb").is_file() {
-        return Ok(here.to_path_buf());
-    }
-    let built = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets");
-    if built.join("ict/reference.glb").is_file() {
-        return Ok(built);
-    }
-    anyhow::bail!("cannot find the bundled assets (run the demo from the repository root)")
+    movemap_io::bundled::assets_dir().ok_or_else(|| anyhow::anyhow!(movemap_io::bundled::NOT_FOUND))
 }
 
 struct Target {

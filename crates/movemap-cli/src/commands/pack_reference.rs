@@ -40,6 +40,7 @@ pub fn expression_files(face_dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// Runs `movemap pack-reference`.
 pub fn run(args: &Args) -> Result<()> {
+    crate::outputs::check(&[&args.ict], &[], &[&args.out])?;
     let face_dir = args.ict.join("FaceXModel");
     let neutral_path = face_dir.join("generic_neutral_mesh.obj");
     let neutral = movemap_io::read_mesh_with_unit(&neutral_path, Some(LengthUnit::Centimetre))?;

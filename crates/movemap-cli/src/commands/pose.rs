@@ -91,6 +91,13 @@ pub fn parse_weights(rig: &Rig, items: &[String]) -> Result<Vec<f32>> {
 
 /// Runs `movemap pose`.
 pub fn run(args: &Args) -> Result<()> {
+    let inputs: Vec<&std::path::Path> = std::iter::once(&args.rig)
+        .chain(&args.frame)
+        .chain(&args.texture)
+        .chain(&args.photo)
+        .map(|p| p.as_path())
+        .collect();
+    crate::outputs::check(&inputs, &[&args.out], &[])?;
     let (neutral, rig) = load_rig(&args.rig)?;
     let names: Vec<String> = rig.channels.iter().map(|c| c.name.clone()).collect();
     let weights = match (&args.weights, &args.emotion) {

@@ -39,6 +39,12 @@ pub struct Args {
 
 /// Runs `movemap render`.
 pub fn run(args: &Args) -> Result<()> {
+    let inputs: Vec<&std::path::Path> = std::iter::once(&args.mesh)
+        .chain(&args.frame)
+        .chain(&args.texture)
+        .map(|p| p.as_path())
+        .collect();
+    crate::outputs::check(&inputs, &[&args.out, &super::sidecar_path(&args.out)], &[])?;
     let mesh = movemap_io::read_mesh_with_unit(&args.mesh, args.unit)?;
     if !(16..=8192).contains(&args.size) {
         anyhow::bail!("--size {} is out of range (16 to 8192)", args.size);

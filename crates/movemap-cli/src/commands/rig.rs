@@ -133,6 +133,25 @@ const OUTSIDE_WARNING_SHARE: f64 = 0.05;
 
 /// Runs `movemap rig`.
 pub fn run(args: &Args) -> Result<()> {
+    let inputs: Vec<&Path> = [&args.maps, &args.reference_anchors, &args.target_anchors]
+        .into_iter()
+        .chain(&args.target)
+        .chain(&args.image)
+        .chain(&args.target_frame)
+        .map(PathBuf::as_path)
+        .collect();
+    let photo_frame = args.image.as_ref().map(|_| super::sidecar_path(&args.out));
+    let files: Vec<&Path> = (args.format == RigFormat::Glb)
+        .then_some(args.out.as_path())
+        .into_iter()
+        .chain(args.report.as_deref())
+        .chain(photo_frame.as_deref())
+        .collect();
+    let folders: Vec<&Path> = (args.format == RigFormat::ObjDir)
+        .then_some(args.out.as_path())
+        .into_iter()
+        .collect();
+    crate::outputs::check(&inputs, &files, &folders)?;
     let started = Instant::now();
     let (maps, _) = movemap_io::maps_exr::read_reference_maps_exr(&args.maps)?;
     let (target, target_name) = match (&args.target, &args.image) {

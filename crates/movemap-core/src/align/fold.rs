@@ -63,7 +63,8 @@ pub fn folded_share(warp: &RbfTransform, anchors_px: &[DVec2], steps: u32) -> f6
                 continue;
             }
             inside += 1;
-            if !(warp.jacobian(p).determinant() > 0.0) {
+            let det = warp.jacobian(p).determinant();
+            if det.is_nan() || det <= 0.0 {
                 folded += 1;
             }
         }
