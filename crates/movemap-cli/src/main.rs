@@ -79,7 +79,9 @@ fn main() -> ExitCode {
     // progress is left behind; the targets were never touched.
     let _ = ctrlc::set_handler(|| {
         movemap_io::remove_pending_temp_files();
-        eprintln!("interrupted: the write in progress was abandoned and its temporary file removed");
+        eprintln!(
+            "interrupted: the write in progress was abandoned and its temporary file removed"
+        );
         std::process::exit(130);
     });
     match run(cli.command) {

@@ -68,9 +68,40 @@ pub fn check(inputs: &[&Path], outputs: &[&Path], folders: &[&Path]) -> Result<(
     Ok(())
 }
 
+/// Checks that `path` ends in one of `extensions` (lower case, without the
+/// dot), which say what is written there (`what`): `-o maps.png` would get
+/// OpenEXR data under a PNG name.
+pub fn expect_extension(path: &Path, extensions: &[&str], what: &str) -> Result<()> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    if ext.as_deref().is_some_and(|e| extensions.contains(&e)) {
+        return Ok(());
+    }
+    let list: Vec<String> = extensions.iter().map(|e| format!(".{e}")).collect();
+    bail!(
+        "{}: {what} is written as {}; name the file so",
+        path.display(),
+        list.join(" or ")
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn extensions_say_what_is_written() {
+        assert!(expect_extension(Path::new("m.EXR"), &["exr"], "maps").is_ok());
+        let err = expect_extension(Path::new("m.png"), &["exr"], "OpenEXR maps").expect_err("png");
+        assert!(
+            err.to_string()
+                .contains("m.png: OpenEXR maps is written as .exr"),
+            "{err}"
+        );
+        assert!(expect_extension(Path::new("m"), &["exr"], "maps").is_err());
+    }
 
     #[test]
     fn an_input_and_a_device_are_refused() {

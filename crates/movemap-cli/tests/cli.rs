@@ -1178,3 +1178,101 @@ fn jaw_open_separates_the_makehuman_lips_in_both_lookups() {
     );
     assert!(!Path::new(&p("never.glb")).exists());
 }
+
+/// The MakeHuman head turned about the vertical axis by `yaw_deg` (about
+/// its centre), its 110 anchors placed by the rule on it.
+fn turned_head(dir: &Path, yaw_deg: f32) -> (PathBuf, PathBuf) {
+    let head = movemap_io::read_mesh(&repo_root().join("assets/makehuman/head.obj")).expect("head");
+    let n = head.vertex_count() as f32;
+    let centre = head
+        .positions()
+        .iter()
+        .copied()
+        .sum::<movemap_core::glam::Vec3>()
+        / n;
+    let turn = movemap_core::glam::Mat3::from_rotation_y(yaw_deg.to_radians());
+    let mut turned = head.clone();
+    for p in turned.positions_mut() {
+        *p = turn * (*p - centre) + centre;
+    }
+    let mesh = dir.join(format!("head{yaw_deg}.obj"));
+    movemap_io::write_mesh(&mesh, &turned, &Default::default()).expect("write");
+    let anchors = dir.join(format!("head{yaw_deg}.anchors.json"));
+    let out = movemap(&[
+        "anchors",
+        "place",
+        "--mesh",
+        mesh.to_str().expect("utf8"),
+        "--landmarks",
+        "assets/makehuman/landmarks68.template.json",
+        "--face-groups",
+        "face",
+        "--neck-groups",
+        "head_neck",
+        "-o",
+        anchors.to_str().expect("utf8"),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    (mesh, anchors)
+}
+
+#[test]
+fn a_turned_head_is_measured_and_refused_past_the_fold() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let maps = dir.path().join("maps.exr");
+    let out = movemap(&[
+        "build-maps",
+        "--size",
+        "256",
+        "-o",
+        maps.to_str().expect("utf8"),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let rig = |mesh: &Path, anchors: &Path, report: &Path| {
+        movemap(&[
+            "rig",
+            "--maps",
+            maps.to_str().expect("utf8"),
+            "--reference-anchors",
+            "assets/ict/anchors.json",
+            "--target",
+            mesh.to_str().expect("utf8"),
+            "--target-anchors",
+            anchors.to_str().expect("utf8"),
+            "-o",
+            dir.path().join("rig.glb").to_str().expect("utf8"),
+            "--report",
+            report.to_str().expect("utf8"),
+        ])
+    };
+    // Facing front and turned 10°: rigged, the yaw measured within 1.5°.
+    for (yaw, warned) in [(0.0f32, false), (10.0, true)] {
+        let (mesh, anchors) = turned_head(dir.path(), yaw);
+        let report = dir.path().join(format!("report{yaw}.json"));
+        let out = rig(&mesh, &anchors, &report);
+        let stderr = text(&out.stderr);
+        assert!(out.status.success(), "{stderr}");
+        assert_eq!(
+            stderr.contains("the head is turned"),
+            warned,
+            "{yaw}°: {stderr}"
+        );
+        let report: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&report).expect("report")).expect("json");
+        let measured = report["head_rotation_deg"]["yaw"].as_f64().expect("yaw");
+        assert!(
+            (measured - yaw as f64).abs() < 1.5,
+            "{yaw}° measured {measured}°"
+        );
+    }
+    // Turned 20°: the warp folds; refused, and the message says why.
+    let (mesh, anchors) = turned_head(dir.path(), 20.0);
+    let out = rig(&mesh, &anchors, &dir.path().join("report20.json"));
+    let stderr = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("folds") && stderr.contains("the head is turned"),
+        "{stderr}"
+    );
+    assert!(!dir.path().join("report20.json").exists());
+}

@@ -263,6 +263,11 @@ pub fn write_maps_exr_with_reference(
 /// The reference mesh stored in a maps file, if it has one.
 pub fn read_maps_reference(path: &Path) -> FormatResult<Option<ReferenceMesh>> {
     let bytes = std::fs::read(path).map_err(|e| FormatError::io(path, e))?;
+    decode_maps_reference(&bytes, path)
+}
+
+/// [`read_maps_reference`] from bytes; `path` names the file in errors.
+pub fn decode_maps_reference(bytes: &[u8], path: &Path) -> FormatResult<Option<ReferenceMesh>> {
     let bad = |item: &str, message: String| FormatError::item(path, item, message);
     let image = read()
         .no_deep_data()
@@ -270,7 +275,7 @@ pub fn read_maps_reference(path: &Path) -> FormatResult<Option<ReferenceMesh>> {
         .all_channels()
         .all_layers()
         .all_attributes()
-        .from_buffered(Cursor::new(&bytes))
+        .from_buffered(Cursor::new(bytes))
         .map_err(|e| bad("OpenEXR", e.to_string()))?;
     let named = |name: &str| {
         image

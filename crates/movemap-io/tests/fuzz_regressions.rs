@@ -1,10 +1,10 @@
 //! Every file in `fuzz/regressions/` (seeds and inputs that once crashed a
-//! reader) goes through every reader (meshes and AU CSV); each must return a result or an error,
+//! reader) goes through every reader (meshes, AU CSV, maps); each must return a result or an error,
 //! never panic. Files whose name starts with `ok-` must read successfully.
 
 use std::path::Path;
 
-use movemap_io::{au_csv, gltf, obj, ply};
+use movemap_io::{au_csv, gltf, maps_exr, obj, ply};
 
 #[test]
 fn regression_inputs_never_panic() {
@@ -38,6 +38,14 @@ fn regression_inputs_never_panic() {
             (
                 "csv",
                 au_csv::read_au_csv(&bytes, &path, 30.0).map(|t| t.times_s.len()),
+            ),
+            (
+                "exr",
+                maps_exr::decode_maps_exr(&bytes, &path)
+                    .and_then(|(m, _)| {
+                        maps_exr::decode_maps_reference(&bytes, &path).map(|r| (m, r))
+                    })
+                    .map(|(m, r)| m.channels.len() + r.map_or(0, |r| r.positions().len())),
             ),
         ];
         if let Some(format) = name

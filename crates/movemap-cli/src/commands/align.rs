@@ -218,6 +218,13 @@ pub fn run(args: &Args) -> Result<()> {
         .chain(&args.blend_check)
         .map(|p| p.as_path())
         .collect();
+    crate::outputs::expect_extension(&args.out, &["exr"], "the warped maps file (OpenEXR)")?;
+    if let Some(blend) = &args.blend_check {
+        crate::outputs::expect_extension(blend, &["png", "bmp"], "the blend check (an image)")?;
+        if args.reference_image.is_none() || args.target_image.is_none() {
+            bail!("--blend-check needs --reference-image and --target-image");
+        }
+    }
     crate::outputs::check(&inputs, &outputs, &[])?;
     let started = Instant::now();
     let (maps, header) = movemap_io::maps_exr::read_reference_maps_exr(&args.maps)?;

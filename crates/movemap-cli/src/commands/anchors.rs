@@ -111,6 +111,10 @@ pub fn run(command: &Command) -> Result<()> {
                 .chain(&args.draw)
                 .map(|p| p.as_path())
                 .collect();
+            crate::outputs::expect_extension(&args.out, &["json"], "an anchor file (JSON)")?;
+            if let Some(draw) = &args.draw {
+                crate::outputs::expect_extension(draw, &["png", "bmp"], "the drawing (an image)")?;
+            }
             crate::outputs::check(&[&args.mesh, &args.landmarks], &outputs, &[])?
         }
         Command::Guides(args) => {
@@ -119,6 +123,7 @@ pub fn run(command: &Command) -> Result<()> {
                 .chain(&args.snap_to)
                 .map(|p| p.as_path())
                 .collect();
+            crate::outputs::expect_extension(&args.out, &["png", "bmp"], "the guides (an image)")?;
             crate::outputs::check(&inputs, &[&args.out], &[])?
         }
     }

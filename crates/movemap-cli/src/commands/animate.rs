@@ -106,6 +106,7 @@ pub fn run(args: &Args) -> Result<()> {
         .chain(&args.mapping)
         .map(|p| p.as_path())
         .collect();
+    crate::outputs::expect_extension(&args.out, &["glb"], "the animated rig (GLB)")?;
     crate::outputs::check(&inputs, &[&args.out], &[])?;
     let rig = movemap_io::read_mesh(&args.rig)?;
     if rig.morph_targets().is_empty() {

@@ -245,6 +245,7 @@ pub fn run(args: &Args) -> Result<()> {
         .chain(&scan_files)
         .map(PathBuf::as_path)
         .collect();
+    crate::outputs::expect_extension(&args.out, &["exr"], "the maps file (OpenEXR)")?;
     crate::outputs::check(
         &inputs,
         &[&args.out],

@@ -2,9 +2,9 @@
 
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{bail, Result};
 use movemap_core::LengthUnit;
-use movemap_io::{PlyEncoding, WriteOptions};
+use movemap_io::{MeshFormat, PlyEncoding, WriteOptions};
 
 /// Arguments of `movemap convert`.
 #[derive(clap::Args)]
@@ -25,6 +25,12 @@ pub struct Args {
 pub fn run(args: &Args) -> Result<()> {
     crate::outputs::check(&[&args.input], &[&args.output], &[])?;
     let mesh = movemap_io::read_mesh_with_unit(&args.input, args.unit)?;
+    if mesh.vertex_count() == 0 || mesh.face_count() == 0 {
+        bail!(
+            "{}: no faces read: not a mesh of its format, or an empty one",
+            args.input.display()
+        );
+    }
     let options = WriteOptions {
         ply_encoding: if args.ascii {
             PlyEncoding::Ascii
@@ -33,12 +39,39 @@ pub fn run(args: &Args) -> Result<()> {
         },
     };
     movemap_io::write_mesh(&args.output, &mesh, &options)?;
+    // What the output's format cannot hold is said, not dropped in silence.
+    let format = movemap_io::MeshFormat::from_path(&args.output)?;
+    let kept_targets = matches!(format, MeshFormat::Gltf | MeshFormat::Glb);
+    let mut dropped = Vec::new();
+    if !kept_targets && !mesh.morph_targets().is_empty() {
+        dropped.push(format!(
+            "{} morph targets (OBJ and PLY hold one shape; write .glb to keep them, or `rig --format obj-dir` for one OBJ per channel)",
+            mesh.morph_targets().len()
+        ));
+    }
+    if format == MeshFormat::Ply {
+        for (what, labels) in [("groups", mesh.groups()), ("materials", mesh.materials())] {
+            if !labels.is_empty() {
+                dropped.push(format!(
+                    "{} {what} (PLY has none; write .obj or .glb to keep them)",
+                    labels.names.len()
+                ));
+            }
+        }
+    }
     eprintln!(
         "wrote {} ({} vertices, {} faces, {} morph targets)",
         args.output.display(),
         mesh.vertex_count(),
         mesh.face_count(),
-        mesh.morph_targets().len()
+        if kept_targets {
+            mesh.morph_targets().len()
+        } else {
+            0
+        }
     );
+    for what in dropped {
+        eprintln!("warning: {}: dropped {what}", args.output.display());
+    }
     Ok(())
 }

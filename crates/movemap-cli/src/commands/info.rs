@@ -3,7 +3,7 @@
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{bail, Result};
 use movemap_core::{FaceLabels, LengthUnit, Mesh};
 use serde_json::json;
 
@@ -63,6 +63,12 @@ pub fn summary(mesh: &Mesh) -> serde_json::Value {
 /// Runs `movemap info`.
 pub fn run(args: &Args) -> Result<()> {
     let mesh = movemap_io::read_mesh_with_unit(&args.file, args.unit)?;
+    if mesh.vertex_count() == 0 {
+        bail!(
+            "{}: no vertices read: not a mesh of its format, or an empty one",
+            args.file.display()
+        );
+    }
     if args.json {
         let mut value = summary(&mesh);
         value["file"] = json!(args.file.display().to_string());

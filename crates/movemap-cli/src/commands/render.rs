@@ -44,6 +44,7 @@ pub fn run(args: &Args) -> Result<()> {
         .chain(&args.texture)
         .map(|p| p.as_path())
         .collect();
+    crate::outputs::expect_extension(&args.out, &["png", "bmp"], "the frontal image")?;
     crate::outputs::check(&inputs, &[&args.out, &super::sidecar_path(&args.out)], &[])?;
     let mesh = movemap_io::read_mesh_with_unit(&args.mesh, args.unit)?;
     if !(16..=8192).contains(&args.size) {

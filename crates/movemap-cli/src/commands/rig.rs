@@ -128,6 +128,9 @@ impl Lookup {
 /// [`movemap_core::rig::MAX_FOLDED_SHARE`] it refuses).
 const FOLD_WARNING_SHARE: f64 = 0.005;
 
+/// Past this turn of the head from the reference's frontal pose, `rig` warns.
+const TURN_WARNING_DEG: f64 = 10.0;
+
 /// Above this share of vertices outside the maps, `rig` warns.
 const OUTSIDE_WARNING_SHARE: f64 = 0.05;
 
@@ -151,6 +154,12 @@ pub fn run(args: &Args) -> Result<()> {
         .then_some(args.out.as_path())
         .into_iter()
         .collect();
+    if args.format == RigFormat::Glb {
+        crate::outputs::expect_extension(&args.out, &["glb"], "a rig (or use --format obj-dir)")?;
+    }
+    if let Some(report) = &args.report {
+        crate::outputs::expect_extension(report, &["json"], "the report (JSON)")?;
+    }
     crate::outputs::check(&inputs, &files, &folders)?;
     let started = Instant::now();
     let (maps, _) = movemap_io::maps_exr::read_reference_maps_exr(&args.maps)?;
@@ -296,6 +305,14 @@ pub fn run(args: &Args) -> Result<()> {
             target_name.display()
         );
     }
+    if let (Some(turn), None) = (report.head_rotation, &args.image) {
+        if turn.angle_deg > TURN_WARNING_DEG {
+            eprintln!(
+                "warning: the head is turned {:.0}° from the reference's frontal pose (yaw {:.0}°, pitch {:.0}°, roll {:.0}°, from {} anchors): a frontal map rigs a turned head badly; rotate it to face +z (y up) first",
+                turn.angle_deg, turn.yaw_deg, turn.pitch_deg, turn.roll_deg, turn.anchors
+            );
+        }
+    }
     if report.folded_share > FOLD_WARNING_SHARE {
         eprintln!(
             "warning: the anchor warp folds on {:.2} % of the face: check the anchors",
@@ -326,6 +343,7 @@ pub fn run(args: &Args) -> Result<()> {
             "mouth_line_fallback": report.mouth_line.as_ref().and_then(|m| m.fallback.clone()),
             "max_anchor_residual_px": report.max_anchor_residual_px,
             "folded_share": report.folded_share,
+            "head_rotation_deg": report.head_rotation.map(|t| json!({"angle": t.angle_deg, "yaw": t.yaw_deg, "pitch": t.pitch_deg, "roll": t.roll_deg, "anchors": t.anchors})),
             "flipped_winding": report.flipped_winding,
             "hidden_fill": format!("{:?}", settings.options.hidden),
             "time_ms": {"read": read_ms, "warp": report.warp_ms, "lookup": report.lookup_ms, "rig": rig_ms, "total": total_ms},

@@ -8,12 +8,14 @@
 //! to all groups from 68 landmarks and silhouettes), [`rbf`] (the transform),
 //! [`warp`] (backward warp of maps and images, vector transport, blend) and
 //! [`mouth`] (the mouth line added to the anchors of the surface lookup) and
-//! [`fold`] (whether a warp folds or mirrors inside the anchors).
+//! [`fold`] (whether a warp folds or mirrors inside the anchors) and [`pose`]
+//! (how far the target's head is turned from the reference's).
 
 pub mod anchors;
 pub mod fold;
 pub mod guides;
 pub mod mouth;
 pub mod placement;
+pub mod pose;
 pub mod rbf;
 pub mod warp;

@@ -208,6 +208,11 @@ pub fn build_reference_maps(
         ));
     }
     let maps = build_movement_maps(frame, neutral.positions(), &triangles, &channels);
+    if !maps.covered.iter().any(|&c| c) {
+        return Err(BuildError::Empty(
+            "the neutral mesh covers no pixel of its frontal view (zero area, collinear, or edge-on: the face must look along +z, y up)".into(),
+        ));
+    }
     Ok(BuiltMaps {
         maps,
         triangles,

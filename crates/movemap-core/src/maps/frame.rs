@@ -79,7 +79,8 @@ impl MapFrame {
     }
 
     /// [`MapFrame::fit_frontal`] to the x, y bounds of the vertices used by
-    /// `triangles`; `None` when there are none.
+    /// `triangles`; `None` when there are none, or their frontal extent is
+    /// zero or not finite (a point seen from the front).
     pub fn fit_to_triangles(
         positions: &[glam::Vec3],
         triangles: &[[u32; 3]],
@@ -93,6 +94,10 @@ impl MapFrame {
             .map(|&v| positions[v as usize].truncate());
         let first = corners.next()?;
         let (lo, hi) = corners.fold((first, first), |(lo, hi), p| (lo.min(p), hi.max(p)));
+        let extent = (hi - lo).max_element();
+        if !(extent.is_finite() && extent > 0.0) {
+            return None;
+        }
         Some(MapFrame::fit_frontal(lo, hi, size_px, margin, unit))
     }
 

@@ -145,6 +145,10 @@ pub struct RigReport {
     /// or mirrors (its Jacobian determinant is not positive); above
     /// [`MAX_FOLDED_SHARE`] the rig is refused.
     pub folded_share: f64,
+    /// How far the target's head is turned from the reference's frontal
+    /// pose, from the feature anchors lifted onto both faces' depth (`None`
+    /// where too few anchors have depth on both).
+    pub head_rotation: Option<crate::align::pose::HeadRotation>,
     /// The target's triangles face away from the viewer in its frontal view
     /// (its winding is flipped); the rig took them the other way round.
     pub flipped_winding: bool,
@@ -179,10 +183,12 @@ pub enum RigError {
     #[error("the anchor warp: {0}")]
     Warp(#[from] RbfError),
     /// The warp folds or mirrors inside the anchors.
-    #[error("the anchor warp folds or mirrors {percent:.0} % of the face (mirrored or left/right-swapped anchors, or anchors under the wrong names?): check the target's anchors against the reference's")]
+    #[error("the anchor warp folds or mirrors {percent:.0} % of the face (mirrored or left/right-swapped anchors, or anchors under the wrong names?): check the target's anchors against the reference's{turned}")]
     Folded {
         /// Share of the anchors' hull where it does, %.
         percent: f64,
+        /// Why, where the head is turned: what to do about it (or empty).
+        turned: String,
     },
 }
 
@@ -273,10 +279,24 @@ pub fn rig_target(
     } else {
         (fit(pairs)?, None)
     };
+    let head_rotation = crate::align::pose::head_rotation(
+        maps,
+        pairs,
+        target.frame,
+        target.positions,
+        target.triangles,
+    );
     let folded_share = crate::align::fold::folded_share(&warp, &pairs.target, 48);
     if folded_share > MAX_FOLDED_SHARE {
         return Err(RigError::Folded {
             percent: 100.0 * folded_share,
+            turned: match head_rotation {
+                Some(t) if t.angle_deg > 10.0 => format!(
+                    "; the head is turned {:.0}° from the reference's frontal pose (yaw {:.0}°, pitch {:.0}°, roll {:.0}°): rotate it to face +z, y up, first",
+                    t.angle_deg, t.yaw_deg, t.pitch_deg, t.roll_deg
+                ),
+                _ => String::new(),
+            },
         });
     }
     let max_anchor_residual_px = pairs
@@ -294,6 +314,7 @@ pub fn rig_target(
         mouth_line,
         max_anchor_residual_px,
         folded_share,
+        head_rotation,
         flipped_winding,
         warp_ms,
         lookup_ms: lookup_started.elapsed().as_secs_f64() * 1e3,
