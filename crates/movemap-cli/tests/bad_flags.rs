@@ -339,6 +339,11 @@ fn bad_flags_and_files_are_refused_before_any_work() {
                 expect: "is also an input",
             },
             Case {
+                what: "`build-maps -o maps.png` (OpenEXR data under another name)",
+                args: vec!["build-maps", "-o", "maps.png"],
+                expect: "is written as .exr",
+            },
+            Case {
                 what: "`convert` a file onto itself",
                 args: vec!["convert", "grid.obj", "grid.obj"],
                 expect: "is also an input",

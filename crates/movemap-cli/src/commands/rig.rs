@@ -154,13 +154,13 @@ pub fn run(args: &Args) -> Result<()> {
         .then_some(args.out.as_path())
         .into_iter()
         .collect();
+    crate::outputs::check(&inputs, &files, &folders)?;
     if args.format == RigFormat::Glb {
         crate::outputs::expect_extension(&args.out, &["glb"], "a rig (or use --format obj-dir)")?;
     }
     if let Some(report) = &args.report {
         crate::outputs::expect_extension(report, &["json"], "the report (JSON)")?;
     }
-    crate::outputs::check(&inputs, &files, &folders)?;
     let started = Instant::now();
     let (maps, _) = movemap_io::maps_exr::read_reference_maps_exr(&args.maps)?;
     let (target, target_name) = match (&args.target, &args.image) {
