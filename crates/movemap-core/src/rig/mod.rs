@@ -7,7 +7,7 @@
 //! anchors) sends it to reference pixel `W(p)`, where the maps are sampled
 //! (bilinear over covered pixels). The reference vector is carried into the
 //! target's model space by the warp's overall scale (default,
-//! [`VectorMode::Similarity`]) or by `L_t⁻¹ J_W(p)⁻¹ L_r` for x, y (L: the
+//! [`VectorMode::Similarity`](crate::align::warp::VectorMode::Similarity)) or by `L_t⁻¹ J_W(p)⁻¹ L_r` for x, y (L: the
 //! frames' linear parts, so units convert too) and that map's scale for z,
 //! as in [`crate::align::warp`].
 //!
@@ -47,7 +47,7 @@ pub use storage::{PoseError, Rig, RigChannel, RELATIVE_EPSILON};
 pub use surface_lookup::{rig_vertices_surface, SurfaceOptions};
 pub use visibility::{faces_the_viewer, visible_vertices};
 
-/// What [`super::rig_vertices`] found.
+/// What [`rig_vertices`] found.
 #[derive(Clone, Debug)]
 pub struct RigResult {
     /// Per channel, one displacement per target vertex (target model units).

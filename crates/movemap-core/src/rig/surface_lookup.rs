@@ -110,7 +110,7 @@ fn carry_into_reference(
 /// scale (or by the change of units alone with [`VectorMode::Units`]).
 /// Vertices without a match keep [`rig_vertices`]'s result. `movemap rig
 /// --lookup surface` fits `reference_from_target` on the anchors and the
-/// mouth line ([`crate::align::mouth::fit_with_mouth_line`]).
+/// mouth line ([`super::rig_target`] with [`super::Lookup::Surface`]).
 pub fn rig_vertices_surface(
     maps: &MovementMaps,
     target_frame: &MapFrame,
