@@ -96,6 +96,10 @@ fn bad_flags_and_files_are_refused_before_any_work() {
     )
     .expect("warped");
     write("grid.obj", &grid_obj());
+    write(
+        "nounit.obj",
+        grid_obj().trim_start_matches("# movemap: unit=cm\n"),
+    );
     write("anchors.json", &anchors_json(false));
     write("mirrored.json", &anchors_json(true));
     write(
@@ -337,6 +341,25 @@ fn bad_flags_and_files_are_refused_before_any_work() {
                     "./r.glb",
                 ],
                 expect: "is also an input",
+            },
+            Case {
+                what: "`rig --vectors units` on a target whose file records no unit",
+                args: vec![
+                    "rig",
+                    "--maps",
+                    "maps.exr",
+                    "--reference-anchors",
+                    "anchors.json",
+                    "--target",
+                    "nounit.obj",
+                    "--target-anchors",
+                    "anchors.json",
+                    "-o",
+                    "r3.glb",
+                    "--vectors",
+                    "units",
+                ],
+                expect: "needs the target's unit",
             },
             Case {
                 what: "`build-maps -o maps.png` (OpenEXR data under another name)",

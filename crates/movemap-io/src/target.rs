@@ -1,6 +1,6 @@
 //! A target mesh read for rigging, with its frontal frame: the checks the
-//! command line and the GUI share (not empty, a known unit, a frame in the
-//! mesh's unit).
+//! command line and the GUI share (not empty, a frame in the mesh's unit;
+//! a unit is asked for only where it matters: `--vectors units`).
 
 use std::path::Path;
 
@@ -28,7 +28,7 @@ pub enum TargetFrame<'a> {
 /// A target ready to rig.
 #[derive(Clone, Debug)]
 pub struct LoadedTarget {
-    /// The mesh, with its unit known.
+    /// The mesh (its unit may be unknown: only `--vectors units` needs it).
     pub mesh: Mesh,
     /// Its triangles (vertex ids), fan triangulation of each polygon.
     pub triangles: Vec<[u32; 3]>,
@@ -58,9 +58,8 @@ pub fn fitted_frame(mesh: &Mesh, triangles: &[[u32; 3]], size_px: u32) -> Option
 /// Reads a target mesh (`unit` where the file records none) and its frame.
 ///
 /// # Errors
-/// The reader's error; [`FormatError::Unusable`] when the mesh is empty, its
-/// unit is unknown, the frame cannot be fitted, or a frame file is in another
-/// unit than the mesh.
+/// The reader's error; [`FormatError::Unusable`] when the mesh is empty, the
+/// frame cannot be fitted, or a frame file is in another unit than the mesh.
 pub fn load_target(
     path: &Path,
     unit: Option<LengthUnit>,
@@ -70,19 +69,16 @@ pub fn load_target(
     if mesh.vertex_count() == 0 || mesh.face_count() == 0 {
         return Err(FormatError::unusable(path, "the mesh is empty"));
     }
-    if mesh.unit() == LengthUnit::Unknown {
-        return Err(FormatError::unusable(
-            path,
-            "the unit is not recorded in the file; give it (mm, cm, dm, m): --unit on the command line, the target's unit in the GUI",
-        ));
-    }
     let triangles = mesh.triangles();
     let frame = match frame {
         TargetFrame::Fit { size_px } => fitted_frame(&mesh, &triangles, size_px)
             .ok_or_else(|| FormatError::unusable(path, "the target has no faces with extent"))?,
         TargetFrame::File(frame_path) => {
-            let frame = crate::frame_json::read_frame(frame_path)?;
-            if frame.unit != mesh.unit() {
+            let mut frame = crate::frame_json::read_frame(frame_path)?;
+            if mesh.unit() == LengthUnit::Unknown {
+                // The frame's unit does not make the mesh's known.
+                frame.unit = LengthUnit::Unknown;
+            } else if frame.unit != mesh.unit() {
                 return Err(FormatError::unusable(
                     frame_path,
                     format!(
@@ -101,4 +97,20 @@ pub fn load_target(
         triangles,
         frame,
     })
+}
+
+/// The width of a target's face, from the x extent of its anchors (model
+/// units), when it is far from life size in the mesh's unit: outside 3 cm
+/// to 40 cm (a life-size face is 12–20 cm wide). `None` when plausible or
+/// the unit is unknown. Returns the width in metres.
+pub fn implausible_face_width(
+    unit: LengthUnit,
+    anchors_x: impl Iterator<Item = f64>,
+) -> Option<f64> {
+    let metres = unit.metres_per_unit()?;
+    let (lo, hi) = anchors_x.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+        (lo.min(x), hi.max(x))
+    });
+    let width = (hi - lo) * metres;
+    (width.is_finite() && !(0.03..=0.4).contains(&width)).then_some(width)
 }

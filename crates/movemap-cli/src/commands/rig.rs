@@ -202,6 +202,24 @@ pub fn run(args: &Args) -> Result<()> {
             Some(mesh)
         }
     };
+    if matches!(args.vectors, Vectors::Units) && target.mesh.unit() == LengthUnit::Unknown {
+        bail!(
+            "{}: --vectors units keeps each movement's physical length, so it needs the target's unit, which the file does not record: give --unit (mm, cm, dm, m)",
+            target_name.display()
+        );
+    }
+    if args.image.is_none() {
+        let anchors = movemap_io::anchors_json::read_anchors(&args.target_anchors)?;
+        let xs = anchors.in_model(&target.frame).into_values().map(|p| p.x);
+        if let Some(width) = movemap_io::target::implausible_face_width(target.mesh.unit(), xs) {
+            eprintln!(
+                "warning: {}: its anchors span {:.3} m across in {} (a life-size face is 0.12–0.20 m): is the unit right? (--unit)",
+                target_name.display(),
+                width,
+                target.mesh.unit()
+            );
+        }
+    }
     let maps = select_channels(maps, args.channels.as_deref(), &args.maps)?;
     let settings = RigSettings {
         lookup: args.lookup.core(),
