@@ -112,6 +112,15 @@ pub fn parse_anchors(bytes: &[u8], path: &Path) -> FormatResult<AnchorSet> {
                 format!("expected [x, y], found {} numbers", xy.len()),
             ));
         };
+        // Finite and within ±10⁶ (model units or pixels): a coordinate of
+        // 1e300 would become an infinite pixel in any frame.
+        if !(x.is_finite() && y.is_finite() && x.abs() <= 1e6 && y.abs() <= 1e6) {
+            return Err(FormatError::item(
+                path,
+                item,
+                format!("[{x:e}, {y:e}] is not finite or beyond ±10⁶"),
+            ));
+        }
         if points.insert(name.clone(), DVec2::new(x, y)).is_some() {
             return Err(FormatError::item(path, item, "is given twice"));
         }

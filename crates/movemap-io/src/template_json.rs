@@ -37,7 +37,9 @@ struct TemplateFile {
     format: String,
     version: u32,
     topology: Topology,
-    points: BTreeMap<String, TemplatePoint>,
+    /// Parsed one by one, so that a bad point is named (an untagged enum's
+    /// own error says only "did not match any variant").
+    points: BTreeMap<String, serde_json::Value>,
 }
 
 /// Anchors (model space, the mesh's unit) of `mesh` from the template at `path`.
@@ -75,8 +77,17 @@ pub fn anchors_from_template(mesh: &Mesh, template: &[u8], path: &Path) -> Forma
             })
     };
     let mut points = BTreeMap::new();
-    for (name, point) in &file.points {
-        let p = match point {
+    for (name, value) in &file.points {
+        let point: TemplatePoint = serde_json::from_value(value.clone()).map_err(|_| {
+            FormatError::item(
+                path,
+                format!("points.{name}"),
+                format!(
+                    "{value} is not {{\"vertex\": N}} nor {{\"triangle\": [a, b, c], \"weights\": [wa, wb, wc]}}"
+                ),
+            )
+        })?;
+        let p = match &point {
             TemplatePoint::Vertex { vertex } => at(*vertex, name)?,
             TemplatePoint::Triangle { triangle, weights } => {
                 let sum: f64 = weights.iter().sum();

@@ -446,6 +446,16 @@ fn every_bad_input_gives_its_error() {
             "invalid type",
         ),
         (
+            "coordinate of 1e300 (finite, but infinite in any frame)",
+            anchors
+                .replace(
+                    "\"space\":\"image\",\"size_px\":[512,512]",
+                    "\"space\":\"model\"",
+                )
+                .replace("[256,300]", "[1e300,300]"),
+            "points.nose.01: [1e300, 3e2] is not finite or beyond ±10⁶",
+        ),
+        (
             "image space without size_px",
             anchors.replace(",\"size_px\":[512,512]", ""),
             "need \"size_px\"",
@@ -492,6 +502,11 @@ fn every_bad_input_gives_its_error() {
             "template vertex that does not exist",
             template(r#""a":{"vertex":9}"#),
             "vertex 9 does not exist",
+        ),
+        (
+            "template point of neither form",
+            template(r#""lm.03":{"vertx":2}"#),
+            "points.lm.03: {\"vertx\":2} is not {\"vertex\": N} nor",
         ),
         (
             "template weights not summing to 1",
