@@ -252,7 +252,8 @@ fn setup() -> Setup {
     let pairs110 = shared_pairs(&ref_px, &to_px(&target_model, &frame)).expect("pairs");
     {
         let pairs = &pairs110;
-        let with_line = with_mouth_line(pairs, &maps, &frame, &positions, &remesh.triangles);
+        let depth = movemap_core::maps::ScanDepth::new(&frame, &positions, &remesh.triangles);
+        let with_line = with_mouth_line(pairs, &maps, &frame, &depth);
         assert_eq!(
             with_line.names.len(),
             110 + MOUTH_LINE_POINTS,

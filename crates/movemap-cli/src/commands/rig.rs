@@ -209,8 +209,10 @@ pub fn run(args: &Args) -> Result<()> {
         );
     }
     if args.image.is_none() {
-        let anchors = movemap_io::anchors_json::read_anchors(&args.target_anchors)?;
-        let xs = anchors.in_model(&target.frame).into_values().map(|p| p.x);
+        let xs = warp.pairs.target.iter().filter_map(|p| {
+            let model = target.frame.model_from_pixel_point(p.as_vec2())?;
+            Some(f64::from(model.x))
+        });
         if let Some(width) = movemap_io::target::implausible_face_width(target.mesh.unit(), xs) {
             eprintln!(
                 "warning: {}: its anchors span {:.3} m across in {} (a life-size face is 0.12–0.20 m): is the unit right? (--unit)",

@@ -13,7 +13,7 @@
 
 use std::collections::BTreeMap;
 
-use glam::{DVec2, Vec3};
+use glam::DVec2;
 
 use crate::align::anchors::AnchorPairs;
 use crate::maps::{sample_bilinear, ScanDepth};
@@ -147,16 +147,15 @@ const GAP_DEPTH_PX: f64 = 8.0;
 
 /// `pairs` (reference and target pixels) with [`MOUTH_LINE_POINTS`] points
 /// of the mouth line added to each side, named [`mouth_line_name`]: on the
-/// reference from its maps' depth, on the target from its own frontal
-/// surface (`positions`, `triangles` in `target_frame`). The pairs come back
+/// reference from its maps' depth, on the target from its own frontal depth
+/// image `target_depth` (in `target_frame`). The pairs come back
 /// unchanged when either side has no `lips.00`/`lips.02` corners or no mouth
 /// line is found.
 pub fn with_mouth_line(
     pairs: &AnchorPairs,
     maps: &MovementMaps,
     target_frame: &MapFrame,
-    positions: &[Vec3],
-    triangles: &[[u32; 3]],
+    target_depth: &ScanDepth,
 ) -> AnchorPairs {
     let side = |points: &[DVec2]| -> BTreeMap<String, DVec2> {
         pairs
@@ -173,10 +172,9 @@ pub fn with_mouth_line(
         })
     });
     let target_line = lip_contour(&side(&pairs.target)).and_then(|(corners, contour)| {
-        let depth = ScanDepth::new(target_frame, positions, triangles);
         let gap = (GAP_DEPTH_PX / target_frame.px_per_unit()) as f32;
         mouth_line(corners, &contour, MOUTH_LINE_POINTS, gap, |p| {
-            depth.sample(p.as_vec2())
+            target_depth.sample(p.as_vec2())
         })
     });
     let mut out = pairs.clone();

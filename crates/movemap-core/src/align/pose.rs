@@ -30,15 +30,15 @@ pub struct HeadRotation {
 }
 
 /// The rotation from the reference's lifted feature anchors to the
-/// target's; `None` with fewer than 6 anchors that both faces' depth holds.
+/// target's (`target_depth`: the target's frontal depth image in
+/// `target_frame`); `None` with fewer than 6 anchors that both faces' depth
+/// holds.
 pub fn head_rotation(
     maps: &MovementMaps,
     pairs: &AnchorPairs,
     target_frame: &MapFrame,
-    positions: &[Vec3],
-    triangles: &[[u32; 3]],
+    target_depth: &ScanDepth,
 ) -> Option<HeadRotation> {
-    let target_depth = ScanDepth::new(target_frame, positions, triangles);
     let lift = |frame: &MapFrame, p: DVec2, z: f32| -> Option<Vec3> {
         Some(frame.model_from_pixel_point(p.as_vec2())?.extend(z))
     };

@@ -3,7 +3,7 @@
 
 use glam::{Vec2, Vec3};
 
-use super::raster::{rasterize, NO_TRIANGLE};
+use super::raster::{rasterize, Raster, NO_TRIANGLE};
 use super::{project, sample_bilinear, sample_bilinear_smooth};
 use crate::MapFrame;
 
@@ -20,8 +20,13 @@ impl ScanDepth {
     /// Rasterises a scan (`positions` / `triangles`, model space) in `frame`.
     pub fn new(frame: &MapFrame, positions: &[Vec3], triangles: &[[u32; 3]]) -> ScanDepth {
         let raster = rasterize(&project(frame, positions), triangles, frame.size_px);
+        ScanDepth::of_raster(frame.size_px, raster)
+    }
+
+    /// The depth image of a raster already made (of `size_px` pixels).
+    pub fn of_raster(size_px: [u32; 2], raster: Raster) -> ScanDepth {
         ScanDepth {
-            size_px: frame.size_px,
+            size_px,
             covered: raster.triangle.iter().map(|&t| t != NO_TRIANGLE).collect(),
             depth: raster.depth,
         }

@@ -23,10 +23,13 @@ use glam::Vec3;
 
 use super::reference::{ReferenceMesh, ReferenceMeshError, ReferenceSurface};
 use super::surface_lookup::SurfaceOptions;
+use super::visibility::faces_the_viewer_in;
 use super::{rig_vertices, rig_vertices_surface, RigOptions, RigResult, VertexSource};
 use crate::align::anchors::AnchorPairs;
 use crate::align::mouth::with_mouth_line;
 use crate::align::rbf::{Kernel, RbfError, RbfTransform};
+use crate::maps::raster::rasterize;
+use crate::maps::{project, ScanDepth};
 use crate::{MapFrame, MovementMaps};
 
 /// How each vertex finds its movement.
@@ -214,9 +217,17 @@ pub fn rig_target(
     // A target wound inward (flipped normals) would put every vertex on the
     // wrong side of the line guard and the surface lookup's normal test: its
     // triangles are taken the other way round (the mesh itself is not changed).
+    // One frontal raster of the target serves the winding, the head's turn
+    // and the mouth line.
+    let raster = rasterize(
+        &project(target.frame, target.positions),
+        target.triangles,
+        target.frame.size_px,
+    );
     let flipped: Vec<[u32; 3]>;
     let flipped_winding =
-        super::faces_the_viewer(target.frame, target.positions, target.triangles) == Some(false);
+        faces_the_viewer_in(&raster, target.positions, target.triangles) == Some(false);
+    let target_depth = ScanDepth::of_raster(target.frame.size_px, raster);
     let target = &if flipped_winding {
         flipped = target
             .triangles
@@ -242,13 +253,7 @@ pub fn rig_target(
         RbfTransform::fit(&p.target, &p.reference, settings.kernel, settings.smoothing)
     };
     let (warp, mouth_line) = if surface.is_some() && settings.mouth_line {
-        let with_line = with_mouth_line(
-            pairs,
-            maps,
-            target.frame,
-            target.positions,
-            target.triangles,
-        );
+        let with_line = with_mouth_line(pairs, maps, target.frame, &target_depth);
         let added = with_line.target[pairs.target.len()..].to_vec();
         match (added.is_empty(), fit(&with_line)) {
             (false, Ok(warp)) => (
@@ -279,13 +284,7 @@ pub fn rig_target(
     } else {
         (fit(pairs)?, None)
     };
-    let head_rotation = crate::align::pose::head_rotation(
-        maps,
-        pairs,
-        target.frame,
-        target.positions,
-        target.triangles,
-    );
+    let head_rotation = crate::align::pose::head_rotation(maps, pairs, target.frame, &target_depth);
     let folded_share = crate::align::fold::folded_share(&warp, &pairs.target, 48);
     if folded_share > MAX_FOLDED_SHARE {
         return Err(RigError::Folded {

@@ -91,6 +91,15 @@ pub fn faces_the_viewer(
     triangles: &[[u32; 3]],
 ) -> Option<bool> {
     let raster = rasterize(&project(frame, positions), triangles, frame.size_px);
+    faces_the_viewer_in(&raster, positions, triangles)
+}
+
+/// [`faces_the_viewer`] from the frontal `raster` of `triangles` already made.
+pub fn faces_the_viewer_in(
+    raster: &Raster,
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+) -> Option<bool> {
     let (mut toward, mut away) = (0usize, 0usize);
     for &t in &raster.triangle {
         if t == NO_TRIANGLE {
