@@ -125,7 +125,9 @@ fn dragging_an_anchor_refits_the_warp_and_the_blend_and_undo_restores_it() {
     harness.hover_at(centre + egui::vec2(12.0, 6.0));
     harness.step();
     harness.drop_at(centre + egui::vec2(12.0, 6.0));
-    harness.run();
+    // One frame takes the action in; a job it starts is waited for, not
+    // raced by `run` (which would count its repaints as unsettled frames).
+    harness.step();
     harness.state_mut().wait_for_jobs();
     harness.run();
 
@@ -223,7 +225,7 @@ fn a_crash_leaves_an_autosave_that_is_offered_for_recovery() {
     let mut reopened = self::harness(&path, config.path());
     assert!(reopened.state().recovery().is_some(), "recovery offered");
     reopened.get_by_label("Recover").click();
-    reopened.run();
+    reopened.step();
     reopened.state_mut().wait_for_jobs();
     reopened.run();
     let app = reopened.state();
@@ -354,7 +356,9 @@ fn a_template_fills_all_target_anchors_of_a_known_topology() {
     harness
         .get_by_label("Fill target anchors from a template")
         .click();
-    harness.run();
+    // One frame takes the action in; a job it starts is waited for, not
+    // raced by `run` (which would count its repaints as unsettled frames).
+    harness.step();
     harness.state_mut().wait_for_jobs();
     let app = harness.state();
     assert!(app.errors().is_empty(), "{:?}", app.errors());
@@ -389,7 +393,9 @@ fn rig_then_choose(
     harness.get_by_label(combo).click();
     harness.run();
     harness.get_by_label(option).click();
-    harness.run();
+    // One frame takes the action in; a job it starts is waited for, not
+    // raced by `run` (which would count its repaints as unsettled frames).
+    harness.step();
     harness.state_mut().wait_for_jobs();
     harness.run();
     rig
@@ -499,9 +505,11 @@ fn the_placement_rule_assistant_places_a_group_from_four_clicks() {
         harness.drag_at(at);
         harness.step();
         harness.drop_at(at);
-        harness.run();
+        // The fourth click places the group and starts a re-rig: step, then wait.
+        harness.step();
+        harness.state_mut().wait_for_jobs();
     }
-    harness.state_mut().wait_for_jobs();
+    harness.run();
     let app = harness.state();
     assert!(app.errors().is_empty(), "{:?}", app.errors());
     let after = &app.session().expect("session").alignment.target_px;
@@ -569,7 +577,9 @@ fn opening_a_mesh_starts_a_project_that_a_template_rigs() {
     harness
         .get_by_label("Fill target anchors from a template")
         .click();
-    harness.run();
+    // One frame takes the action in; a job it starts is waited for, not
+    // raced by `run` (which would count its repaints as unsettled frames).
+    harness.step();
     harness.state_mut().wait_for_jobs();
     harness.run();
     let app = harness.state();
