@@ -14,8 +14,9 @@
 //! **A failed mouth line.** The mouth line is an addition to the anchors of
 //! the surface lookup, never a condition of it: where either face has no
 //! mouth line (no `lips.00`/`lips.02` anchors, no surface between the lips)
-//! or the warp with it cannot be fitted, the rig uses the warp of the anchors
-//! alone, and [`MouthLineFit::fallback`] says why. Every front end reports it.
+//! or the warp with it cannot be fitted or folds where the anchors alone do
+//! not, the rig uses the warp of the anchors alone, and
+//! [`MouthLineFit::fallback`] says why. Every front end reports it.
 
 use std::time::Instant;
 
@@ -195,6 +196,10 @@ pub enum RigError {
     },
 }
 
+/// Points a side of the grid over the target anchors' hull where the fold
+/// check evaluates W's Jacobian.
+const FOLD_GRID_STEPS: u32 = 48;
+
 /// Largest share of the target anchors' hull where the warp may fold before
 /// [`rig_target`] refuses it.
 pub const MAX_FOLDED_SHARE: f64 = 0.01;
@@ -255,7 +260,22 @@ pub fn rig_target(
     let (warp, mouth_line) = if surface.is_some() && settings.mouth_line {
         let with_line = with_mouth_line(pairs, maps, target.frame, &target_depth);
         let added = with_line.target[pairs.target.len()..].to_vec();
+        let folds = |w: &RbfTransform| {
+            crate::align::fold::folded_share(w, &pairs.target, FOLD_GRID_STEPS) > MAX_FOLDED_SHARE
+        };
         match (added.is_empty(), fit(&with_line)) {
+            // The mouth line disagrees with the lip anchors so much that the
+            // warp folds, where the anchors alone do not: the anchors alone.
+            (false, Ok(warp)) if folds(&warp) && !folds(&fit(pairs)?) => (
+                fit(pairs)?,
+                Some(MouthLineFit {
+                    target_px: Vec::new(),
+                    fallback: Some(
+                        "the warp with the mouth line folds (the mouth line disagrees with the lip anchors)"
+                            .into(),
+                    ),
+                }),
+            ),
             (false, Ok(warp)) => (
                 warp,
                 Some(MouthLineFit {
@@ -285,7 +305,7 @@ pub fn rig_target(
         (fit(pairs)?, None)
     };
     let head_rotation = crate::align::pose::head_rotation(maps, pairs, target.frame, &target_depth);
-    let folded_share = crate::align::fold::folded_share(&warp, &pairs.target, 48);
+    let folded_share = crate::align::fold::folded_share(&warp, &pairs.target, FOLD_GRID_STEPS);
     if folded_share > MAX_FOLDED_SHARE {
         return Err(RigError::Folded {
             percent: 100.0 * folded_share,
