@@ -128,9 +128,6 @@ impl Lookup {
 /// [`movemap_core::rig::MAX_FOLDED_SHARE`] it refuses).
 const FOLD_WARNING_SHARE: f64 = 0.005;
 
-/// Past this turn of the head from the reference's frontal pose, `rig` warns.
-const TURN_WARNING_DEG: f64 = 10.0;
-
 /// Above this share of vertices outside the maps, `rig` warns.
 const OUTSIDE_WARNING_SHARE: f64 = 0.05;
 
@@ -326,7 +323,7 @@ pub fn run(args: &Args) -> Result<()> {
         );
     }
     if let (Some(turn), None) = (report.head_rotation, &args.image) {
-        if turn.angle_deg > TURN_WARNING_DEG {
+        if turn.is_turned() {
             eprintln!(
                 "warning: the head is turned {:.0}° from the reference's frontal pose (yaw {:.0}°, pitch {:.0}°, roll {:.0}°, from {} anchors): a frontal map rigs a turned head badly; rotate it to face +z (y up) first",
                 turn.angle_deg, turn.yaw_deg, turn.pitch_deg, turn.roll_deg, turn.anchors

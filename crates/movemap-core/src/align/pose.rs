@@ -29,6 +29,21 @@ pub struct HeadRotation {
     pub anchors: usize,
 }
 
+impl HeadRotation {
+    /// Past these, a head counts as turned: yaw and roll 10°, pitch 20°
+    /// (pitch trades depth against height, so the two faces' shapes alone
+    /// give it several degrees: the bundled MakeHuman head and MediaPipe
+    /// face measure 6–11° of pitch facing front).
+    pub const LIMITS_DEG: [f64; 3] = [10.0, 20.0, 10.0];
+
+    /// Whether the head is turned past [`HeadRotation::LIMITS_DEG`] (yaw,
+    /// pitch, roll).
+    pub fn is_turned(&self) -> bool {
+        let [yaw, pitch, roll] = Self::LIMITS_DEG;
+        self.yaw_deg.abs() > yaw || self.pitch_deg.abs() > pitch || self.roll_deg.abs() > roll
+    }
+}
+
 /// The rotation from the reference's lifted feature anchors to the
 /// target's (`target_depth`: the target's frontal depth image in
 /// `target_frame`); `None` with fewer than 6 anchors that both faces' depth

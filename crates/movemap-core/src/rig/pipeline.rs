@@ -310,7 +310,7 @@ pub fn rig_target(
         return Err(RigError::Folded {
             percent: 100.0 * folded_share,
             turned: match head_rotation {
-                Some(t) if t.angle_deg > 10.0 => format!(
+                Some(t) if t.is_turned() => format!(
                     "; the head is turned {:.0}° from the reference's frontal pose (yaw {:.0}°, pitch {:.0}°, roll {:.0}°): rotate it to face +z, y up, first",
                     t.angle_deg, t.yaw_deg, t.pitch_deg, t.roll_deg
                 ),
