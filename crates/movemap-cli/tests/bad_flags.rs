@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use movemap_core::glam::Vec3;
-use movemap_core::{LengthUnit, MapChannel, MapFrame, MovementMaps};
+use movemap_core::{LengthUnit, MapFrame, MovementMaps};
 
 fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -22,16 +22,7 @@ fn flat_maps() -> MovementMaps {
         pixel_from_model: [[16.0, 0.0, 32.0], [0.0, -16.0, 32.0]],
         unit: LengthUnit::Centimetre,
     };
-    let n = frame.pixel_count();
-    MovementMaps {
-        frame,
-        covered: vec![true; n],
-        depth: vec![0.0; n],
-        channels: vec![MapChannel {
-            name: "up".into(),
-            displacement: vec![Vec3::new(0.0, 0.1, 0.0); n],
-        }],
-    }
+    MovementMaps::uniform(frame, "up", Vec3::new(0.0, 0.1, 0.0))
 }
 
 fn grid_obj() -> String {

@@ -255,16 +255,7 @@ mod tests {
     use crate::LengthUnit;
 
     fn plane_maps(frame: MapFrame) -> MovementMaps {
-        let n = frame.pixel_count();
-        MovementMaps {
-            frame,
-            covered: vec![true; n],
-            depth: vec![0.0; n],
-            channels: vec![MapChannel {
-                name: "c".into(),
-                displacement: vec![Vec3::new(0.1, 0.2, 0.3); n],
-            }],
-        }
+        MovementMaps::uniform(frame, "c", Vec3::new(0.1, 0.2, 0.3))
     }
 
     #[test]

@@ -114,6 +114,22 @@ pub fn build_movement_maps(
 }
 
 impl MovementMaps {
+    /// Maps of one channel `name` that move every pixel of `frame` by
+    /// `displacement`, all covered at depth 0 (a plane facing the viewer):
+    /// the simplest maps, for examples and tests.
+    pub fn uniform(frame: MapFrame, name: &str, displacement: Vec3) -> MovementMaps {
+        let n = frame.pixel_count();
+        MovementMaps {
+            frame,
+            covered: vec![true; n],
+            depth: vec![0.0; n],
+            channels: vec![MapChannel {
+                name: name.to_string(),
+                displacement: vec![displacement; n],
+            }],
+        }
+    }
+
     /// The channel called `name`.
     pub fn channel(&self, name: &str) -> Option<&MapChannel> {
         self.channels.iter().find(|c| c.name == name)

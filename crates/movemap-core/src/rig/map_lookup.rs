@@ -248,7 +248,6 @@ mod tests {
     use super::*;
     use crate::align::rbf::Kernel;
     use crate::rig::HiddenFill;
-    use crate::MapChannel;
 
     /// A flat square of 2×2 cm in a 64 px frame, moving uniformly by (1, 2, 3).
     fn flat_maps() -> MovementMaps {
@@ -257,16 +256,7 @@ mod tests {
             pixel_from_model: [[16.0, 0.0, 32.0], [0.0, -16.0, 32.0]],
             unit: crate::LengthUnit::Centimetre,
         };
-        let n = frame.pixel_count();
-        MovementMaps {
-            frame,
-            covered: vec![true; n],
-            depth: vec![0.0; n],
-            channels: vec![MapChannel {
-                name: "up".into(),
-                displacement: vec![Vec3::new(1.0, 2.0, 3.0); n],
-            }],
-        }
+        MovementMaps::uniform(frame, "up", Vec3::new(1.0, 2.0, 3.0))
     }
 
     fn grid(n: usize, z: impl Fn(f32, f32) -> f32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
