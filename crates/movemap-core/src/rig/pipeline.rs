@@ -257,55 +257,59 @@ pub fn rig_target(
     let fit = |p: &AnchorPairs| {
         RbfTransform::fit(&p.target, &p.reference, settings.kernel, settings.smoothing)
     };
-    let (warp, mouth_line) = if surface.is_some() && settings.mouth_line {
+    // Each warp's fold share is computed once: it decides the mouth line's
+    // fallback and the refusal below.
+    let share_of =
+        |w: &RbfTransform| crate::align::fold::folded_share(w, &pairs.target, FOLD_GRID_STEPS);
+    let anchors_alone = |why: String| -> Result<_, RigError> {
+        let warp = fit(pairs)?;
+        let share = share_of(&warp);
+        let line = MouthLineFit {
+            target_px: Vec::new(),
+            fallback: Some(why),
+        };
+        Ok((warp, Some(line), share))
+    };
+    let (warp, mouth_line, folded_share) = if surface.is_some() && settings.mouth_line {
         let with_line = with_mouth_line(pairs, maps, target.frame, &target_depth);
         let added = with_line.target[pairs.target.len()..].to_vec();
-        let folds = |w: &RbfTransform| {
-            crate::align::fold::folded_share(w, &pairs.target, FOLD_GRID_STEPS) > MAX_FOLDED_SHARE
-        };
         match (added.is_empty(), fit(&with_line)) {
-            // The mouth line disagrees with the lip anchors so much that the
-            // warp folds, where the anchors alone do not: the anchors alone.
-            (false, Ok(warp)) if folds(&warp) && !folds(&fit(pairs)?) => (
-                fit(pairs)?,
-                Some(MouthLineFit {
-                    target_px: Vec::new(),
-                    fallback: Some(
-                        "the warp with the mouth line folds (the mouth line disagrees with the lip anchors)"
-                            .into(),
-                    ),
-                }),
-            ),
-            (false, Ok(warp)) => (
-                warp,
-                Some(MouthLineFit {
+            (true, _) => anchors_alone(
+                "no mouth line found (lip corner anchors lips.00/lips.02 missing on a face, or no surface between the lips)"
+                    .into(),
+            )?,
+            (false, Err(e)) => {
+                anchors_alone(format!("the warp with the mouth line cannot be fitted ({e})"))?
+            }
+            (false, Ok(warp)) => {
+                let share = share_of(&warp);
+                let line = Some(MouthLineFit {
                     target_px: added,
                     fallback: None,
-                }),
-            ),
-            (true, _) => (
-                fit(pairs)?,
-                Some(MouthLineFit {
-                    target_px: Vec::new(),
-                    fallback: Some(
-                        "no mouth line found (lip corner anchors lips.00/lips.02 missing on a face, or no surface between the lips)"
+                });
+                if share <= MAX_FOLDED_SHARE {
+                    (warp, line, share)
+                } else {
+                    // The mouth line disagrees with the lip anchors so much
+                    // that the warp folds: the anchors alone, where they do not.
+                    let alone = anchors_alone(
+                        "the warp with the mouth line folds (the mouth line disagrees with the lip anchors)"
                             .into(),
-                    ),
-                }),
-            ),
-            (false, Err(e)) => (
-                fit(pairs)?,
-                Some(MouthLineFit {
-                    target_px: Vec::new(),
-                    fallback: Some(format!("the warp with the mouth line cannot be fitted ({e})")),
-                }),
-            ),
+                    )?;
+                    if alone.2 <= MAX_FOLDED_SHARE {
+                        alone
+                    } else {
+                        (warp, line, share)
+                    }
+                }
+            }
         }
     } else {
-        (fit(pairs)?, None)
+        let warp = fit(pairs)?;
+        let share = share_of(&warp);
+        (warp, None, share)
     };
     let head_rotation = crate::align::pose::head_rotation(maps, pairs, target.frame, &target_depth);
-    let folded_share = crate::align::fold::folded_share(&warp, &pairs.target, FOLD_GRID_STEPS);
     if folded_share > MAX_FOLDED_SHARE {
         return Err(RigError::Folded {
             percent: 100.0 * folded_share,
