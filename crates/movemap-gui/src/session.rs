@@ -410,7 +410,7 @@ impl Session {
         for channel in &rig.channels {
             mesh.push_morph_target(movemap_core::MorphTarget {
                 name: channel.name.clone(),
-                position_deltas: channel.to_dense(rig.vertex_count),
+                position_deltas: channel.to_dense(rig.vertex_count).into(),
             })?;
         }
         Ok(mesh)

@@ -80,10 +80,10 @@ fn an_au_slider_moves_the_mesh_as_movemap_pose_says() {
         .posed
         .iter()
         .zip(back.positions())
-        .zip(&target.position_deltas)
+        .zip(target.position_deltas.iter())
         .enumerate()
     {
-        let expected = *base + *d * 0.8;
+        let expected = *base + d * 0.8;
         assert!(
             (*p - expected).length() < 1e-4,
             "vertex {k}: shown {p}, pose says {expected}"

@@ -19,6 +19,7 @@ pub mod maps_exr;
 pub mod obj;
 pub mod ply;
 pub mod preview;
+pub mod project_json;
 pub mod reference_sidecar;
 pub mod target;
 pub mod template_json;

@@ -26,7 +26,7 @@ fn small_mesh() -> Mesh {
     .expect("valid");
     mesh.push_morph_target(movemap_core::MorphTarget {
         name: "lift".into(),
-        position_deltas: vec![Vec3::ZERO, Vec3::Z, Vec3::ZERO, Vec3::ZERO],
+        position_deltas: vec![Vec3::ZERO, Vec3::Z, Vec3::ZERO, Vec3::ZERO].into(),
     })
     .expect("target");
     mesh

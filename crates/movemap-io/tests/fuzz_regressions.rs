@@ -1,10 +1,10 @@
 //! Every file in `fuzz/regressions/` (seeds and inputs that once crashed a
-//! reader) goes through every reader (meshes, AU CSV, maps); each must return a result or an error,
+//! reader) goes through every reader (meshes, AU CSV, maps, projects); each must return a result or an error,
 //! never panic. Files whose name starts with `ok-` must read successfully.
 
 use std::path::Path;
 
-use movemap_io::{au_csv, gltf, maps_exr, obj, ply};
+use movemap_io::{au_csv, gltf, maps_exr, obj, ply, project_json};
 
 #[test]
 fn regression_inputs_never_panic() {
@@ -22,22 +22,30 @@ fn regression_inputs_never_panic() {
             .file_name()
             .and_then(|n| n.to_str())
             .unwrap_or_default();
-        let results = [
+        let results: [(&str, Result<usize, String>); 6] = [
             (
                 "obj",
-                obj::read_obj(&bytes, &path).map(|m| m.vertex_count()),
+                obj::read_obj(&bytes, &path)
+                    .map(|m| m.vertex_count())
+                    .map_err(|e| e.to_string()),
             ),
             (
                 "ply",
-                ply::read_ply(&bytes, &path).map(|m| m.vertex_count()),
+                ply::read_ply(&bytes, &path)
+                    .map(|m| m.vertex_count())
+                    .map_err(|e| e.to_string()),
             ),
             (
                 "gltf",
-                gltf::read_gltf(&bytes, &path, None).map(|m| m.vertex_count()),
+                gltf::read_gltf(&bytes, &path, None)
+                    .map(|m| m.vertex_count())
+                    .map_err(|e| e.to_string()),
             ),
             (
                 "csv",
-                au_csv::read_au_csv(&bytes, &path, 30.0).map(|t| t.times_s.len()),
+                au_csv::read_au_csv(&bytes, &path, 30.0)
+                    .map(|t| t.times_s.len())
+                    .map_err(|e| e.to_string()),
             ),
             (
                 "exr",
@@ -45,7 +53,14 @@ fn regression_inputs_never_panic() {
                     .and_then(|(m, _)| {
                         maps_exr::decode_maps_reference(&bytes, &path).map(|r| (m, r))
                     })
-                    .map(|(m, r)| m.channels.len() + r.map_or(0, |r| r.positions().len())),
+                    .map(|(m, r)| m.channels.len() + r.map_or(0, |r| r.positions().len()))
+                    .map_err(|e| e.to_string()),
+            ),
+            (
+                "json",
+                project_json::Project::parse(&bytes, &path)
+                    .map(|p| p.weights.len())
+                    .map_err(|e| e.to_string()),
             ),
         ];
         if let Some(format) = name

@@ -62,12 +62,21 @@ fn grid(n: u32) -> Mesh {
                     .collect(),
             },
             MorphTarget {
+                name: "stored_sparse".into(),
+                position_deltas: movemap_core::VertexDeltas::keeping_longer_than(
+                    &(0..count)
+                        .map(|i| if i % 3 == 1 { Vec3::X } else { Vec3::ZERO })
+                        .collect::<Vec<_>>(),
+                    0.0,
+                ),
+            },
+            MorphTarget {
                 name: "dense".into(),
-                position_deltas: vec![Vec3::new(0.0, 0.0, 0.5); count],
+                position_deltas: vec![Vec3::new(0.0, 0.0, 0.5); count].into(),
             },
             MorphTarget {
                 name: "still".into(),
-                position_deltas: vec![Vec3::ZERO; count],
+                position_deltas: vec![Vec3::ZERO; count].into(),
             },
         ],
         ..Default::default()
@@ -93,6 +102,13 @@ fn written_gltf_passes_the_khronos_validator() {
     let mut meshes: Vec<(String, Mesh)> = vec![
         ("grid_u16".into(), grid(40)),
         ("grid_u32".into(), grid(260)),
+        ("grid_u32_no_seams".into(), {
+            // No texture coordinates, so no seam copies: the stored-sparse
+            // target is written from where it lies.
+            let mut parts = grid(260).into_parts();
+            parts.uvs = None;
+            Mesh::new(parts).expect("valid grid")
+        }),
         (
             "reference_rewritten".into(),
             read_mesh(&files[0]).expect("bundled reference"),

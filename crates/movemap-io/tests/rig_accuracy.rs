@@ -495,7 +495,7 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
                 .scored
                 .iter()
                 .map(|&c| {
-                    let (p, t) = (&result.deltas[c], &s.truth[c]);
+                    let (p, t) = (&result.deltas[c].to_dense(), &s.truth[c]);
                     [
                         relative_rms(p, t, &s.face_visible),
                         relative_rms(p, t, &s.face_hidden),

@@ -89,7 +89,7 @@ pub fn run(args: &Args) -> Result<()> {
         inexact_total += inexact;
         reference.push_morph_target(MorphTarget {
             name: name.clone(),
-            position_deltas: deltas,
+            position_deltas: deltas.into(),
         })?;
     }
     std::fs::create_dir_all(&args.out)

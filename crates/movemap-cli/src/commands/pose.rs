@@ -53,7 +53,7 @@ pub fn load_rig(path: &Path) -> Result<(Mesh, Rig)> {
     let channels = mesh
         .morph_targets()
         .iter()
-        .map(|t| RigChannel::from_dense(t.name.clone(), &t.position_deltas, RELATIVE_EPSILON))
+        .map(|t| RigChannel::from_deltas(t.name.clone(), &t.position_deltas, RELATIVE_EPSILON))
         .collect();
     let rig = Rig {
         vertex_count: mesh.vertex_count(),

@@ -418,9 +418,9 @@ fn write_obj_dir(dir: &Path, rig: &Mesh) -> Result<()> {
         for (p, d) in shape
             .positions_mut()
             .iter_mut()
-            .zip(&target.position_deltas)
+            .zip(target.position_deltas.iter())
         {
-            *p += *d;
+            *p += d;
         }
         movemap_io::write_mesh(&dir.join(format!("{safe}.obj")), &shape, &options)?;
     }

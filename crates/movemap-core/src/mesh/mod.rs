@@ -9,11 +9,13 @@ mod attributes;
 mod error;
 mod morph_target;
 mod validate;
+mod vertex_deltas;
 
 pub use attributes::{CornerAttribute, FaceLabels};
 pub use error::MeshError;
 pub use morph_target::MorphTarget;
 use validate::{check_attribute, check_finite, check_labels, check_morph_target};
+pub use vertex_deltas::{SparseDeltasError, VertexDeltas};
 
 /// What a [`Mesh`] is made of, with public fields, for building and taking apart.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -311,8 +313,8 @@ impl Mesh {
             self.parts
                 .positions
                 .iter()
-                .zip(&target.position_deltas)
-                .map(|(p, d)| *p + *d)
+                .zip(target.position_deltas.iter())
+                .map(|(p, d)| *p + d)
                 .collect(),
         )
     }
@@ -327,8 +329,8 @@ impl Mesh {
                     .parts
                     .positions
                     .iter()
-                    .zip(&t.position_deltas)
-                    .map(|(p, d)| *p + *d)
+                    .zip(t.position_deltas.iter())
+                    .map(|(p, d)| *p + d)
                     .collect();
                 (t.name.clone(), positions)
             })
@@ -458,10 +460,7 @@ impl Mesh {
                 .iter()
                 .map(|t| MorphTarget {
                     name: t.name.clone(),
-                    position_deltas: keep
-                        .iter()
-                        .map(|&v| t.position_deltas[v as usize])
-                        .collect(),
+                    position_deltas: t.position_deltas.select(keep),
                 })
                 .collect(),
         })
@@ -533,7 +532,7 @@ mod tests {
         let mut mesh = Mesh::new(quad_and_triangle()).expect("valid");
         let target = MorphTarget {
             name: "a".into(),
-            position_deltas: vec![Vec3::Z; 5],
+            position_deltas: vec![Vec3::Z; 5].into(),
         };
         mesh.push_morph_target(target.clone()).expect("fits");
         assert!(matches!(
@@ -543,7 +542,7 @@ mod tests {
         assert!(matches!(
             mesh.push_morph_target(MorphTarget {
                 name: "b".into(),
-                position_deltas: vec![Vec3::Z; 4],
+                position_deltas: vec![Vec3::Z; 4].into(),
             }),
             Err(MeshError::MorphTargetLength { .. })
         ));

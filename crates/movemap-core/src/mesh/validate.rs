@@ -99,8 +99,12 @@ pub(super) fn check_morph_target(
             found: target.position_deltas.len(),
         });
     }
-    check_finite(
-        || format!("delta of morph target {:?} at vertex", target.name),
-        target.position_deltas.iter().map(|p| p.as_ref().as_slice()),
-    )
+    let (indices, values) = target.position_deltas.stored();
+    match values.iter().position(|d| !d.is_finite()) {
+        None => Ok(()),
+        Some(k) => Err(MeshError::NonFinite {
+            what: format!("delta of morph target {:?} at vertex", target.name),
+            index: indices.map_or(k, |i| i[k] as usize),
+        }),
+    }
 }

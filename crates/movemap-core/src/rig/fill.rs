@@ -1,11 +1,14 @@
 //! Vertices without a map sample filled over the mesh (multi-source Dijkstra,
-//! then Gauss–Seidel sweeps of the uniform Laplacian), fading to zero.
+//! then Gauss–Seidel sweeps of the uniform Laplacian), fading to zero; and
+//! the channels of a rig computed in batches and kept as what moves.
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
 use glam::Vec3;
 use rayon::prelude::*;
+
+use crate::VertexDeltas;
 
 use super::options::{HiddenFill, RigOptions};
 
@@ -18,7 +21,8 @@ struct Adjacency {
 
 fn adjacency(positions: &[Vec3], triangles: &[[u32; 3]]) -> Adjacency {
     // Each triangle lists, at each corner, its two other corners; repeats
-    // (an interior edge is in two triangles) are dropped per vertex.
+    // (an interior edge is in two triangles) are dropped per vertex, in
+    // place.
     let n = positions.len();
     let mut offsets = vec![0u32; n + 1];
     for t in triangles {
@@ -39,21 +43,41 @@ fn adjacency(positions: &[Vec3], triangles: &[[u32; 3]]) -> Adjacency {
             next[v as usize] += 2;
         }
     }
-    // Drop the repeats within each vertex's list.
-    let lists: Vec<Vec<u32>> = (0..n)
+    drop(next);
+    // Sort and dedup each vertex's list in place; `kept` per vertex.
+    let mut lists: Vec<&mut [u32]> = Vec::with_capacity(n);
+    let mut rest = neighbours.as_mut_slice();
+    for v in 0..n {
+        let (list, tail) = rest.split_at_mut((offsets[v + 1] - offsets[v]) as usize);
+        lists.push(list);
+        rest = tail;
+    }
+    let kept: Vec<u32> = lists
         .into_par_iter()
-        .map(|v| {
-            let mut list = neighbours[offsets[v] as usize..offsets[v + 1] as usize].to_vec();
+        .map(|list| {
             list.sort_unstable();
-            list.dedup();
-            list
+            let mut k = 0;
+            for i in 0..list.len() {
+                if i == 0 || list[i] != list[k - 1] {
+                    list[k] = list[i];
+                    k += 1;
+                }
+            }
+            k as u32
         })
         .collect();
-    let mut offsets = vec![0u32; n + 1];
-    for (v, list) in lists.iter().enumerate() {
-        offsets[v + 1] = offsets[v] + list.len() as u32;
+    let mut write = 0usize;
+    let mut packed_offsets = vec![0u32; n + 1];
+    for v in 0..n {
+        let lo = offsets[v] as usize;
+        let k = kept[v] as usize;
+        neighbours.copy_within(lo..lo + k, write);
+        write += k;
+        packed_offsets[v + 1] = write as u32;
     }
-    let neighbours: Vec<u32> = lists.into_iter().flatten().collect();
+    neighbours.truncate(write);
+    neighbours.shrink_to_fit();
+    let offsets = packed_offsets;
     let lengths = (0..n)
         .into_par_iter()
         .flat_map_iter(|v| {
@@ -62,7 +86,6 @@ fn adjacency(positions: &[Vec3], triangles: &[[u32; 3]]) -> Adjacency {
             neighbours[lo..hi]
                 .iter()
                 .map(move |&u| (positions[u as usize] - p).length())
-                .collect::<Vec<_>>()
         })
         .collect();
     Adjacency {
@@ -121,103 +144,250 @@ fn nearest_sources(adj: &Adjacency, sampled: &[bool], limit: f32) -> (Vec<f32>, 
     (distance, source)
 }
 
-pub(super) fn fill(
-    deltas: &mut [Vec<Vec3>],
-    positions: &[Vec3],
-    triangles: &[[u32; 3]],
-    sampled: &[bool],
-    fade: f32,
-    options: &RigOptions,
-) {
-    if options.hidden == HiddenFill::Zero || fade <= 0.0 {
-        return;
-    }
-    let adj = adjacency(positions, triangles);
-    let (distance, source) = nearest_sources(&adj, sampled, fade);
-    let mut band: Vec<u32> = (0..sampled.len() as u32)
-        .filter(|&v| !sampled[v as usize] && source[v as usize] != u32::MAX)
-        .collect();
-    band.sort_by(|a, b| {
-        distance[*a as usize]
-            .total_cmp(&distance[*b as usize])
-            .then(a.cmp(b))
-    });
-    let diffuse = options.hidden == HiddenFill::Diffuse;
-    // Initial guess: the nearest sampled value, faded with distance.
-    deltas.par_iter_mut().for_each(|values| {
-        for &v in &band {
-            let (v, s) = (v as usize, source[v as usize] as usize);
-            let keep = if diffuse {
-                1.0 - distance[v] / fade
-            } else {
-                1.0
-            };
-            values[v] = values[s] * keep;
+/// How the vertices without a value are filled ([`HiddenFill`]), planned
+/// once per target and applied to every batch of channels: the band of
+/// vertices within the fade distance of a known one, each with its nearest
+/// known vertex and fade factor, and (diffuse) the band's neighbour rows.
+pub(super) struct FillPlan {
+    /// Band vertices in order of distance.
+    band: Vec<u32>,
+    /// Per band vertex: its nearest known vertex.
+    nearest: Vec<u32>,
+    /// Per band vertex: the factor on the nearest known value.
+    keep: Vec<f32>,
+    /// Diffuse sweeps (0: the initial guess alone).
+    sweeps: usize,
+    /// Packed rows: the band (in its order), then their other neighbours.
+    rows: Vec<u32>,
+    /// Per band vertex k: its neighbours' rows,
+    /// `neighbour_rows[neighbour_offsets[k]..neighbour_offsets[k + 1]]`.
+    neighbour_offsets: Vec<u32>,
+    neighbour_rows: Vec<u32>,
+}
+
+impl FillPlan {
+    /// The plan for filling the vertices not `known` over `fade` model
+    /// units; `None` where nothing is filled ([`HiddenFill::Zero`], or no
+    /// fade distance).
+    pub(super) fn new(
+        positions: &[Vec3],
+        triangles: &[[u32; 3]],
+        known: &[bool],
+        fade: f32,
+        options: &RigOptions,
+    ) -> Option<FillPlan> {
+        if options.hidden == HiddenFill::Zero || fade <= 0.0 {
+            return None;
         }
-    });
-    if !diffuse || options.diffuse_sweeps == 0 {
-        return;
-    }
-    // Gauss–Seidel sweeps in distance order over packed rows: the band and
-    // its neighbours, channels side by side so each neighbour adds one
-    // contiguous row.
-    let mut slot = vec![u32::MAX; sampled.len()];
-    let mut rows: Vec<u32> = Vec::new();
-    let mut add = |v: u32, rows: &mut Vec<u32>| {
-        if slot[v as usize] == u32::MAX {
-            slot[v as usize] = rows.len() as u32;
-            rows.push(v);
-        }
-    };
-    for &v in &band {
-        add(v, &mut rows);
-    }
-    for &v in &band {
-        let (lo, hi) = (
-            adj.offsets[v as usize] as usize,
-            adj.offsets[v as usize + 1] as usize,
-        );
-        for &u in &adj.neighbours[lo..hi] {
-            add(u, &mut rows);
-        }
-    }
-    let neighbour_slots: Vec<u32> = adj.neighbours.iter().map(|&u| slot[u as usize]).collect();
-    const CHANNELS: usize = 8;
-    const WIDTH: usize = CHANNELS * 3;
-    deltas.par_chunks_mut(CHANNELS).for_each(|chunk| {
-        let mut packed = vec![[0.0f32; WIDTH]; rows.len()];
-        for (row, &v) in packed.iter_mut().zip(&rows) {
-            for (c, values) in chunk.iter().enumerate() {
-                row[c * 3..c * 3 + 3].copy_from_slice(&values[v as usize].to_array());
+        let adj = adjacency(positions, triangles);
+        let (distance, source) = nearest_sources(&adj, known, fade);
+        let mut band: Vec<u32> = (0..known.len() as u32)
+            .filter(|&v| !known[v as usize] && source[v as usize] != u32::MAX)
+            .collect();
+        band.sort_by(|a, b| {
+            distance[*a as usize]
+                .total_cmp(&distance[*b as usize])
+                .then(a.cmp(b))
+        });
+        let diffuse = options.hidden == HiddenFill::Diffuse;
+        let nearest = band.iter().map(|&v| source[v as usize]).collect();
+        let keep = band
+            .iter()
+            .map(|&v| {
+                if diffuse {
+                    1.0 - distance[v as usize] / fade
+                } else {
+                    1.0
+                }
+            })
+            .collect();
+        let sweeps = if diffuse { options.diffuse_sweeps } else { 0 };
+        let mut rows: Vec<u32> = Vec::new();
+        let mut neighbour_offsets = vec![0u32];
+        let mut neighbour_rows: Vec<u32> = Vec::new();
+        if sweeps > 0 {
+            let mut slot = vec![u32::MAX; known.len()];
+            for &v in &band {
+                slot[v as usize] = rows.len() as u32;
+                rows.push(v);
             }
-        }
-        for _ in 0..options.diffuse_sweeps {
-            for (k, &v) in band.iter().enumerate() {
+            for &v in &band {
                 let (lo, hi) = (
                     adj.offsets[v as usize] as usize,
                     adj.offsets[v as usize + 1] as usize,
                 );
-                if hi == lo {
-                    continue;
-                }
-                let mut sum = [0.0f32; WIDTH];
-                for &u in &neighbour_slots[lo..hi] {
-                    let row = &packed[u as usize];
-                    for (s, x) in sum.iter_mut().zip(row) {
-                        *s += x;
+                for &u in &adj.neighbours[lo..hi] {
+                    if slot[u as usize] == u32::MAX {
+                        slot[u as usize] = rows.len() as u32;
+                        rows.push(u);
                     }
+                    neighbour_rows.push(slot[u as usize]);
                 }
-                let scale = 1.0 / (hi - lo) as f32;
-                for (out, s) in packed[k].iter_mut().zip(&sum) {
-                    *out = s * scale;
-                }
+                neighbour_offsets.push(neighbour_rows.len() as u32);
             }
         }
-        for (k, &v) in band.iter().enumerate() {
-            for (c, values) in chunk.iter_mut().enumerate() {
-                let r = &packed[k][c * 3..c * 3 + 3];
-                values[v as usize] = Vec3::new(r[0], r[1], r[2]);
+        Some(FillPlan {
+            band,
+            nearest,
+            keep,
+            sweeps,
+            rows,
+            neighbour_offsets,
+            neighbour_rows,
+        })
+    }
+
+    /// Fills the band of every channel in `deltas` (one value per vertex
+    /// each; only band vertices are written).
+    pub(super) fn apply(&self, deltas: &mut [Vec<Vec3>]) {
+        // Initial guess: the nearest known value, faded with distance.
+        deltas.par_iter_mut().for_each(|values| {
+            for ((&v, &s), &keep) in self.band.iter().zip(&self.nearest).zip(&self.keep) {
+                values[v as usize] = values[s as usize] * keep;
+            }
+        });
+        if self.sweeps == 0 {
+            return;
+        }
+        // Gauss–Seidel sweeps in distance order over packed rows: the band
+        // and its neighbours, channels side by side so each neighbour adds
+        // one contiguous row.
+        const CHANNELS: usize = 8;
+        const WIDTH: usize = CHANNELS * 3;
+        deltas.par_chunks_mut(CHANNELS).for_each(|chunk| {
+            let mut packed = vec![[0.0f32; WIDTH]; self.rows.len()];
+            for (row, &v) in packed.iter_mut().zip(&self.rows) {
+                for (c, values) in chunk.iter().enumerate() {
+                    row[c * 3..c * 3 + 3].copy_from_slice(&values[v as usize].to_array());
+                }
+            }
+            // Rows that are not all zero: a zero row among zero neighbours
+            // stays zero, and is skipped (most rows of a channel that moves
+            // one part of the face).
+            let mut nonzero: Vec<bool> = packed
+                .iter()
+                .map(|row| row.iter().any(|x| *x != 0.0))
+                .collect();
+            for _ in 0..self.sweeps {
+                for k in 0..self.band.len() {
+                    let (lo, hi) = (
+                        self.neighbour_offsets[k] as usize,
+                        self.neighbour_offsets[k + 1] as usize,
+                    );
+                    if hi == lo {
+                        continue;
+                    }
+                    let neighbours = &self.neighbour_rows[lo..hi];
+                    if !nonzero[k] && !neighbours.iter().any(|&u| nonzero[u as usize]) {
+                        continue;
+                    }
+                    let mut sum = [0.0f32; WIDTH];
+                    for &u in neighbours {
+                        let row = &packed[u as usize];
+                        for (s, x) in sum.iter_mut().zip(row) {
+                            *s += x;
+                        }
+                    }
+                    let scale = 1.0 / (hi - lo) as f32;
+                    for (out, s) in packed[k].iter_mut().zip(&sum) {
+                        *out = s * scale;
+                    }
+                    nonzero[k] = packed[k].iter().any(|x| *x != 0.0);
+                }
+            }
+            for (k, &v) in self.band.iter().enumerate() {
+                for (c, values) in chunk.iter_mut().enumerate() {
+                    let r = &packed[k][c * 3..c * 3 + 3];
+                    values[v as usize] = Vec3::new(r[0], r[1], r[2]);
+                }
+            }
+        });
+    }
+}
+
+/// How many channels are computed at once (one dense buffer each): the
+/// memory of a rig stays what moves plus this many vertex-long buffers.
+pub(super) const CHANNEL_BATCH: usize = 16;
+
+/// The channels of a rig, `count` of them over `vertex_count` vertices:
+/// `sample(c, out)` writes channel `c`'s value at every vertex, the plan
+/// fills the band, and each channel is kept as what moves longer than
+/// `still_fraction` of its longest movement ([`VertexDeltas`]), computed
+/// [`CHANNEL_BATCH`] at a time.
+pub(super) fn channels_in_batches(
+    count: usize,
+    vertex_count: usize,
+    still_fraction: f32,
+    plan: Option<&FillPlan>,
+    sample: impl Fn(usize, &mut [Vec3]) + Sync,
+) -> Vec<VertexDeltas> {
+    let mut buffers = vec![vec![Vec3::ZERO; vertex_count]; CHANNEL_BATCH.min(count)];
+    let mut out = Vec::with_capacity(count);
+    for start in (0..count).step_by(CHANNEL_BATCH) {
+        let batch = &mut buffers[..(count - start).min(CHANNEL_BATCH)];
+        batch
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(k, values)| sample(start + k, values));
+        if let Some(plan) = plan {
+            plan.apply(batch);
+        }
+        let kept: Vec<VertexDeltas> = batch
+            .par_iter()
+            .map(|values| {
+                let longest = values
+                    .iter()
+                    .map(|d| d.length_squared())
+                    .fold(0.0f32, f32::max)
+                    .sqrt();
+                VertexDeltas::keeping_longer_than(values, still_fraction * longest)
+            })
+            .collect();
+        out.extend(kept);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn batches_keep_each_channel_what_moves_across_batch_boundaries() {
+        let (count, n) = (CHANNEL_BATCH * 2 + 5, 1000);
+        // Channel c moves vertices v ≡ c (mod 7) by c + 1, and every other
+        // vertex by a trace 1e-4 of that (under the 0.1 % kept).
+        let value = |c: usize, v: usize| {
+            let big = (c + 1) as f32;
+            if v % 7 == c % 7 {
+                Vec3::new(big, 0.0, -big)
+            } else {
+                Vec3::splat(big * 1e-4)
+            }
+        };
+        let kept = channels_in_batches(count, n, 1e-3, None, |c, out| {
+            for (v, out) in out.iter_mut().enumerate() {
+                *out = value(c, v);
+            }
+        });
+        assert_eq!(kept.len(), count);
+        for (c, deltas) in kept.iter().enumerate() {
+            assert!(deltas.is_sparse(), "channel {c}");
+            for v in 0..n {
+                let want = if v % 7 == c % 7 {
+                    value(c, v)
+                } else {
+                    Vec3::ZERO
+                };
+                assert_eq!(deltas[v], want, "channel {c}, vertex {v}");
             }
         }
-    });
+        // With 0, every movement is kept (dense: all vertices move).
+        let all = channels_in_batches(3, n, 0.0, None, |c, out| {
+            for (v, out) in out.iter_mut().enumerate() {
+                *out = value(c, v);
+            }
+        });
+        assert!((0..n).all(|v| all[2][v] == value(2, v)));
+    }
 }

@@ -9,7 +9,7 @@ use crate::align::warp::{linear, taps, unit_ratio, Taps, VectorMode, WARP_GRID_S
 use crate::{MapFrame, MovementMaps};
 
 use super::depth::{DepthOffsets, DEPTH_CELL_PX};
-use super::fill::fill;
+use super::fill::{channels_in_batches, FillPlan};
 use super::lines::line_pixels;
 use super::options::{RigOptions, VertexSource};
 use super::visibility::visible_vertices;
@@ -95,152 +95,204 @@ pub fn rig_vertices(
     triangles: &[[u32; 3]],
     options: &RigOptions,
 ) -> RigResult {
-    let visible = visible_vertices(
+    let samples = MapSamples::new(
+        maps,
         target_frame,
+        reference_from_target,
         positions,
         triangles,
-        options.depth_tolerance_px,
+        options,
     );
-    let (lr, lt_inv) = (linear(&maps.frame), linear(target_frame).inverse());
-    // The warp's overall scale: the vector map of `Similarity`, and what
-    // registers target depths with the reference's for every mode.
-    let (affine_map, units_factor) = {
-        let (m, _) = reference_from_target.affine_part();
-        let s = (lt_inv * m.inverse() * lr).determinant().abs().sqrt();
-        let factor = match (options.vectors, unit_ratio(&maps.frame, target_frame)) {
-            (VectorMode::Units, Some(ratio)) => (ratio / s) as f32,
-            _ => 1.0,
-        };
-        (DMat2::from_diagonal(DVec2::splat(s)), factor)
-    };
-    let size = maps.frame.size_px;
-    let [w, h] = size.map(i64::from);
-    // W on the target's pixel grid (exact every 4 px, bilinear between, as
-    // `align` does), read bilinearly at each vertex; exact off the grid.
-    let grid =
-        reference_from_target.apply_to_pixel_centres_fast(target_frame.size_px, WARP_GRID_STEP_PX);
-    let [gw, gh] = target_frame.size_px.map(i64::from);
-    let warp_at = |p: DVec2| -> DVec2 {
-        let (u, v) = (p.x - 0.5, p.y - 0.5);
-        let (i, j) = (u.floor() as i64, v.floor() as i64);
-        if i < 0 || j < 0 || i + 1 >= gw || j + 1 >= gh {
-            return reference_from_target.apply(p);
-        }
-        let (fx, fy) = (u - i as f64, v - j as f64);
-        let at = |di: i64, dj: i64| grid[((j + dj) * gw + i + di) as usize];
-        (at(0, 0) * (1.0 - fx) + at(1, 0) * fx) * (1.0 - fy)
-            + (at(0, 1) * (1.0 - fx) + at(1, 1) * fx) * fy
-    };
-    // Per vertex: its taps into the reference map and its vector map.
-    let per_vertex: Vec<Result<(Taps, DMat2), VertexSource>> = positions
-        .par_iter()
-        .zip(&visible)
-        .map(|(q, visible)| {
-            if !visible {
-                return Err(VertexSource::Hidden);
-            }
-            let p = target_frame.pixel_from_model_point(q.truncate()).as_dvec2();
-            let r = warp_at(p);
-            let (i, j) = (r.x.floor() as i64, r.y.floor() as i64);
-            let on = i >= 0 && j >= 0 && i < w && j < h && maps.covered[(j * w + i) as usize];
-            let Some(taps) = on.then(|| taps(size, &maps.covered, r)).flatten() else {
-                return Err(VertexSource::Uncovered);
-            };
-            let map = match options.vectors {
-                VectorMode::None => DMat2::IDENTITY,
-                VectorMode::Similarity | VectorMode::Units => affine_map,
-                VectorMode::Jacobian => lt_inv * reference_from_target.jacobian(p).inverse() * lr,
-            };
-            Ok((taps, map))
-        })
+    let sampled: Vec<bool> = samples
+        .source
+        .iter()
+        .map(|s| *s == VertexSource::Sampled)
         .collect();
-    let mut per_vertex = per_vertex;
-    if options.occlusion_px > 0.0 {
-        keep_consistent_taps(
-            &mut per_vertex,
-            maps,
+    let fade = (options.fade_px / target_frame.px_per_unit()) as f32;
+    let plan = FillPlan::new(positions, triangles, &sampled, fade, options);
+    let deltas = channels_in_batches(
+        maps.channels.len(),
+        positions.len(),
+        options.still_fraction,
+        plan.as_ref(),
+        |c, out| samples.channel(&maps.channels[c], out),
+    );
+    RigResult {
+        deltas,
+        source: samples.source,
+    }
+}
+
+/// Per target vertex, what the map lookup reads: its four taps into the
+/// reference maps and its vector map (x, y rows and the z scale), or why it
+/// has none.
+pub(super) struct MapSamples {
+    carried: Vec<Option<(Taps, glam::Mat2, f32)>>,
+    units_factor: f32,
+    /// Per vertex, where its displacement comes from.
+    pub(super) source: Vec<VertexSource>,
+}
+
+impl MapSamples {
+    /// The taps of every vertex (the warp, visibility, depth and line
+    /// guards of [`rig_vertices`]).
+    pub(super) fn new(
+        maps: &MovementMaps,
+        target_frame: &MapFrame,
+        reference_from_target: &RbfTransform,
+        positions: &[Vec3],
+        triangles: &[[u32; 3]],
+        options: &RigOptions,
+    ) -> MapSamples {
+        let visible = visible_vertices(
             target_frame,
             positions,
-            options.occlusion_px,
+            triangles,
+            options.depth_tolerance_px,
         );
-    }
-    if options.line_guard_px > 0 {
-        let line = line_pixels(maps, options.line_guard_px, options.line_jump);
-        let normals = crate::render::vertex_normals(positions, triangles);
-        let on_line = |t: &Taps| (0..4).any(|k| t.weight[k] > 0.0 && line[t.index[k] as usize]);
-        per_vertex
-            .par_iter_mut()
-            .zip(positions)
-            .zip(&normals)
-            .for_each(|((r, q), n)| {
-                let Ok((taps, _)) = r else {
-                    return;
-                };
-                if !on_line(taps) {
-                    return;
+        let (lr, lt_inv) = (linear(&maps.frame), linear(target_frame).inverse());
+        // The warp's overall scale: the vector map of `Similarity`, and what
+        // registers target depths with the reference's for every mode.
+        let (affine_map, units_factor) = {
+            let (m, _) = reference_from_target.affine_part();
+            let s = (lt_inv * m.inverse() * lr).determinant().abs().sqrt();
+            let factor = match (options.vectors, unit_ratio(&maps.frame, target_frame)) {
+                (VectorMode::Units, Some(ratio)) => (ratio / s) as f32,
+                _ => 1.0,
+            };
+            (DMat2::from_diagonal(DVec2::splat(s)), factor)
+        };
+        let size = maps.frame.size_px;
+        let [w, h] = size.map(i64::from);
+        // W on the target's pixel grid (exact every 4 px, bilinear between, as
+        // `align` does), read bilinearly at each vertex; exact off the grid.
+        let grid = reference_from_target
+            .apply_to_pixel_centres_fast(target_frame.size_px, WARP_GRID_STEP_PX);
+        let [gw, gh] = target_frame.size_px.map(i64::from);
+        let warp_at = |p: DVec2| -> DVec2 {
+            let (u, v) = (p.x - 0.5, p.y - 0.5);
+            let (i, j) = (u.floor() as i64, v.floor() as i64);
+            if i < 0 || j < 0 || i + 1 >= gw || j + 1 >= gh {
+                return reference_from_target.apply(p);
+            }
+            let (fx, fy) = (u - i as f64, v - j as f64);
+            let at = |di: i64, dj: i64| grid[((j + dj) * gw + i + di) as usize];
+            (at(0, 0) * (1.0 - fx) + at(1, 0) * fx) * (1.0 - fy)
+                + (at(0, 1) * (1.0 - fx) + at(1, 1) * fx) * fy
+        };
+        // Per vertex: its taps into the reference map and its vector map.
+        let per_vertex: Vec<Result<(Taps, DMat2), VertexSource>> = positions
+            .par_iter()
+            .zip(&visible)
+            .map(|(q, visible)| {
+                if !visible {
+                    return Err(VertexSource::Hidden);
                 }
-                // Step off the line toward the vertex's own side: against its
-                // normal as seen in the frontal view (the upper lip's edge faces
-                // down, so its side of the line is up).
                 let p = target_frame.pixel_from_model_point(q.truncate()).as_dvec2();
-                let facing = DVec2::new(n.x as f64, -(n.y as f64));
-                let escaped = (facing.length() > options.line_side_min).then(|| {
-                    let step = -facing.normalize() * 0.5;
-                    (1..=options.line_escape_px * 2).find_map(|k| {
-                        let r = reference_from_target.apply(p + step * k as f64);
-                        let (i, j) = (r.x.floor() as i64, r.y.floor() as i64);
-                        let on = i >= 0
-                            && j >= 0
-                            && i < w
-                            && j < h
-                            && maps.covered[(j * w + i) as usize];
-                        on.then(|| crate::align::warp::taps(size, &maps.covered, r))
-                            .flatten()
-                            .filter(|t| !on_line(t))
-                    })
-                });
-                match escaped.flatten() {
-                    Some(t) => *taps = t,
-                    None => *r = Err(VertexSource::OnLine),
-                }
-            });
-    }
-    let source: Vec<VertexSource> = per_vertex
-        .iter()
-        .map(|r| r.as_ref().map_or_else(|s| *s, |_| VertexSource::Sampled))
-        .collect();
-    // Per vertex, once: its taps and the vector map as f32 (x, y rows and z scale).
-    let carried: Vec<Option<(Taps, glam::Mat2, f32)>> = per_vertex
-        .par_iter()
-        .map(|r| {
-            r.as_ref().ok().map(|(taps, map)| {
-                let z = map.determinant().abs().sqrt() as f32;
-                (*taps, map.as_mat2(), z)
+                let r = warp_at(p);
+                let (i, j) = (r.x.floor() as i64, r.y.floor() as i64);
+                let on = i >= 0 && j >= 0 && i < w && j < h && maps.covered[(j * w + i) as usize];
+                let Some(taps) = on.then(|| taps(size, &maps.covered, r)).flatten() else {
+                    return Err(VertexSource::Uncovered);
+                };
+                let map = match options.vectors {
+                    VectorMode::None => DMat2::IDENTITY,
+                    VectorMode::Similarity | VectorMode::Units => affine_map,
+                    VectorMode::Jacobian => {
+                        lt_inv * reference_from_target.jacobian(p).inverse() * lr
+                    }
+                };
+                Ok((taps, map))
             })
-        })
-        .collect();
-    let mut deltas: Vec<Vec<Vec3>> = maps
-        .channels
-        .par_iter()
-        .map(|channel| {
-            carried
-                .iter()
-                .map(|r| {
-                    let Some((taps, map, z_scale)) = r else {
-                        return Vec3::ZERO;
+            .collect();
+        let mut per_vertex = per_vertex;
+        if options.occlusion_px > 0.0 {
+            keep_consistent_taps(
+                &mut per_vertex,
+                maps,
+                target_frame,
+                positions,
+                options.occlusion_px,
+            );
+        }
+        if options.line_guard_px > 0 {
+            let line = line_pixels(maps, options.line_guard_px, options.line_jump);
+            let normals = crate::render::vertex_normals(positions, triangles);
+            let on_line = |t: &Taps| (0..4).any(|k| t.weight[k] > 0.0 && line[t.index[k] as usize]);
+            per_vertex
+                .par_iter_mut()
+                .zip(positions)
+                .zip(&normals)
+                .for_each(|((r, q), n)| {
+                    let Ok((taps, _)) = r else {
+                        return;
                     };
+                    if !on_line(taps) {
+                        return;
+                    }
+                    // Step off the line toward the vertex's own side: against its
+                    // normal as seen in the frontal view (the upper lip's edge faces
+                    // down, so its side of the line is up).
+                    let p = target_frame.pixel_from_model_point(q.truncate()).as_dvec2();
+                    let facing = DVec2::new(n.x as f64, -(n.y as f64));
+                    let escaped = (facing.length() > options.line_side_min).then(|| {
+                        let step = -facing.normalize() * 0.5;
+                        (1..=options.line_escape_px * 2).find_map(|k| {
+                            let r = reference_from_target.apply(p + step * k as f64);
+                            let (i, j) = (r.x.floor() as i64, r.y.floor() as i64);
+                            let on = i >= 0
+                                && j >= 0
+                                && i < w
+                                && j < h
+                                && maps.covered[(j * w + i) as usize];
+                            on.then(|| crate::align::warp::taps(size, &maps.covered, r))
+                                .flatten()
+                                .filter(|t| !on_line(t))
+                        })
+                    });
+                    match escaped.flatten() {
+                        Some(t) => *taps = t,
+                        None => *r = Err(VertexSource::OnLine),
+                    }
+                });
+        }
+        let source: Vec<VertexSource> = per_vertex
+            .iter()
+            .map(|r| r.as_ref().map_or_else(|s| *s, |_| VertexSource::Sampled))
+            .collect();
+        // Per vertex, once: its taps and the vector map as f32 (x, y rows and z scale).
+        let carried: Vec<Option<(Taps, glam::Mat2, f32)>> = per_vertex
+            .par_iter()
+            .map(|r| {
+                r.as_ref().ok().map(|(taps, map)| {
+                    let z = map.determinant().abs().sqrt() as f32;
+                    (*taps, map.as_mat2(), z)
+                })
+            })
+            .collect();
+        drop(per_vertex);
+        MapSamples {
+            carried,
+            units_factor,
+            source,
+        }
+    }
+
+    /// One channel's displacement at every vertex (zero where the vertex
+    /// has no sample), written into `out`.
+    pub(super) fn channel(&self, channel: &crate::MapChannel, out: &mut [Vec3]) {
+        out.par_iter_mut().zip(&self.carried).for_each(|(out, r)| {
+            *out = match r {
+                None => Vec3::ZERO,
+                Some((taps, map, z_scale)) => {
                     let d: Vec3 = (0..4)
                         .map(|k| channel.displacement[taps.index[k] as usize] * taps.weight[k])
                         .sum();
-                    (*map * d.truncate()).extend(d.z * z_scale) * units_factor
-                })
-                .collect()
-        })
-        .collect();
-    let sampled: Vec<bool> = source.iter().map(|s| *s == VertexSource::Sampled).collect();
-    let fade = (options.fade_px / target_frame.px_per_unit()) as f32;
-    fill(&mut deltas, positions, triangles, &sampled, fade, options);
-    RigResult { deltas, source }
+                    (*map * d.truncate()).extend(d.z * z_scale) * self.units_factor
+                }
+            };
+        });
+    }
 }
 
 #[cfg(test)]
@@ -314,8 +366,8 @@ mod tests {
             &RigOptions::default(),
         );
         assert!(result.source.iter().all(|s| *s == VertexSource::Sampled));
-        for d in &result.deltas[0] {
-            assert!((*d - Vec3::new(1.0, 2.0, 3.0)).length() < 1e-4, "{d}");
+        for d in result.deltas[0].iter() {
+            assert!((d - Vec3::new(1.0, 2.0, 3.0)).length() < 1e-4, "{d}");
         }
         // The same target in millimetres: the vectors come out ten times longer.
         let mm: Vec<Vec3> = positions.iter().map(|p| *p * 10.0).collect();
@@ -331,8 +383,8 @@ mod tests {
             &triangles,
             &RigOptions::default(),
         );
-        for d in &result.deltas[0] {
-            assert!((*d - Vec3::new(10.0, 20.0, 30.0)).length() < 1e-3, "{d}");
+        for d in result.deltas[0].iter() {
+            assert!((d - Vec3::new(10.0, 20.0, 30.0)).length() < 1e-3, "{d}");
         }
     }
 
@@ -358,9 +410,9 @@ mod tests {
         for (mode, factor) in [(VectorMode::Similarity, 8.0), (VectorMode::Units, 10.0)] {
             let result = rig(&frame, mode);
             assert!(result.source.iter().all(|s| *s == VertexSource::Sampled));
-            for d in &result.deltas[0] {
+            for d in result.deltas[0].iter() {
                 let want = Vec3::new(1.0, 2.0, 3.0) * factor;
-                assert!((*d - want).length() < 1e-3, "{mode:?}: {d}");
+                assert!((d - want).length() < 1e-3, "{mode:?}: {d}");
             }
         }
         // Without a known unit, units fall back to the warp's scale.

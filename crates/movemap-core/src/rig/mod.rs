@@ -19,7 +19,7 @@
 //! view, those whose warped position falls outside the reference's coverage,
 //! and those left on a line. docs/rig-accuracy.md measures each choice.
 
-use glam::Vec3;
+use crate::VertexDeltas;
 
 mod depth;
 mod fill;
@@ -50,8 +50,9 @@ pub use visibility::{faces_the_viewer, visible_vertices};
 /// What [`rig_vertices`] found.
 #[derive(Clone, Debug)]
 pub struct RigResult {
-    /// Per channel, one displacement per target vertex (target model units).
-    pub deltas: Vec<Vec<Vec3>>,
+    /// Per channel, one displacement per target vertex (target model units),
+    /// stored as what moves ([`RigOptions::still_fraction`]).
+    pub deltas: Vec<VertexDeltas>,
     /// Per vertex, where its displacement came from.
     pub source: Vec<VertexSource>,
 }
@@ -74,7 +75,7 @@ impl RigResult {
             channels: names
                 .iter()
                 .zip(&self.deltas)
-                .map(|(n, d)| RigChannel::from_dense(n.clone(), d, relative_epsilon))
+                .map(|(n, d)| RigChannel::from_deltas(n.clone(), d, relative_epsilon))
                 .collect(),
         }
     }

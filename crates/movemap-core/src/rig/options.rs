@@ -74,6 +74,11 @@ pub struct RigOptions {
     pub line_side_min: f64,
     /// See `line_side_min`.
     pub line_escape_px: u32,
+    /// Movements no longer than this fraction of the channel's longest are
+    /// stored as still (default [`super::RELATIVE_EPSILON`], 0.1 %: 30 µm of a 3 cm
+    /// jaw opening; 0 keeps every movement): what keeps a rig's memory and
+    /// file proportional to what moves ([`crate::VertexDeltas`]).
+    pub still_fraction: f32,
 }
 
 impl Default for RigOptions {
@@ -89,6 +94,7 @@ impl Default for RigOptions {
             line_jump: 0.6,
             line_side_min: 0.2,
             line_escape_px: 6,
+            still_fraction: super::RELATIVE_EPSILON,
         }
     }
 }

@@ -3,6 +3,8 @@
 use glam::Vec3;
 use rayon::prelude::*;
 
+use crate::VertexDeltas;
+
 /// One channel of a rig, stored for fast posing: runs of consecutive moving
 /// vertices and their displacements quantised to 16 bits per component on
 /// the channel's own scale (step = largest component / 32767, so a value is
@@ -23,11 +25,32 @@ impl RigChannel {
     /// whose displacement is longer than `relative_epsilon` times the
     /// channel's longest.
     pub fn from_dense(name: String, dense: &[Vec3], relative_epsilon: f32) -> RigChannel {
-        let largest = dense
-            .iter()
-            .map(|d| d.abs().max_element())
+        RigChannel::from_moving(
+            name,
+            dense.iter().enumerate().map(|(v, d)| (v as u32, *d)),
+            relative_epsilon,
+        )
+    }
+
+    /// [`RigChannel::from_dense`] of a morph target's or a rig's stored
+    /// displacements.
+    pub fn from_deltas(name: String, deltas: &VertexDeltas, relative_epsilon: f32) -> RigChannel {
+        RigChannel::from_moving(name, deltas.moving(), relative_epsilon)
+    }
+
+    fn from_moving(
+        name: String,
+        moving: impl Iterator<Item = (u32, Vec3)> + Clone,
+        relative_epsilon: f32,
+    ) -> RigChannel {
+        let largest = moving
+            .clone()
+            .map(|(_, d)| d.abs().max_element())
             .fold(0.0f32, f32::max);
-        let longest = dense.iter().map(|d| d.length()).fold(0.0f32, f32::max);
+        let longest = moving
+            .clone()
+            .map(|(_, d)| d.length())
+            .fold(0.0f32, f32::max);
         let scale = if largest > 0.0 {
             largest / 32767.0
         } else {
@@ -36,11 +59,10 @@ impl RigChannel {
         let keep = relative_epsilon * longest;
         let mut runs: Vec<[u32; 3]> = Vec::new();
         let mut values = Vec::new();
-        for (v, d) in dense.iter().enumerate() {
-            if d.length() <= keep || *d == Vec3::ZERO {
+        for (v, d) in moving {
+            if d.length() <= keep || d == Vec3::ZERO {
                 continue;
             }
-            let v = v as u32;
             match runs.last_mut() {
                 Some(run) if run[0] + run[1] == v => run[1] += 1,
                 _ => runs.push([v, 1, values.len() as u32]),

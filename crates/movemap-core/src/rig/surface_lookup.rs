@@ -9,9 +9,9 @@ use crate::align::warp::{linear, unit_ratio, VectorMode};
 use crate::{MapFrame, MovementMaps};
 
 use super::depth::{DepthOffsets, SURFACE_DEPTH_CELL_PX, SURFACE_DEPTH_SPREAD_PX};
-use super::fill::fill;
-use super::map_lookup::rig_vertices;
-use super::options::{HiddenFill, RigOptions, VertexSource};
+use super::fill::{channels_in_batches, FillPlan};
+use super::map_lookup::MapSamples;
+use super::options::{RigOptions, VertexSource};
 use super::reference::ReferenceSurface;
 use super::RigResult;
 
@@ -121,9 +121,9 @@ pub fn rig_vertices_surface(
     options: &RigOptions,
 ) -> RigResult {
     let surface = &reference.options;
-    // The map pass for what the surface cannot match, without its line guard
-    // and fill (done below for the unmatched vertices only).
-    let mut result = rig_vertices(
+    // The map pass for what the surface cannot match, without its line
+    // guard (the fill is planned below, for the unmatched vertices only).
+    let samples = MapSamples::new(
         maps,
         target_frame,
         reference_from_target,
@@ -131,18 +131,25 @@ pub fn rig_vertices_surface(
         triangles,
         &RigOptions {
             line_guard_px: 0,
-            hidden: HiddenFill::Zero,
             ..*options
         },
     );
+    let mut source = samples.source.clone();
     let Some((scale, points)) = carry_into_reference(
         maps,
         target_frame,
         reference_from_target,
         positions,
-        &result.source,
+        &source,
     ) else {
-        return result;
+        let deltas = channels_in_batches(
+            maps.channels.len(),
+            positions.len(),
+            options.still_fraction,
+            None,
+            |c, out| samples.channel(&maps.channels[c], out),
+        );
+        return RigResult { deltas, source };
     };
     let normals = crate::render::vertex_normals(positions, triangles);
     let lookup_cell = (surface.max_distance_px / maps.frame.px_per_unit()) as f32;
@@ -158,35 +165,31 @@ pub fn rig_vertices_surface(
         (VectorMode::Units, Some(ratio)) => ratio as f32,
         _ => scale as f32,
     };
-    result
-        .deltas
-        .par_iter_mut()
-        .zip(&reference.deltas)
-        .for_each(|(out, deltas)| {
-            for (v, m) in matches.iter().enumerate() {
-                if let Some(m) = m {
-                    out[v] = lookup.interpolate(m, deltas) * vector_scale;
-                }
-            }
-        });
-    for (s, m) in result.source.iter_mut().zip(&matches) {
+    for (s, m) in source.iter_mut().zip(&matches) {
         if m.is_some() {
             *s = VertexSource::Surface;
         }
     }
-    let known: Vec<bool> = result
-        .source
+    let known: Vec<bool> = source
         .iter()
         .map(|s| matches!(s, VertexSource::Surface | VertexSource::Sampled))
         .collect();
     let fade = (options.fade_px / target_frame.px_per_unit()) as f32;
-    fill(
-        &mut result.deltas,
-        positions,
-        triangles,
-        &known,
-        fade,
-        options,
+    let plan = FillPlan::new(positions, triangles, &known, fade, options);
+    let deltas = channels_in_batches(
+        maps.channels.len(),
+        positions.len(),
+        options.still_fraction,
+        plan.as_ref(),
+        |c, out| {
+            samples.channel(&maps.channels[c], out);
+            let reference_deltas = &reference.deltas[c];
+            out.par_iter_mut().zip(&matches).for_each(|(out, m)| {
+                if let Some(m) = m {
+                    *out = lookup.interpolate(m, reference_deltas) * vector_scale;
+                }
+            });
+        },
     );
-    result
+    RigResult { deltas, source }
 }

@@ -6,7 +6,9 @@ use std::path::Path;
 use ::gltf::accessor::{DataType, Dimensions};
 use ::gltf::mesh::Mode;
 use movemap_core::glam::{Mat3, Mat4, Vec2, Vec3};
-use movemap_core::{CornerAttribute, FaceLabels, LengthUnit, Mesh, MeshParts, MorphTarget};
+use movemap_core::{
+    CornerAttribute, FaceLabels, LengthUnit, Mesh, MeshParts, MorphTarget, VertexDeltas,
+};
 use serde_json::Value;
 
 use super::accessors::{read_accessor, to_vec3s};
@@ -337,12 +339,12 @@ pub(super) fn rebuild_from_movemap(
         morph_targets: piece
             .targets
             .into_iter()
-            .map(|(name, mut position_deltas)| {
-                position_deltas.truncate(n);
-                MorphTarget {
-                    name,
-                    position_deltas,
-                }
+            .map(|(name, deltas)| MorphTarget {
+                name,
+                position_deltas: VertexDeltas::keeping_longer_than(
+                    &deltas[..n.min(deltas.len())],
+                    0.0,
+                ),
             })
             .collect(),
     })
@@ -362,12 +364,9 @@ pub(super) fn join_pieces(pieces: Vec<Piece>, path: &Path) -> FormatResult<Mesh>
             }
         }
     }
-    let mut targets: Vec<MorphTarget> = target_names
+    let mut targets: Vec<Vec<Vec3>> = target_names
         .iter()
-        .map(|name| MorphTarget {
-            name: name.clone(),
-            position_deltas: Vec::with_capacity(total),
-        })
+        .map(|_| Vec::with_capacity(total))
         .collect();
     let mut parts = MeshParts {
         unit: LengthUnit::Metre,
@@ -382,12 +381,10 @@ pub(super) fn join_pieces(pieces: Vec<Piece>, path: &Path) -> FormatResult<Mesh>
             parts.face_offsets.push(parts.corner_positions.len() as u32);
         }
         let n = piece.positions.len();
-        for target in &mut targets {
-            match piece.targets.iter().find(|(name, _)| *name == target.name) {
-                Some((_, deltas)) => target.position_deltas.extend_from_slice(deltas),
-                None => target
-                    .position_deltas
-                    .extend(std::iter::repeat_n(Vec3::ZERO, n)),
+        for (target, target_name) in targets.iter_mut().zip(&target_names) {
+            match piece.targets.iter().find(|(name, _)| name == target_name) {
+                Some((_, deltas)) => target.extend_from_slice(deltas),
+                None => target.extend(std::iter::repeat_n(Vec3::ZERO, n)),
             }
         }
         parts.positions.extend(piece.positions);
@@ -406,7 +403,14 @@ pub(super) fn join_pieces(pieces: Vec<Piece>, path: &Path) -> FormatResult<Mesh>
             &parts.corner_positions,
         ));
     }
-    parts.morph_targets = targets;
+    parts.morph_targets = target_names
+        .into_iter()
+        .zip(targets)
+        .map(|(name, deltas)| MorphTarget {
+            name,
+            position_deltas: VertexDeltas::keeping_longer_than(&deltas, 0.0),
+        })
+        .collect();
     Mesh::new(parts).map_err(|e| FormatError::mesh(path, e))
 }
 

@@ -39,11 +39,12 @@ fn sample() -> Mesh {
         morph_targets: vec![
             MorphTarget {
                 name: "up".into(),
-                position_deltas: vec![Vec3::ZERO, Vec3::ZERO, Vec3::Y, Vec3::ZERO, Vec3::ZERO],
+                position_deltas: vec![Vec3::ZERO, Vec3::ZERO, Vec3::Y, Vec3::ZERO, Vec3::ZERO]
+                    .into(),
             },
             MorphTarget {
                 name: "all".into(),
-                position_deltas: vec![Vec3::splat(0.1); 5],
+                position_deltas: vec![Vec3::splat(0.1); 5].into(),
             },
         ],
         ..Default::default()
@@ -219,4 +220,91 @@ fn accessor_bounds_are_checked() {
     )
     .expect_err("too many");
     assert!(err.to_string().contains("accessors[0]"), "{err}");
+}
+
+/// A strip of `n` quads (2n + 2 vertices); with `seam`, the second half's
+/// corners take other texture coordinates, so the GLB gets seam copies.
+fn strip(n: u32, seam: bool) -> MeshParts {
+    let positions: Vec<Vec3> = (0..=n)
+        .flat_map(|i| [Vec3::new(i as f32, 0.0, 0.0), Vec3::new(i as f32, 1.0, 0.0)])
+        .collect();
+    let mut corner_positions = Vec::new();
+    let mut face_offsets = vec![0];
+    let mut uv_indices = Vec::new();
+    for i in 0..n {
+        let v = 2 * i;
+        corner_positions.extend([v, v + 2, v + 3, v + 1]);
+        face_offsets.push(corner_positions.len() as u32);
+        let other = u32::from(seam && i >= n / 2);
+        uv_indices.extend([other; 4]);
+    }
+    MeshParts {
+        positions,
+        face_offsets,
+        corner_positions,
+        uvs: Some(CornerAttribute {
+            values: vec![Vec2::ZERO, Vec2::new(0.5, 0.5)],
+            indices: uv_indices,
+        }),
+        ..Default::default()
+    }
+}
+
+#[test]
+fn targets_stored_sparse_round_trip_with_and_without_seams_and_wide_indices() {
+    for (quads, seam) in [(10, false), (10, true), (40_000, false), (40_000, true)] {
+        let mut parts = strip(quads, seam);
+        let n = parts.positions.len();
+        let dense: Vec<Vec3> = (0..n)
+            .map(|v| {
+                if v % 7 == 3 {
+                    Vec3::new(0.0, v as f32 * 1e-3, 1.0)
+                } else {
+                    Vec3::ZERO
+                }
+            })
+            .collect();
+        let sparse = movemap_core::VertexDeltas::keeping_longer_than(&dense, 0.0);
+        assert!(sparse.is_sparse());
+        parts.morph_targets = vec![
+            MorphTarget {
+                name: "stored_sparse".into(),
+                position_deltas: sparse,
+            },
+            MorphTarget {
+                name: "still".into(),
+                position_deltas: movemap_core::VertexDeltas::still(n),
+            },
+        ];
+        let mesh = Mesh::new(parts).expect("valid");
+        let bytes = glb(&mesh);
+        let back = read_gltf(&bytes, Path::new("t.glb"), None).expect("read");
+        assert_eq!(
+            back.morph_targets(),
+            mesh.morph_targets(),
+            "{quads} quads, seam {seam}"
+        );
+        assert_eq!(back.morph_targets()[0].position_deltas.to_dense(), dense);
+        // Reading keeps what moves alone.
+        assert!(back.morph_targets()[0].position_deltas.is_sparse());
+        let document = glb_json(&bytes);
+        let accessor = &document["accessors"][document["meshes"][0]["primitives"][0]["targets"][0]
+            ["POSITION"]
+            .as_u64()
+            .expect("accessor") as usize];
+        let copies_moving = split_seams(&mesh)
+            .copy_source
+            .iter()
+            .filter(|&&s| s % 7 == 3)
+            .count();
+        assert_eq!(seam, copies_moving > 0);
+        let moving = dense.iter().filter(|d| **d != Vec3::ZERO).count();
+        assert_eq!(accessor["sparse"]["count"], json!(moving + copies_moving));
+    }
+}
+
+/// The JSON chunk of a GLB.
+fn glb_json(bytes: &[u8]) -> Value {
+    let length = u32::from_le_bytes(bytes[12..16].try_into().expect("4 bytes")) as usize;
+    serde_json::from_slice(&bytes[20..20 + length]).expect("JSON chunk")
 }

@@ -7,7 +7,7 @@ use std::io::Write;
 use std::path::Path;
 
 use movemap_core::glam::{Vec2, Vec3};
-use movemap_core::Mesh;
+use movemap_core::{Mesh, VertexDeltas};
 use serde_json::{json, Value};
 
 use super::animation::{animation_json, MorphAnimation};
@@ -98,10 +98,53 @@ pub(super) fn split_seams(mesh: &Mesh) -> SplitVertices {
     }
 }
 
-/// Builds the BIN chunk and the JSON lists that describe it.
+/// A piece of the BIN chunk: bytes made here, or data borrowed from the
+/// mesh and encoded as it is written (a rig's morph targets are not copied).
+enum Piece<'a> {
+    Bytes(Vec<u8>),
+    Floats(&'a [Vec3]),
+    Indices(&'a [u32]),
+}
+
+impl Piece<'_> {
+    fn len(&self) -> usize {
+        match self {
+            Piece::Bytes(b) => b.len(),
+            Piece::Floats(v) => v.len() * 12,
+            Piece::Indices(i) => i.len() * 4,
+        }
+    }
+
+    fn write(&self, out: &mut dyn Write) -> std::io::Result<()> {
+        match self {
+            Piece::Bytes(b) => out.write_all(b),
+            Piece::Floats(values) => write_words(bytemuck::cast_slice(values), out),
+            Piece::Indices(indices) => write_words(indices, out),
+        }
+    }
+}
+
+/// Writes 32-bit words little-endian (glTF's order): as they lie in memory
+/// where that is the machine's order, else word by word.
+fn write_words(words: &[u32], out: &mut dyn Write) -> std::io::Result<()> {
+    if cfg!(target_endian = "little") {
+        return out.write_all(bytemuck::cast_slice(words));
+    }
+    let mut buffer = Vec::with_capacity(4096 * 4);
+    for block in words.chunks(4096) {
+        buffer.clear();
+        buffer.extend(block.iter().flat_map(|w| w.to_le_bytes()));
+        out.write_all(&buffer)?;
+    }
+    Ok(())
+}
+
+/// Builds the BIN chunk (as pieces, written at the end) and the JSON lists
+/// that describe it.
 #[derive(Default)]
-pub(super) struct BinBuilder {
-    pub(super) bin: Vec<u8>,
+pub(super) struct BinBuilder<'a> {
+    pieces: Vec<Piece<'a>>,
+    len: usize,
     pub(super) views: Vec<Value>,
     pub(super) accessors: Vec<Value>,
 }
@@ -112,24 +155,50 @@ pub(super) const FLOAT: u32 = 5126;
 pub(super) const UNSIGNED_SHORT: u32 = 5123;
 pub(super) const UNSIGNED_INT: u32 = 5125;
 
-impl BinBuilder {
-    pub(super) fn view(&mut self, bytes: &[u8], target: Option<u32>) -> usize {
-        while !self.bin.len().is_multiple_of(4) {
-            self.bin.push(0);
+impl<'a> BinBuilder<'a> {
+    fn view_of(&mut self, piece: Piece<'a>, target: Option<u32>) -> usize {
+        let pad = self.len.next_multiple_of(4) - self.len;
+        if pad > 0 {
+            self.pieces.push(Piece::Bytes(vec![0; pad]));
+            self.len += pad;
         }
-        let mut view =
-            json!({"buffer": 0, "byteOffset": self.bin.len(), "byteLength": bytes.len()});
+        let mut view = json!({"buffer": 0, "byteOffset": self.len, "byteLength": piece.len()});
         if let Some(target) = target {
             view["target"] = json!(target);
         }
-        self.bin.extend_from_slice(bytes);
+        self.len += piece.len();
+        self.pieces.push(piece);
         self.views.push(view);
         self.views.len() - 1
+    }
+
+    pub(super) fn view(&mut self, bytes: &[u8], target: Option<u32>) -> usize {
+        self.view_of(Piece::Bytes(bytes.to_vec()), target)
     }
 
     pub(super) fn accessor(&mut self, accessor: Value) -> usize {
         self.accessors.push(accessor);
         self.accessors.len() - 1
+    }
+
+    /// The BIN chunk's length, padded to 4 bytes.
+    fn padded_len(&self) -> usize {
+        self.len.next_multiple_of(4)
+    }
+
+    /// Writes the BIN chunk's content, padded to 4 bytes with zeros.
+    fn write_to(&self, out: &mut dyn Write) -> std::io::Result<()> {
+        for piece in &self.pieces {
+            piece.write(out)?;
+        }
+        out.write_all(&[0; 3][..self.padded_len() - self.len])
+    }
+
+    /// The BIN chunk as bytes (for a buffer embedded in a `.gltf`).
+    fn to_bytes(&self) -> Vec<u8> {
+        let mut bytes = Vec::with_capacity(self.padded_len());
+        self.write_to(&mut bytes).expect("writing to memory");
+        bytes
     }
 
     fn floats<const N: usize>(&mut self, values: &[[f32; N]], with_bounds: bool) -> usize {
@@ -138,7 +207,7 @@ impl BinBuilder {
             .flatten()
             .flat_map(|v| v.to_le_bytes())
             .collect();
-        let view = self.view(&bytes, Some(ARRAY_BUFFER));
+        let view = self.view_of(Piece::Bytes(bytes), Some(ARRAY_BUFFER));
         let type_name = ["SCALAR", "VEC2", "VEC3", "VEC4"][N - 1];
         let mut accessor = json!({
             "bufferView": view, "componentType": FLOAT, "count": values.len(), "type": type_name,
@@ -151,52 +220,97 @@ impl BinBuilder {
         self.accessor(accessor)
     }
 
-    /// A morph target's POSITION deltas: sparse when fewer than about 3/4 of
-    /// the vertices move, dense otherwise.
-    fn deltas(&mut self, deltas: &[[f32; 3]]) -> usize {
-        let moved: Vec<u32> = deltas
+    /// A morph target's POSITION deltas over the GLB's `total` vertices (the
+    /// mesh's, then the seam copies of `copy_source`): sparse when fewer
+    /// than about 3/4 of the vertices move, dense otherwise. A target
+    /// stored sparse, without seam copies, is written from where it lies.
+    fn deltas(&mut self, deltas: &'a VertexDeltas, copy_source: &[u32]) -> usize {
+        let n = deltas.len();
+        let total = n + copy_source.len();
+        let copies: Vec<(u32, Vec3)> = copy_source
             .iter()
             .enumerate()
-            .filter(|(_, d)| d.iter().any(|c| c.to_bits() != 0))
-            .map(|(i, _)| i as u32)
+            .map(|(k, &s)| ((n + k) as u32, deltas.get(s as usize)))
+            .filter(|(_, d)| *d != Vec3::ZERO)
             .collect();
-        if moved.len() * 16 >= deltas.len() * 12 {
-            return self.floats(deltas, true);
+        let moved = deltas.moving_count() + copies.len();
+        let (stored_indices, stored_values) = deltas.stored();
+        if moved * 16 >= total * 12 {
+            let values: Vec<[f32; 3]> = deltas
+                .iter()
+                .chain(copy_source.iter().map(|&s| deltas.get(s as usize)))
+                .map(|d| d.to_array())
+                .collect();
+            return self.floats(&values, true);
         }
         // A sparse accessor needs at least one entry: store vertex 0 as is.
-        let moved = if moved.is_empty() { vec![0] } else { moved };
-        let (min, max) = bounds(
-            moved
-                .iter()
-                .map(|&i| deltas[i as usize])
-                .chain((moved.len() < deltas.len()).then_some([0.0; 3])),
-        );
-        let (index_bytes, index_type): (Vec<u8>, u32) = if deltas.len() <= u16::MAX as usize {
-            (
-                moved
-                    .iter()
-                    .flat_map(|&i| (i as u16).to_le_bytes())
-                    .collect(),
-                UNSIGNED_SHORT,
-            )
+        let moving: Vec<(u32, Vec3)>;
+        let entries: &[(u32, Vec3)] = if moved == 0 {
+            moving = vec![(0, deltas.get(0))];
+            &moving
         } else {
-            (
-                moved.iter().flat_map(|&i| i.to_le_bytes()).collect(),
-                UNSIGNED_INT,
-            )
+            &copies
         };
-        let index_view = self.view(&index_bytes, None);
-        let value_bytes: Vec<u8> = moved
-            .iter()
-            .flat_map(|&i| deltas[i as usize])
-            .flat_map(f32::to_le_bytes)
-            .collect();
-        let value_view = self.view(&value_bytes, None);
+        let all_stored_move = stored_values.iter().all(|d| *d != Vec3::ZERO);
+        let (min, max) = bounds(
+            deltas
+                .moving()
+                .chain(entries.iter().copied())
+                .map(|(_, d)| d.to_array())
+                .chain((moved < total).then_some([0.0; 3])),
+        );
+        let count = if moved == 0 { 1 } else { moved };
+        let (index_view, index_type, value_view) = match stored_indices {
+            // Borrowed: the stored entries, then the copies'.
+            Some(indices)
+                if moved > 0
+                    && total > u16::MAX as usize
+                    && all_stored_move
+                    && copies.is_empty() =>
+            {
+                (
+                    self.view_of(Piece::Indices(indices), None),
+                    UNSIGNED_INT,
+                    self.view_of(Piece::Floats(stored_values), None),
+                )
+            }
+            _ => {
+                let list: Vec<(u32, Vec3)> = if moved == 0 {
+                    entries.to_vec()
+                } else {
+                    deltas.moving().chain(copies.iter().copied()).collect()
+                };
+                let (index_bytes, index_type): (Vec<u8>, u32) = if total <= u16::MAX as usize {
+                    (
+                        list.iter()
+                            .flat_map(|&(i, _)| (i as u16).to_le_bytes())
+                            .collect(),
+                        UNSIGNED_SHORT,
+                    )
+                } else {
+                    (
+                        list.iter().flat_map(|&(i, _)| i.to_le_bytes()).collect(),
+                        UNSIGNED_INT,
+                    )
+                };
+                let index_view = self.view_of(Piece::Bytes(index_bytes), None);
+                let value_bytes: Vec<u8> = list
+                    .iter()
+                    .flat_map(|(_, d)| d.to_array())
+                    .flat_map(f32::to_le_bytes)
+                    .collect();
+                (
+                    index_view,
+                    index_type,
+                    self.view_of(Piece::Bytes(value_bytes), None),
+                )
+            }
+        };
         self.accessor(json!({
-            "componentType": FLOAT, "count": deltas.len(), "type": "VEC3",
+            "componentType": FLOAT, "count": total, "type": "VEC3",
             "min": min, "max": max,
             "sparse": {
-                "count": moved.len(),
+                "count": count,
                 "indices": {"bufferView": index_view, "componentType": index_type},
                 "values": {"bufferView": value_view},
             },
@@ -219,12 +333,12 @@ pub(super) fn bounds<const N: usize>(
 }
 
 /// The JSON document and BIN chunk of a mesh.
-pub(super) fn build_document(
-    mesh: &Mesh,
+fn build_document<'a>(
+    mesh: &'a Mesh,
     name: &str,
     animation: Option<&MorphAnimation>,
     path: &Path,
-) -> FormatResult<(Value, Vec<u8>)> {
+) -> FormatResult<(Value, BinBuilder<'a>)> {
     if mesh.face_count() == 0 {
         return Err(FormatError::item(
             path,
@@ -284,12 +398,7 @@ pub(super) fn build_document(
     let targets: Vec<Value> = mesh
         .morph_targets()
         .iter()
-        .map(|t| {
-            let deltas: Vec<[f32; 3]> = (0..total)
-                .map(|v| t.position_deltas[source_of(v)].to_array())
-                .collect();
-            json!({"POSITION": bin.deltas(&deltas)})
-        })
+        .map(|t| json!({"POSITION": bin.deltas(&t.position_deltas, &split.copy_source)}))
         .collect();
     let movemap = MovemapExtras {
         version: 1,
@@ -328,12 +437,12 @@ pub(super) fn build_document(
         "meshes": [gltf_mesh],
         "accessors": bin.accessors,
         "bufferViews": bin.views,
-        "buffers": [{"byteLength": bin.bin.len()}],
+        "buffers": [{"byteLength": bin.padded_len()}],
     });
     if !animations.is_empty() {
         document["animations"] = json!(animations);
     }
-    Ok((document, bin.bin))
+    Ok((document, bin))
 }
 
 /// Writes `mesh` (base shape and morph targets) as a binary glTF (GLB).
@@ -350,29 +459,30 @@ pub fn write_glb_animated(
     out: &mut dyn Write,
     path: &Path,
 ) -> FormatResult<()> {
-    let (document, mut bin) = build_document(mesh, name, animation, path)?;
+    let (document, bin) = build_document(mesh, name, animation, path)?;
     let mut json_bytes = serde_json::to_vec(&document)
         .map_err(|e| FormatError::item(path, "document", e.to_string()))?;
     while json_bytes.len() % 4 != 0 {
         json_bytes.push(b' ');
     }
-    while bin.len() % 4 != 0 {
-        bin.push(0);
-    }
-    let length = 12 + 8 + json_bytes.len() + 8 + bin.len();
+    let length = 12 + 8 + json_bytes.len() + 8 + bin.padded_len();
     let length = u32::try_from(length)
         .map_err(|_| FormatError::item(path, "buffers[0]", "GLB would exceed 4 GiB"))?;
-    let glb = ::gltf::binary::Glb {
-        header: ::gltf::binary::Header {
-            magic: *b"glTF",
-            version: 2,
-            length,
-        },
-        json: std::borrow::Cow::Owned(json_bytes),
-        bin: Some(std::borrow::Cow::Owned(bin)),
+    let bin_length = bin.padded_len() as u32;
+    // Header, JSON chunk, BIN chunk (glTF 2.0 §4.4), the BIN chunk's pieces
+    // encoded as they are written.
+    let mut write = || -> std::io::Result<()> {
+        out.write_all(b"glTF")?;
+        out.write_all(&2u32.to_le_bytes())?;
+        out.write_all(&length.to_le_bytes())?;
+        out.write_all(&(json_bytes.len() as u32).to_le_bytes())?;
+        out.write_all(b"JSON")?;
+        out.write_all(&json_bytes)?;
+        out.write_all(&bin_length.to_le_bytes())?;
+        out.write_all(b"BIN\0")?;
+        bin.write_to(out)
     };
-    glb.to_writer(out)
-        .map_err(|e| FormatError::item(path, "GLB", e.to_string()))
+    write().map_err(|e| FormatError::io(path, e))
 }
 
 /// Writes `mesh` as a `.gltf` JSON file with its buffer embedded as a `data:` URI.
@@ -386,7 +496,7 @@ pub fn write_gltf_embedded(
     let (mut document, bin) = build_document(mesh, name, None, path)?;
     document["buffers"][0]["uri"] = json!(format!(
         "data:application/octet-stream;base64,{}",
-        base64::engine::general_purpose::STANDARD.encode(&bin)
+        base64::engine::general_purpose::STANDARD.encode(bin.to_bytes())
     ));
     serde_json::to_writer(out, &document)
         .map_err(|e| FormatError::item(path, "document", e.to_string()))
