@@ -275,6 +275,10 @@ fn targets_stored_sparse_round_trip_with_and_without_seams_and_wide_indices() {
                 name: "still".into(),
                 position_deltas: movemap_core::VertexDeltas::still(n),
             },
+            MorphTarget {
+                name: "dense".into(),
+                position_deltas: (0..n).map(|v| Vec3::new(v as f32, 1.0, 0.0)).collect(),
+            },
         ];
         let mesh = Mesh::new(parts).expect("valid");
         let bytes = glb(&mesh);

@@ -236,6 +236,15 @@ impl<'a> BinBuilder<'a> {
         let moved = deltas.moving_count() + copies.len();
         let (stored_indices, stored_values) = deltas.stored();
         if moved * 16 >= total * 12 {
+            if stored_indices.is_none() && copy_source.is_empty() {
+                // Stored dense, no copies: written from where it lies.
+                let (min, max) = bounds(stored_values.iter().map(|d| d.to_array()));
+                let view = self.view_of(Piece::Floats(stored_values), Some(ARRAY_BUFFER));
+                return self.accessor(json!({
+                    "bufferView": view, "componentType": FLOAT, "count": total, "type": "VEC3",
+                    "min": min, "max": max,
+                }));
+            }
             let values: Vec<[f32; 3]> = deltas
                 .iter()
                 .chain(copy_source.iter().map(|&s| deltas.get(s as usize)))
