@@ -266,9 +266,13 @@ pub fn run(args: &Args) -> Result<()> {
     let mut parts = target.mesh.into_parts();
     parts.morph_targets.clear();
     let mut mesh = Mesh::new(parts)?;
-    for (channel, deltas) in maps.channels.iter().zip(rigged.result.deltas) {
+    // The maps are done with: their memory is not held while the rig is written.
+    let channel_names: Vec<String> = maps.channels.iter().map(|c| c.name.clone()).collect();
+    drop(maps);
+    drop(reference);
+    for (name, deltas) in channel_names.iter().zip(rigged.result.deltas) {
         mesh.push_morph_target(MorphTarget {
-            name: channel.name.clone(),
+            name: name.clone(),
             position_deltas: deltas,
         })?;
     }
@@ -299,7 +303,7 @@ pub fn run(args: &Args) -> Result<()> {
     eprintln!(
         "wrote {} ({} channels on {} vertices, {}; matched on the reference surface {:.1} %, sampled {:.1} %, hidden {:.1} %, outside the map {:.1} %, on a line of the map {:.1} %; {} anchors{}; rig {:.0} ms, total {:.0} ms)",
         args.out.display(),
-        maps.channels.len(),
+        channel_names.len(),
         n,
         mesh.unit(),
         share(counts.matched_on_surface),
@@ -347,7 +351,7 @@ pub fn run(args: &Args) -> Result<()> {
             "generator": concat!("movemap ", env!("CARGO_PKG_VERSION")),
             "target": target_name.display().to_string(),
             "vertices": n,
-            "channels": maps.channels.iter().map(|c| c.name.clone()).collect::<Vec<_>>(),
+            "channels": channel_names,
             "sampled": counts.sampled,
             "hidden": counts.hidden,
             "outside_map": counts.outside_map,

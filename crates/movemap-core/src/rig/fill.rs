@@ -157,8 +157,12 @@ pub(super) struct FillPlan {
     keep: Vec<f32>,
     /// Diffuse sweeps (0: the initial guess alone).
     sweeps: usize,
-    /// Packed rows: the band (in its order), then their other neighbours.
+    /// Packed rows: the band and their neighbours, in vertex order (so that
+    /// a vertex's neighbours lie near each other in memory wherever the
+    /// mesh's order is local, as it is in most files).
     rows: Vec<u32>,
+    /// Per band vertex: its row.
+    band_rows: Vec<u32>,
     /// Per band vertex k: its neighbours' rows,
     /// `neighbour_rows[neighbour_offsets[k]..neighbour_offsets[k + 1]]`.
     neighbour_offsets: Vec<u32>,
@@ -203,26 +207,30 @@ impl FillPlan {
             .collect();
         let sweeps = if diffuse { options.diffuse_sweeps } else { 0 };
         let mut rows: Vec<u32> = Vec::new();
+        let mut band_rows: Vec<u32> = Vec::new();
         let mut neighbour_offsets = vec![0u32];
         let mut neighbour_rows: Vec<u32> = Vec::new();
         if sweeps > 0 {
-            let mut slot = vec![u32::MAX; known.len()];
-            for &v in &band {
-                slot[v as usize] = rows.len() as u32;
-                rows.push(v);
-            }
-            for &v in &band {
+            let neighbours_of = |v: u32| {
                 let (lo, hi) = (
                     adj.offsets[v as usize] as usize,
                     adj.offsets[v as usize + 1] as usize,
                 );
-                for &u in &adj.neighbours[lo..hi] {
-                    if slot[u as usize] == u32::MAX {
-                        slot[u as usize] = rows.len() as u32;
-                        rows.push(u);
-                    }
-                    neighbour_rows.push(slot[u as usize]);
-                }
+                &adj.neighbours[lo..hi]
+            };
+            rows = band
+                .iter()
+                .flat_map(|&v| std::iter::once(v).chain(neighbours_of(v).iter().copied()))
+                .collect();
+            rows.par_sort_unstable();
+            rows.dedup();
+            let mut slot = vec![u32::MAX; known.len()];
+            for (row, &v) in rows.iter().enumerate() {
+                slot[v as usize] = row as u32;
+            }
+            band_rows = band.iter().map(|&v| slot[v as usize]).collect();
+            for &v in &band {
+                neighbour_rows.extend(neighbours_of(v).iter().map(|&u| slot[u as usize]));
                 neighbour_offsets.push(neighbour_rows.len() as u32);
             }
         }
@@ -232,6 +240,7 @@ impl FillPlan {
             keep,
             sweeps,
             rows,
+            band_rows,
             neighbour_offsets,
             neighbour_rows,
         })
@@ -278,7 +287,8 @@ impl FillPlan {
                         continue;
                     }
                     let neighbours = &self.neighbour_rows[lo..hi];
-                    if !nonzero[k] && !neighbours.iter().any(|&u| nonzero[u as usize]) {
+                    let row = self.band_rows[k] as usize;
+                    if !nonzero[row] && !neighbours.iter().any(|&u| nonzero[u as usize]) {
                         continue;
                     }
                     let mut sum = [0.0f32; WIDTH];
@@ -289,15 +299,15 @@ impl FillPlan {
                         }
                     }
                     let scale = 1.0 / (hi - lo) as f32;
-                    for (out, s) in packed[k].iter_mut().zip(&sum) {
+                    for (out, s) in packed[row].iter_mut().zip(&sum) {
                         *out = s * scale;
                     }
-                    nonzero[k] = packed[k].iter().any(|x| *x != 0.0);
+                    nonzero[row] = packed[row].iter().any(|x| *x != 0.0);
                 }
             }
-            for (k, &v) in self.band.iter().enumerate() {
+            for (&row, &v) in self.band_rows.iter().zip(&self.band) {
                 for (c, values) in chunk.iter_mut().enumerate() {
-                    let r = &packed[k][c * 3..c * 3 + 3];
+                    let r = &packed[row as usize][c * 3..c * 3 + 3];
                     values[v as usize] = Vec3::new(r[0], r[1], r[2]);
                 }
             }

@@ -281,9 +281,24 @@ impl MapSamples {
     /// One channel's displacement at every vertex (zero where the vertex
     /// has no sample), written into `out`.
     pub(super) fn channel(&self, channel: &crate::MapChannel, out: &mut [Vec3]) {
+        // One bit per pixel that moves: a vertex whose taps all read still
+        // pixels is still, without reading the map (most vertices, for a
+        // channel that moves one part of the face).
+        let mut moving = vec![0u64; channel.displacement.len().div_ceil(64)];
+        for (i, d) in channel.displacement.iter().enumerate() {
+            if *d != Vec3::ZERO {
+                moving[i / 64] |= 1 << (i % 64);
+            }
+        }
+        let moves = |i: u32| moving[i as usize / 64] & (1 << (i % 64)) != 0;
         out.par_iter_mut().zip(&self.carried).for_each(|(out, r)| {
             *out = match r {
                 None => Vec3::ZERO,
+                Some((taps, _, _))
+                    if !(0..4).any(|k| taps.weight[k] != 0.0 && moves(taps.index[k])) =>
+                {
+                    Vec3::ZERO
+                }
                 Some((taps, map, z_scale)) => {
                     let d: Vec3 = (0..4)
                         .map(|k| channel.displacement[taps.index[k] as usize] * taps.weight[k])
