@@ -6,8 +6,10 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use movemap_core::glam::{DVec2, Vec2, Vec3};
-use movemap_core::rig::{rig_target, HiddenFill, MouthLineFit, RigOptions, RigSettings, RigTarget};
-use movemap_core::{LengthUnit, MapFrame, Mesh, MorphTarget};
+use movemap_core::rig::{
+    rig_target_each, HiddenFill, MouthLineFit, RigOptions, RigSettings, RigTarget,
+};
+use movemap_core::{LengthUnit, MapFrame, Mesh, MorphTarget, VertexDeltas};
 use movemap_io::target::{load_target, LoadedTarget, TargetFrame};
 use serde_json::json;
 
@@ -244,49 +246,87 @@ pub fn run(args: &Args) -> Result<()> {
         ..RigSettings::default()
     };
     let read_ms = started.elapsed().as_secs_f64() * 1e3;
+    if args.format == RigFormat::Glb
+        && movemap_io::MeshFormat::from_path(&args.out)? != movemap_io::MeshFormat::Glb
+    {
+        bail!(
+            "{}: a rig is written as .glb (or use --format obj-dir)",
+            args.out.display()
+        );
+    }
     let rig_started = Instant::now();
-    let rigged = rig_target(
+    let LoadedTarget {
+        mesh: target_mesh,
+        triangles,
+        frame: target_frame,
+    } = target;
+    // Replace whatever morph targets the input had.
+    let mut parts = target_mesh.into_parts();
+    parts.morph_targets.clear();
+    let mut mesh = Mesh::new(parts)?;
+    let n = mesh.vertex_count();
+    let channel_names: Vec<String> = maps.channels.iter().map(|c| c.name.clone()).collect();
+    // A GLB is written channel by channel as the rig hands them over, so
+    // the whole rig is never held (a 2 M-vertex head's is a gigabyte).
+    let mut streamed = match args.format {
+        RigFormat::Glb => {
+            let name = args
+                .out
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or("mesh");
+            Some(movemap_io::gltf::GlbTargetWriter::new(
+                &mesh, name, &args.out,
+            )?)
+        }
+        RigFormat::ObjDir => None,
+    };
+    let mut kept: Vec<VertexDeltas> = Vec::new();
+    let mut write_error: Option<movemap_io::FormatError> = None;
+    let mut write_s = 0.0;
+    let rigged = rig_target_each(
         &maps,
         reference.as_ref(),
         &RigTarget {
-            positions: target.positions(),
-            triangles: &target.triangles,
-            frame: &target.frame,
+            positions: mesh.positions(),
+            triangles: &triangles,
+            frame: &target_frame,
         },
         &warp.pairs,
         &settings,
+        &mut |c, deltas| match &mut streamed {
+            Some(writer) if write_error.is_none() => {
+                let t = Instant::now();
+                if let Err(e) = writer.push(&channel_names[c], &deltas) {
+                    write_error = Some(e);
+                }
+                write_s += t.elapsed().as_secs_f64();
+            }
+            Some(_) => {}
+            None => kept.push(deltas),
+        },
     )
     .with_context(|| format!("rigging {}", target_name.display()))?;
-    let rig_ms = rig_started.elapsed().as_secs_f64() * 1e3;
+    if let Some(e) = write_error {
+        return Err(e.into());
+    }
+    let rig_ms = (rig_started.elapsed().as_secs_f64() - write_s) * 1e3;
     let report = &rigged.report;
     let counts = report.counts;
-    let n = target.mesh.vertex_count();
-    let target_frame = target.frame;
-    // Replace whatever morph targets the input had.
-    let mut parts = target.mesh.into_parts();
-    parts.morph_targets.clear();
-    let mut mesh = Mesh::new(parts)?;
     // The maps are done with: their memory is not held while the rig is written.
-    let channel_names: Vec<String> = maps.channels.iter().map(|c| c.name.clone()).collect();
     drop(maps);
     drop(reference);
-    for (name, deltas) in channel_names.iter().zip(rigged.result.deltas) {
-        mesh.push_morph_target(MorphTarget {
-            name: name.clone(),
-            position_deltas: deltas,
-        })?;
-    }
-    match args.format {
-        RigFormat::Glb => {
-            if movemap_io::MeshFormat::from_path(&args.out)? != movemap_io::MeshFormat::Glb {
-                bail!(
-                    "{}: a rig is written as .glb (or use --format obj-dir)",
-                    args.out.display()
-                );
+    match streamed {
+        Some(writer) => writer.finish()?,
+        None => {
+            for (name, deltas) in channel_names.iter().zip(kept) {
+                mesh.push_morph_target(MorphTarget {
+                    name: name.clone(),
+                    position_deltas: deltas,
+                })?;
             }
-            movemap_io::write_mesh(&args.out, &mesh, &movemap_io::WriteOptions::default())?;
+            write_obj_dir(&args.out, &mesh)?;
         }
-        RigFormat::ObjDir => write_obj_dir(&args.out, &mesh)?,
     }
     if let Some(photo) = &args.image {
         // The photo's frame, for `pose --frame` (written after the rig, so a

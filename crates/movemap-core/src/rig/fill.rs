@@ -323,16 +323,17 @@ pub(super) const CHANNEL_BATCH: usize = 16;
 /// `sample(c, out)` writes channel `c`'s value at every vertex, the plan
 /// fills the band, and each channel is kept as what moves longer than
 /// `still_fraction` of its longest movement ([`VertexDeltas`]), computed
-/// [`CHANNEL_BATCH`] at a time.
+/// [`CHANNEL_BATCH`] at a time and handed to `sink` in channel order as
+/// each batch is done.
 pub(super) fn channels_in_batches(
     count: usize,
     vertex_count: usize,
     still_fraction: f32,
     plan: Option<&FillPlan>,
     sample: impl Fn(usize, &mut [Vec3]) + Sync,
-) -> Vec<VertexDeltas> {
+    sink: &mut dyn FnMut(usize, VertexDeltas),
+) {
     let mut buffers = vec![vec![Vec3::ZERO; vertex_count]; CHANNEL_BATCH.min(count)];
-    let mut out = Vec::with_capacity(count);
     for start in (0..count).step_by(CHANNEL_BATCH) {
         let batch = &mut buffers[..(count - start).min(CHANNEL_BATCH)];
         batch
@@ -353,8 +354,18 @@ pub(super) fn channels_in_batches(
                 VertexDeltas::keeping_longer_than(values, still_fraction * longest)
             })
             .collect();
-        out.extend(kept);
+        for (k, deltas) in kept.into_iter().enumerate() {
+            sink(start + k, deltas);
+        }
     }
+}
+
+/// Collects what [`channels_in_batches`] hands over.
+pub(super) fn collect_channels(
+    each: impl FnOnce(&mut dyn FnMut(usize, VertexDeltas)),
+) -> Vec<VertexDeltas> {
+    let mut out = Vec::new();
+    each(&mut |_, deltas| out.push(deltas));
     out
 }
 
@@ -375,11 +386,25 @@ mod tests {
                 Vec3::splat(big * 1e-4)
             }
         };
-        let kept = channels_in_batches(count, n, 1e-3, None, |c, out| {
-            for (v, out) in out.iter_mut().enumerate() {
-                *out = value(c, v);
-            }
+        let mut order = Vec::new();
+        let kept = collect_channels(|sink| {
+            channels_in_batches(
+                count,
+                n,
+                1e-3,
+                None,
+                |c, out| {
+                    for (v, out) in out.iter_mut().enumerate() {
+                        *out = value(c, v);
+                    }
+                },
+                &mut |c, d| {
+                    order.push(c);
+                    sink(c, d)
+                },
+            )
         });
+        assert_eq!(order, (0..count).collect::<Vec<_>>());
         assert_eq!(kept.len(), count);
         for (c, deltas) in kept.iter().enumerate() {
             assert!(deltas.is_sparse(), "channel {c}");
@@ -393,10 +418,19 @@ mod tests {
             }
         }
         // With 0, every movement is kept (dense: all vertices move).
-        let all = channels_in_batches(3, n, 0.0, None, |c, out| {
-            for (v, out) in out.iter_mut().enumerate() {
-                *out = value(c, v);
-            }
+        let all = collect_channels(|sink| {
+            channels_in_batches(
+                3,
+                n,
+                0.0,
+                None,
+                |c, out| {
+                    for (v, out) in out.iter_mut().enumerate() {
+                        *out = value(c, v);
+                    }
+                },
+                sink,
+            )
         });
         assert!((0..n).all(|v| all[2][v] == value(2, v)));
     }

@@ -6,10 +6,10 @@ use rayon::prelude::*;
 
 use crate::align::rbf::RbfTransform;
 use crate::align::warp::{linear, taps, unit_ratio, Taps, VectorMode, WARP_GRID_STEP_PX};
-use crate::{MapFrame, MovementMaps};
+use crate::{MapFrame, MovementMaps, VertexDeltas};
 
 use super::depth::{DepthOffsets, DEPTH_CELL_PX};
-use super::fill::{channels_in_batches, FillPlan};
+use super::fill::{channels_in_batches, collect_channels, FillPlan};
 use super::lines::line_pixels;
 use super::options::{RigOptions, VertexSource};
 use super::visibility::visible_vertices;
@@ -95,6 +95,33 @@ pub fn rig_vertices(
     triangles: &[[u32; 3]],
     options: &RigOptions,
 ) -> RigResult {
+    let mut source = Vec::new();
+    let deltas = collect_channels(|sink| {
+        source = rig_vertices_each(
+            maps,
+            target_frame,
+            reference_from_target,
+            positions,
+            triangles,
+            options,
+            sink,
+        )
+    });
+    RigResult { deltas, source }
+}
+
+/// [`rig_vertices`], handing each channel to `sink` as it is done (in
+/// channel order) instead of holding them all; returns where each vertex's
+/// displacement came from.
+pub(super) fn rig_vertices_each(
+    maps: &MovementMaps,
+    target_frame: &MapFrame,
+    reference_from_target: &RbfTransform,
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+    options: &RigOptions,
+    sink: &mut dyn FnMut(usize, VertexDeltas),
+) -> Vec<VertexSource> {
     let samples = MapSamples::new(
         maps,
         target_frame,
@@ -110,17 +137,15 @@ pub fn rig_vertices(
         .collect();
     let fade = (options.fade_px / target_frame.px_per_unit()) as f32;
     let plan = FillPlan::new(positions, triangles, &sampled, fade, options);
-    let deltas = channels_in_batches(
+    channels_in_batches(
         maps.channels.len(),
         positions.len(),
         options.still_fraction,
         plan.as_ref(),
         |c, out| samples.channel(&maps.channels[c], out),
+        sink,
     );
-    RigResult {
-        deltas,
-        source: samples.source,
-    }
+    samples.source
 }
 
 /// Per target vertex, what the map lookup reads: its four taps into the

@@ -37,8 +37,8 @@ pub use lines::line_pixels;
 pub use map_lookup::rig_vertices;
 pub use options::{HiddenFill, RigOptions, VertexSource};
 pub use pipeline::{
-    rig_target, rig_with_warp, Lookup, MouthLineFit, RigError, RigReport, RigSettings, RigTarget,
-    RiggedTarget, SourceCounts, MAX_FOLDED_SHARE,
+    rig_target, rig_target_each, rig_with_warp, Lookup, MouthLineFit, RigError, RigReport,
+    RigSettings, RigTarget, RiggedTarget, SourceCounts, MAX_FOLDED_SHARE,
 };
 pub use reference::{
     ReferenceMesh, ReferenceMeshError, ReferenceSurface, MAX_REFERENCE_COORDINATE,

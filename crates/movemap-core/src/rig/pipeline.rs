@@ -25,12 +25,13 @@ use glam::Vec3;
 use super::reference::{ReferenceMesh, ReferenceMeshError, ReferenceSurface};
 use super::surface_lookup::SurfaceOptions;
 use super::visibility::faces_the_viewer_in;
-use super::{rig_vertices, rig_vertices_surface, RigOptions, RigResult, VertexSource};
+use super::{RigOptions, RigResult, VertexSource};
 use crate::align::anchors::AnchorPairs;
 use crate::align::mouth::with_mouth_line;
 use crate::align::rbf::{Kernel, RbfError, RbfTransform};
 use crate::maps::raster::rasterize;
 use crate::maps::{project, ScanDepth};
+use crate::VertexDeltas;
 use crate::{MapFrame, MovementMaps};
 
 /// How each vertex finds its movement.
@@ -218,6 +219,29 @@ pub fn rig_target(
     pairs: &AnchorPairs,
     settings: &RigSettings,
 ) -> Result<RiggedTarget, RigError> {
+    let mut deltas = Vec::with_capacity(maps.channels.len());
+    let mut rigged = rig_target_each(maps, reference, target, pairs, settings, &mut |_, d| {
+        deltas.push(d)
+    })?;
+    rigged.result.deltas = deltas;
+    Ok(rigged)
+}
+
+/// [`rig_target`], handing each channel's displacements to `sink` (channel
+/// index, in order) as soon as its batch is done, so that a caller that
+/// writes them out never holds the whole rig (a 2 M-vertex head's 86
+/// channels are a gigabyte); the result's `deltas` are left empty.
+///
+/// # Errors
+/// As [`rig_target`]; `sink` is called only once the warp is accepted.
+pub fn rig_target_each(
+    maps: &MovementMaps,
+    reference: Option<&ReferenceMesh>,
+    target: &RigTarget,
+    pairs: &AnchorPairs,
+    settings: &RigSettings,
+    sink: &mut dyn FnMut(usize, VertexDeltas),
+) -> Result<RiggedTarget, RigError> {
     let started = Instant::now();
     // A target wound inward (flipped normals) would put every vertex on the
     // wrong side of the line guard and the surface lookup's normal test: its
@@ -330,7 +354,18 @@ pub fn rig_target(
         .fold(0.0, f64::max);
     let warp_ms = started.elapsed().as_secs_f64() * 1e3;
     let lookup_started = Instant::now();
-    let result = rig_with_warp(maps, surface.as_ref(), target, &warp, &settings.options);
+    let source = rig_with_warp_each(
+        maps,
+        surface.as_ref(),
+        target,
+        &warp,
+        &settings.options,
+        sink,
+    );
+    let result = RigResult {
+        deltas: Vec::new(),
+        source,
+    };
     let report = RigReport {
         counts: SourceCounts::of(&result.source),
         anchors: pairs.names.clone(),
@@ -360,16 +395,39 @@ pub fn rig_with_warp(
     reference_from_target: &RbfTransform,
     options: &RigOptions,
 ) -> RigResult {
+    let mut source = Vec::new();
+    let deltas = super::fill::collect_channels(|sink| {
+        source = rig_with_warp_each(
+            maps,
+            reference,
+            target,
+            reference_from_target,
+            options,
+            sink,
+        )
+    });
+    RigResult { deltas, source }
+}
+
+fn rig_with_warp_each(
+    maps: &MovementMaps,
+    reference: Option<&ReferenceSurface>,
+    target: &RigTarget,
+    reference_from_target: &RbfTransform,
+    options: &RigOptions,
+    sink: &mut dyn FnMut(usize, VertexDeltas),
+) -> Vec<VertexSource> {
     match reference {
-        None => rig_vertices(
+        None => super::map_lookup::rig_vertices_each(
             maps,
             target.frame,
             reference_from_target,
             target.positions,
             target.triangles,
             options,
+            sink,
         ),
-        Some(surface) => rig_vertices_surface(
+        Some(surface) => super::surface_lookup::rig_vertices_surface_each(
             maps,
             target.frame,
             reference_from_target,
@@ -377,6 +435,7 @@ pub fn rig_with_warp(
             target.triangles,
             surface,
             options,
+            sink,
         ),
     }
 }

@@ -6,10 +6,10 @@ use rayon::prelude::*;
 
 use crate::align::rbf::RbfTransform;
 use crate::align::warp::{linear, unit_ratio, VectorMode};
-use crate::{MapFrame, MovementMaps};
+use crate::{MapFrame, MovementMaps, VertexDeltas};
 
 use super::depth::{DepthOffsets, SURFACE_DEPTH_CELL_PX, SURFACE_DEPTH_SPREAD_PX};
-use super::fill::{channels_in_batches, FillPlan};
+use super::fill::{channels_in_batches, collect_channels, FillPlan};
 use super::map_lookup::MapSamples;
 use super::options::{RigOptions, VertexSource};
 use super::reference::ReferenceSurface;
@@ -120,6 +120,35 @@ pub fn rig_vertices_surface(
     reference: &ReferenceSurface,
     options: &RigOptions,
 ) -> RigResult {
+    let mut source = Vec::new();
+    let deltas = collect_channels(|sink| {
+        source = rig_vertices_surface_each(
+            maps,
+            target_frame,
+            reference_from_target,
+            positions,
+            triangles,
+            reference,
+            options,
+            sink,
+        )
+    });
+    RigResult { deltas, source }
+}
+
+/// [`rig_vertices_surface`], handing each channel to `sink` as it is done
+/// (in channel order); returns where each vertex's displacement came from.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn rig_vertices_surface_each(
+    maps: &MovementMaps,
+    target_frame: &MapFrame,
+    reference_from_target: &RbfTransform,
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+    reference: &ReferenceSurface,
+    options: &RigOptions,
+    sink: &mut dyn FnMut(usize, VertexDeltas),
+) -> Vec<VertexSource> {
     let surface = &reference.options;
     // The map pass for what the surface cannot match, without its line
     // guard (the fill is planned below, for the unmatched vertices only).
@@ -142,14 +171,15 @@ pub fn rig_vertices_surface(
         positions,
         &source,
     ) else {
-        let deltas = channels_in_batches(
+        channels_in_batches(
             maps.channels.len(),
             positions.len(),
             options.still_fraction,
             None,
             |c, out| samples.channel(&maps.channels[c], out),
+            sink,
         );
-        return RigResult { deltas, source };
+        return source;
     };
     let normals = crate::render::vertex_normals(positions, triangles);
     let lookup_cell = (surface.max_distance_px / maps.frame.px_per_unit()) as f32;
@@ -176,7 +206,7 @@ pub fn rig_vertices_surface(
         .collect();
     let fade = (options.fade_px / target_frame.px_per_unit()) as f32;
     let plan = FillPlan::new(positions, triangles, &known, fade, options);
-    let deltas = channels_in_batches(
+    channels_in_batches(
         maps.channels.len(),
         positions.len(),
         options.still_fraction,
@@ -190,6 +220,7 @@ pub fn rig_vertices_surface(
                 }
             });
         },
+        sink,
     );
-    RigResult { deltas, source }
+    source
 }

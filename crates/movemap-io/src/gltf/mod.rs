@@ -30,4 +30,4 @@ mod write;
 
 pub use animation::MorphAnimation;
 pub use read::read_gltf;
-pub use write::{write_glb, write_glb_animated, write_gltf_embedded};
+pub use write::{write_glb, write_glb_animated, write_gltf_embedded, GlbTargetWriter};

@@ -312,3 +312,46 @@ fn glb_json(bytes: &[u8]) -> Value {
     let length = u32::from_le_bytes(bytes[12..16].try_into().expect("4 bytes")) as usize;
     serde_json::from_slice(&bytes[20..20 + length]).expect("JSON chunk")
 }
+
+#[test]
+fn a_glb_written_target_by_target_is_the_one_written_whole() {
+    for (quads, seam) in [(10, true), (40_000, false), (40_000, true)] {
+        let parts = strip(quads, seam);
+        let n = parts.positions.len();
+        let targets = [
+            (0..n)
+                .map(|v| if v % 5 == 0 { Vec3::Y } else { Vec3::ZERO })
+                .collect::<Vec<_>>(),
+            (0..n).map(|v| Vec3::new(v as f32, 0.5, 0.0)).collect(),
+        ]
+        .map(|d| movemap_core::VertexDeltas::keeping_longer_than(&d, 0.0));
+        let mut whole = parts.clone();
+        whole.morph_targets = ["sparse", "dense"]
+            .iter()
+            .zip(&targets)
+            .map(|(name, d)| MorphTarget {
+                name: name.to_string(),
+                position_deltas: d.clone(),
+            })
+            .collect();
+        let whole = Mesh::new(whole).expect("valid");
+        let base = Mesh::new(parts).expect("valid");
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("streamed.glb");
+        let mut writer = super::write::GlbTargetWriter::new(&base, "sample", &path).expect("start");
+        writer.push("sparse", &targets[0]).expect("push");
+        writer.push("dense", &targets[1]).expect("push");
+        let err = writer.push("dense", &targets[1]).expect_err("a name twice");
+        assert!(err.to_string().contains("\"dense\""), "{err}");
+        let short = movemap_core::VertexDeltas::still(n - 1);
+        assert!(writer.push("short", &short).is_err());
+        writer.finish().expect("finish");
+        assert_eq!(
+            std::fs::read(&path).expect("read"),
+            glb(&whole),
+            "{quads} quads, seam {seam}"
+        );
+        // Nothing but the GLB is left in the folder.
+        assert_eq!(std::fs::read_dir(dir.path()).expect("dir").count(), 1);
+    }
+}

@@ -144,6 +144,11 @@ fn write_words(words: &[u32], out: &mut dyn Write) -> std::io::Result<()> {
 #[derive(Default)]
 pub(super) struct BinBuilder<'a> {
     pieces: Vec<Piece<'a>>,
+    /// Where this builder's pieces start in the BIN chunk, and the views
+    /// and accessors made before it (a GLB written in steps).
+    start: usize,
+    view_base: usize,
+    accessor_base: usize,
     len: usize,
     pub(super) views: Vec<Value>,
     pub(super) accessors: Vec<Value>,
@@ -156,20 +161,36 @@ pub(super) const UNSIGNED_SHORT: u32 = 5123;
 pub(super) const UNSIGNED_INT: u32 = 5125;
 
 impl<'a> BinBuilder<'a> {
+    /// A builder continuing a BIN chunk of `start` bytes with `views` views
+    /// and `accessors` accessors made before it.
+    fn after(start: usize, views: usize, accessors: usize) -> BinBuilder<'a> {
+        BinBuilder {
+            start,
+            view_base: views,
+            accessor_base: accessors,
+            ..BinBuilder::default()
+        }
+    }
+
+    /// The end of this builder's pieces in the BIN chunk.
+    fn end(&self) -> usize {
+        self.start + self.len
+    }
+
     fn view_of(&mut self, piece: Piece<'a>, target: Option<u32>) -> usize {
-        let pad = self.len.next_multiple_of(4) - self.len;
+        let pad = self.end().next_multiple_of(4) - self.end();
         if pad > 0 {
             self.pieces.push(Piece::Bytes(vec![0; pad]));
             self.len += pad;
         }
-        let mut view = json!({"buffer": 0, "byteOffset": self.len, "byteLength": piece.len()});
+        let mut view = json!({"buffer": 0, "byteOffset": self.end(), "byteLength": piece.len()});
         if let Some(target) = target {
             view["target"] = json!(target);
         }
         self.len += piece.len();
         self.pieces.push(piece);
         self.views.push(view);
-        self.views.len() - 1
+        self.view_base + self.views.len() - 1
     }
 
     pub(super) fn view(&mut self, bytes: &[u8], target: Option<u32>) -> usize {
@@ -178,20 +199,26 @@ impl<'a> BinBuilder<'a> {
 
     pub(super) fn accessor(&mut self, accessor: Value) -> usize {
         self.accessors.push(accessor);
-        self.accessors.len() - 1
+        self.accessor_base + self.accessors.len() - 1
     }
 
     /// The BIN chunk's length, padded to 4 bytes.
     fn padded_len(&self) -> usize {
-        self.len.next_multiple_of(4)
+        self.end().next_multiple_of(4)
+    }
+
+    /// Writes this builder's pieces.
+    fn write_pieces(&self, out: &mut dyn Write) -> std::io::Result<()> {
+        for piece in &self.pieces {
+            piece.write(out)?;
+        }
+        Ok(())
     }
 
     /// Writes the BIN chunk's content, padded to 4 bytes with zeros.
     fn write_to(&self, out: &mut dyn Write) -> std::io::Result<()> {
-        for piece in &self.pieces {
-            piece.write(out)?;
-        }
-        out.write_all(&[0; 3][..self.padded_len() - self.len])
+        self.write_pieces(out)?;
+        out.write_all(&[0; 3][..self.padded_len() - self.end()])
     }
 
     /// The BIN chunk as bytes (for a buffer embedded in a `.gltf`).
@@ -341,13 +368,16 @@ pub(super) fn bounds<const N: usize>(
     (min.to_vec(), max.to_vec())
 }
 
-/// The JSON document and BIN chunk of a mesh.
-fn build_document<'a>(
-    mesh: &'a Mesh,
-    name: &str,
-    animation: Option<&MorphAnimation>,
-    path: &Path,
-) -> FormatResult<(Value, BinBuilder<'a>)> {
+/// What every GLB of a mesh holds before its morph targets: the attributes,
+/// the triangle indices and movemap's extras.
+struct Base {
+    attributes: serde_json::Map<String, Value>,
+    index_accessor: usize,
+    copy_source: Vec<u32>,
+    movemap: MovemapExtras,
+}
+
+fn base(mesh: &Mesh, bin: &mut BinBuilder, path: &Path) -> FormatResult<Base> {
     if mesh.face_count() == 0 {
         return Err(FormatError::item(
             path,
@@ -368,7 +398,6 @@ fn build_document<'a>(
     let positions: Vec<[f32; 3]> = (0..total)
         .map(|v| mesh.positions()[source_of(v)].to_array())
         .collect();
-    let mut bin = BinBuilder::default();
     let mut attributes = serde_json::Map::new();
     attributes.insert("POSITION".into(), json!(bin.floats(&positions, true)));
     if let Some(normals) = &split.normals {
@@ -400,15 +429,10 @@ fn build_document<'a>(
             UNSIGNED_INT,
         )
     };
-    let index_view = bin.view(&index_bytes, Some(ELEMENT_ARRAY_BUFFER));
+    let index_view = bin.view_of(Piece::Bytes(index_bytes), Some(ELEMENT_ARRAY_BUFFER));
     let index_accessor = bin.accessor(json!({
         "bufferView": index_view, "componentType": index_type, "count": indices.len(), "type": "SCALAR",
     }));
-    let targets: Vec<Value> = mesh
-        .morph_targets()
-        .iter()
-        .map(|t| json!({"POSITION": bin.deltas(&t.position_deltas, &split.copy_source)}))
-        .collect();
     let movemap = MovemapExtras {
         version: 1,
         unit: Some(mesh.unit().symbol().to_string()),
@@ -418,40 +442,120 @@ fn build_document<'a>(
         groups: label_runs(mesh.groups()),
         materials: label_runs(mesh.materials()),
     };
-    let names: Vec<&str> = mesh
-        .morph_targets()
-        .iter()
-        .map(|t| t.name.as_str())
-        .collect();
-    let mut primitive = json!({"attributes": attributes, "indices": index_accessor, "mode": 4});
+    Ok(Base {
+        attributes,
+        index_accessor,
+        copy_source: split.copy_source,
+        movemap,
+    })
+}
+
+/// The glTF document: one node, one mesh with one primitive.
+#[allow(clippy::too_many_arguments)]
+fn assemble(
+    name: &str,
+    base: Base,
+    targets: Vec<Value>,
+    names: &[&str],
+    animations: Vec<Value>,
+    views: Vec<Value>,
+    accessors: Vec<Value>,
+    bin_length: usize,
+) -> Value {
+    let mut primitive =
+        json!({"attributes": base.attributes, "indices": base.index_accessor, "mode": 4});
     let mut gltf_mesh = json!({
         "name": name,
         "primitives": [],
-        "extras": {"targetNames": names, "movemap": movemap},
+        "extras": {"targetNames": names, "movemap": base.movemap},
     });
     if !targets.is_empty() {
-        primitive["targets"] = json!(targets);
         gltf_mesh["weights"] = json!(vec![0.0f32; targets.len()]);
+        primitive["targets"] = json!(targets);
     }
     gltf_mesh["primitives"] = json!([primitive]);
-    let animations = match animation {
-        Some(animation) => vec![animation_json(animation, targets.len(), &mut bin, path)?],
-        None => Vec::new(),
-    };
     let mut document = json!({
         "asset": {"version": "2.0", "generator": concat!("movemap ", env!("CARGO_PKG_VERSION"))},
         "scene": 0,
         "scenes": [{"nodes": [0]}],
         "nodes": [{"mesh": 0, "name": name}],
         "meshes": [gltf_mesh],
-        "accessors": bin.accessors,
-        "bufferViews": bin.views,
-        "buffers": [{"byteLength": bin.padded_len()}],
+        "accessors": accessors,
+        "bufferViews": views,
+        "buffers": [{"byteLength": bin_length}],
     });
     if !animations.is_empty() {
         document["animations"] = json!(animations);
     }
+    document
+}
+
+/// The JSON document and BIN chunk of a mesh.
+fn build_document<'a>(
+    mesh: &'a Mesh,
+    name: &str,
+    animation: Option<&MorphAnimation>,
+    path: &Path,
+) -> FormatResult<(Value, BinBuilder<'a>)> {
+    let mut bin = BinBuilder::default();
+    let base = base(mesh, &mut bin, path)?;
+    let targets: Vec<Value> = mesh
+        .morph_targets()
+        .iter()
+        .map(|t| json!({"POSITION": bin.deltas(&t.position_deltas, &base.copy_source)}))
+        .collect();
+    let names: Vec<&str> = mesh
+        .morph_targets()
+        .iter()
+        .map(|t| t.name.as_str())
+        .collect();
+    let animations = match animation {
+        Some(animation) => vec![animation_json(animation, targets.len(), &mut bin, path)?],
+        None => Vec::new(),
+    };
+    let bin_length = bin.padded_len();
+    let document = assemble(
+        name,
+        base,
+        targets,
+        &names,
+        animations,
+        std::mem::take(&mut bin.views),
+        std::mem::take(&mut bin.accessors),
+        bin_length,
+    );
     Ok((document, bin))
+}
+
+/// Writes a GLB: header, JSON chunk, then a BIN chunk of `bin_length`
+/// bytes (a multiple of 4) that `write_bin` writes (glTF 2.0 §4.4).
+fn write_glb_chunks(
+    document: &Value,
+    bin_length: usize,
+    write_bin: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+    out: &mut dyn Write,
+    path: &Path,
+) -> FormatResult<()> {
+    let mut json_bytes = serde_json::to_vec(document)
+        .map_err(|e| FormatError::item(path, "document", e.to_string()))?;
+    while json_bytes.len() % 4 != 0 {
+        json_bytes.push(b' ');
+    }
+    let length = 12 + 8 + json_bytes.len() + 8 + bin_length;
+    let length = u32::try_from(length)
+        .map_err(|_| FormatError::item(path, "buffers[0]", "GLB would exceed 4 GiB"))?;
+    let write = || -> std::io::Result<()> {
+        out.write_all(b"glTF")?;
+        out.write_all(&2u32.to_le_bytes())?;
+        out.write_all(&length.to_le_bytes())?;
+        out.write_all(&(json_bytes.len() as u32).to_le_bytes())?;
+        out.write_all(b"JSON")?;
+        out.write_all(&json_bytes)?;
+        out.write_all(&(bin_length as u32).to_le_bytes())?;
+        out.write_all(b"BIN\0")?;
+        write_bin(out)
+    };
+    write().map_err(|e| FormatError::io(path, e))
 }
 
 /// Writes `mesh` (base shape and morph targets) as a binary glTF (GLB).
@@ -469,29 +573,13 @@ pub fn write_glb_animated(
     path: &Path,
 ) -> FormatResult<()> {
     let (document, bin) = build_document(mesh, name, animation, path)?;
-    let mut json_bytes = serde_json::to_vec(&document)
-        .map_err(|e| FormatError::item(path, "document", e.to_string()))?;
-    while json_bytes.len() % 4 != 0 {
-        json_bytes.push(b' ');
-    }
-    let length = 12 + 8 + json_bytes.len() + 8 + bin.padded_len();
-    let length = u32::try_from(length)
-        .map_err(|_| FormatError::item(path, "buffers[0]", "GLB would exceed 4 GiB"))?;
-    let bin_length = bin.padded_len() as u32;
-    // Header, JSON chunk, BIN chunk (glTF 2.0 §4.4), the BIN chunk's pieces
-    // encoded as they are written.
-    let mut write = || -> std::io::Result<()> {
-        out.write_all(b"glTF")?;
-        out.write_all(&2u32.to_le_bytes())?;
-        out.write_all(&length.to_le_bytes())?;
-        out.write_all(&(json_bytes.len() as u32).to_le_bytes())?;
-        out.write_all(b"JSON")?;
-        out.write_all(&json_bytes)?;
-        out.write_all(&bin_length.to_le_bytes())?;
-        out.write_all(b"BIN\0")?;
-        bin.write_to(out)
-    };
-    write().map_err(|e| FormatError::io(path, e))
+    write_glb_chunks(
+        &document,
+        bin.padded_len(),
+        |out| bin.write_to(out),
+        out,
+        path,
+    )
 }
 
 /// Writes `mesh` as a `.gltf` JSON file with its buffer embedded as a `data:` URI.
@@ -509,4 +597,134 @@ pub fn write_gltf_embedded(
     ));
     serde_json::to_writer(out, &document)
         .map_err(|e| FormatError::item(path, "document", e.to_string()))
+}
+
+/// A GLB written morph target by morph target, for rigs too large to hold
+/// whole: the mesh's data and each target's go to an anonymous spill file
+/// beside the output as they come, and [`GlbTargetWriter::finish`] writes
+/// the GLB (header, JSON, then the spill's content) atomically. Memory stays
+/// one target's; the file is the one [`write_glb`] writes for the same mesh
+/// and targets.
+pub struct GlbTargetWriter {
+    path: std::path::PathBuf,
+    name: String,
+    spill: std::io::BufWriter<std::fs::File>,
+    bin_end: usize,
+    views: Vec<Value>,
+    accessors: Vec<Value>,
+    base: Base,
+    vertex_count: usize,
+    names: Vec<String>,
+    targets: Vec<Value>,
+}
+
+impl GlbTargetWriter {
+    /// Starts the GLB at `path` with `mesh` (its base shape and any morph
+    /// targets it has); `name` names the glTF mesh and node.
+    pub fn new(mesh: &Mesh, name: &str, path: &Path) -> FormatResult<GlbTargetWriter> {
+        let folder = match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p,
+            _ => Path::new("."),
+        };
+        let spill = tempfile::tempfile_in(folder).map_err(|e| FormatError::io(path, e))?;
+        let mut spill = std::io::BufWriter::with_capacity(1 << 20, spill);
+        let mut bin = BinBuilder::default();
+        let base = base(mesh, &mut bin, path)?;
+        let targets: Vec<Value> = mesh
+            .morph_targets()
+            .iter()
+            .map(|t| json!({"POSITION": bin.deltas(&t.position_deltas, &base.copy_source)}))
+            .collect();
+        bin.write_pieces(&mut spill)
+            .map_err(|e| FormatError::io(path, e))?;
+        Ok(GlbTargetWriter {
+            path: path.to_path_buf(),
+            name: name.to_string(),
+            spill,
+            bin_end: bin.end(),
+            views: std::mem::take(&mut bin.views),
+            accessors: std::mem::take(&mut bin.accessors),
+            base,
+            vertex_count: mesh.vertex_count(),
+            names: mesh
+                .morph_targets()
+                .iter()
+                .map(|t| t.name.clone())
+                .collect(),
+            targets,
+        })
+    }
+
+    /// Adds a morph target. Errors when `deltas` does not have one value per
+    /// vertex, holds a non-finite value, or `name` is taken.
+    pub fn push(&mut self, name: &str, deltas: &VertexDeltas) -> FormatResult<()> {
+        let target = format!("morph target {name:?}");
+        if deltas.len() != self.vertex_count {
+            return Err(FormatError::item(
+                &self.path,
+                target,
+                format!("{} deltas for {} vertices", deltas.len(), self.vertex_count),
+            ));
+        }
+        if deltas.stored().1.iter().any(|d| !d.is_finite()) {
+            return Err(FormatError::item(
+                &self.path,
+                target,
+                "a delta is not finite",
+            ));
+        }
+        if self.names.iter().any(|n| n == name) {
+            return Err(FormatError::item(&self.path, target, "is there already"));
+        }
+        let mut bin = BinBuilder::after(self.bin_end, self.views.len(), self.accessors.len());
+        let accessor = bin.deltas(deltas, &self.base.copy_source);
+        bin.write_pieces(&mut self.spill)
+            .map_err(|e| FormatError::io(&self.path, e))?;
+        self.bin_end = bin.end();
+        self.views.append(&mut bin.views);
+        self.accessors.append(&mut bin.accessors);
+        self.targets.push(json!({"POSITION": accessor}));
+        self.names.push(name.to_string());
+        Ok(())
+    }
+
+    /// Writes the GLB atomically (temporary file, then rename).
+    pub fn finish(self) -> FormatResult<()> {
+        use std::io::{Read, Seek};
+        let path = self.path;
+        let io = |e: std::io::Error| FormatError::io(&path, e);
+        let mut spill = self.spill.into_inner().map_err(|e| io(e.into_error()))?;
+        spill.rewind().map_err(io)?;
+        let bin_length = self.bin_end.next_multiple_of(4);
+        let names: Vec<&str> = self.names.iter().map(String::as_str).collect();
+        let document = assemble(
+            &self.name,
+            self.base,
+            self.targets,
+            &names,
+            Vec::new(),
+            self.views,
+            self.accessors,
+            bin_length,
+        );
+        let bin_end = self.bin_end;
+        crate::write_atomic(&path, |out| {
+            write_glb_chunks(
+                &document,
+                bin_length,
+                |out| {
+                    let copied = std::io::copy(&mut (&mut spill).take(bin_end as u64), out)?;
+                    if copied != bin_end as u64 {
+                        return Err(std::io::Error::new(
+                            std::io::ErrorKind::UnexpectedEof,
+                            "the spill file is shorter than what was written to it",
+                        ));
+                    }
+                    out.write_all(&[0; 3][..bin_length - bin_end])
+                },
+                out,
+                &path,
+            )
+        })
+    }
 }
