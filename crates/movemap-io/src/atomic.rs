@@ -42,6 +42,75 @@ impl Drop for Pending {
     }
 }
 
+/// A file being written atomically: a temporary file in the target's folder
+/// (created if missing), renamed over the target by [`AtomicFile::commit`];
+/// dropped without a commit, it is removed and the target left as it was.
+pub(crate) struct AtomicFile {
+    path: PathBuf,
+    out: BufWriter<tempfile::NamedTempFile>,
+    _pending: Pending,
+}
+
+impl AtomicFile {
+    /// Starts writing `path`. A device, FIFO or folder is never replaced.
+    pub(crate) fn create(path: &Path) -> FormatResult<AtomicFile> {
+        if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {
+            return Err(FormatError::unusable(
+                path,
+                "is not a regular file; movemap writes only regular files (a device, FIFO or folder is never replaced)",
+            ));
+        }
+        let dir = match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p,
+            _ => Path::new("."),
+        };
+        std::fs::create_dir_all(dir).map_err(|e| FormatError::io(path, e))?;
+        let temp = tempfile::Builder::new()
+            .prefix(".movemap-")
+            .suffix(".tmp")
+            .tempfile_in(dir)
+            .map_err(|e| FormatError::io(path, e))?;
+        let pending = Pending::new(temp.path());
+        Ok(AtomicFile {
+            path: path.to_path_buf(),
+            out: BufWriter::with_capacity(1 << 20, temp),
+            _pending: pending,
+        })
+    }
+
+    /// The temporary file, buffered (it can seek).
+    pub(crate) fn out(&mut self) -> &mut BufWriter<tempfile::NamedTempFile> {
+        &mut self.out
+    }
+
+    /// Syncs the temporary file and renames it over the target.
+    pub(crate) fn commit(self) -> FormatResult<()> {
+        let path = self.path;
+        let temp = self
+            .out
+            .into_inner()
+            .map_err(|e| FormatError::io(&path, e.into_error()))?;
+        temp.as_file()
+            .sync_all()
+            .map_err(|e| FormatError::io(&path, e))?;
+        // Temporary files are created private (0600); give the result the
+        // permissions of the file it replaces, or the usual 0644.
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let permissions = std::fs::metadata(&path)
+                .map(|m| m.permissions())
+                .unwrap_or_else(|_| std::fs::Permissions::from_mode(0o644));
+            temp.as_file()
+                .set_permissions(permissions)
+                .map_err(|e| FormatError::io(&path, e))?;
+        }
+        temp.persist(&path)
+            .map_err(|e| FormatError::io(&path, e.error))?;
+        Ok(())
+    }
+}
+
 /// Writes a file atomically: `write` fills a temporary file in the target's
 /// folder (created if missing), which is renamed over `path` only when
 /// `write` succeeded. On any error the target is left as it was and the
@@ -50,47 +119,9 @@ pub fn write_atomic<F>(path: &Path, write: F) -> FormatResult<()>
 where
     F: FnOnce(&mut dyn Write) -> FormatResult<()>,
 {
-    // A device, FIFO or folder is never replaced by a regular file.
-    if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {
-        return Err(FormatError::unusable(
-            path,
-            "is not a regular file; movemap writes only regular files (a device, FIFO or folder is never replaced)",
-        ));
-    }
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    std::fs::create_dir_all(dir).map_err(|e| FormatError::io(path, e))?;
-    let temp = tempfile::Builder::new()
-        .prefix(".movemap-")
-        .suffix(".tmp")
-        .tempfile_in(dir)
-        .map_err(|e| FormatError::io(path, e))?;
-    let _pending = Pending::new(temp.path());
-    let mut out = BufWriter::new(temp);
-    write(&mut out)?;
-    let temp = out
-        .into_inner()
-        .map_err(|e| FormatError::io(path, e.into_error()))?;
-    temp.as_file()
-        .sync_all()
-        .map_err(|e| FormatError::io(path, e))?;
-    // Temporary files are created private (0600); give the result the
-    // permissions of the file it replaces, or the usual 0644.
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        let permissions = std::fs::metadata(path)
-            .map(|m| m.permissions())
-            .unwrap_or_else(|_| std::fs::Permissions::from_mode(0o644));
-        temp.as_file()
-            .set_permissions(permissions)
-            .map_err(|e| FormatError::io(path, e))?;
-    }
-    temp.persist(path)
-        .map_err(|e| FormatError::io(path, e.error))?;
-    Ok(())
+    let mut file = AtomicFile::create(path)?;
+    write(file.out())?;
+    file.commit()
 }
 
 /// [`write_atomic`] of bytes already in memory.

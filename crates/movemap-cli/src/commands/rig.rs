@@ -276,7 +276,10 @@ pub fn run(args: &Args) -> Result<()> {
                 .and_then(|s| s.to_str())
                 .unwrap_or("mesh");
             Some(movemap_io::gltf::GlbTargetWriter::new(
-                &mesh, name, &args.out,
+                &mesh,
+                name,
+                &channel_names,
+                &args.out,
             )?)
         }
         RigFormat::ObjDir => None,
@@ -297,7 +300,9 @@ pub fn run(args: &Args) -> Result<()> {
         &mut |c, deltas| match &mut streamed {
             Some(writer) if write_error.is_none() => {
                 let t = Instant::now();
-                if let Err(e) = writer.push(&channel_names[c], &deltas) {
+                // Channels come in order: the c-th is the c-th name.
+                debug_assert!(c < channel_names.len());
+                if let Err(e) = writer.push(&deltas) {
                     write_error = Some(e);
                 }
                 write_s += t.elapsed().as_secs_f64();

@@ -338,19 +338,36 @@ fn a_glb_written_target_by_target_is_the_one_written_whole() {
         let base = Mesh::new(parts).expect("valid");
         let dir = tempfile::tempdir().expect("tempdir");
         let path = dir.path().join("streamed.glb");
-        let mut writer = super::write::GlbTargetWriter::new(&base, "sample", &path).expect("start");
-        writer.push("sparse", &targets[0]).expect("push");
-        writer.push("dense", &targets[1]).expect("push");
-        let err = writer.push("dense", &targets[1]).expect_err("a name twice");
-        assert!(err.to_string().contains("\"dense\""), "{err}");
+        let names = ["sparse".to_string(), "dense".to_string()];
+        assert!(super::write::GlbTargetWriter::new(&whole, "sample", &names, &path).is_err());
+        let mut writer =
+            super::write::GlbTargetWriter::new(&base, "sample", &names, &path).expect("start");
         let short = movemap_core::VertexDeltas::still(n - 1);
-        assert!(writer.push("short", &short).is_err());
+        assert!(writer.push(&short).is_err());
+        writer.push(&targets[0]).expect("push");
+        writer.push(&targets[1]).expect("push");
+        let err = writer.push(&targets[1]).expect_err("one more than named");
+        assert!(err.to_string().contains("more than the 2 named"), "{err}");
         writer.finish().expect("finish");
+        let (streamed, written) = (std::fs::read(&path).expect("read"), glb(&whole));
+        // The same document and the same BIN chunk; the JSON chunk is padded
+        // to the room left for it.
         assert_eq!(
-            std::fs::read(&path).expect("read"),
-            glb(&whole),
+            glb_json(&streamed),
+            glb_json(&written),
             "{quads} quads, seam {seam}"
         );
+        let bin = |b: &[u8]| {
+            let json = u32::from_le_bytes(b[12..16].try_into().expect("4 bytes")) as usize;
+            b[20 + json..].to_vec()
+        };
+        assert_eq!(bin(&streamed), bin(&written));
+        assert_eq!(
+            u32::from_le_bytes(streamed[8..12].try_into().expect("4 bytes")) as usize,
+            streamed.len()
+        );
+        let back = read_gltf(&streamed, Path::new("t.glb"), None).expect("read back");
+        assert_eq!(back.morph_targets(), whole.morph_targets());
         // Nothing but the GLB is left in the folder.
         assert_eq!(std::fs::read_dir(dir.path()).expect("dir").count(), 1);
     }

@@ -370,6 +370,7 @@ pub(super) fn bounds<const N: usize>(
 
 /// What every GLB of a mesh holds before its morph targets: the attributes,
 /// the triangle indices and movemap's extras.
+#[derive(Clone)]
 struct Base {
     attributes: serde_json::Map<String, Value>,
     index_accessor: usize,
@@ -600,15 +601,18 @@ pub fn write_gltf_embedded(
 }
 
 /// A GLB written morph target by morph target, for rigs too large to hold
-/// whole: the mesh's data and each target's go to an anonymous spill file
-/// beside the output as they come, and [`GlbTargetWriter::finish`] writes
-/// the GLB (header, JSON, then the spill's content) atomically. Memory stays
-/// one target's; the file is the one [`write_glb`] writes for the same mesh
-/// and targets.
+/// whole: the mesh's data and each target's are written to the output's
+/// temporary file as they come, after room left for the JSON chunk (its
+/// size bounded from the target names given up front), and
+/// [`GlbTargetWriter::finish`] fills in the header and the JSON (padded with
+/// spaces to the room left) and renames the file over the target. Memory
+/// stays one target's, and every byte is written once; the file holds the
+/// document and data [`write_glb`] writes for the same mesh and targets.
 pub struct GlbTargetWriter {
     path: std::path::PathBuf,
     name: String,
-    spill: std::io::BufWriter<std::fs::File>,
+    file: crate::atomic::AtomicFile,
+    json_room: usize,
     bin_end: usize,
     views: Vec<Value>,
     accessors: Vec<Value>,
@@ -618,16 +622,38 @@ pub struct GlbTargetWriter {
     targets: Vec<Value>,
 }
 
+/// The most JSON one morph target adds besides its name: its accessor
+/// (f32 bounds are at most 16 characters each), up to three buffer views,
+/// its `targets` entry and its weight.
+const TARGET_JSON_BOUND: usize = 1024;
+
 impl GlbTargetWriter {
     /// Starts the GLB at `path` with `mesh` (its base shape and any morph
-    /// targets it has); `name` names the glTF mesh and node.
-    pub fn new(mesh: &Mesh, name: &str, path: &Path) -> FormatResult<GlbTargetWriter> {
-        let folder = match path.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p,
-            _ => Path::new("."),
-        };
-        let spill = tempfile::tempfile_in(folder).map_err(|e| FormatError::io(path, e))?;
-        let mut spill = std::io::BufWriter::with_capacity(1 << 20, spill);
+    /// targets it has), to be followed by one [`GlbTargetWriter::push`] per
+    /// name of `target_names`, in order; `name` names the glTF mesh and
+    /// node.
+    pub fn new(
+        mesh: &Mesh,
+        name: &str,
+        target_names: &[String],
+        path: &Path,
+    ) -> FormatResult<GlbTargetWriter> {
+        let mut names: Vec<String> = mesh
+            .morph_targets()
+            .iter()
+            .map(|t| t.name.clone())
+            .collect();
+        for n in target_names {
+            if names.contains(n) {
+                return Err(FormatError::item(
+                    path,
+                    format!("morph target {n:?}"),
+                    "is named twice",
+                ));
+            }
+            names.push(n.clone());
+        }
+        let mut file = crate::atomic::AtomicFile::create(path)?;
         let mut bin = BinBuilder::default();
         let base = base(mesh, &mut bin, path)?;
         let targets: Vec<Value> = mesh
@@ -635,29 +661,58 @@ impl GlbTargetWriter {
             .iter()
             .map(|t| json!({"POSITION": bin.deltas(&t.position_deltas, &base.copy_source)}))
             .collect();
-        bin.write_pieces(&mut spill)
-            .map_err(|e| FormatError::io(path, e))?;
+        // Room for the JSON: the document as it is now, plus the bound of
+        // every target still to come and its name (escaped, at most six
+        // bytes per byte).
+        let now = assemble(
+            name,
+            base.clone(),
+            targets.clone(),
+            &names.iter().map(String::as_str).collect::<Vec<_>>(),
+            Vec::new(),
+            bin.views.clone(),
+            bin.accessors.clone(),
+            u32::MAX as usize,
+        );
+        let now_len = serde_json::to_vec(&now)
+            .map_err(|e| FormatError::item(path, "document", e.to_string()))?
+            .len();
+        let json_room = (now_len
+            + 64
+            + target_names
+                .iter()
+                .map(|n| TARGET_JSON_BOUND + 6 * n.len())
+                .sum::<usize>())
+        .next_multiple_of(4);
+        let io = |e: std::io::Error| FormatError::io(path, e);
+        let out = file.out();
+        std::io::Write::write_all(out, &vec![0u8; 12 + 8 + json_room + 8]).map_err(io)?;
+        bin.write_pieces(out).map_err(io)?;
         Ok(GlbTargetWriter {
             path: path.to_path_buf(),
             name: name.to_string(),
-            spill,
+            file,
+            json_room,
             bin_end: bin.end(),
             views: std::mem::take(&mut bin.views),
             accessors: std::mem::take(&mut bin.accessors),
             base,
             vertex_count: mesh.vertex_count(),
-            names: mesh
-                .morph_targets()
-                .iter()
-                .map(|t| t.name.clone())
-                .collect(),
+            names,
             targets,
         })
     }
 
-    /// Adds a morph target. Errors when `deltas` does not have one value per
-    /// vertex, holds a non-finite value, or `name` is taken.
-    pub fn push(&mut self, name: &str, deltas: &VertexDeltas) -> FormatResult<()> {
+    /// Adds the next morph target. Errors when all the names given are
+    /// used, or `deltas` does not have one finite value per vertex.
+    pub fn push(&mut self, deltas: &VertexDeltas) -> FormatResult<()> {
+        let Some(name) = self.names.get(self.targets.len()) else {
+            return Err(FormatError::item(
+                &self.path,
+                "morph targets",
+                format!("more than the {} named", self.names.len()),
+            ));
+        };
         let target = format!("morph target {name:?}");
         if deltas.len() != self.vertex_count {
             return Err(FormatError::item(
@@ -673,28 +728,34 @@ impl GlbTargetWriter {
                 "a delta is not finite",
             ));
         }
-        if self.names.iter().any(|n| n == name) {
-            return Err(FormatError::item(&self.path, target, "is there already"));
-        }
         let mut bin = BinBuilder::after(self.bin_end, self.views.len(), self.accessors.len());
         let accessor = bin.deltas(deltas, &self.base.copy_source);
-        bin.write_pieces(&mut self.spill)
+        bin.write_pieces(self.file.out())
             .map_err(|e| FormatError::io(&self.path, e))?;
         self.bin_end = bin.end();
         self.views.append(&mut bin.views);
         self.accessors.append(&mut bin.accessors);
         self.targets.push(json!({"POSITION": accessor}));
-        self.names.push(name.to_string());
         Ok(())
     }
 
-    /// Writes the GLB atomically (temporary file, then rename).
-    pub fn finish(self) -> FormatResult<()> {
-        use std::io::{Read, Seek};
+    /// Writes the header and the JSON and renames the file over the target.
+    /// Errors when fewer targets were pushed than named.
+    pub fn finish(mut self) -> FormatResult<()> {
+        use std::io::{Seek, SeekFrom, Write as _};
         let path = self.path;
+        if self.targets.len() != self.names.len() {
+            return Err(FormatError::item(
+                &path,
+                "morph targets",
+                format!(
+                    "{} of the {} named were written",
+                    self.targets.len(),
+                    self.names.len()
+                ),
+            ));
+        }
         let io = |e: std::io::Error| FormatError::io(&path, e);
-        let mut spill = self.spill.into_inner().map_err(|e| io(e.into_error()))?;
-        spill.rewind().map_err(io)?;
         let bin_length = self.bin_end.next_multiple_of(4);
         let names: Vec<&str> = self.names.iter().map(String::as_str).collect();
         let document = assemble(
@@ -707,24 +768,36 @@ impl GlbTargetWriter {
             self.accessors,
             bin_length,
         );
-        let bin_end = self.bin_end;
-        crate::write_atomic(&path, |out| {
-            write_glb_chunks(
-                &document,
-                bin_length,
-                |out| {
-                    let copied = std::io::copy(&mut (&mut spill).take(bin_end as u64), out)?;
-                    if copied != bin_end as u64 {
-                        return Err(std::io::Error::new(
-                            std::io::ErrorKind::UnexpectedEof,
-                            "the spill file is shorter than what was written to it",
-                        ));
-                    }
-                    out.write_all(&[0; 3][..bin_length - bin_end])
-                },
-                out,
+        let mut json_bytes = serde_json::to_vec(&document)
+            .map_err(|e| FormatError::item(&path, "document", e.to_string()))?;
+        if json_bytes.len() > self.json_room {
+            return Err(FormatError::item(
                 &path,
-            )
-        })
+                "document",
+                format!(
+                    "{} bytes of JSON exceed the {} left for it",
+                    json_bytes.len(),
+                    self.json_room
+                ),
+            ));
+        }
+        json_bytes.resize(self.json_room, b' ');
+        let length = u32::try_from(12 + 8 + json_bytes.len() + 8 + bin_length)
+            .map_err(|_| FormatError::item(&path, "buffers[0]", "GLB would exceed 4 GiB"))?;
+        let out = self.file.out();
+        out.write_all(&[0; 3][..bin_length - self.bin_end])
+            .map_err(io)?;
+        out.seek(SeekFrom::Start(0)).map_err(io)?;
+        out.write_all(b"glTF").map_err(io)?;
+        out.write_all(&2u32.to_le_bytes()).map_err(io)?;
+        out.write_all(&length.to_le_bytes()).map_err(io)?;
+        out.write_all(&(json_bytes.len() as u32).to_le_bytes())
+            .map_err(io)?;
+        out.write_all(b"JSON").map_err(io)?;
+        out.write_all(&json_bytes).map_err(io)?;
+        out.write_all(&(bin_length as u32).to_le_bytes())
+            .map_err(io)?;
+        out.write_all(b"BIN\0").map_err(io)?;
+        self.file.commit()
     }
 }
