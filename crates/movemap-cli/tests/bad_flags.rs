@@ -98,6 +98,25 @@ fn bad_flags_and_files_are_refused_before_any_work() {
         "{\"version\":1,\"pixel_from_model\":[[1,0,0],[0,-1,100]],\"unit\":\"cm\",\"size_px\":[100000,100000]}",
     );
     write("mapping.json", "{\"AU12\": {\"up\": 1e300}}");
+    // A mesh of the MediaPipe face's 468 vertices, all on one line.
+    let mut line = String::from("# movemap: unit=cm\n");
+    for i in 0..468 {
+        writeln!(line, "v {} 0 0", i as f32 * 0.01).ok();
+    }
+    for i in 1..=466 {
+        writeln!(line, "f {i} {} {}", i + 1, i + 2).ok();
+    }
+    write("line468.obj", &line);
+    std::fs::copy(
+        repo_root().join("assets/mediapipe/canonical_face_model.obj"),
+        d.join("face468.obj"),
+    )
+    .expect("face");
+    std::fs::copy(
+        repo_root().join("assets/mediapipe/landmarks68.template.json"),
+        d.join("mediapipe.template.json"),
+    )
+    .expect("template");
     write(
         "au.csv",
         "frame, timestamp, confidence, success, AU12_r\n1, 0.0, 0.98, 1, 1.0\n2, 0.033, 0.98, 1, 2.0\n",
@@ -376,6 +395,36 @@ fn bad_flags_and_files_are_refused_before_any_work() {
                     ],
                 ),
                 expect: "is not a regular file",
+            },
+            Case {
+                what: "`anchors place` on a mesh of the template's topology with no frontal area (all on one line)",
+                args: vec![
+                    "anchors",
+                    "place",
+                    "--mesh",
+                    "line468.obj",
+                    "--landmarks",
+                    "mediapipe.template.json",
+                    "-o",
+                    "placed.json",
+                ],
+                expect: "line468.obj: faces: 466 triangles with no area in the frontal view",
+            },
+            Case {
+                what: "`anchors place --face-groups face` on a mesh without groups (a PLY, say)",
+                args: vec![
+                    "anchors",
+                    "place",
+                    "--mesh",
+                    "face468.obj",
+                    "--landmarks",
+                    "mediapipe.template.json",
+                    "--face-groups",
+                    "face",
+                    "-o",
+                    "placed.json",
+                ],
+                expect: "face468.obj: groups: group \"face\" is not in the neutral mesh (it has: none",
             },
         ])
         .collect();

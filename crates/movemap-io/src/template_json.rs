@@ -113,12 +113,16 @@ pub fn anchors_from_template(mesh: &Mesh, template: &[u8], path: &Path) -> Forma
         points,
     })
 }
-/// The standard anchors of `mesh` by the placement rule, from the 68
-/// landmarks (`lm.00`…`lm.67`) of the landmark template at `path` and the
-/// hole-filled silhouettes of its face groups and (optionally) its neck groups
-/// (`None` for the face: all faces; no neck groups: no neck anchors).
+/// The standard anchors of `mesh` (read from `mesh_path`) by the placement
+/// rule, from the 68 landmarks (`lm.00`…`lm.67`) of the landmark template at
+/// `path` and the hole-filled silhouettes of its face groups and
+/// (optionally) its neck groups (`None` for the face: all faces; no neck
+/// groups: no neck anchors). Errors name the file at fault: the template for
+/// its own faults, the mesh for groups it lacks, a face with no area in the
+/// frontal view, or landmarks that do not make a face.
 pub fn place_anchors_from_template(
     mesh: &Mesh,
+    mesh_path: &Path,
     template: &[u8],
     path: &Path,
     face_groups: Option<&[String]>,
@@ -138,10 +142,39 @@ pub fn place_anchors_from_template(
     }
     let silhouette = |groups: Option<&[String]>| {
         let triangles = movemap_core::maps::build::triangles_of_groups(mesh, groups)
-            .map_err(|e| FormatError::item(path, "groups", e.to_string()))?;
-        movemap_core::align::placement::filled_silhouette(mesh.positions(), &triangles, mesh.unit())
+            .map_err(|e| FormatError::item(mesh_path, "groups", e.to_string()))?;
+        // Twice the frontal (x, y) area of the triangles: none means every
+        // triangle is degenerate or edge-on to the viewer.
+        let positions = mesh.positions();
+        let frontal_area: f64 = triangles
+            .iter()
+            .map(|&[a, b, c]| {
+                let (a, b, c) = (
+                    positions[a as usize].truncate().as_dvec2(),
+                    positions[b as usize].truncate().as_dvec2(),
+                    positions[c as usize].truncate().as_dvec2(),
+                );
+                (b - a).perp_dot(c - a).abs()
+            })
+            .sum();
+        if triangles.is_empty() || frontal_area.is_nan() || frontal_area <= 0.0 {
+            return Err(FormatError::item(
+                mesh_path,
+                "faces",
+                format!(
+                    "{} triangles{} with no area in the frontal view (x, y): the mesh is degenerate or edge-on; a face must face +z with y up",
+                    triangles.len(),
+                    groups.map_or(String::new(), |g| format!(" in the groups {g:?}"))
+                ),
+            ));
+        }
+        movemap_core::align::placement::filled_silhouette(positions, &triangles, mesh.unit())
             .ok_or_else(|| {
-                FormatError::item(path, "groups", format!("no faces in the groups {groups:?}"))
+                FormatError::item(
+                    mesh_path,
+                    "groups",
+                    format!("no faces in the groups {groups:?}"),
+                )
             })
     };
     let face = silhouette(face_groups)?;
@@ -152,7 +185,16 @@ pub fn place_anchors_from_template(
     let neck_ref: Option<&dyn Fn(DVec2) -> bool> =
         neck.as_ref().map(|f| f as &dyn Fn(DVec2) -> bool);
     let points = movemap_core::align::placement::place_anchors(&lm, &face, neck_ref)
-        .map_err(|e| FormatError::item(path, "placement", e.to_string()))?;
+        .map_err(|e| {
+            FormatError::item(
+                mesh_path,
+                "placement",
+                format!(
+                    "{e} (the landmarks of {} on this mesh do not make a face: is it the template's topology, facing +z with y up?)",
+                    path.display()
+                ),
+            )
+        })?;
     Ok(AnchorSet {
         space: AnchorSpace::Model,
         unit: mesh.unit(),

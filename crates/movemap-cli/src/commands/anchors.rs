@@ -247,6 +247,7 @@ fn place(args: &PlaceArgs) -> Result<()> {
         .with_context(|| format!("cannot read {}", args.landmarks.display()))?;
     let set = movemap_io::template_json::place_anchors_from_template(
         &mesh,
+        &args.mesh,
         &template,
         &args.landmarks,
         args.face_groups.as_deref(),

@@ -130,7 +130,12 @@ pub fn triangles_of_groups(
                 let Some(index) = labels.names.iter().position(|n| n == name) else {
                     return Err(BuildError::UnknownGroup {
                         name: name.clone(),
-                        available: labels.names.join(", "),
+                        available: if labels.names.is_empty() {
+                            "none: no groups were read (OBJ `g`/`o` lines; PLY and glTF keep none)"
+                                .into()
+                        } else {
+                            labels.names.join(", ")
+                        },
                     });
                 };
                 keep[index] = true;

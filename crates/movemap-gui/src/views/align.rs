@@ -638,6 +638,7 @@ pub fn fill_from_template(view: &mut AlignView, session: &mut Session, actions: 
         let (face, neck) = (groups(face), groups(neck));
         match movemap_io::template_json::place_anchors_from_template(
             &target.mesh,
+            &target.path,
             &bytes,
             &path,
             face.as_deref(),

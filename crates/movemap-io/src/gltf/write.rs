@@ -451,6 +451,21 @@ fn base(mesh: &Mesh, bin: &mut BinBuilder, path: &Path) -> FormatResult<Base> {
     })
 }
 
+/// [`base`] and the mesh's own morph targets (their `targets` entries).
+fn base_with_targets<'a>(
+    mesh: &'a Mesh,
+    bin: &mut BinBuilder<'a>,
+    path: &Path,
+) -> FormatResult<(Base, Vec<Value>)> {
+    let base = base(mesh, bin, path)?;
+    let targets = mesh
+        .morph_targets()
+        .iter()
+        .map(|t| json!({"POSITION": bin.deltas(&t.position_deltas, &base.copy_source)}))
+        .collect();
+    Ok((base, targets))
+}
+
 /// The glTF document: one node, one mesh with one primitive.
 #[allow(clippy::too_many_arguments)]
 fn assemble(
@@ -499,12 +514,7 @@ fn build_document<'a>(
     path: &Path,
 ) -> FormatResult<(Value, BinBuilder<'a>)> {
     let mut bin = BinBuilder::default();
-    let base = base(mesh, &mut bin, path)?;
-    let targets: Vec<Value> = mesh
-        .morph_targets()
-        .iter()
-        .map(|t| json!({"POSITION": bin.deltas(&t.position_deltas, &base.copy_source)}))
-        .collect();
+    let (base, targets) = base_with_targets(mesh, &mut bin, path)?;
     let names: Vec<&str> = mesh
         .morph_targets()
         .iter()
@@ -655,12 +665,7 @@ impl GlbTargetWriter {
         }
         let mut file = crate::atomic::AtomicFile::create(path)?;
         let mut bin = BinBuilder::default();
-        let base = base(mesh, &mut bin, path)?;
-        let targets: Vec<Value> = mesh
-            .morph_targets()
-            .iter()
-            .map(|t| json!({"POSITION": bin.deltas(&t.position_deltas, &base.copy_source)}))
-            .collect();
+        let (base, targets) = base_with_targets(mesh, &mut bin, path)?;
         // Room for the JSON: the document as it is now, plus the bound of
         // every target still to come and its name (escaped, at most six
         // bytes per byte).
