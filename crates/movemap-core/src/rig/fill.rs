@@ -157,9 +157,7 @@ pub(super) struct FillPlan {
     keep: Vec<f32>,
     /// Diffuse sweeps (0: the initial guess alone).
     sweeps: usize,
-    /// Packed rows: the band and their neighbours, in vertex order (so that
-    /// a vertex's neighbours lie near each other in memory wherever the
-    /// mesh's order is local, as it is in most files).
+    /// Packed rows: the band (in its order), then their other neighbours.
     rows: Vec<u32>,
     /// Per band vertex: its row.
     band_rows: Vec<u32>,
@@ -218,21 +216,26 @@ impl FillPlan {
                 );
                 &adj.neighbours[lo..hi]
             };
-            rows = band
-                .iter()
-                .flat_map(|&v| std::iter::once(v).chain(neighbours_of(v).iter().copied()))
-                .collect();
-            rows.par_sort_unstable();
-            rows.dedup();
+            // The band in its order, then the other neighbours as they come:
+            // measured faster than vertex order (2.2 M vertices: fill 3.0 s
+            // against 4.6 s), as consecutive band vertices read rows written
+            // just before.
             let mut slot = vec![u32::MAX; known.len()];
-            for (row, &v) in rows.iter().enumerate() {
-                slot[v as usize] = row as u32;
-            }
-            band_rows = band.iter().map(|&v| slot[v as usize]).collect();
             for &v in &band {
-                neighbour_rows.extend(neighbours_of(v).iter().map(|&u| slot[u as usize]));
+                slot[v as usize] = rows.len() as u32;
+                rows.push(v);
+            }
+            for &v in &band {
+                for &u in neighbours_of(v) {
+                    if slot[u as usize] == u32::MAX {
+                        slot[u as usize] = rows.len() as u32;
+                        rows.push(u);
+                    }
+                    neighbour_rows.push(slot[u as usize]);
+                }
                 neighbour_offsets.push(neighbour_rows.len() as u32);
             }
+            band_rows = (0..band.len() as u32).collect();
         }
         Some(FillPlan {
             band,
