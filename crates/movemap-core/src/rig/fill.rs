@@ -159,8 +159,6 @@ pub(super) struct FillPlan {
     sweeps: usize,
     /// Packed rows: the band (in its order), then their other neighbours.
     rows: Vec<u32>,
-    /// Per band vertex: its row.
-    band_rows: Vec<u32>,
     /// Per band vertex k: its neighbours' rows,
     /// `neighbour_rows[neighbour_offsets[k]..neighbour_offsets[k + 1]]`.
     neighbour_offsets: Vec<u32>,
@@ -205,7 +203,6 @@ impl FillPlan {
             .collect();
         let sweeps = if diffuse { options.diffuse_sweeps } else { 0 };
         let mut rows: Vec<u32> = Vec::new();
-        let mut band_rows: Vec<u32> = Vec::new();
         let mut neighbour_offsets = vec![0u32];
         let mut neighbour_rows: Vec<u32> = Vec::new();
         if sweeps > 0 {
@@ -235,7 +232,6 @@ impl FillPlan {
                 }
                 neighbour_offsets.push(neighbour_rows.len() as u32);
             }
-            band_rows = (0..band.len() as u32).collect();
         }
         Some(FillPlan {
             band,
@@ -243,7 +239,6 @@ impl FillPlan {
             keep,
             sweeps,
             rows,
-            band_rows,
             neighbour_offsets,
             neighbour_rows,
         })
@@ -290,7 +285,8 @@ impl FillPlan {
                         continue;
                     }
                     let neighbours = &self.neighbour_rows[lo..hi];
-                    let row = self.band_rows[k] as usize;
+                    // Band vertex k has row k.
+                    let row = k;
                     if !nonzero[row] && !neighbours.iter().any(|&u| nonzero[u as usize]) {
                         continue;
                     }
@@ -308,9 +304,9 @@ impl FillPlan {
                     nonzero[row] = packed[row].iter().any(|x| *x != 0.0);
                 }
             }
-            for (&row, &v) in self.band_rows.iter().zip(&self.band) {
+            for (row, &v) in self.band.iter().enumerate() {
                 for (c, values) in chunk.iter_mut().enumerate() {
-                    let r = &packed[row as usize][c * 3..c * 3 + 3];
+                    let r = &packed[row][c * 3..c * 3 + 3];
                     values[v as usize] = Vec3::new(r[0], r[1], r[2]);
                 }
             }
