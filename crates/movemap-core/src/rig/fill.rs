@@ -359,15 +359,6 @@ pub(super) fn channels_in_batches(
     }
 }
 
-/// Collects what [`channels_in_batches`] hands over.
-pub(super) fn collect_channels(
-    each: impl FnOnce(&mut dyn FnMut(usize, VertexDeltas)),
-) -> Vec<VertexDeltas> {
-    let mut out = Vec::new();
-    each(&mut |_, deltas| out.push(deltas));
-    out
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -386,7 +377,7 @@ mod tests {
             }
         };
         let mut order = Vec::new();
-        let kept = collect_channels(|sink| {
+        let kept = crate::rig::RigResult::collect(|sink| {
             channels_in_batches(
                 count,
                 n,
@@ -401,8 +392,10 @@ mod tests {
                     order.push(c);
                     sink(c, d)
                 },
-            )
-        });
+            );
+            Vec::new()
+        })
+        .deltas;
         assert_eq!(order, (0..count).collect::<Vec<_>>());
         assert_eq!(kept.len(), count);
         for (c, deltas) in kept.iter().enumerate() {
@@ -417,7 +410,7 @@ mod tests {
             }
         }
         // With 0, every movement is kept (dense: all vertices move).
-        let all = collect_channels(|sink| {
+        let all = crate::rig::RigResult::collect(|sink| {
             channels_in_batches(
                 3,
                 n,
@@ -429,8 +422,10 @@ mod tests {
                     }
                 },
                 sink,
-            )
-        });
+            );
+            Vec::new()
+        })
+        .deltas;
         assert!((0..n).all(|v| all[2][v] == value(2, v)));
     }
 }

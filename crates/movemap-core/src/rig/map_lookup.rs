@@ -9,7 +9,7 @@ use crate::align::warp::{linear, taps, unit_ratio, Taps, VectorMode, WARP_GRID_S
 use crate::{MapFrame, MovementMaps, VertexDeltas};
 
 use super::depth::{DepthOffsets, DEPTH_CELL_PX};
-use super::fill::{channels_in_batches, collect_channels, FillPlan};
+use super::fill::{channels_in_batches, FillPlan};
 use super::lines::line_pixels;
 use super::options::{RigOptions, VertexSource};
 use super::visibility::visible_vertices;
@@ -95,9 +95,8 @@ pub fn rig_vertices(
     triangles: &[[u32; 3]],
     options: &RigOptions,
 ) -> RigResult {
-    let mut source = Vec::new();
-    let deltas = collect_channels(|sink| {
-        source = rig_vertices_each(
+    RigResult::collect(|sink| {
+        rig_vertices_each(
             maps,
             target_frame,
             reference_from_target,
@@ -106,8 +105,7 @@ pub fn rig_vertices(
             options,
             sink,
         )
-    });
-    RigResult { deltas, source }
+    })
 }
 
 /// [`rig_vertices`], handing each channel to `sink` as it is done (in

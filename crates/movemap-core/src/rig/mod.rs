@@ -58,6 +58,16 @@ pub struct RigResult {
 }
 
 impl RigResult {
+    /// The result of a lookup that hands its channels to a sink one by one
+    /// (`each` returns where each vertex's displacement came from).
+    pub(crate) fn collect(
+        each: impl FnOnce(&mut dyn FnMut(usize, VertexDeltas)) -> Vec<VertexSource>,
+    ) -> RigResult {
+        let mut deltas = Vec::new();
+        let source = each(&mut |_, d| deltas.push(d));
+        RigResult { deltas, source }
+    }
+
     /// Counts of sampled, hidden, uncovered, on-line and surface-matched vertices.
     pub fn source_counts(&self) -> [usize; 5] {
         let mut counts = [0; 5];

@@ -395,9 +395,8 @@ pub fn rig_with_warp(
     reference_from_target: &RbfTransform,
     options: &RigOptions,
 ) -> RigResult {
-    let mut source = Vec::new();
-    let deltas = super::fill::collect_channels(|sink| {
-        source = rig_with_warp_each(
+    RigResult::collect(|sink| {
+        rig_with_warp_each(
             maps,
             reference,
             target,
@@ -405,8 +404,7 @@ pub fn rig_with_warp(
             options,
             sink,
         )
-    });
-    RigResult { deltas, source }
+    })
 }
 
 fn rig_with_warp_each(

@@ -9,7 +9,7 @@ use crate::align::warp::{linear, unit_ratio, VectorMode};
 use crate::{MapFrame, MovementMaps, VertexDeltas};
 
 use super::depth::{DepthOffsets, SURFACE_DEPTH_CELL_PX, SURFACE_DEPTH_SPREAD_PX};
-use super::fill::{channels_in_batches, collect_channels, FillPlan};
+use super::fill::{channels_in_batches, FillPlan};
 use super::map_lookup::MapSamples;
 use super::options::{RigOptions, VertexSource};
 use super::reference::ReferenceSurface;
@@ -120,9 +120,8 @@ pub fn rig_vertices_surface(
     reference: &ReferenceSurface,
     options: &RigOptions,
 ) -> RigResult {
-    let mut source = Vec::new();
-    let deltas = collect_channels(|sink| {
-        source = rig_vertices_surface_each(
+    RigResult::collect(|sink| {
+        rig_vertices_surface_each(
             maps,
             target_frame,
             reference_from_target,
@@ -132,8 +131,7 @@ pub fn rig_vertices_surface(
             options,
             sink,
         )
-    });
-    RigResult { deltas, source }
+    })
 }
 
 /// [`rig_vertices_surface`], handing each channel to `sink` as it is done

@@ -552,19 +552,30 @@ fn write_glb_chunks(
     while json_bytes.len() % 4 != 0 {
         json_bytes.push(b' ');
     }
+    write_glb_head(&json_bytes, bin_length, out, path)?;
+    write_bin(out).map_err(|e| FormatError::io(path, e))
+}
+
+/// Writes a GLB's header, its JSON chunk (`json_bytes`, a multiple of 4
+/// long) and the header of a BIN chunk of `bin_length` bytes.
+fn write_glb_head(
+    json_bytes: &[u8],
+    bin_length: usize,
+    out: &mut dyn Write,
+    path: &Path,
+) -> FormatResult<()> {
     let length = 12 + 8 + json_bytes.len() + 8 + bin_length;
     let length = u32::try_from(length)
         .map_err(|_| FormatError::item(path, "buffers[0]", "GLB would exceed 4 GiB"))?;
-    let write = || -> std::io::Result<()> {
+    let mut write = || -> std::io::Result<()> {
         out.write_all(b"glTF")?;
         out.write_all(&2u32.to_le_bytes())?;
         out.write_all(&length.to_le_bytes())?;
         out.write_all(&(json_bytes.len() as u32).to_le_bytes())?;
         out.write_all(b"JSON")?;
-        out.write_all(&json_bytes)?;
+        out.write_all(json_bytes)?;
         out.write_all(&(bin_length as u32).to_le_bytes())?;
-        out.write_all(b"BIN\0")?;
-        write_bin(out)
+        out.write_all(b"BIN\0")
     };
     write().map_err(|e| FormatError::io(path, e))
 }
@@ -787,22 +798,11 @@ impl GlbTargetWriter {
             ));
         }
         json_bytes.resize(self.json_room, b' ');
-        let length = u32::try_from(12 + 8 + json_bytes.len() + 8 + bin_length)
-            .map_err(|_| FormatError::item(&path, "buffers[0]", "GLB would exceed 4 GiB"))?;
         let out = self.file.out();
         out.write_all(&[0; 3][..bin_length - self.bin_end])
             .map_err(io)?;
         out.seek(SeekFrom::Start(0)).map_err(io)?;
-        out.write_all(b"glTF").map_err(io)?;
-        out.write_all(&2u32.to_le_bytes()).map_err(io)?;
-        out.write_all(&length.to_le_bytes()).map_err(io)?;
-        out.write_all(&(json_bytes.len() as u32).to_le_bytes())
-            .map_err(io)?;
-        out.write_all(b"JSON").map_err(io)?;
-        out.write_all(&json_bytes).map_err(io)?;
-        out.write_all(&(bin_length as u32).to_le_bytes())
-            .map_err(io)?;
-        out.write_all(b"BIN\0").map_err(io)?;
+        write_glb_head(&json_bytes, bin_length, out, &path)?;
         self.file.commit()
     }
 }
