@@ -258,59 +258,73 @@ impl FillPlan {
         }
         // Gauss–Seidel sweeps in distance order over packed rows: the band
         // and its neighbours, channels side by side so each neighbour adds
-        // one contiguous row.
-        const CHANNELS: usize = 8;
-        const WIDTH: usize = CHANNELS * 3;
-        deltas.par_chunks_mut(CHANNELS).for_each(|chunk| {
-            let mut packed = vec![[0.0f32; WIDTH]; self.rows.len()];
-            for (row, &v) in packed.iter_mut().zip(&self.rows) {
-                for (c, values) in chunk.iter().enumerate() {
-                    row[c * 3..c * 3 + 3].copy_from_slice(&values[v as usize].to_array());
-                }
+        // one contiguous row. As many channels per chunk as keep every
+        // thread busy (a last batch of 6 channels is two chunks of 3, not
+        // one of 6), each chunk as wide as it needs.
+        let per_chunk = deltas
+            .len()
+            .div_ceil(rayon::current_num_threads())
+            .clamp(1, 8);
+        deltas
+            .par_chunks_mut(per_chunk)
+            .for_each(|chunk| match chunk.len() {
+                1 => self.sweep::<1>(chunk),
+                2 => self.sweep::<2>(chunk),
+                3 | 4 => self.sweep::<4>(chunk),
+                _ => self.sweep::<8>(chunk),
+            });
+    }
+
+    /// The diffuse sweeps of up to `C` channels side by side.
+    fn sweep<const C: usize>(&self, chunk: &mut [Vec<Vec3>]) {
+        debug_assert!(chunk.len() <= C);
+        let mut packed = vec![[[0.0f32; 3]; C]; self.rows.len()];
+        for (row, &v) in packed.iter_mut().zip(&self.rows) {
+            for (c, values) in chunk.iter().enumerate() {
+                row[c] = values[v as usize].to_array();
             }
-            // Rows that are not all zero: a zero row among zero neighbours
-            // stays zero, and is skipped (most rows of a channel that moves
-            // one part of the face).
-            let mut nonzero: Vec<bool> = packed
-                .iter()
-                .map(|row| row.iter().any(|x| *x != 0.0))
-                .collect();
-            for _ in 0..self.sweeps {
-                for k in 0..self.band.len() {
-                    let (lo, hi) = (
-                        self.neighbour_offsets[k] as usize,
-                        self.neighbour_offsets[k + 1] as usize,
-                    );
-                    if hi == lo {
-                        continue;
-                    }
-                    let neighbours = &self.neighbour_rows[lo..hi];
-                    // Band vertex k has row k.
-                    let row = k;
-                    if !nonzero[row] && !neighbours.iter().any(|&u| nonzero[u as usize]) {
-                        continue;
-                    }
-                    let mut sum = [0.0f32; WIDTH];
-                    for &u in neighbours {
-                        let row = &packed[u as usize];
-                        for (s, x) in sum.iter_mut().zip(row) {
+        }
+        let is_zero = |row: &[[f32; 3]; C]| row.iter().flatten().all(|x| *x == 0.0);
+        // Rows that are not all zero: a zero row among zero neighbours stays
+        // zero, and is skipped (most rows of a channel that moves one part
+        // of the face).
+        let mut nonzero: Vec<bool> = packed.iter().map(|row| !is_zero(row)).collect();
+        for _ in 0..self.sweeps {
+            for k in 0..self.band.len() {
+                let (lo, hi) = (
+                    self.neighbour_offsets[k] as usize,
+                    self.neighbour_offsets[k + 1] as usize,
+                );
+                if hi == lo {
+                    continue;
+                }
+                let neighbours = &self.neighbour_rows[lo..hi];
+                // Band vertex k has row k.
+                if !nonzero[k] && !neighbours.iter().any(|&u| nonzero[u as usize]) {
+                    continue;
+                }
+                let mut sum = [[0.0f32; 3]; C];
+                for &u in neighbours {
+                    for (s, x) in sum.iter_mut().zip(&packed[u as usize]) {
+                        for (s, x) in s.iter_mut().zip(x) {
                             *s += x;
                         }
                     }
-                    let scale = 1.0 / (hi - lo) as f32;
-                    for (out, s) in packed[row].iter_mut().zip(&sum) {
+                }
+                let scale = 1.0 / (hi - lo) as f32;
+                for (out, s) in packed[k].iter_mut().zip(&sum) {
+                    for (out, s) in out.iter_mut().zip(s) {
                         *out = s * scale;
                     }
-                    nonzero[row] = packed[row].iter().any(|x| *x != 0.0);
                 }
+                nonzero[k] = !is_zero(&packed[k]);
             }
-            for (row, &v) in self.band.iter().enumerate() {
-                for (c, values) in chunk.iter_mut().enumerate() {
-                    let r = &packed[row][c * 3..c * 3 + 3];
-                    values[v as usize] = Vec3::new(r[0], r[1], r[2]);
-                }
+        }
+        for (row, &v) in packed.iter().zip(&self.band) {
+            for (c, values) in chunk.iter_mut().enumerate() {
+                values[v as usize] = Vec3::from_array(row[c]);
             }
-        });
+        }
     }
 }
 
@@ -362,6 +376,58 @@ pub(super) fn channels_in_batches(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn diffuse_fill_gives_each_channel_the_same_whatever_it_is_batched_with() {
+        // A 20×20 grid whose left half is known: the right half is filled.
+        let side = 20u32;
+        let positions: Vec<Vec3> = (0..side * side)
+            .map(|v| Vec3::new((v % side) as f32, (v / side) as f32, 0.0))
+            .collect();
+        let mut triangles = Vec::new();
+        for j in 0..side - 1 {
+            for i in 0..side - 1 {
+                let v = j * side + i;
+                triangles.push([v, v + 1, v + side]);
+                triangles.push([v + 1, v + side + 1, v + side]);
+            }
+        }
+        let known: Vec<bool> = (0..side * side).map(|v| v % side < side / 2).collect();
+        let plan = FillPlan::new(&positions, &triangles, &known, 6.0, &RigOptions::default())
+            .expect("a diffuse plan");
+        assert!(plan.sweeps > 0 && !plan.band.is_empty());
+        let channel = |c: usize| -> Vec<Vec3> {
+            positions
+                .iter()
+                .zip(&known)
+                .map(|(p, &k)| {
+                    if !k || (c.is_multiple_of(3) && p.y < 10.0) {
+                        Vec3::ZERO
+                    } else {
+                        Vec3::new(p.y.sin() * (c + 1) as f32, p.x, -(c as f32))
+                    }
+                })
+                .collect()
+        };
+        let alone: Vec<Vec<Vec3>> = (0..9)
+            .map(|c| {
+                let mut one = vec![channel(c)];
+                plan.apply(&mut one);
+                one.pop().expect("one channel")
+            })
+            .collect();
+        // Filled: band vertices moved, the known ones kept.
+        let band = plan.band[0] as usize;
+        assert_ne!(alone[1][band], Vec3::ZERO);
+        assert_eq!(alone[1][3], channel(1)[3]);
+        for count in [2, 3, 5, 9] {
+            let mut batch: Vec<Vec<Vec3>> = (0..count).map(channel).collect();
+            plan.apply(&mut batch);
+            for (c, values) in batch.iter().enumerate() {
+                assert_eq!(values, &alone[c], "channel {c} of {count}");
+            }
+        }
+    }
 
     #[test]
     fn batches_keep_each_channel_what_moves_across_batch_boundaries() {
