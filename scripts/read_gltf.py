@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """An independent glTF reader (pygltflib + numpy) for the tests: prints, as JSON,
 the morph target names and counts of a GLB's first mesh and its animations'
-key times and weights. Usage: read_gltf.py FILE.glb"""
+key times and weights (or, for a rotation or translation channel, values). Usage: read_gltf.py FILE.glb"""
 import json
 import sys
 
@@ -53,12 +53,16 @@ def main():
         for ch in anim.channels:
             sampler = anim.samplers[ch.sampler]
             times = accessor(gltf, blob, sampler.input)[:, 0]
-            weights = accessor(gltf, blob, sampler.output)[:, 0].reshape(len(times), -1)
-            out["animations"].append({
+            values = accessor(gltf, blob, sampler.output)
+            entry = {
                 "name": anim.name, "path": ch.target.path, "node": ch.target.node,
-                "interpolation": sampler.interpolation,
-                "times": times.tolist(), "weights": weights.tolist(),
-            })
+                "interpolation": sampler.interpolation, "times": times.tolist(),
+            }
+            if ch.target.path == "weights":
+                entry["weights"] = values[:, 0].reshape(len(times), -1).tolist()
+            else:
+                entry["values"] = values.tolist()
+            out["animations"].append(entry)
     json.dump(out, sys.stdout)
 
 

@@ -121,6 +121,12 @@ fn bad_flags_and_files_are_refused_before_any_work() {
         "au.csv",
         "frame, timestamp, confidence, success, AU12_r\n1, 0.0, 0.98, 1, 1.0\n2, 0.033, 0.98, 1, 2.0\n",
     );
+    write("noshapes.csv", "timestamp_ms,smile\n0,1\n");
+    write(
+        "timecode.csv",
+        "Timecode,BlendShapeCount,JawOpen\n00:00:00:01,61,0.5\n00:00:01,61,0.5\n",
+    );
+    write("scale.csv", "time,jawOpen\n0,0.5\n0.1,250\n");
     let rig = [
         "rig",
         "--maps",
@@ -338,6 +344,35 @@ fn bad_flags_and_files_are_refused_before_any_work() {
                     "mapping.json",
                 ],
                 expect: "mapping.json: AU12.up: weight inf is not finite or beyond ±10",
+            },
+            Case {
+                what: "`animate --arkit` with no column named as an ARKit shape",
+                args: vec![
+                    "animate", "--rig", "r.glb", "--arkit", "noshapes.csv", "-o", "a.glb",
+                ],
+                expect: "noshapes.csv:1: no blendshape columns",
+            },
+            Case {
+                what: "`animate --arkit` a Live Link CSV with a timecode of three parts",
+                args: vec![
+                    "animate", "--rig", "r.glb", "--arkit", "timecode.csv", "-o", "a.glb",
+                ],
+                expect: "timecode.csv:3: Timecode \"00:00:01\" is not HH:MM:SS:FF",
+            },
+            Case {
+                what: "`animate --arkit` with a weight of 250",
+                args: vec![
+                    "animate", "--rig", "r.glb", "--arkit", "scale.csv", "-o", "a.glb",
+                ],
+                expect: "scale.csv: line 3: \"jawOpen\" is 250, outside 0–100",
+            },
+            Case {
+                what: "`animate --arkit --format json` of a CSV",
+                args: vec![
+                    "animate", "--rig", "r.glb", "--arkit", "scale.csv", "--format", "json", "-o",
+                    "a.glb",
+                ],
+                expect: "scale.csv:1: not JSON",
             },
             Case {
                 what: "`pose -o` the rig it reads",

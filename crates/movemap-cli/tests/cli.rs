@@ -1279,3 +1279,220 @@ fn a_turned_head_is_measured_and_refused_past_the_fold() {
     );
     assert!(!dir.path().join("report20.json").exists());
 }
+
+/// The `Timecode` of a Live Link CSV row in seconds at `fps`.
+fn live_link_seconds(code: &str, fps: f64) -> f64 {
+    let parts: Vec<f64> = code
+        .split(':')
+        .map(|p| p.parse().expect("timecode part"))
+        .collect();
+    parts[0] * 3600.0 + parts[1] * 60.0 + parts[2] + parts[3] / fps
+}
+
+#[test]
+fn animate_a_rig_from_arkit_files_played_back_in_three_js() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
+    for args in [
+        vec!["build-maps", "--size", "256", "-o", p("maps.exr").leak()],
+        vec![
+            "rig",
+            "--maps",
+            p("maps.exr").leak(),
+            "--reference-anchors",
+            "assets/ict/anchors.json",
+            "--target",
+            "assets/mediapipe/canonical_face_model.obj",
+            "--unit",
+            "cm",
+            "--target-anchors",
+            "assets/mediapipe/anchors.json",
+            "-o",
+            p("rig.glb").leak(),
+        ],
+    ] {
+        let out = movemap(&args);
+        assert!(out.status.success(), "{args:?}: {}", text(&out.stderr));
+    }
+    let takes = [
+        (
+            "livelink_take.csv",
+            "Live Link Face CSV at 60 fps (from its frame numbers)",
+        ),
+        (
+            "mediapipe_blendshapes.csv",
+            "2 values held; rows sorted by time",
+        ),
+        ("mediapipe_blendshapes.json", "JSON; 51 of 51 shapes"),
+        ("percent_ict_names.csv", "weights on 0–100"),
+    ];
+    for (take, says) in takes {
+        let out = movemap(&[
+            "animate",
+            "--rig",
+            &p("rig.glb"),
+            "--arkit",
+            &format!("assets/arkit/{take}"),
+            "-o",
+            &p(&format!("{take}.glb")),
+        ]);
+        let stderr = text(&out.stderr);
+        assert!(out.status.success(), "{take}: {stderr}");
+        assert!(stderr.contains(says), "{take}: {stderr}");
+    }
+    assert!(
+        text(
+            &movemap(&[
+                "animate",
+                "--rig",
+                &p("rig.glb"),
+                "--arkit",
+                "assets/arkit/livelink_take.csv",
+                "-o",
+                &p("x.glb"),
+            ])
+            .stderr
+        )
+        .contains("no channel for TongueOut"),
+        "the shape the rig lacks is named"
+    );
+    // The take as the file has it: per row, its time and its columns.
+    let csv =
+        std::fs::read_to_string(repo_root().join("assets/arkit/livelink_take.csv")).expect("take");
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let column = |name: &str| header.iter().position(|h| *h == name).expect(name);
+    let t0 = live_link_seconds(rows[0][0], 60.0);
+    let picked = [0usize, 17, 45, 89];
+    let times: Vec<String> = picked
+        .iter()
+        .map(|&i| format!("{}", (live_link_seconds(rows[i][0], 60.0) - t0) as f32))
+        .collect();
+    let validator = repo_root().join("tools/gltf-validator/validate.mjs");
+    let glbs: Vec<String> = takes.iter().map(|(t, _)| p(&format!("{t}.glb"))).collect();
+    let mut args = vec![validator.to_str().expect("utf8")];
+    args.extend(glbs.iter().map(String::as_str));
+    if let Some(out) = optional_tool("node", &args, "the Khronos glTF validator") {
+        let report = text(&out.stdout);
+        assert_eq!(report.matches("\"numErrors\":0,").count(), 4, "{report}");
+    }
+    // three.js plays it: at each key time, the file's weights and head turn.
+    let player = repo_root().join("tools/gltf-validator/three_sample.mjs");
+    let glb = p("livelink_take.csv.glb");
+    let mut args = vec![player.to_str().expect("utf8"), glb.as_str()];
+    args.extend(times.iter().map(String::as_str));
+    let Some(out) = optional_tool("node", &args, "three.js") else {
+        return;
+    };
+    let played: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    let names: Vec<&str> = played["names"]
+        .as_array()
+        .expect("names")
+        .iter()
+        .filter_map(|n| n.as_str())
+        .collect();
+    let channel = |n: &str| names.iter().position(|c| *c == n).expect(n);
+    let value = |row: &[&str], name: &str| -> f64 { row[column(name)].parse().expect("number") };
+    for (sample, &i) in played["samples"]
+        .as_array()
+        .expect("samples")
+        .iter()
+        .zip(&picked)
+    {
+        let w = |n: &str| sample["weights"][channel(n)].as_f64().expect("weight");
+        let row = &rows[i];
+        for (file, rig) in [
+            ("EyeBlinkLeft", "eyeBlink_L"),
+            ("JawOpen", "jawOpen"),
+            ("MouthSmileRight", "mouthSmile_R"),
+            ("BrowInnerUp", "browInnerUp_L"),
+            ("BrowInnerUp", "browInnerUp_R"),
+        ] {
+            assert!(
+                (w(rig) - value(row, file)).abs() < 1e-5,
+                "row {i}: {rig} {} against {file} {}",
+                w(rig),
+                value(row, file)
+            );
+        }
+        // The head's turn: yaw about +y, pitch about -x, roll about -z, in degrees × 180.
+        use movemap_core::glam::Quat;
+        let deg = |n: &str| (value(row, n) * 180.0) as f32;
+        let want = Quat::from_rotation_y(deg("HeadYaw").to_radians())
+            * Quat::from_rotation_x(-deg("HeadPitch").to_radians())
+            * Quat::from_rotation_z(-deg("HeadRoll").to_radians());
+        let q = &sample["rotation"];
+        let got = Quat::from_xyzw(
+            q[0].as_f64().expect("x") as f32,
+            q[1].as_f64().expect("y") as f32,
+            q[2].as_f64().expect("z") as f32,
+            q[3].as_f64().expect("w") as f32,
+        );
+        assert!(
+            got.dot(want).abs() > 1.0 - 1e-5,
+            "row {i}: {got:?} against {want:?}"
+        );
+    }
+}
+
+#[test]
+fn animate_arkit_refuses_what_it_cannot_read() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
+    std::fs::write(p("noshapes.csv"), "time,smile\n0,1\n").expect("write");
+    std::fs::write(p("bad.csv"), "time,jawOpen\n0,0.5\n0.1,lots\n").expect("write");
+    for (input, extra, says) in [
+        (
+            p("noshapes.csv"),
+            vec![],
+            "noshapes.csv:1: no blendshape columns",
+        ),
+        (
+            p("bad.csv"),
+            vec![],
+            "bad.csv:3: column \"jawOpen\": \"lots\" is not a number",
+        ),
+        (
+            "assets/arkit/livelink_take.csv".to_string(),
+            vec!["--format", "json"],
+            "livelink_take.csv:1: not JSON",
+        ),
+        (
+            "assets/arkit/livelink_take.csv".to_string(),
+            vec!["--scale", "1", "--fps", "0"],
+            "--fps",
+        ),
+    ] {
+        let mut args = vec![
+            "animate",
+            "--rig",
+            "assets/ict/reference.glb",
+            "--arkit",
+            input.as_str(),
+            "-o",
+            p("never.glb").leak(),
+        ];
+        args.extend(extra);
+        let out = movemap(&args);
+        assert_ne!(out.status.code(), Some(0), "{args:?}");
+        assert!(
+            text(&out.stderr).contains(says),
+            "{args:?}: {}",
+            text(&out.stderr)
+        );
+        assert!(!Path::new(&p("never.glb")).exists());
+    }
+    let out = movemap(&[
+        "animate",
+        "--rig",
+        "assets/ict/reference.glb",
+        "--arkit",
+        "assets/arkit/livelink_take.csv",
+        "--openface",
+        "assets/openface/OpenFace_Test.csv",
+        "-o",
+        &p("never.glb"),
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+}

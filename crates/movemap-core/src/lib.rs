@@ -19,6 +19,7 @@
 
 mod aabb;
 pub mod align;
+pub mod arkit;
 pub mod expressions;
 pub mod facs;
 pub mod ict;

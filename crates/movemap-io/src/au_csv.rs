@@ -40,7 +40,7 @@ pub struct AuTrack {
 }
 
 /// Splits one CSV record: `,` separators, fields trimmed, `"…"` quoting with `""` escapes.
-fn split_record(line: &str) -> Vec<String> {
+pub(crate) fn split_record(line: &str) -> Vec<String> {
     let mut fields = Vec::new();
     let mut field = String::new();
     let mut quoted = false;

@@ -9,6 +9,7 @@
 #![warn(missing_docs)]
 
 pub mod anchors_json;
+pub mod arkit_weights;
 mod atomic;
 pub mod au_csv;
 pub mod bundled;

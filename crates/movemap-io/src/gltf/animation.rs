@@ -1,4 +1,5 @@
-//! Morph-target weights over time as one glTF animation.
+//! Morph-target weights over time, and optionally the node's rotation, as
+//! one glTF animation.
 
 use std::path::Path;
 
@@ -8,7 +9,8 @@ use super::write::{BinBuilder, FLOAT};
 use crate::{FormatError, FormatResult};
 
 /// Morph-target weights over time: one glTF animation of the mesh node's
-/// `weights`, linear between keys.
+/// `weights`, linear between keys, and where given of its `rotation`
+/// (spherical linear between keys, glTF's `LINEAR` for rotations).
 #[derive(Clone, Debug, PartialEq)]
 pub struct MorphAnimation {
     /// Animation name.
@@ -17,6 +19,9 @@ pub struct MorphAnimation {
     pub times_s: Vec<f32>,
     /// Per key, one weight per morph target.
     pub weights: Vec<Vec<f32>>,
+    /// Per key, the node's rotation as a unit quaternion `[x, y, z, w]`
+    /// (empty: the node does not turn).
+    pub rotations: Vec<[f32; 4]>,
 }
 
 pub(super) fn animation_json(
@@ -68,6 +73,29 @@ pub(super) fn animation_json(
             ),
         ));
     }
+    if !animation.rotations.is_empty() {
+        if animation.rotations.len() != animation.times_s.len() {
+            return Err(FormatError::item(
+                path,
+                item,
+                format!(
+                    "{} rotations for {} key times",
+                    animation.rotations.len(),
+                    animation.times_s.len()
+                ),
+            ));
+        }
+        if let Some(k) = animation.rotations.iter().position(|q| {
+            let n: f32 = q.iter().map(|x| x * x).sum();
+            !(q.iter().all(|x| x.is_finite()) && (n.sqrt() - 1.0).abs() < 1e-3)
+        }) {
+            return Err(FormatError::item(
+                path,
+                item,
+                format!("rotation {k} is not a unit quaternion"),
+            ));
+        }
+    }
     let times: Vec<[f32; 1]> = animation.times_s.iter().map(|t| [*t]).collect();
     let input = {
         let bytes: Vec<u8> = times.iter().flat_map(|t| t[0].to_le_bytes()).collect();
@@ -91,9 +119,26 @@ pub(super) fn animation_json(
             "count": animation.weights.len() * target_count, "type": "SCALAR",
         }))
     };
+    let mut samplers = vec![json!({"input": input, "output": output, "interpolation": "LINEAR"})];
+    let mut channels = vec![json!({"sampler": 0, "target": {"node": 0, "path": "weights"}})];
+    if !animation.rotations.is_empty() {
+        let bytes: Vec<u8> = animation
+            .rotations
+            .iter()
+            .flatten()
+            .flat_map(|x| x.to_le_bytes())
+            .collect();
+        let view = bin.view(&bytes, None);
+        let output = bin.accessor(json!({
+            "bufferView": view, "componentType": FLOAT,
+            "count": animation.rotations.len(), "type": "VEC4",
+        }));
+        samplers.push(json!({"input": input, "output": output, "interpolation": "LINEAR"}));
+        channels.push(json!({"sampler": 1, "target": {"node": 0, "path": "rotation"}}));
+    }
     Ok(json!({
         "name": animation.name,
-        "samplers": [{"input": input, "output": output, "interpolation": "LINEAR"}],
-        "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}],
+        "samplers": samplers,
+        "channels": channels,
     }))
 }
