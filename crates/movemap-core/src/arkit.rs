@@ -132,10 +132,9 @@ pub fn parse_shape_name(name: &str) -> Option<ShapeName> {
         return Some(ShapeName::Neutral);
     }
     // Whole ARKit names first: `jawLeft` is a shape, not `jaw` on the left.
-    if let Some(k) = ARKIT_SHAPES
-        .iter()
-        .find(|k| k.arkit_name().eq_ignore_ascii_case(name))
-    {
+    static NAMES: std::sync::OnceLock<Vec<(String, ShapeKey)>> = std::sync::OnceLock::new();
+    let names = NAMES.get_or_init(|| ARKIT_SHAPES.iter().map(|k| (k.arkit_name(), *k)).collect());
+    if let Some((_, k)) = names.iter().find(|(n, _)| n.eq_ignore_ascii_case(name)) {
         return Some(ShapeName::Shape(*k));
     }
     // A base with a side suffix: `eyeBlink_L`, `browInnerUp_R`, `mouthSmile.L`.
@@ -298,6 +297,17 @@ impl ShapeMapping {
             }
         }
     }
+}
+
+/// The head's rotation from yaw (about +y, positive: the face turns to the
+/// subject's left), pitch (positive: the face looks up) and roll (positive:
+/// the head tilts to the subject's right shoulder), in degrees, in a frame
+/// with y up and the face towards +z; applied roll, then pitch, then yaw.
+pub fn head_rotation([yaw, pitch, roll]: [f32; 3]) -> glam::Quat {
+    (glam::Quat::from_rotation_y(yaw.to_radians())
+        * glam::Quat::from_rotation_x(-pitch.to_radians())
+        * glam::Quat::from_rotation_z(-roll.to_radians()))
+    .normalize()
 }
 
 /// Eye rotation, in degrees, that a full (1.0) `eyeLook*` weight stands for

@@ -1,5 +1,6 @@
 //! Slider drag to updated picture (issue goal ≤ 16 ms for a 50k-vertex
-//! target): one channel weight changes, the rig poses the mesh, the CPU
+//! target), and a live datagram to updated picture (issue 19: ≤ one frame at
+//! 60 Hz): one channel weight changes, the rig poses the mesh, the CPU
 //! viewport draws it at 960×720 and the RGBA image the UI uploads is made.
 //! The target is the bundled ICT neutral with every face split into quads at
 //! its edge midpoints and centre (57k vertices, 114k triangles), rigged
@@ -112,6 +113,44 @@ fn slider(c: &mut Criterion) {
             black_box(image);
         })
     });
+    // Live input (issue 19, goal ≤ one frame at 60 Hz, 16.7 ms): a Live Link
+    // Face datagram sent on loopback, received on the receiver's thread,
+    // mapped onto the rig's channels, posed, drawn and made into the image.
+    let mut live = movemap_gui::live::LivePanel::default();
+    live.port = 0;
+    let to = live.start().expect("listen");
+    let sender = std::net::UdpSocket::bind("127.0.0.1:0").expect("sender");
+    let mut values = vec![0.0f32; 61];
+    let mut step = 0u32;
+    group.bench_function(
+        "live datagram to picture (receive + map + pose + draw 960x720 + image)",
+        |b| {
+            b.iter(|| {
+                step += 1;
+                values[17] = (step % 100) as f32 / 100.0; // JawOpen
+                values[23] = 1.0 - values[17]; // MouthSmileLeft
+                let datagram = movemap_io::live::live_link_datagram("bench", step as i32, &values);
+                sender.send_to(&datagram, to).expect("send");
+                while !live.update(&mut session) {
+                    std::hint::spin_loop();
+                }
+                raster.draw(
+                    Scene {
+                        positions: &session.posed,
+                        triangles: &triangles,
+                    },
+                    &camera,
+                    &framing,
+                    &style,
+                    size_px,
+                    &mut rgba,
+                );
+                let image = movemap_gui::viewport::colour_image(&rgba, size_px);
+                black_box(image);
+            })
+        },
+    );
+    live.stop();
     group.bench_function("pose only", |b| {
         b.iter(|| {
             weight = if weight > 0.5 { 0.1 } else { 0.9 };

@@ -72,6 +72,8 @@ pub struct MovemapApp {
     align: AlignView,
     /// State of the synthesis view (camera, presets, the loaded CSV).
     synthesis: SynthesisView,
+    /// Live input (Live Link Face, VMC) and its recording.
+    live: crate::live::LivePanel,
     config: PathBuf,
     start: StartOptions,
     /// `MOVEMAP_GUI_FRAME_LOG=1`: print the time of every frame that redrew the viewport.
@@ -117,6 +119,7 @@ impl MovemapApp {
             maps: MapsView::default(),
             align: AlignView::default(),
             synthesis: SynthesisView::default(),
+            live: crate::live::LivePanel::default(),
             config,
             start: options.clone(),
             frame_log: std::env::var("MOVEMAP_GUI_FRAME_LOG").is_ok_and(|v| v == "1"),
@@ -175,6 +178,24 @@ impl MovemapApp {
     /// The synthesis view's state (camera, presets, the loaded track).
     pub fn synthesis(&self) -> &SynthesisView {
         &self.synthesis
+    }
+
+    /// The live input.
+    pub fn live(&self) -> &crate::live::LivePanel {
+        &self.live
+    }
+
+    /// The live input, to start, stop or record it.
+    pub fn live_mut(&mut self) -> &mut crate::live::LivePanel {
+        &mut self.live
+    }
+
+    /// Writes the live take stopped last to `path` (GLB) and `path.csv`.
+    pub fn write_live_take(&mut self, path: &Path) -> anyhow::Result<()> {
+        let Some(session) = &self.session else {
+            anyhow::bail!("no project is open");
+        };
+        self.live.write_take(path, session)
     }
 
     /// Loads an OpenFace or Py-Feat CSV onto the synthesis view's timeline.
@@ -550,6 +571,7 @@ impl MovemapApp {
             PathPurpose::ExportRig => format!("{folder}rig.glb"),
             PathPurpose::ExportPosed => format!("{folder}posed.obj"),
             PathPurpose::ExportPng => format!("{folder}view.png"),
+            PathPurpose::Recording => format!("{folder}take.glb"),
             _ => folder,
         };
         self.prompt = Some(PathPrompt {
@@ -596,6 +618,10 @@ impl MovemapApp {
             }
             PathPurpose::ExportPng => match self.synthesis.save_png(&path) {
                 Ok(()) => self.notice = Some(format!("wrote {}", path.display())),
+                Err(e) => self.errors.push(format!("{e:#}")),
+            },
+            PathPurpose::Recording => match self.write_live_take(&path) {
+                Ok(()) => self.notice = Some(format!("wrote {} and its .csv", path.display())),
                 Err(e) => self.errors.push(format!("{e:#}")),
             },
         }
@@ -649,6 +675,10 @@ impl MovemapApp {
                     .clicked()
                 {
                     self.ask_path(PathPurpose::ExportPng);
+                }
+                ui.separator();
+                if ui.button("Live input (Live Link Face, VMC)…").clicked() {
+                    self.live.open = true;
                 }
             });
             ui.menu_button("Edit", |ui| {
@@ -775,6 +805,7 @@ impl MovemapApp {
             PathPurpose::ExportRig => "Export the rig (GLB, one morph target per channel)",
             PathPurpose::ExportPosed => "Export the posed mesh (.obj, .ply, .glb)",
             PathPurpose::ExportPng => "Export the view (PNG)",
+            PathPurpose::Recording => "Write the take (GLB; its weights as CSV beside it)",
         };
         let mut answer = None;
         let mut close = false;
@@ -887,6 +918,12 @@ impl eframe::App for MovemapApp {
             can_redo: self.history.can_redo(),
             keys_free: self.prompt.is_none(),
         };
+        // The newest live frame poses the face before the views draw it.
+        if let Some(session) = &mut self.session {
+            if self.live.update(session) {
+                self.synthesis.mesh_changed();
+            }
+        }
         let mut actions = Vec::new();
         egui::CentralPanel::default_margins().show(ui, |ui| match &mut self.session {
             None => {
@@ -911,12 +948,17 @@ impl eframe::App for MovemapApp {
             },
         });
         self.apply(actions);
+        for action in self.live.window(&ctx, &mut self.errors) {
+            match action {
+                crate::live::LiveAction::AskRecordingPath => self.ask_path(PathPurpose::Recording),
+            }
+        }
         self.prompt_window(&ctx);
         self.drew_last_frame = self.synthesis.drew;
         if self.busy() {
             ctx.request_repaint_after(Duration::from_millis(100));
         }
-        if self.synthesis.playing() {
+        if self.synthesis.playing() || self.live.listening() {
             ctx.request_repaint();
         }
     }

@@ -9,6 +9,7 @@
 pub mod app;
 pub mod history;
 pub mod jobs;
+pub mod live;
 pub mod project;
 pub mod prompt;
 pub mod session;

@@ -15,6 +15,8 @@ pub enum PathPurpose {
     ExportPosed,
     /// Write the viewport as PNG.
     ExportPng,
+    /// Write a live take (GLB, and a CSV beside it).
+    Recording,
 }
 
 /// A path prompt (the file dialog).

@@ -592,3 +592,115 @@ fn opening_a_mesh_starts_a_project_that_a_template_rigs() {
     );
     assert!(session.rig.is_some(), "rigged after the template");
 }
+
+/// Runs the harness until `done` holds (at most 3 s).
+fn run_until(harness: &mut Harness<'static, MovemapApp>, done: impl Fn(&MovemapApp) -> bool) {
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(3);
+    while !done(harness.state()) && std::time::Instant::now() < deadline {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+        harness.step();
+    }
+}
+
+#[test]
+fn live_link_and_vmc_streams_pose_the_face_and_a_take_is_written() {
+    use movemap_io::live::{live_link_datagram, osc_bundle, osc_message, LiveSource, OscArg};
+    let config = tempfile::tempdir().expect("tempdir");
+    let mut harness = harness(&demo_project(), config.path());
+    harness.state_mut().live_mut().open = true;
+    harness.state_mut().live_mut().port = 0;
+    let to = harness.state_mut().live_mut().start().expect("listen");
+    assert!(to.ip().is_loopback(), "{to}");
+    let sender = std::net::UdpSocket::bind("127.0.0.1:0").expect("sender");
+    let (jaw, brow_l, brow_r) = {
+        let app = harness.state();
+        (
+            channel(app, "jawOpen"),
+            channel(app, "browInnerUp_L"),
+            channel(app, "browInnerUp_R"),
+        )
+    };
+    // Live Link order: JawOpen is value 17, BrowInnerUp 43.
+    let packet = |jaw_open: f32| {
+        let mut v = vec![0.0f32; 61];
+        v[17] = jaw_open;
+        v[43] = 0.25;
+        live_link_datagram("test", 0, &v)
+    };
+    sender.send_to(&packet(0.7), to).expect("send");
+    sender.send_to(b"not a packet", to).expect("send junk");
+    run_until(&mut harness, |app| {
+        app.session().expect("session").weights[jaw] == 0.7
+            && app.live().stats().is_some_and(|(s, _)| s.dropped == 1)
+    });
+    {
+        let session = harness.state().session().expect("session");
+        assert_eq!(session.weights[jaw], 0.7);
+        // One-sided browInnerUp drives both of the rig's sides.
+        assert_eq!(
+            (session.weights[brow_l], session.weights[brow_r]),
+            (0.25, 0.25)
+        );
+    }
+    // Listening repaints every frame: step, do not wait to settle.
+    harness.run_steps(2);
+    harness.get_by_label_contains("1 dropped");
+    // A take of five frames, written as GLB and CSV.
+    harness.state_mut().live_mut().start_recording();
+    let sent = [0.1f32, 0.2, 0.3, 0.4, 0.5];
+    for v in sent {
+        sender.send_to(&packet(v), to).expect("send");
+        run_until(&mut harness, |app| {
+            app.session().expect("session").weights[jaw] == v
+        });
+    }
+    harness.state_mut().live_mut().stop_recording();
+    assert_eq!(harness.state().live().take_frames(), 5);
+    let out = config.path().join("take.glb");
+    harness
+        .state_mut()
+        .write_live_take(&out)
+        .expect("write take");
+    let glb = movemap_io::read_mesh(&out).expect("the take's rig reads back");
+    assert!(!glb.morph_targets().is_empty());
+    let csv = std::fs::read_to_string(out.with_extension("glb.csv")).expect("csv");
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let column = header
+        .iter()
+        .position(|h| *h == "jawOpen")
+        .expect("jawOpen");
+    let values: Vec<f32> = lines
+        .map(|l| {
+            l.split(',')
+                .nth(column)
+                .expect("cell")
+                .parse()
+                .expect("number")
+        })
+        .collect();
+    assert_eq!(values, sent);
+    // VMC: weights by name, applied at /VMC/Ext/Blend/Apply.
+    {
+        let live = harness.state_mut().live_mut();
+        live.stop();
+        live.source = LiveSource::Vmc;
+        live.port = 0;
+    }
+    let to = harness.state_mut().live_mut().start().expect("listen VMC");
+    let bundle = osc_bundle(&[
+        osc_message(
+            "/VMC/Ext/Blend/Val",
+            &[OscArg::Str("JawOpen".into()), OscArg::Float(0.9)],
+        ),
+        osc_message("/VMC/Ext/Blend/Apply", &[]),
+    ]);
+    sender.send_to(&bundle, to).expect("send");
+    run_until(&mut harness, |app| {
+        app.session().expect("session").weights[jaw] == 0.9
+    });
+    assert_eq!(
+        harness.state().session().expect("session").weights[jaw],
+        0.9
+    );
+}

@@ -16,6 +16,7 @@ pub mod bundled;
 mod error;
 pub mod frame_json;
 pub mod gltf;
+pub mod live;
 pub mod maps_exr;
 pub mod obj;
 pub mod ply;

@@ -1,10 +1,11 @@
 //! Every file in `fuzz/regressions/` (seeds and inputs that once crashed a
-//! reader) goes through every reader (meshes, AU CSV, maps, projects); each must return a result or an error,
+//! reader) goes through every reader (meshes, AU CSV, ARKit weights and
+//! live datagrams, maps, projects); each must return a result or an error,
 //! never panic. Files whose name starts with `ok-` must read successfully.
 
 use std::path::Path;
 
-use movemap_io::{au_csv, gltf, maps_exr, obj, ply, project_json};
+use movemap_io::{arkit_weights, au_csv, gltf, live, maps_exr, obj, ply, project_json};
 
 #[test]
 fn regression_inputs_never_panic() {
@@ -22,7 +23,7 @@ fn regression_inputs_never_panic() {
             .file_name()
             .and_then(|n| n.to_str())
             .unwrap_or_default();
-        let results: [(&str, Result<usize, String>); 6] = [
+        let results: [(&str, Result<usize, String>); 8] = [
             (
                 "obj",
                 obj::read_obj(&bytes, &path)
@@ -54,6 +55,28 @@ fn regression_inputs_never_panic() {
                         maps_exr::decode_maps_reference(&bytes, &path).map(|r| (m, r))
                     })
                     .map(|(m, r)| m.channels.len() + r.map_or(0, |r| r.positions().len()))
+                    .map_err(|e| e.to_string()),
+            ),
+            (
+                "arkit",
+                arkit_weights::read_weights(
+                    &bytes,
+                    &path,
+                    None,
+                    None,
+                    arkit_weights::WeightScale::Auto,
+                )
+                .map(|t| t.times_s.len())
+                .map_err(|e| e.to_string()),
+            ),
+            (
+                "datagram",
+                live::parse_live_link(&bytes)
+                    .map(|p| p.shapes.len())
+                    .or_else(|_| {
+                        let mut n = 0;
+                        live::parse_osc(&bytes, &mut |_, _| n += 1).map(|()| n)
+                    })
                     .map_err(|e| e.to_string()),
             ),
             (

@@ -320,18 +320,6 @@ fn openface_animation(
     Ok((animation, summary))
 }
 
-/// The head's rotation from yaw (about +y, positive: the face turns to the
-/// subject's left), pitch (about +x, positive: the face looks up) and roll
-/// (about +z, positive: the head tilts to the subject's right shoulder), in
-/// degrees, applied roll, then pitch, then yaw; as `[x, y, z, w]`.
-pub fn head_rotation([yaw, pitch, roll]: [f32; 3]) -> [f32; 4] {
-    use movemap_core::glam::Quat;
-    let q = Quat::from_rotation_y(yaw.to_radians())
-        * Quat::from_rotation_x(-pitch.to_radians())
-        * Quat::from_rotation_z(-roll.to_radians());
-    q.normalize().to_array()
-}
-
 fn arkit_animation(
     args: &Args,
     path: &Path,
@@ -409,7 +397,10 @@ fn arkit_animation(
         .collect();
     let weights = smoothed(frames, args.smooth);
     let rotations: Vec<[f32; 4]> = match (&track.head_deg, args.no_head) {
-        (Some(head), false) => head.iter().map(|h| head_rotation(*h)).collect(),
+        (Some(head), false) => head
+            .iter()
+            .map(|h| movemap_core::arkit::head_rotation(*h).to_array())
+            .collect(),
         _ => Vec::new(),
     };
     let times_s: Vec<f32> = track.times_s.iter().map(|t| *t as f32).collect();
