@@ -1363,6 +1363,47 @@ fn animate_a_rig_from_arkit_files_played_back_in_three_js() {
     let header: Vec<&str> = lines.next().expect("header").split(',').collect();
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     let column = |name: &str| header.iter().position(|h| *h == name).expect(name);
+    // --mirror: the file's left is the subject's right, jawLeft is jawRight.
+    let out = movemap(&[
+        "animate",
+        "--rig",
+        &p("rig.glb"),
+        "--arkit",
+        "assets/arkit/livelink_take.csv",
+        "--mirror",
+        "-o",
+        &p("mirrored.glb"),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    if let Some(out) = optional_tool(
+        "python3",
+        &["scripts/read_gltf.py", &p("mirrored.glb")],
+        "pygltflib",
+    ) {
+        let doc: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+        let names: Vec<&str> = doc["target_names"]
+            .as_array()
+            .expect("names")
+            .iter()
+            .filter_map(|n| n.as_str())
+            .collect();
+        let weights = &doc["animations"][0]["weights"][30];
+        for (file, rig) in [
+            ("EyeBlinkLeft", "eyeBlink_R"),
+            ("EyeBlinkRight", "eyeBlink_L"),
+            ("JawLeft", "jawRight"),
+            ("MouthRight", "mouthLeft"),
+            ("JawOpen", "jawOpen"),
+        ] {
+            let k = names.iter().position(|n| *n == rig).expect(rig);
+            let want: f64 = rows[30][column(file)].parse().expect("number");
+            let got = weights[k].as_f64().expect("weight");
+            assert!(
+                (got - want).abs() < 1e-6,
+                "{rig} {got} against {file} {want}"
+            );
+        }
+    }
     let t0 = live_link_seconds(rows[0][0], 60.0);
     let picked = [0usize, 17, 45, 89];
     let times: Vec<String> = picked

@@ -115,6 +115,27 @@ pub const ARKIT_SHAPES: [ShapeKey; 52] = [
     key("tongueOut", None),
 ];
 
+impl ShapeKey {
+    /// The same movement on the face's other side, as a tracker that names
+    /// sides as seen in the image (mirrored) means it: sides swap, and so do
+    /// the one-sided shapes named for a direction (`jawLeft` ↔ `jawRight`,
+    /// `mouthLeft` ↔ `mouthRight`).
+    pub fn mirrored(self) -> ShapeKey {
+        let base = match self.base {
+            "jawLeft" => "jawRight",
+            "jawRight" => "jawLeft",
+            "mouthLeft" => "mouthRight",
+            "mouthRight" => "mouthLeft",
+            other => other,
+        };
+        let side = self.side.map(|s| match s {
+            Side::Left => Side::Right,
+            Side::Right => Side::Left,
+        });
+        ShapeKey { base, side }
+    }
+}
+
 /// What a column or message name stands for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ShapeName {
@@ -425,6 +446,18 @@ mod tests {
             &mut out,
         );
         assert_eq!(out, [0.0, 0.0, 0.0, 0.0, 0.8, 0.0]);
+    }
+
+    #[test]
+    fn mirroring_swaps_sides_and_directions_and_twice_is_nothing() {
+        assert_eq!(key("eyeBlink", L).mirrored(), key("eyeBlink", R));
+        assert_eq!(key("jawLeft", None).mirrored(), key("jawRight", None));
+        assert_eq!(key("mouthRight", None).mirrored(), key("mouthLeft", None));
+        assert_eq!(key("jawOpen", None).mirrored(), key("jawOpen", None));
+        for k in ARKIT_SHAPES {
+            assert_eq!(k.mirrored().mirrored(), k);
+            assert!(ARKIT_SHAPES.contains(&k.mirrored()), "{k:?}");
+        }
     }
 
     #[test]

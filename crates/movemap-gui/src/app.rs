@@ -801,7 +801,9 @@ impl MovemapApp {
                 "Open a project (.movemap.json) or a mesh (.obj, .ply, .gltf, .glb)"
             }
             PathPurpose::SaveAs => "Save the project as",
-            PathPurpose::Track => "Load an OpenFace or Py-Feat CSV",
+            PathPurpose::Track => {
+                "Load an OpenFace or Py-Feat CSV, or an ARKit take (Live Link Face, MediaPipe)"
+            }
             PathPurpose::ExportRig => "Export the rig (GLB, one morph target per channel)",
             PathPurpose::ExportPosed => "Export the posed mesh (.obj, .ply, .glb)",
             PathPurpose::ExportPng => "Export the view (PNG)",

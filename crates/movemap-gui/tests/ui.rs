@@ -319,7 +319,7 @@ fn an_openface_csv_plays_on_the_timeline() {
     assert_eq!(session.weights, expected);
     // AU12 of the last frame reached the mouth corners' channel.
     let k = track
-        .aus
+        .names
         .iter()
         .position(|a| a == "AU12")
         .expect("AU12 column");
@@ -702,5 +702,36 @@ fn live_link_and_vmc_streams_pose_the_face_and_a_take_is_written() {
     assert_eq!(
         harness.state().session().expect("session").weights[jaw],
         0.9
+    );
+}
+
+#[test]
+fn an_arkit_take_plays_on_the_timeline() {
+    let config = tempfile::tempdir().expect("tempdir");
+    let mut harness = harness(&demo_project(), config.path());
+    let take = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/arkit/livelink_take.csv");
+    harness.state_mut().load_track(&take).expect("take");
+    harness.run();
+    let track = harness.state().synthesis().track.clone().expect("track");
+    assert_eq!(track.kind, movemap_gui::views::synthesis::TrackKind::Arkit);
+    let last = track.times_s.len() - 1;
+    harness
+        .get_by_role_and_label(egui::Role::Slider, "time (s)")
+        .set_value_accesskit(track.times_s[last]);
+    harness.run();
+    let app = harness.state();
+    let session = app.session().expect("session");
+    let k = track
+        .names
+        .iter()
+        .position(|n| n == "JawOpen")
+        .expect("JawOpen column");
+    assert_eq!(
+        session.weights[channel(app, "jawOpen")],
+        track.intensities[last][k]
+    );
+    assert_eq!(
+        session.weights,
+        movemap_gui::views::synthesis::track_weights(&track, last, &session.channel_names)
     );
 }

@@ -40,6 +40,11 @@ pub struct Args {
     /// Leave out the head rotation track (Live Link's HeadYaw/Pitch/Roll).
     #[arg(long, requires = "arkit")]
     pub no_head: bool,
+    /// The file names sides as seen in the image, not the subject's: swap
+    /// left and right (and jawLeft/jawRight, mouthLeft/mouthRight; the head's
+    /// yaw and roll change sign).
+    #[arg(long, requires = "arkit")]
+    pub mirror: bool,
     /// Output GLB: the rig with the animation.
     #[arg(long, short)]
     pub out: PathBuf,
@@ -330,6 +335,21 @@ fn arkit_animation(
 ) -> Result<(MorphAnimation, String)> {
     use movemap_core::arkit::{eye_look_weights, parse_shape_name, ShapeMapping, ShapeName, Side};
     use movemap_io::arkit_weights::{FrameTiming, WeightsFormat};
+    if args.mirror {
+        for name in &mut track.names {
+            if let Some(ShapeName::Shape(k)) = parse_shape_name(name) {
+                *name = k.mirrored().ict_name();
+            }
+        }
+        for h in track.head_deg.iter_mut().flatten() {
+            *h = [-h[0], h[1], -h[2]];
+        }
+        for [l, r] in track.eyes_deg.iter_mut().flatten() {
+            let (left, right) = (*l, *r);
+            *l = [-right[0], right[1]];
+            *r = [-left[0], left[1]];
+        }
+    }
     // Eye angles stand in for the eyeLook* weights a file does not have.
     let has_look = track.names.iter().any(|n| {
         matches!(parse_shape_name(n), Some(ShapeName::Shape(k)) if k.base.starts_with("eyeLook"))

@@ -1,7 +1,8 @@
 //! The synthesis view (paper §4): the rigged target in a 3D viewport (orbit,
 //! pan, zoom, shaded or wireframe), one slider per channel grouped upper and
 //! lower face, emotion presets with a master intensity, and playback of an
-//! OpenFace / Py-Feat CSV on a timeline.
+//! OpenFace / Py-Feat CSV or an ARKit take (Live Link Face, MediaPipe) on a
+//! timeline.
 
 use std::path::Path;
 use std::time::Instant;
@@ -16,16 +17,27 @@ use crate::prompt::PathPurpose;
 use crate::session::Session;
 use crate::viewport::{Camera, Framing, Rasteriser, Scene, Style};
 
-/// Frames of AU intensities read from a CSV, bad frames held.
+/// What a track's columns are.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TrackKind {
+    /// Action Units (OpenFace, Py-Feat).
+    Au,
+    /// ARKit blendshapes (Live Link Face, MediaPipe), mapped as `movemap animate --arkit` maps them.
+    Arkit,
+}
+
+/// Frames of AU intensities or ARKit weights read from a file, bad frames held.
 #[derive(Clone, Debug)]
 pub struct Track {
     /// The file.
     pub path: std::path::PathBuf,
-    /// AU names (`AU12`).
-    pub aus: Vec<String>,
+    /// What the columns are.
+    pub kind: TrackKind,
+    /// Column names: AUs (`AU12`) or ARKit shapes as the file spells them.
+    pub names: Vec<String>,
     /// Frame times, seconds.
     pub times_s: Vec<f64>,
-    /// Per frame, per AU, 0–1 (frames without a face hold the last good one).
+    /// Per frame, per column, 0–1 (frames without a face hold the last good one).
     pub intensities: Vec<Vec<f32>>,
 }
 
@@ -117,23 +129,44 @@ impl SynthesisView {
         self.playing
     }
 
-    /// Reads an OpenFace or Py-Feat CSV (Py-Feat frames at 30 fps).
+    /// Reads an OpenFace or Py-Feat CSV (Py-Feat frames at 30 fps), or else
+    /// an ARKit take (Live Link Face CSV, CSV of weights, MediaPipe JSON).
     pub fn load_track(&mut self, path: &Path) -> Result<()> {
         let bytes =
             std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-        let track = movemap_io::au_csv::read_au_csv(&bytes, path, 30.0)?;
-        let Some((intensities, _)) = track.held_intensities(MIN_CONFIDENCE) else {
-            bail!(
-                "{}: no frame has success = 1 and confidence ≥ {MIN_CONFIDENCE}",
-                path.display()
-            );
+        let track = match movemap_io::au_csv::read_au_csv(&bytes, path, 30.0) {
+            Ok(track) => {
+                let Some((intensities, _)) = track.held_intensities(MIN_CONFIDENCE) else {
+                    bail!(
+                        "{}: no frame has success = 1 and confidence ≥ {MIN_CONFIDENCE}",
+                        path.display()
+                    );
+                };
+                Track {
+                    path: path.to_path_buf(),
+                    kind: TrackKind::Au,
+                    names: track.aus,
+                    times_s: track.times_s,
+                    intensities,
+                }
+            }
+            Err(au_error) => {
+                use movemap_io::arkit_weights::{read_weights, WeightScale};
+                match read_weights(&bytes, path, None, None, WeightScale::Auto) {
+                    Ok(take) => Track {
+                        path: path.to_path_buf(),
+                        kind: TrackKind::Arkit,
+                        names: take.names,
+                        times_s: take.times_s,
+                        intensities: take.weights,
+                    },
+                    Err(arkit_error) => {
+                        bail!("{au_error}; read as ARKit weights instead: {arkit_error}")
+                    }
+                }
+            }
         };
-        self.track = Some(Track {
-            path: path.to_path_buf(),
-            aus: track.aus,
-            times_s: track.times_s,
-            intensities,
-        });
+        self.track = Some(track);
         self.time_s = 0.0;
         self.playing = false;
         Ok(())
@@ -159,25 +192,41 @@ impl SynthesisView {
     }
 }
 
-/// Weights of every channel for frame `frame` of `track` (AUs the channels
-/// cannot express are skipped; they are listed by [`unknown_aus`]).
+/// Weights of every channel for frame `frame` of `track` (columns the
+/// channels cannot take are skipped; they are listed by [`unknown_aus`]).
 pub fn track_weights(track: &Track, frame: usize, channels: &[String]) -> Vec<f32> {
     let mut weights = vec![0.0; channels.len()];
-    for (au, v) in track.aus.iter().zip(&track.intensities[frame]) {
-        let _ = add_channel_weight(channels, au, *v, &mut weights);
+    match track.kind {
+        TrackKind::Au => {
+            for (au, v) in track.names.iter().zip(&track.intensities[frame]) {
+                let _ = add_channel_weight(channels, au, *v, &mut weights);
+            }
+        }
+        TrackKind::Arkit => {
+            movemap_core::arkit::ShapeMapping::new(&track.names, channels)
+                .channel_weights(&track.intensities[frame], &mut weights);
+        }
     }
     weights
 }
 
-/// The AUs of `track` that `channels` cannot express.
+/// The columns of `track` that `channels` cannot take.
 pub fn unknown_aus(track: &Track, channels: &[String]) -> Vec<String> {
-    let mut scratch = vec![0.0; channels.len()];
-    track
-        .aus
-        .iter()
-        .filter(|au| add_channel_weight(channels, au, 0.0, &mut scratch).is_err())
-        .cloned()
-        .collect()
+    match track.kind {
+        TrackKind::Au => {
+            let mut scratch = vec![0.0; channels.len()];
+            track
+                .names
+                .iter()
+                .filter(|au| add_channel_weight(channels, au, 0.0, &mut scratch).is_err())
+                .cloned()
+                .collect()
+        }
+        TrackKind::Arkit => {
+            let m = movemap_core::arkit::ShapeMapping::new(&track.names, channels);
+            m.unknown.into_iter().chain(m.not_in_rig).collect()
+        }
+    }
 }
 
 fn sliders(
@@ -271,7 +320,9 @@ fn timeline(
 ) {
     let mut load = false;
     ui.horizontal(|ui| {
-        load = ui.button("Load OpenFace / Py-Feat CSV…").clicked();
+        load = ui
+            .button("Load a take (OpenFace, Py-Feat, ARKit)…")
+            .clicked();
         let Some(track) = &view.track else {
             return;
         };
