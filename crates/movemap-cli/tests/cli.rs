@@ -1356,6 +1356,60 @@ fn animate_a_rig_from_arkit_files_played_back_in_three_js() {
         .contains("no channel for TongueOut"),
         "the shape the rig lacks is named"
     );
+    // Eye angles without eyeLook* columns: 9° to the subject's left turns the
+    // left eye out and the right eye in by 9/30 each.
+    std::fs::write(
+        p("eyes.csv"),
+        "Timecode,BlendShapeCount,JawOpen,HeadYaw,HeadPitch,HeadRoll,LeftEyeYaw,LeftEyePitch,LeftEyeRoll,RightEyeYaw,RightEyePitch,RightEyeRoll\n\
+         00:00:00:00,61,0.5,0,0,0,0.05,0,0,0.05,-0.05,0\n\
+         00:00:00:01,61,0.5,0,0,0,0.05,0,0,0.05,-0.05,0\n",
+    )
+    .expect("write");
+    let out = movemap(&[
+        "animate",
+        "--rig",
+        &p("rig.glb"),
+        "--arkit",
+        &p("eyes.csv"),
+        "--fps",
+        "60",
+        "-o",
+        &p("eyes.glb"),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("eyeLook* from the eye angles"),
+        "{}",
+        text(&out.stderr)
+    );
+    if let Some(out) = optional_tool(
+        "python3",
+        &["scripts/read_gltf.py", &p("eyes.glb")],
+        "pygltflib",
+    ) {
+        let doc: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+        let names: Vec<&str> = doc["target_names"]
+            .as_array()
+            .expect("names")
+            .iter()
+            .filter_map(|n| n.as_str())
+            .collect();
+        let w = |name: &str| {
+            let k = names.iter().position(|n| *n == name).expect(name);
+            doc["animations"][0]["weights"][0][k]
+                .as_f64()
+                .expect("weight")
+        };
+        for (name, want) in [
+            ("eyeLookOut_L", 0.3),
+            ("eyeLookIn_R", 0.3),
+            ("eyeLookIn_L", 0.0),
+            ("eyeLookDown_R", 0.3),
+            ("eyeLookUp_R", 0.0),
+        ] {
+            assert!((w(name) - want).abs() < 1e-5, "{name}: {}", w(name));
+        }
+    }
     // The take as the file has it: per row, its time and its columns.
     let csv =
         std::fs::read_to_string(repo_root().join("assets/arkit/livelink_take.csv")).expect("take");

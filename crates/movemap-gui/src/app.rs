@@ -727,6 +727,20 @@ impl MovemapApp {
                 ui.separator();
                 ui.label(format!("{} channels", s.channel_names.len()));
             }
+            if let Some((stats, _)) = self.live.stats() {
+                ui.separator();
+                ui.label(format!(
+                    "live {}: {} frames, {} dropped{}",
+                    self.live.source.label(),
+                    stats.frames,
+                    stats.dropped,
+                    if self.live.recording() {
+                        ", recording"
+                    } else {
+                        ""
+                    }
+                ));
+            }
             let mut cancel = false;
             for job in [
                 self.loading.as_ref().map(|j| (&j.label, &j.progress)),

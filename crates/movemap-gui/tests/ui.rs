@@ -644,7 +644,9 @@ fn live_link_and_vmc_streams_pose_the_face_and_a_take_is_written() {
     }
     // Listening repaints every frame: step, do not wait to settle.
     harness.run_steps(2);
-    harness.get_by_label_contains("1 dropped");
+    harness.get_by_label_contains("2 datagrams · 1 dropped");
+    // The status bar counts them too.
+    harness.get_by_label_contains("live Live Link Face: 1 frames, 1 dropped");
     // A take of five frames, written as GLB and CSV.
     harness.state_mut().live_mut().start_recording();
     let sent = [0.1f32, 0.2, 0.3, 0.4, 0.5];
