@@ -364,7 +364,7 @@ fn bad_flags_and_files_are_refused_before_any_work() {
                 args: vec![
                     "animate", "--rig", "r.glb", "--arkit", "scale.csv", "-o", "a.glb",
                 ],
-                expect: "scale.csv: line 3: \"jawOpen\" is 250, outside 0–100",
+                expect: "scale.csv:3: \"jawOpen\" is 250, outside 0–100",
             },
             Case {
                 what: "`animate --arkit --format json` of a CSV",

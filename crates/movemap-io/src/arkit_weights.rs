@@ -614,17 +614,14 @@ fn finish(raw: Raw, path: &Path, scale: WeightScale) -> FormatResult<WeightTrack
             .enumerate()
             .find(|(_, v)| v.is_finite() && (**v < -tolerance || **v > limit + tolerance))
         {
-            let at = match format {
-                WeightsFormat::Json => format!("frames[{line}]"),
-                _ => format!("line {line}"),
-            };
-            return Err(FormatError::unusable(
-                path,
-                format!(
-                    "{at}: {:?} is {v}, outside 0–{limit} (give the scale if the file is on another)",
-                    names[c]
-                ),
-            ));
+            let message = format!(
+                "{:?} is {v}, outside 0–{limit} (give the scale if the file is on another)",
+                names[c]
+            );
+            return Err(match format {
+                WeightsFormat::Json => FormatError::item(path, format!("frames[{line}]"), message),
+                _ => FormatError::line(path, *line, message),
+            });
         }
     }
     let scaled = |v: f32| (v / limit).clamp(0.0, 1.0);
@@ -814,7 +811,8 @@ mod tests {
         assert!(e.to_string().contains("t.csv:3: column \"jawOpen\""), "{e}");
         let e = read("time,jawOpen\n0,0.5\n0.1,300\n").expect_err("scale");
         assert!(
-            e.to_string().contains("line 3") && e.to_string().contains("outside 0–100"),
+            e.to_string()
+                .contains("t.csv:3: \"jawOpen\" is 300, outside 0–100"),
             "{e}"
         );
         let e = read("Timecode,BlendShapeCount,JawOpen\n00:00:xx:01,61,0\n").expect_err("tc");

@@ -572,6 +572,143 @@ fn every_bad_input_gives_its_error() {
         );
         rows.push(("AU CSV".into(), what.to_string(), message));
     }
+    // ARKit weights (Live Link Face CSV, CSV, JSON) and live datagrams.
+    let arkit_cases: [(&str, &str, &str, &str); 9] = [
+        (
+            "csv",
+            "no column named as an ARKit shape",
+            "timestamp_ms,smile\n0,1\n",
+            "bad.csv:1: no blendshape columns",
+        ),
+        (
+            "csv",
+            "one shape in two spellings",
+            "time,jawOpen,JawOpen\n0,0,0\n",
+            "are the same shape",
+        ),
+        (
+            "csv",
+            "weight that is not a number",
+            "time,jawOpen\n0,0.5\n0.1,wide\n",
+            "bad.csv:3: column \"jawOpen\": \"wide\" is not a number",
+        ),
+        (
+            "csv",
+            "time that is not a number",
+            "time,jawOpen\n0,0.5\nlater,0.5\n",
+            "bad.csv:3: column \"time\": \"later\" is not a time",
+        ),
+        (
+            "csv",
+            "weight far outside 0–1 and 0–100",
+            "time,jawOpen\n0,0.5\n0.1,250\n",
+            "bad.csv:3: \"jawOpen\" is 250, outside 0–100",
+        ),
+        (
+            "csv",
+            "Live Link timecode of three parts",
+            "Timecode,BlendShapeCount,JawOpen\n00:00:01,61,0.5\n",
+            "bad.csv:2: Timecode \"00:00:01\" is not HH:MM:SS:FF",
+        ),
+        (
+            "csv",
+            "Live Link frame number beyond 120 fps",
+            "Timecode,BlendShapeCount,JawOpen\n00:00:00:500,61,0.5\n",
+            "frame number 500 is beyond 120 fps",
+        ),
+        (
+            "json",
+            "record without blendshapes",
+            "[{\"timestamp_ms\": 0}]",
+            "bad.json: frames[0]: no blendshapes",
+        ),
+        (
+            "json",
+            "truncated JSON",
+            "[{\"timestamp_ms\": 0, \"blendshapes\": {\"jawOpen\": 0.5}",
+            "bad.json:1: not JSON",
+        ),
+    ];
+    for (ext, what, text, expect) in arkit_cases {
+        let path = format!("bad.{ext}");
+        let error = movemap_io::arkit_weights::read_weights(
+            text.as_bytes(),
+            Path::new(&path),
+            None,
+            None,
+            movemap_io::arkit_weights::WeightScale::Auto,
+        )
+        .expect_err(what);
+        let message = error.to_string();
+        assert!(
+            message.contains(expect),
+            "arkit: {what}: {message:?} lacks {expect:?}"
+        );
+        rows.push(("ARKit weights".into(), what.to_string(), message));
+    }
+    let good = movemap_io::live::live_link_datagram("iPhone", 1, &[0.5; 61]);
+    let mut huge_name = good.clone();
+    huge_name[1..5].copy_from_slice(&100_000i32.to_be_bytes());
+    let live_cases: [(&str, Vec<u8>, &str); 4] = [
+        (
+            "Live Link datagram cut short",
+            good[..good.len() - 3].to_vec(),
+            "truncated: values",
+        ),
+        (
+            "Live Link datagram of version 5",
+            [&[5u8][..], &good[1..]].concat(),
+            "packet version 5, not 6",
+        ),
+        (
+            "Live Link device id of 100,000 bytes",
+            huge_name,
+            "device id length 100000",
+        ),
+        (
+            "Live Link datagram with 62 values",
+            movemap_io::live::live_link_datagram("x", 0, &[0.0; 62]),
+            "62 values (at most 61)",
+        ),
+    ];
+    for (what, datagram, expect) in live_cases {
+        let error = movemap_io::live::parse_live_link(&datagram).expect_err(what);
+        let message = error.to_string();
+        assert!(
+            message.contains(expect),
+            "live: {what}: {message:?} lacks {expect:?}"
+        );
+        rows.push((
+            "live datagram (dropped, counted)".into(),
+            what.to_string(),
+            message,
+        ));
+    }
+    let osc_cases: [(&str, Vec<u8>, &str); 2] = [
+        (
+            "OSC message without type tags",
+            b"/VMC/Ext/Blend/Apply\0\0\0\0".to_vec(),
+            "truncated: type tags",
+        ),
+        (
+            "OSC bundle element longer than the bundle",
+            [&b"#bundle\0"[..], &[0; 8], &64i32.to_be_bytes()].concat(),
+            "truncated: bundle element",
+        ),
+    ];
+    for (what, datagram, expect) in osc_cases {
+        let error = movemap_io::live::parse_osc(&datagram, &mut |_, _| {}).expect_err(what);
+        let message = error.to_string();
+        assert!(
+            message.contains(expect),
+            "osc: {what}: {message:?} lacks {expect:?}"
+        );
+        rows.push((
+            "live datagram (dropped, counted)".into(),
+            what.to_string(),
+            message,
+        ));
+    }
     // Writers refuse what their format cannot hold.
     let empty = Mesh::new(Default::default()).expect("empty mesh is valid");
     let dir = tempfile::tempdir().expect("tempdir");
