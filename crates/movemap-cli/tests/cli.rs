@@ -745,24 +745,24 @@ fn optional_tool(tool: &str, args: &[&str], what: &str) -> Option<Output> {
     }
 }
 
-#[test]
-fn animate_a_rig_from_openface_and_pyfeat() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
+/// Maps of the bundled reference at 256² (`channels`: shapes, au or both)
+/// and the MediaPipe face rigged with them, in `dir`: the rig's path.
+fn rig_the_mediapipe_face(dir: &Path, channels: &str) -> String {
+    let p = |name: &str| dir.join(name).to_str().expect("utf8").to_string();
     for args in [
         vec![
             "build-maps",
             "--channels",
-            "shapes",
+            channels,
             "--size",
             "256",
             "-o",
-            p("maps.exr").leak(),
+            &p("maps.exr"),
         ],
         vec![
             "rig",
             "--maps",
-            p("maps.exr").leak(),
+            &p("maps.exr"),
             "--reference-anchors",
             "assets/ict/anchors.json",
             "--target",
@@ -772,8 +772,21 @@ fn animate_a_rig_from_openface_and_pyfeat() {
             "--target-anchors",
             "assets/mediapipe/anchors.json",
             "-o",
-            p("rig.glb").leak(),
+            &p("rig.glb"),
         ],
+    ] {
+        let out = movemap(&args);
+        assert!(out.status.success(), "{args:?}: {}", text(&out.stderr));
+    }
+    p("rig.glb")
+}
+
+#[test]
+fn animate_a_rig_from_openface_and_pyfeat() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
+    rig_the_mediapipe_face(dir.path(), "shapes");
+    for args in [
         vec![
             "animate",
             "--rig",
@@ -1293,27 +1306,7 @@ fn live_link_seconds(code: &str, fps: f64) -> f64 {
 fn animate_a_rig_from_arkit_files_played_back_in_three_js() {
     let dir = tempfile::tempdir().expect("tempdir");
     let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
-    for args in [
-        vec!["build-maps", "--size", "256", "-o", p("maps.exr").leak()],
-        vec![
-            "rig",
-            "--maps",
-            p("maps.exr").leak(),
-            "--reference-anchors",
-            "assets/ict/anchors.json",
-            "--target",
-            "assets/mediapipe/canonical_face_model.obj",
-            "--unit",
-            "cm",
-            "--target-anchors",
-            "assets/mediapipe/anchors.json",
-            "-o",
-            p("rig.glb").leak(),
-        ],
-    ] {
-        let out = movemap(&args);
-        assert!(out.status.success(), "{args:?}: {}", text(&out.stderr));
-    }
+    rig_the_mediapipe_face(dir.path(), "both");
     let takes = [
         (
             "livelink_take.csv",

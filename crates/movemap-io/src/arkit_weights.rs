@@ -293,36 +293,27 @@ fn read_csv(text: &str, path: &Path, format: WeightsFormat, fps: Option<f64>) ->
         }
         let fields: Vec<String> = split_record(line);
         let field = |c: usize| fields.get(c).map(|f| f.trim()).unwrap_or("");
-        // A value: empty, missing or NaN is a gap (held); other text is an error.
+        let not_a = |c: usize, what: &str| {
+            FormatError::line(
+                path,
+                line_no,
+                format!("column {:?}: {:?} is not a {what}", header[c], field(c)),
+            )
+        };
+        // A weight or angle: empty, missing or NaN is a gap (held).
         let value = |c: usize| -> FormatResult<f32> {
             let f = field(c);
             if f.is_empty() || f.eq_ignore_ascii_case("nan") {
                 return Ok(f32::NAN);
             }
-            f.parse::<f32>()
-                .ok()
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| {
-                    FormatError::line(
-                        path,
-                        line_no,
-                        format!("column {:?}: {f:?} is not a number", header[c]),
-                    )
-                })
+            let v: Option<f32> = f.parse().ok();
+            v.filter(|v| v.is_finite())
+                .ok_or_else(|| not_a(c, "number"))
         };
         // Times in f64: milliseconds since an epoch do not fit an f32.
         let time_value = |c: usize, what: &str| -> FormatResult<f64> {
-            let f = field(c);
-            f.parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| {
-                    FormatError::line(
-                        path,
-                        line_no,
-                        format!("column {:?}: {f:?} is not a {what}", header[c]),
-                    )
-                })
+            let v: Option<f64> = field(c).parse().ok();
+            v.filter(|v| v.is_finite()).ok_or_else(|| not_a(c, what))
         };
         let time = match (time_column, frame_column) {
             (Some((c, _)), _) if live_link => {
