@@ -180,11 +180,23 @@ pub fn run(args: &Args) -> Result<()> {
         rows.push(row);
     }
 
+    step("makehuman: animated from an iPhone take (Live Link Face CSV, 1.5 s)");
+    let take = out.join("makehuman.take.glb");
+    run_words(&[
+        "animate",
+        "--rig",
+        &s(&out.join("makehuman.rig.glb")),
+        "--arkit",
+        &s(&assets.join("arkit/livelink_take.csv")),
+        "-o",
+        &s(&take),
+    ])?;
+
     step("summary picture");
     let summary = out.join("summary.png");
     write_summary(&summary, &rows)?;
     eprintln!(
-        "\ndemo done in {:.1} s; everything is in {}:\n  maps.exr, reference.png                   the reference's movement maps and frontal image\n  <target>.front.png, <target>.blend.png     frontal images and 50:50 blend checks\n  <target>.rig.glb                           rigs (one morph target per channel)\n  <target>.<emotion>.png                     {} at intensity 0.8\n  summary.png                                rows: reference, MediaPipe, MakeHuman; columns: neutral, blend check, emotions",
+        "\ndemo done in {:.1} s; everything is in {}:\n  maps.exr, reference.png                   the reference's movement maps and frontal image\n  <target>.front.png, <target>.blend.png     frontal images and 50:50 blend checks\n  <target>.rig.glb                           rigs (one morph target per channel)\n  <target>.<emotion>.png                     {} at intensity 0.8\n  makehuman.take.glb                         the MakeHuman rig animated by an ARKit take (weights and head turn)\n  summary.png                                rows: reference, MediaPipe, MakeHuman; columns: neutral, blend check, emotions",
         started.elapsed().as_secs_f64(),
         out.display(),
         DEMO_EMOTIONS.join(", ")
