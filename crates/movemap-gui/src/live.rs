@@ -141,10 +141,15 @@ impl LivePanel {
     }
 
     fn collect(&mut self) {
-        let (Some(receiver), Some(recording)) = (&self.receiver, &mut self.recording) else {
+        let Some(receiver) = &self.receiver else {
             return;
         };
-        for frame in receiver.take_recorded() {
+        // Drained every frame: not recording, the frames are let go.
+        let frames = receiver.take_recorded();
+        let Some(recording) = &mut self.recording else {
+            return;
+        };
+        for frame in frames {
             if recording.frames.len() < MAX_RECORDED {
                 recording.frames.push(frame);
             } else {
