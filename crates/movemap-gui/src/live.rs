@@ -363,7 +363,15 @@ impl LivePanel {
                                 self.stop_recording();
                                 actions.push(LiveAction::AskRecordingPath);
                             }
-                            ui.label(format!("recording: {} frames", self.take_frames()));
+                            let beyond = self.recording.as_ref().map_or(0, |r| r.dropped);
+                            ui.label(if beyond > 0 {
+                                format!(
+                                    "recording: {} frames (full: {beyond} more not kept)",
+                                    self.take_frames()
+                                )
+                            } else {
+                                format!("recording: {} frames", self.take_frames())
+                            });
                         } else if ui.button("Record").clicked() {
                             self.start_recording();
                         }
