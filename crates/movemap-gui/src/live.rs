@@ -288,10 +288,7 @@ impl LivePanel {
             }
             csv.push('\n');
         }
-        let name = animation.name.clone();
-        movemap_io::write_atomic(path, |out| {
-            movemap_io::gltf::write_glb_animated(&rig, &name, Some(&animation), out, path)
-        })?;
+        movemap_io::gltf::write_glb_animated_file(path, &rig, &animation)?;
         let mut csv_path = path.as_os_str().to_owned();
         csv_path.push(".csv");
         movemap_io::write_bytes_atomic(Path::new(&csv_path), csv.as_bytes())?;

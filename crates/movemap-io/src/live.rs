@@ -296,7 +296,10 @@ pub struct LiveReceiver {
 /// socket, so that tests can drive it).
 struct Decoder {
     source: LiveSource,
-    live_link_names: Arc<[String]>,
+    /// Per count of shapes a Live Link packet carries (0–52), the list of
+    /// their names, made once and shared by every frame of that count (so
+    /// that a consumer can tell a list it has mapped already by pointer).
+    live_link_names: Vec<Option<Arc<[String]>>>,
     pending: Vec<(String, f32)>,
     pending_names: Option<Arc<[String]>>,
 }
@@ -305,7 +308,7 @@ impl Decoder {
     fn new(source: LiveSource) -> Decoder {
         Decoder {
             source,
-            live_link_names: ARKIT_SHAPES.iter().map(|k| k.arkit_name()).collect(),
+            live_link_names: vec![None; ARKIT_SHAPES.len() + 1],
             pending: Vec::new(),
             pending_names: None,
         }
@@ -316,8 +319,16 @@ impl Decoder {
         match self.source {
             LiveSource::LiveLinkFace => {
                 let p = parse_live_link(datagram)?;
+                let names = self.live_link_names[p.shapes.len()]
+                    .get_or_insert_with(|| {
+                        ARKIT_SHAPES[..p.shapes.len()]
+                            .iter()
+                            .map(|k| k.arkit_name())
+                            .collect()
+                    })
+                    .clone();
                 Ok(vec![LiveFrame {
-                    names: Arc::from(&self.live_link_names[..p.shapes.len()]),
+                    names,
                     weights: p.shapes,
                     head_deg: p.head_deg,
                     received: now,
@@ -686,5 +697,9 @@ mod tests {
             assert_eq!(frame.names[17], "jawOpen");
         }
         assert_eq!(receiver.latest().map(|f| f.weights[17]), Some(0.99));
+        // One list of names for the whole stream.
+        assert!(recorded
+            .windows(2)
+            .all(|w| Arc::ptr_eq(&w[0].names, &w[1].names)));
     }
 }

@@ -8,7 +8,6 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use movemap_core::expressions::add_channel_weight;
-use movemap_core::Mesh;
 use movemap_io::au_csv::{read_au_csv, AuTrack};
 use movemap_io::gltf::MorphAnimation;
 
@@ -217,7 +216,7 @@ pub fn run(args: &Args) -> Result<()> {
         Take::Arkit(track) => arkit_animation(args, input, track, &channels, &mapping, name)?,
         Take::Au(track) => openface_animation(args, input, &track, &channels, &mapping, name)?,
     };
-    write_animated(&args.out, &rig, &animation)?;
+    movemap_io::gltf::write_glb_animated_file(&args.out, &rig, &animation)?;
     eprintln!(
         "wrote {} ({} frames over {:.3} s, {summary})",
         args.out.display(),
@@ -479,20 +478,4 @@ fn arkit_animation(
         },
         summary,
     ))
-}
-
-/// Writes the rig with its animation as a GLB, atomically.
-pub fn write_animated(
-    path: &std::path::Path,
-    rig: &Mesh,
-    animation: &MorphAnimation,
-) -> Result<()> {
-    if movemap_io::MeshFormat::from_path(path)? != movemap_io::MeshFormat::Glb {
-        bail!("{}: an animation is written as .glb", path.display());
-    }
-    let name = path.file_stem().and_then(|s| s.to_str()).unwrap_or("rig");
-    movemap_io::write_atomic(path, |out| {
-        movemap_io::gltf::write_glb_animated(rig, name, Some(animation), out, path)
-    })?;
-    Ok(())
 }

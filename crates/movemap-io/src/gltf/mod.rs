@@ -30,4 +30,6 @@ mod write;
 
 pub use animation::MorphAnimation;
 pub use read::read_gltf;
-pub use write::{write_glb, write_glb_animated, write_gltf_embedded, GlbTargetWriter};
+pub use write::{
+    write_glb, write_glb_animated, write_glb_animated_file, write_gltf_embedded, GlbTargetWriter,
+};

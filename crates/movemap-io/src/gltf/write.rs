@@ -604,6 +604,26 @@ pub fn write_glb_animated(
     )
 }
 
+/// Writes `mesh` with `animation` to the `.glb` file `path`, atomically;
+/// the glTF mesh and node are named after the file. Any other extension is
+/// refused before anything is written.
+pub fn write_glb_animated_file(
+    path: &Path,
+    mesh: &Mesh,
+    animation: &MorphAnimation,
+) -> FormatResult<()> {
+    if crate::MeshFormat::from_path(path)? != crate::MeshFormat::Glb {
+        return Err(FormatError::unusable(
+            path,
+            "an animation is written as .glb",
+        ));
+    }
+    let name = path.file_stem().and_then(|s| s.to_str()).unwrap_or("rig");
+    crate::write_atomic(path, |out| {
+        write_glb_animated(mesh, name, Some(animation), out, path)
+    })
+}
+
 /// Writes `mesh` as a `.gltf` JSON file with its buffer embedded as a `data:` URI.
 pub fn write_gltf_embedded(
     mesh: &Mesh,
