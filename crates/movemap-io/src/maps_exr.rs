@@ -23,6 +23,7 @@ use exr::prelude::*;
 use movemap_core::glam::Vec3;
 use movemap_core::rig::ReferenceMesh;
 use movemap_core::{LengthUnit, MapChannel, MapFrame, MovementMaps};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::{FormatError, FormatResult};
@@ -60,6 +61,21 @@ impl MapsHeader {
 /// refusing maps warped onto a target by `movemap align`.
 pub fn read_reference_maps_exr(path: &Path) -> FormatResult<(MovementMaps, MapsHeader)> {
     let (maps, header) = read_maps_exr(path)?;
+    refuse_warped(&header, path)?;
+    Ok((maps, header))
+}
+
+/// [`read_reference_maps_exr`] with the reference's own mesh where the
+/// file has it ([`read_maps_exr_with_reference`]), decoding the file once.
+pub fn read_reference_maps_exr_with_mesh(
+    path: &Path,
+) -> FormatResult<(MovementMaps, MapsHeader, Option<ReferenceMesh>)> {
+    let (maps, header, mesh) = read_maps_exr_with_reference(path)?;
+    refuse_warped(&header, path)?;
+    Ok((maps, header, mesh))
+}
+
+fn refuse_warped(header: &MapsHeader, path: &Path) -> FormatResult<()> {
     if header.is_warped() {
         return Err(FormatError::item(
             path,
@@ -67,7 +83,7 @@ pub fn read_reference_maps_exr(path: &Path) -> FormatResult<(MovementMaps, MapsH
             "these maps are warped onto a target (made by `movemap align`); give the reference's maps from `movemap build-maps`",
         ));
     }
-    Ok((maps, header))
+    Ok(())
 }
 
 /// Name of the custom header attribute.
@@ -128,6 +144,39 @@ fn encoding() -> Encoding {
     }
 }
 
+/// The smallest rectangle `(x, y, width, height)` holding every pixel where
+/// the mask, the depth or any channel is not zero (one pixel at the origin
+/// where nothing is).
+fn data_window(maps: &MovementMaps) -> (usize, usize, usize, usize) {
+    let w = maps.frame.size_px[0] as usize;
+    type Bounds = (usize, usize, usize, usize);
+    let empty: Bounds = (usize::MAX, usize::MAX, 0, 0);
+    let union = |a: Bounds, b: Bounds| (a.0.min(b.0), a.1.min(b.1), a.2.max(b.2), a.3.max(b.3));
+    let bounds_of = |not_zero: &(dyn Fn(usize) -> bool + Sync)| -> Bounds {
+        let mut b = empty;
+        for i in 0..maps.covered.len() {
+            if not_zero(i) {
+                let (x, y) = (i % w, i / w);
+                b = union(b, (x, y, x + 1, y + 1));
+            }
+        }
+        b
+    };
+    let channels = maps
+        .channels
+        .par_iter()
+        .map(|c| bounds_of(&|i| c.displacement[i] != Vec3::ZERO))
+        .reduce(|| empty, union);
+    let b = union(
+        channels,
+        bounds_of(&|i| maps.covered[i] || maps.depth[i] != 0.0),
+    );
+    if b.2 <= b.0 {
+        return (0, 0, 1, 1);
+    }
+    (b.0, b.1, b.2 - b.0, b.3 - b.1)
+}
+
 /// [`encode_maps_exr`] with, optionally, the reference's own mesh in two
 /// more parts (see the module docs).
 pub fn encode_maps_exr_with_reference(
@@ -146,7 +195,6 @@ pub fn encode_maps_exr_with_reference(
         channels: maps.channels.iter().map(|c| c.name.clone()).collect(),
         source,
     };
-    let mut list: Vec<AnyChannel<FlatSamples>> = Vec::with_capacity(maps.channels.len() * 3 + 2);
     for channel in &maps.channels {
         check_channel_name(&channel.name, path)?;
         if channel.displacement.len() != pixels {
@@ -156,34 +204,49 @@ pub fn encode_maps_exr_with_reference(
                 "wrong pixel count",
             ));
         }
-        for (axis, k) in [("X", 0), ("Y", 1), ("Z", 2)] {
-            let values: Vec<f32> = channel.displacement.iter().map(|d| d[k]).collect();
-            list.push(AnyChannel::new(
-                format!("{}.{axis}", channel.name).as_str(),
-                FlatSamples::F32(values),
-            ));
-        }
     }
-    list.push(AnyChannel::new(
-        "mask",
-        FlatSamples::F32(
-            maps.covered
-                .iter()
-                .map(|&c| f32::from(u8::from(c)))
-                .collect(),
-        ),
+    if maps.covered.len() != pixels || maps.depth.len() != pixels {
+        return Err(FormatError::item(path, "mask", "wrong pixel count"));
+    }
+    // The data window: the pixels where anything is not zero (the face; a
+    // reader places the window in the full frame, the display window).
+    let window = data_window(maps);
+    let (x0, y0, ww, wh) = window;
+    let crop = |values: &mut dyn FnMut(usize) -> f32| -> Vec<f32> {
+        let mut out = Vec::with_capacity(ww * wh);
+        for y in y0..y0 + wh {
+            for x in x0..x0 + ww {
+                out.push(values(y * w as usize + x));
+            }
+        }
+        out
+    };
+    let mut planes: Vec<(String, Vec<f32>)> = maps
+        .channels
+        .par_iter()
+        .flat_map_iter(|channel| {
+            let d = &channel.displacement;
+            [("X", 0), ("Y", 1), ("Z", 2)]
+                .map(|(axis, k)| (format!("{}.{axis}", channel.name), crop(&mut |i| d[i][k])))
+        })
+        .collect();
+    planes.push((
+        "mask".into(),
+        crop(&mut |i| f32::from(u8::from(maps.covered[i]))),
     ));
-    list.push(AnyChannel::new(
-        "depth",
-        FlatSamples::F32(maps.depth.clone()),
-    ));
+    planes.push(("depth".into(), crop(&mut |i| maps.depth[i])));
+    let list: Vec<AnyChannel<FlatSamples>> = planes
+        .into_iter()
+        .map(|(name, values)| AnyChannel::new(name.as_str(), FlatSamples::F32(values)))
+        .collect();
     let mut attributes = LayerAttributes::named("movemap");
     attributes.other.insert(
         Text::from(HEADER_ATTRIBUTE),
         AttributeValue::Text(Text::new_or_panic(ascii_json(&header))),
     );
+    attributes.layer_position = Vec2(x0 as i32, y0 as i32);
     let layer = Layer::new(
-        (w as usize, h as usize),
+        (ww, wh),
         attributes,
         encoding(),
         AnyChannels::sort(SmallVec::from_vec(list)),
@@ -268,15 +331,57 @@ pub fn read_maps_reference(path: &Path) -> FormatResult<Option<ReferenceMesh>> {
 
 /// [`read_maps_reference`] from bytes; `path` names the file in errors.
 pub fn decode_maps_reference(bytes: &[u8], path: &Path) -> FormatResult<Option<ReferenceMesh>> {
-    let bad = |item: &str, message: String| FormatError::item(path, item, message);
-    let image = read()
+    let image = read_all_parts(bytes, path)?;
+    reference_in(&image, path)
+}
+
+/// Reads maps and, where the file has it, the reference's own mesh (see
+/// the module docs), decoding the file once.
+pub fn read_maps_exr_with_reference(
+    path: &Path,
+) -> FormatResult<(MovementMaps, MapsHeader, Option<ReferenceMesh>)> {
+    let bytes = std::fs::read(path).map_err(|e| FormatError::io(path, e))?;
+    decode_maps_exr_with_reference(&bytes, path)
+}
+
+/// [`read_maps_exr_with_reference`] from bytes; `path` names the file in
+/// errors.
+pub fn decode_maps_exr_with_reference(
+    bytes: &[u8],
+    path: &Path,
+) -> FormatResult<(MovementMaps, MapsHeader, Option<ReferenceMesh>)> {
+    let image = read_all_parts(bytes, path)?;
+    let Some(first) = image.layer_data.first() else {
+        return Err(FormatError::item(path, "OpenEXR", "no parts"));
+    };
+    let (maps, header) = maps_in(first, &image.attributes, path)?;
+    let reference = reference_in(&image, path)?;
+    Ok((maps, header, reference))
+}
+
+type AllParts = Image<SmallVec<[Layer<AnyChannels<FlatSamples>>; 2]>>;
+
+fn read_all_parts(bytes: &[u8], path: &Path) -> FormatResult<AllParts> {
+    read()
         .no_deep_data()
         .largest_resolution_level()
         .all_channels()
         .all_layers()
         .all_attributes()
         .from_buffered(Cursor::new(bytes))
-        .map_err(|e| bad("OpenEXR", e.to_string()))?;
+        .map_err(|e| FormatError::item(path, "OpenEXR", e.to_string()))
+}
+
+/// The samples of a channel as f32, borrowed where they are f32.
+fn samples_f32(samples: &FlatSamples) -> std::borrow::Cow<'_, [f32]> {
+    match samples {
+        FlatSamples::F32(values) => std::borrow::Cow::Borrowed(values),
+        other => std::borrow::Cow::Owned(other.values_as_f32().collect()),
+    }
+}
+
+fn reference_in(image: &AllParts, path: &Path) -> FormatResult<Option<ReferenceMesh>> {
+    let bad = |item: &str, message: String| FormatError::item(path, item, message);
     let named = |name: &str| {
         image
             .layer_data
@@ -300,15 +405,13 @@ pub fn decode_maps_reference(bytes: &[u8], path: &Path) -> FormatResult<Option<R
         find(layer, name).ok_or_else(|| bad(&format!("{part} channel {name}"), "missing".into()))
     };
     let (n, rows) = (reference.size.0, reference.size.1);
-    let [x, y, z] = ["X", "Y", "Z"].map(|a| {
-        channel(reference, a, "reference")
-            .map(|c| c.sample_data.values_as_f32().collect::<Vec<f32>>())
-    });
+    let [x, y, z] = ["X", "Y", "Z"]
+        .map(|a| channel(reference, a, "reference").map(|c| samples_f32(&c.sample_data)));
     let (x, y, z) = (x?, y?, z?);
     let vectors: Vec<Vec3> = x
         .iter()
-        .zip(&y)
-        .zip(&z)
+        .zip(y.iter())
+        .zip(z.iter())
         .map(|((&x, &y), &z)| Vec3::new(x, y, z))
         .collect();
     if rows < 1 || vectors.len() != n * rows {
@@ -319,7 +422,7 @@ pub fn decode_maps_reference(bytes: &[u8], path: &Path) -> FormatResult<Option<R
     }
     let corners = ["A", "B", "C"].map(|a| {
         channel(triangles, a, "triangles").and_then(|c| match &c.sample_data {
-            FlatSamples::U32(v) => Ok(v.clone()),
+            FlatSamples::U32(v) => Ok(v.as_slice()),
             _ => Err(bad("triangles", "corners must be uint32".into())),
         })
     });
@@ -327,8 +430,8 @@ pub fn decode_maps_reference(bytes: &[u8], path: &Path) -> FormatResult<Option<R
     let (a, b, c) = (a?, b?, c?);
     let triangles: Vec<[u32; 3]> = a
         .iter()
-        .zip(&b)
-        .zip(&c)
+        .zip(b)
+        .zip(c)
         .map(|((&a, &b), &c)| [a, b, c])
         .collect();
     let header = match image.layer_data.first() {
@@ -387,7 +490,6 @@ fn header_in(
 
 /// [`read_maps_exr`] from bytes; `path` names the file in errors.
 pub fn decode_maps_exr(bytes: &[u8], path: &Path) -> FormatResult<(MovementMaps, MapsHeader)> {
-    let bad = |item: &str, message: String| FormatError::item(path, item, message);
     let image = read()
         .no_deep_data()
         .largest_resolution_level()
@@ -395,41 +497,97 @@ pub fn decode_maps_exr(bytes: &[u8], path: &Path) -> FormatResult<(MovementMaps,
         .first_valid_layer()
         .all_attributes()
         .from_buffered(Cursor::new(bytes))
-        .map_err(|e| bad("OpenEXR", e.to_string()))?;
-    let layer = &image.layer_data;
-    let header = header_in(&layer.attributes, &image.attributes, path)?;
-    let (w, h) = (layer.size.0, layer.size.1);
-    if [w as u32, h as u32] != header.size_px {
+        .map_err(|e| FormatError::item(path, "OpenEXR", e.to_string()))?;
+    maps_in(&image.layer_data, &image.attributes, path)
+}
+
+/// The maps in a file's first part: its data window placed in the frame
+/// (zero outside it), every plane converted in parallel.
+fn maps_in(
+    layer: &Layer<AnyChannels<FlatSamples>>,
+    image: &ImageAttributes,
+    path: &Path,
+) -> FormatResult<(MovementMaps, MapsHeader)> {
+    let bad = |item: &str, message: String| FormatError::item(path, item, message);
+    let header = header_in(&layer.attributes, image, path)?;
+    let [w, h] = header.size_px.map(|v| v as usize);
+    let (ww, wh) = (layer.size.0, layer.size.1);
+    let position = layer.attributes.layer_position;
+    let display = image.display_window;
+    let (x0, y0) = (
+        i64::from(position.0) - i64::from(display.position.0),
+        i64::from(position.1) - i64::from(display.position.1),
+    );
+    if [display.size.0, display.size.1] != [w, h]
+        || x0 < 0
+        || y0 < 0
+        || x0 as usize + ww > w
+        || y0 as usize + wh > h
+    {
         return Err(bad(
             "header",
-            format!("size_px {:?} but the image is {w}×{h}", header.size_px),
+            format!(
+                "size_px {:?} but the image is {}×{} with data {ww}×{wh} at ({x0}, {y0})",
+                header.size_px, display.size.0, display.size.1
+            ),
         ));
     }
-    let find = |name: &str| -> FormatResult<Vec<f32>> {
+    let (x0, y0) = (x0 as usize, y0 as usize);
+    let find = |name: &str| -> FormatResult<std::borrow::Cow<'_, [f32]>> {
         layer
             .channel_data
             .list
             .iter()
             .find(|c| c.name.to_string() == name)
-            .map(|c| c.sample_data.values_as_f32().collect())
+            .map(|c| samples_f32(&c.sample_data))
             .ok_or_else(|| bad(&format!("channel {name}"), "missing".into()))
     };
+    // A plane of the window, placed in the frame.
+    let place = |window: &[f32], mut put: Box<dyn FnMut(usize, f32) + '_>| {
+        for (row, values) in window.chunks_exact(ww).enumerate() {
+            let start = (y0 + row) * w + x0;
+            for (x, &v) in values.iter().enumerate() {
+                put(start + x, v);
+            }
+        }
+    };
     let mask = find("mask")?;
-    let depth = find("depth")?;
-    let mut channels = Vec::with_capacity(header.channels.len());
-    for name in &header.channels {
-        let [x, y, z] = ["X", "Y", "Z"].map(|axis| find(&format!("{name}.{axis}")));
-        let (x, y, z) = (x?, y?, z?);
-        channels.push(MapChannel {
-            name: name.clone(),
-            displacement: x
-                .iter()
-                .zip(&y)
-                .zip(&z)
-                .map(|((&x, &y), &z)| Vec3::new(x, y, z))
-                .collect(),
-        });
-    }
+    let depth_window = find("depth")?;
+    let mut covered = vec![false; w * h];
+    place(&mask, Box::new(|i, v| covered[i] = v > 0.5));
+    let mut depth = vec![0.0f32; w * h];
+    place(&depth_window, Box::new(|i, v| depth[i] = v));
+    let planes: Vec<[std::borrow::Cow<'_, [f32]>; 3]> = header
+        .channels
+        .iter()
+        .map(|name| {
+            let [x, y, z] = ["X", "Y", "Z"].map(|axis| find(&format!("{name}.{axis}")));
+            Ok([x?, y?, z?])
+        })
+        .collect::<FormatResult<_>>()?;
+    let channels = header
+        .channels
+        .par_iter()
+        .zip(&planes)
+        .map(|(name, [x, y, z])| {
+            let mut displacement = vec![Vec3::ZERO; w * h];
+            for (row, ((x, y), z)) in x
+                .chunks_exact(ww)
+                .zip(y.chunks_exact(ww))
+                .zip(z.chunks_exact(ww))
+                .enumerate()
+            {
+                let start = (y0 + row) * w + x0;
+                for (k, d) in displacement[start..start + ww].iter_mut().enumerate() {
+                    *d = Vec3::new(x[k], y[k], z[k]);
+                }
+            }
+            MapChannel {
+                name: name.clone(),
+                displacement,
+            }
+        })
+        .collect();
     let unit: LengthUnit = header
         .unit
         .parse()
@@ -440,7 +598,7 @@ pub fn decode_maps_exr(bytes: &[u8], path: &Path) -> FormatResult<(MovementMaps,
             pixel_from_model: header.pixel_from_model,
             unit,
         },
-        covered: mask.iter().map(|&m| m > 0.5).collect(),
+        covered,
         depth,
         channels,
     };
@@ -450,12 +608,11 @@ pub fn decode_maps_exr(bytes: &[u8], path: &Path) -> FormatResult<(MovementMaps,
 #[cfg(test)]
 mod tests {
     use super::*;
-    use movemap_core::glam::Vec2;
 
     fn sample_maps() -> MovementMaps {
         let frame = MapFrame::fit_frontal(
-            Vec2::splat(-1.0),
-            Vec2::splat(1.0),
+            movemap_core::glam::Vec2::splat(-1.0),
+            movemap_core::glam::Vec2::splat(1.0),
             16,
             0.05,
             LengthUnit::Centimetre,
@@ -523,6 +680,56 @@ mod tests {
         let plain = dir.path().join("p.exr");
         write_maps_exr(&plain, &maps, serde_json::json!({})).expect("write");
         assert_eq!(read_maps_reference(&plain).expect("read"), None);
+    }
+
+    #[test]
+    fn data_window_holds_what_is_not_zero_and_round_trips() {
+        let mut maps = sample_maps();
+        let [w, _] = maps.frame.size_px;
+        let inside = |i: usize| {
+            let (x, y) = (i % w as usize, i / w as usize);
+            (3..9).contains(&x) && (5..7).contains(&y)
+        };
+        for (i, c) in maps.covered.iter_mut().enumerate() {
+            *c = inside(i) && i % 2 == 0;
+        }
+        for (i, d) in maps.depth.iter_mut().enumerate() {
+            *d = if inside(i) { -2.5 } else { 0.0 };
+        }
+        for channel in &mut maps.channels {
+            for (i, d) in channel.displacement.iter_mut().enumerate() {
+                if !inside(i) {
+                    *d = Vec3::ZERO;
+                }
+            }
+        }
+        // One moving pixel outside the mask widens the window.
+        maps.channels[1].displacement[10 * w as usize + 12] = Vec3::new(0.0, 0.0, 1e-30);
+        let bytes =
+            encode_maps_exr(&maps, serde_json::Value::Null, Path::new("m.exr")).expect("encode");
+        let image = read()
+            .no_deep_data()
+            .largest_resolution_level()
+            .all_channels()
+            .first_valid_layer()
+            .all_attributes()
+            .from_buffered(Cursor::new(&bytes))
+            .expect("exr");
+        assert_eq!(image.layer_data.attributes.layer_position, Vec2(3, 5));
+        assert_eq!(image.layer_data.size, Vec2(10, 6));
+        assert_eq!(image.attributes.display_window.size, Vec2(16, 16));
+        let (back, _) = decode_maps_exr(&bytes, Path::new("m.exr")).expect("decode");
+        assert_eq!(back, maps);
+        // Nothing but zeros: a one-pixel window.
+        for channel in &mut maps.channels {
+            channel.displacement.fill(Vec3::ZERO);
+        }
+        maps.covered.fill(false);
+        maps.depth.fill(0.0);
+        let bytes =
+            encode_maps_exr(&maps, serde_json::Value::Null, Path::new("m.exr")).expect("encode");
+        let (back, _) = decode_maps_exr(&bytes, Path::new("m.exr")).expect("decode");
+        assert_eq!(back, maps);
     }
 
     #[test]

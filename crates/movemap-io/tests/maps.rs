@@ -426,14 +426,22 @@ import json, sys, OpenEXR, numpy as np
 f = OpenEXR.File(sys.argv[1])
 header = json.loads(f.header()["movemap"])
 channels = f.channels()
-jaw = channels["jawOpen.Y"].pixels.astype(np.float64)
+(dx0, dy0), (dx1, dy1) = f.header()["displayWindow"]
+(x0, y0), (x1, y1) = f.header()["dataWindow"]
+def full(name):
+    # The data window placed in the frame, as OpenEXR-aware readers do.
+    out = np.zeros((dy1 - dy0 + 1, dx1 - dx0 + 1))
+    out[y0 - dy0:y1 - dy0 + 1, x0 - dx0:x1 - dx0 + 1] = channels[name].pixels
+    return out
+jaw = full("jawOpen.Y")
 print(json.dumps({
     "channels": len(channels),
     "names": header["channels"],
     "size": list(jaw.shape),
+    "window": [int(x0), int(y0), int(x1 - x0 + 1), int(y1 - y0 + 1)],
     "jaw_y_sum": float(jaw.sum()),
-    "mask_sum": float(channels["mask"].pixels.sum()),
-    "top_left_mask": float(channels["mask"].pixels[0, 0]),
+    "mask_sum": float(full("mask").sum()),
+    "top_left_mask": float(full("mask")[0, 0]),
     "pixel_from_model": header["pixel_from_model"],
 }))
 "#;
@@ -449,6 +457,12 @@ print(json.dumps({
     let value: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
     assert_eq!(value["channels"], built.maps.channels.len() * 3 + 2);
     assert_eq!(value["size"], serde_json::json!([512, 512]));
+    // The data window is the face's box, smaller than the frame.
+    let window: Vec<usize> = serde_json::from_value(value["window"].clone()).expect("window");
+    assert!(
+        window[0] > 0 && window[1] > 0 && window[2] < 512 && window[3] < 512,
+        "{window:?}"
+    );
     let names: Vec<String> = serde_json::from_value(value["names"].clone()).expect("names");
     assert_eq!(names.len(), built.maps.channels.len());
     let sum = value["jaw_y_sum"].as_f64().expect("sum");

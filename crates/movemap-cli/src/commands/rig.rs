@@ -161,7 +161,25 @@ pub fn run(args: &Args) -> Result<()> {
         crate::outputs::expect_extension(report, &["json"], "the report (JSON)")?;
     }
     let started = Instant::now();
-    let (maps, _) = movemap_io::maps_exr::read_reference_maps_exr(&args.maps)?;
+    // The surface lookup needs the reference mesh stored beside the maps:
+    // both come from one decoding of the file.
+    let (maps, reference) = match args.lookup {
+        Lookup::Map => (
+            movemap_io::maps_exr::read_reference_maps_exr(&args.maps)?.0,
+            None,
+        ),
+        Lookup::Surface => {
+            let (maps, _, mesh) =
+                movemap_io::maps_exr::read_reference_maps_exr_with_mesh(&args.maps)?;
+            let Some(mesh) = mesh else {
+                bail!(
+                    "{}: holds no reference mesh for --lookup surface (rebuild it with `movemap build-maps`)",
+                    args.maps.display()
+                );
+            };
+            (maps, Some(mesh))
+        }
+    };
     let (target, target_name) = match (&args.target, &args.image) {
         (_, Some(photo)) => {
             let (mesh, frame) = photo_target(photo, &args.target_anchors, args.grid)?;
@@ -189,18 +207,6 @@ pub fn run(args: &Args) -> Result<()> {
         &args.target_anchors,
         &args.warp,
     )?;
-    let reference = match args.lookup {
-        Lookup::Map => None,
-        Lookup::Surface => {
-            let Some(mesh) = movemap_io::maps_exr::read_maps_reference(&args.maps)? else {
-                bail!(
-                    "{}: holds no reference mesh for --lookup surface (rebuild it with `movemap build-maps`)",
-                    args.maps.display()
-                );
-            };
-            Some(mesh)
-        }
-    };
     if matches!(args.vectors, Vectors::Units) && target.mesh.unit() == LengthUnit::Unknown {
         bail!(
             "{}: --vectors units keeps each movement's physical length, so it needs the target's unit, which the file does not record: give --unit (mm, cm, dm, m)",
