@@ -20,15 +20,15 @@ impl ScanDepth {
     /// Rasterises a scan (`positions` / `triangles`, model space) in `frame`.
     pub fn new(frame: &MapFrame, positions: &[Vec3], triangles: &[[u32; 3]]) -> ScanDepth {
         let raster = rasterize(&project(frame, positions), triangles, frame.size_px);
-        ScanDepth::of_raster(frame.size_px, raster)
+        ScanDepth::of_raster(frame.size_px, &raster)
     }
 
     /// The depth image of a raster already made (of `size_px` pixels).
-    pub fn of_raster(size_px: [u32; 2], raster: Raster) -> ScanDepth {
+    pub fn of_raster(size_px: [u32; 2], raster: &Raster) -> ScanDepth {
         ScanDepth {
             size_px,
             covered: raster.triangle.iter().map(|&t| t != NO_TRIANGLE).collect(),
-            depth: raster.depth,
+            depth: raster.depth.clone(),
         }
     }
 

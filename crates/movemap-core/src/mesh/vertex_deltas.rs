@@ -102,8 +102,17 @@ impl VertexDeltas {
         let keep_squared = keep_above * keep_above;
         let moves =
             |d: &Vec3| *d != Vec3::ZERO && (keep_above <= 0.0 || d.length_squared() > keep_squared);
-        let moving = dense.iter().filter(|d| moves(d)).count();
-        if moving * 16 >= dense.len() * 12 {
+        // One pass: what moves is gathered, and kept dense where that is
+        // most of the vertices.
+        let mut indices = Vec::with_capacity(dense.len() / 4);
+        let mut values = Vec::with_capacity(dense.len() / 4);
+        for (v, d) in dense.iter().enumerate() {
+            if moves(d) {
+                indices.push(v as u32);
+                values.push(*d);
+            }
+        }
+        if indices.len() * 16 >= dense.len() * 12 {
             return VertexDeltas::dense(
                 dense
                     .iter()
@@ -111,14 +120,8 @@ impl VertexDeltas {
                     .collect(),
             );
         }
-        let mut indices = Vec::with_capacity(moving);
-        let mut values = Vec::with_capacity(moving);
-        for (v, d) in dense.iter().enumerate() {
-            if moves(d) {
-                indices.push(v as u32);
-                values.push(*d);
-            }
-        }
+        indices.shrink_to_fit();
+        values.shrink_to_fit();
         VertexDeltas {
             len: dense.len(),
             indices: Some(indices),

@@ -12,8 +12,9 @@ use super::depth::{DepthOffsets, DEPTH_CELL_PX};
 use super::fill::{channels_in_batches, FillPlan};
 use super::lines::line_pixels;
 use super::options::{RigOptions, VertexSource};
-use super::visibility::visible_vertices;
+use super::visibility::{visible_vertices, visible_vertices_in};
 use super::RigResult;
+use crate::maps::raster::Raster;
 
 /// Keeps, of each vertex's four bilinear taps, those whose reference depth
 /// agrees with the vertex's own: where the map's pixels hold another surface
@@ -102,6 +103,7 @@ pub fn rig_vertices(
             reference_from_target,
             positions,
             triangles,
+            None,
             options,
             sink,
         )
@@ -111,12 +113,14 @@ pub fn rig_vertices(
 /// [`rig_vertices`], handing each channel to `sink` as it is done (in
 /// channel order) instead of holding them all; returns where each vertex's
 /// displacement came from.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn rig_vertices_each(
     maps: &MovementMaps,
     target_frame: &MapFrame,
     reference_from_target: &RbfTransform,
     positions: &[Vec3],
     triangles: &[[u32; 3]],
+    target_raster: Option<&Raster>,
     options: &RigOptions,
     sink: &mut dyn FnMut(usize, VertexDeltas),
 ) -> Vec<VertexSource> {
@@ -126,6 +130,7 @@ pub(super) fn rig_vertices_each(
         reference_from_target,
         positions,
         triangles,
+        target_raster,
         options,
     );
     let sampled: Vec<bool> = samples
@@ -140,7 +145,7 @@ pub(super) fn rig_vertices_each(
         positions.len(),
         options.still_fraction,
         plan.as_ref(),
-        |c, out| samples.channel(&maps.channels[c], out),
+        |start, out| samples.channels(&maps.channels[start..start + out.len()], out),
         sink,
     );
     samples.source
@@ -165,14 +170,24 @@ impl MapSamples {
         reference_from_target: &RbfTransform,
         positions: &[Vec3],
         triangles: &[[u32; 3]],
+        target_raster: Option<&Raster>,
         options: &RigOptions,
     ) -> MapSamples {
-        let visible = visible_vertices(
-            target_frame,
-            positions,
-            triangles,
-            options.depth_tolerance_px,
-        );
+        let visible = match target_raster {
+            Some(raster) => visible_vertices_in(
+                raster,
+                target_frame,
+                positions,
+                triangles,
+                options.depth_tolerance_px,
+            ),
+            None => visible_vertices(
+                target_frame,
+                positions,
+                triangles,
+                options.depth_tolerance_px,
+            ),
+        };
         let (lr, lt_inv) = (linear(&maps.frame), linear(target_frame).inverse());
         // The warp's overall scale: the vector map of `Similarity`, and what
         // registers target depths with the reference's for every mode.
@@ -261,7 +276,7 @@ impl MapSamples {
                     let escaped = (facing.length() > options.line_side_min).then(|| {
                         let step = -facing.normalize() * 0.5;
                         (1..=options.line_escape_px * 2).find_map(|k| {
-                            let r = reference_from_target.apply(p + step * k as f64);
+                            let r = warp_at(p + step * k as f64);
                             let (i, j) = (r.x.floor() as i64, r.y.floor() as i64);
                             let on = i >= 0
                                 && j >= 0
@@ -301,35 +316,65 @@ impl MapSamples {
         }
     }
 
-    /// One channel's displacement at every vertex (zero where the vertex
-    /// has no sample), written into `out`.
-    pub(super) fn channel(&self, channel: &crate::MapChannel, out: &mut [Vec3]) {
-        // One bit per pixel that moves: a vertex whose taps all read still
-        // pixels is still, without reading the map (most vertices, for a
-        // channel that moves one part of the face).
-        let mut moving = vec![0u64; channel.displacement.len().div_ceil(64)];
-        for (i, d) in channel.displacement.iter().enumerate() {
-            if *d != Vec3::ZERO {
-                moving[i / 64] |= 1 << (i % 64);
+    /// The displacements of `channels` at every vertex (zero where the
+    /// vertex has no sample), written into `out` (one buffer per channel).
+    /// Vertices in parallel blocks, every channel at each: a vertex's taps
+    /// are read once for all of them.
+    pub(super) fn channels(&self, channels: &[crate::MapChannel], out: &mut [Vec<Vec3>]) {
+        debug_assert_eq!(channels.len(), out.len());
+        // One bit per pixel that moves, per channel: a vertex whose taps all
+        // read still pixels is still, without reading the map (most
+        // vertices, for a channel that moves one part of the face).
+        let moving: Vec<Vec<u64>> = channels
+            .par_iter()
+            .map(|channel| {
+                let mut bits = vec![0u64; channel.displacement.len().div_ceil(64)];
+                for (i, d) in channel.displacement.iter().enumerate() {
+                    if *d != Vec3::ZERO {
+                        bits[i / 64] |= 1 << (i % 64);
+                    }
+                }
+                bits
+            })
+            .collect();
+        const BLOCK: usize = 4096;
+        let n = self.carried.len();
+        let mut blocks: Vec<Vec<&mut [Vec3]>> =
+            (0..n.div_ceil(BLOCK)).map(|_| Vec::new()).collect();
+        for values in out.iter_mut() {
+            for (k, part) in values[..n].chunks_mut(BLOCK).enumerate() {
+                blocks[k].push(part);
             }
         }
-        let moves = |i: u32| moving[i as usize / 64] & (1 << (i % 64)) != 0;
-        out.par_iter_mut().zip(&self.carried).for_each(|(out, r)| {
-            *out = match r {
-                None => Vec3::ZERO,
-                Some((taps, _, _))
-                    if !(0..4).any(|k| taps.weight[k] != 0.0 && moves(taps.index[k])) =>
-                {
-                    Vec3::ZERO
+        blocks
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(k, mut parts)| {
+                let carried = &self.carried[k * BLOCK..(k * BLOCK + BLOCK).min(n)];
+                for (c, (channel, bits)) in channels.iter().zip(&moving).enumerate() {
+                    let moves = |i: u32| bits[i as usize / 64] & (1 << (i % 64)) != 0;
+                    for (out, r) in parts[c].iter_mut().zip(carried) {
+                        *out = match r {
+                            None => Vec3::ZERO,
+                            Some((taps, _, _))
+                                if !(0..4)
+                                    .any(|k| taps.weight[k] != 0.0 && moves(taps.index[k])) =>
+                            {
+                                Vec3::ZERO
+                            }
+                            Some((taps, map, z_scale)) => {
+                                let d: Vec3 = (0..4)
+                                    .map(|k| {
+                                        channel.displacement[taps.index[k] as usize]
+                                            * taps.weight[k]
+                                    })
+                                    .sum();
+                                (*map * d.truncate()).extend(d.z * z_scale) * self.units_factor
+                            }
+                        };
+                    }
                 }
-                Some((taps, map, z_scale)) => {
-                    let d: Vec3 = (0..4)
-                        .map(|k| channel.displacement[taps.index[k] as usize] * taps.weight[k])
-                        .sum();
-                    (*map * d.truncate()).extend(d.z * z_scale) * self.units_factor
-                }
-            };
-        });
+            });
     }
 }
 

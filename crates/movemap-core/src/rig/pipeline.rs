@@ -29,7 +29,7 @@ use super::{RigOptions, RigResult, VertexSource};
 use crate::align::anchors::AnchorPairs;
 use crate::align::mouth::with_mouth_line;
 use crate::align::rbf::{Kernel, RbfError, RbfTransform};
-use crate::maps::raster::rasterize;
+use crate::maps::raster::{rasterize, Raster};
 use crate::maps::{project, ScanDepth};
 use crate::VertexDeltas;
 use crate::{MapFrame, MovementMaps};
@@ -256,7 +256,7 @@ pub fn rig_target_each(
     let flipped: Vec<[u32; 3]>;
     let flipped_winding =
         faces_the_viewer_in(&raster, target.positions, target.triangles) == Some(false);
-    let target_depth = ScanDepth::of_raster(target.frame.size_px, raster);
+    let target_depth = ScanDepth::of_raster(target.frame.size_px, &raster);
     let target = &if flipped_winding {
         flipped = target
             .triangles
@@ -359,6 +359,7 @@ pub fn rig_target_each(
         surface.as_ref(),
         target,
         &warp,
+        Some(&raster),
         &settings.options,
         sink,
     );
@@ -401,6 +402,7 @@ pub fn rig_with_warp(
             reference,
             target,
             reference_from_target,
+            None,
             options,
             sink,
         )
@@ -412,6 +414,7 @@ fn rig_with_warp_each(
     reference: Option<&ReferenceSurface>,
     target: &RigTarget,
     reference_from_target: &RbfTransform,
+    target_raster: Option<&Raster>,
     options: &RigOptions,
     sink: &mut dyn FnMut(usize, VertexDeltas),
 ) -> Vec<VertexSource> {
@@ -422,6 +425,7 @@ fn rig_with_warp_each(
             reference_from_target,
             target.positions,
             target.triangles,
+            target_raster,
             options,
             sink,
         ),
@@ -431,6 +435,7 @@ fn rig_with_warp_each(
             reference_from_target,
             target.positions,
             target.triangles,
+            target_raster,
             surface,
             options,
             sink,

@@ -127,6 +127,7 @@ pub fn rig_vertices_surface(
             reference_from_target,
             positions,
             triangles,
+            None,
             reference,
             options,
             sink,
@@ -143,6 +144,7 @@ pub(super) fn rig_vertices_surface_each(
     reference_from_target: &RbfTransform,
     positions: &[Vec3],
     triangles: &[[u32; 3]],
+    target_raster: Option<&crate::maps::raster::Raster>,
     reference: &ReferenceSurface,
     options: &RigOptions,
     sink: &mut dyn FnMut(usize, VertexDeltas),
@@ -156,6 +158,7 @@ pub(super) fn rig_vertices_surface_each(
         reference_from_target,
         positions,
         triangles,
+        target_raster,
         &RigOptions {
             line_guard_px: 0,
             ..*options
@@ -174,7 +177,7 @@ pub(super) fn rig_vertices_surface_each(
             positions.len(),
             options.still_fraction,
             None,
-            |c, out| samples.channel(&maps.channels[c], out),
+            |start, out| samples.channels(&maps.channels[start..start + out.len()], out),
             sink,
         );
         return source;
@@ -209,14 +212,16 @@ pub(super) fn rig_vertices_surface_each(
         positions.len(),
         options.still_fraction,
         plan.as_ref(),
-        |c, out| {
-            samples.channel(&maps.channels[c], out);
-            let reference_deltas = &reference.deltas[c];
-            out.par_iter_mut().zip(&matches).for_each(|(out, m)| {
-                if let Some(m) = m {
-                    *out = lookup.interpolate(m, reference_deltas) * vector_scale;
-                }
-            });
+        |start, batch| {
+            samples.channels(&maps.channels[start..start + batch.len()], batch);
+            for (c, out) in batch.iter_mut().enumerate() {
+                let reference_deltas = &reference.deltas[start + c];
+                out.par_iter_mut().zip(&matches).for_each(|(out, m)| {
+                    if let Some(m) = m {
+                        *out = lookup.interpolate(m, reference_deltas) * vector_scale;
+                    }
+                });
+            }
         },
         sink,
     );

@@ -40,6 +40,29 @@ pub fn visible_vertices(
 ) -> Vec<bool> {
     let points = project(frame, positions);
     let raster = rasterize(&points, triangles, frame.size_px);
+    visible_in(&raster, &points, frame, triangles, tolerance_px)
+}
+
+/// [`visible_vertices`] from the frontal `raster` of the mesh already made
+/// (the same whatever the triangles' winding).
+pub(crate) fn visible_vertices_in(
+    raster: &Raster,
+    frame: &MapFrame,
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+    tolerance_px: f64,
+) -> Vec<bool> {
+    let points = project(frame, positions);
+    visible_in(raster, &points, frame, triangles, tolerance_px)
+}
+
+fn visible_in(
+    raster: &Raster,
+    points: &[Vec3],
+    frame: &MapFrame,
+    triangles: &[[u32; 3]],
+    tolerance_px: f64,
+) -> Vec<bool> {
     let tolerance = tolerance_px / frame.px_per_unit();
     let [w, h] = frame.size_px.map(i64::from);
     points
@@ -66,7 +89,7 @@ pub fn visible_vertices(
                     continue;
                 }
                 if let Some((t, z)) =
-                    front_depth(&raster, &points, triangles, (y * w + x) as usize, at)
+                    front_depth(raster, points, triangles, (y * w + x) as usize, at)
                 {
                     if triangles[t as usize].contains(&(v as u32)) {
                         return true;
