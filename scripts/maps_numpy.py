@@ -119,12 +119,21 @@ def main():
 
         f = OpenEXR.File(sys.argv[2])
         channels = f.channels()
+        (dx0, dy0), (dx1, dy1) = f.header()["displayWindow"]
+        (x0, y0), (x1, y1) = f.header()["dataWindow"]
+
+        def full(name):
+            # The data window (the face's box) placed in the frame, zero outside.
+            out = np.zeros((dy1 - dy0 + 1, dx1 - dx0 + 1), np.float32)
+            out[y0 - dy0 : y1 - dy0 + 1, x0 - dx0 : x1 - dx0 + 1] = channels[name].pixels
+            return out.reshape(-1)
+
         worst = 0.0
         for c, name in enumerate(names):
-            ours = np.stack([channels[f"{name}.{a}"].pixels.reshape(-1) for a in "XYZ"], 1)
+            ours = np.stack([full(f"{name}.{a}") for a in "XYZ"], 1)
             scale = max(float(np.abs(ours).max()), 1e-12)
             worst = max(worst, float(np.abs(ours - maps[c]).max()) / scale)
-        mask = channels["mask"].pixels.reshape(-1)
+        mask = full("mask")
         print(f"same maps as movemap: coverage {int(mask.sum())} vs {len(pixel)} pixels, worst relative difference {worst:.2e}")
 
 
