@@ -8,6 +8,10 @@
 //! `{"version":1,"pixel_from_model":[[a,b,c],[d,e,f]],"unit":"cm","size_px":[w,h],"channels":[…],"source":…}`
 //! with pixel = A·(x, y, 1) (pixel space: origin top-left, y down, centres
 //! at +0.5). Row 0 of the image is the top row. Compression: RLE (lossless).
+//! The display window is the whole map; the data window is the box of the
+//! pixels where anything is not zero (readers place it in the frame, zero
+//! outside, as OpenEXR prescribes; files with a full data window read the
+//! same).
 //!
 //! Optionally two more parts carry the reference's own mesh for the 3D
 //! surface lookup: `reference` (width = vertex count, 1 + channels rows:
