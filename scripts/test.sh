@@ -11,5 +11,7 @@ if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
   export XDG_RUNTIME_DIR
 fi
 cargo test --workspace --locked
-# The library example in the README, built and run.
-cargo run --locked -q -p movemap-io --example rig_a_mesh
+# The library example in the README, run as `cargo test` built it above
+# (with the workspace's features: `cargo run -p movemap-io` would build the
+# crates again, 3 minutes of CI).
+"${CARGO_TARGET_DIR:-target}/debug/examples/rig_a_mesh"
