@@ -396,8 +396,9 @@ impl FillPlan {
 pub(super) const CHANNEL_BATCH: usize = 16;
 
 /// The channels of a rig, `count` of them over `vertex_count` vertices:
-/// `sample(start, batch)` writes the values of channels `start..` at every vertex (one buffer each), the plan
-/// fills the band, and each channel is kept as what moves longer than
+/// `sample(start, batch)` writes the values of channels `start..` at every
+/// vertex (one buffer each), the plan fills the band, and each channel is
+/// kept as what moves longer than
 /// `still_fraction` of its longest movement ([`VertexDeltas`]), computed
 /// [`CHANNEL_BATCH`] at a time and handed to `sink` in channel order as
 /// each batch is done.
