@@ -514,6 +514,9 @@ fn maps_in(
 ) -> FormatResult<(MovementMaps, MapsHeader)> {
     let bad = |item: &str, message: String| FormatError::item(path, item, message);
     let header = header_in(&layer.attributes, image, path)?;
+    // The frame is allocated whole whatever the data window holds: bounded
+    // before anything is.
+    movemap_core::check_size_px(header.size_px).map_err(|e| bad("header", e))?;
     let [w, h] = header.size_px.map(|v| v as usize);
     let (ww, wh) = (layer.size.0, layer.size.1);
     let position = layer.attributes.layer_position;
@@ -734,6 +737,47 @@ mod tests {
             encode_maps_exr(&maps, serde_json::Value::Null, Path::new("m.exr")).expect("encode");
         let (back, _) = decode_maps_exr(&bytes, Path::new("m.exr")).expect("decode");
         assert_eq!(back, maps);
+    }
+
+    #[test]
+    fn a_frame_beyond_the_size_bound_is_refused_before_it_is_allocated() {
+        // A one-pixel data window in a frame of 100000² (a file of a few
+        // hundred bytes that would decode to terabytes).
+        let mut maps = sample_maps();
+        for channel in &mut maps.channels {
+            channel.displacement.fill(Vec3::ZERO);
+        }
+        maps.covered.fill(false);
+        maps.depth.fill(0.0);
+        let bytes =
+            encode_maps_exr(&maps, serde_json::Value::Null, Path::new("m.exr")).expect("encode");
+        let mut image = read()
+            .no_deep_data()
+            .largest_resolution_level()
+            .all_channels()
+            .first_valid_layer()
+            .all_attributes()
+            .from_buffered(Cursor::new(&bytes))
+            .expect("exr");
+        let Some(AttributeValue::Text(text)) = image
+            .layer_data
+            .attributes
+            .other
+            .get(&Text::from(HEADER_ATTRIBUTE))
+        else {
+            panic!("no header");
+        };
+        let header = text.to_string().replace("[16,16]", "[100000,100000]");
+        image.layer_data.attributes.other.insert(
+            Text::from(HEADER_ATTRIBUTE),
+            AttributeValue::Text(Text::new_or_panic(header)),
+        );
+        image.attributes.display_window =
+            IntegerBounds::from_dimensions((100_000usize, 100_000usize));
+        let mut crafted = Cursor::new(Vec::new());
+        image.write().to_buffered(&mut crafted).expect("write");
+        let err = decode_maps_exr(crafted.get_ref(), Path::new("m.exr")).expect_err("too large");
+        assert!(err.to_string().contains("out of range"), "{err}");
     }
 
     #[test]
