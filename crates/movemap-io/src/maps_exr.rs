@@ -642,6 +642,27 @@ mod tests {
         }
     }
 
+    /// The first part of an encoded maps file, as the `exr` crate reads it.
+    fn first_part(bytes: &[u8]) -> Image<Layer<AnyChannels<FlatSamples>>> {
+        read()
+            .no_deep_data()
+            .largest_resolution_level()
+            .all_channels()
+            .first_valid_layer()
+            .all_attributes()
+            .from_buffered(Cursor::new(bytes))
+            .expect("exr")
+    }
+
+    /// Maps where nothing moves or is covered.
+    fn clear(maps: &mut MovementMaps) {
+        for channel in &mut maps.channels {
+            channel.displacement.fill(Vec3::ZERO);
+        }
+        maps.covered.fill(false);
+        maps.depth.fill(0.0);
+    }
+
     #[test]
     fn exr_round_trip_is_exact() {
         let maps = sample_maps();
@@ -714,25 +735,14 @@ mod tests {
         maps.channels[1].displacement[10 * w as usize + 12] = Vec3::new(0.0, 0.0, 1e-30);
         let bytes =
             encode_maps_exr(&maps, serde_json::Value::Null, Path::new("m.exr")).expect("encode");
-        let image = read()
-            .no_deep_data()
-            .largest_resolution_level()
-            .all_channels()
-            .first_valid_layer()
-            .all_attributes()
-            .from_buffered(Cursor::new(&bytes))
-            .expect("exr");
+        let image = first_part(&bytes);
         assert_eq!(image.layer_data.attributes.layer_position, Vec2(3, 5));
         assert_eq!(image.layer_data.size, Vec2(10, 6));
         assert_eq!(image.attributes.display_window.size, Vec2(16, 16));
         let (back, _) = decode_maps_exr(&bytes, Path::new("m.exr")).expect("decode");
         assert_eq!(back, maps);
         // Nothing but zeros: a one-pixel window.
-        for channel in &mut maps.channels {
-            channel.displacement.fill(Vec3::ZERO);
-        }
-        maps.covered.fill(false);
-        maps.depth.fill(0.0);
+        clear(&mut maps);
         let bytes =
             encode_maps_exr(&maps, serde_json::Value::Null, Path::new("m.exr")).expect("encode");
         let (back, _) = decode_maps_exr(&bytes, Path::new("m.exr")).expect("decode");
@@ -744,21 +754,10 @@ mod tests {
         // A one-pixel data window in a frame of 100000² (a file of a few
         // hundred bytes that would decode to terabytes).
         let mut maps = sample_maps();
-        for channel in &mut maps.channels {
-            channel.displacement.fill(Vec3::ZERO);
-        }
-        maps.covered.fill(false);
-        maps.depth.fill(0.0);
+        clear(&mut maps);
         let bytes =
             encode_maps_exr(&maps, serde_json::Value::Null, Path::new("m.exr")).expect("encode");
-        let mut image = read()
-            .no_deep_data()
-            .largest_resolution_level()
-            .all_channels()
-            .first_valid_layer()
-            .all_attributes()
-            .from_buffered(Cursor::new(&bytes))
-            .expect("exr");
+        let mut image = first_part(&bytes);
         let Some(AttributeValue::Text(text)) = image
             .layer_data
             .attributes

@@ -438,11 +438,9 @@ pub(super) fn channels_in_batches(
 mod tests {
     use super::*;
 
-    #[test]
-    fn diffuse_fill_gives_each_channel_the_same_whatever_it_is_batched_with() {
-        // A 20×20 grid whose left half is known: the right half is filled.
-        let side = 20u32;
-        let positions: Vec<Vec3> = (0..side * side)
+    /// A flat `side`×`side` grid of unit squares, two triangles each.
+    fn grid(side: u32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+        let positions = (0..side * side)
             .map(|v| Vec3::new((v % side) as f32, (v / side) as f32, 0.0))
             .collect();
         let mut triangles = Vec::new();
@@ -453,6 +451,14 @@ mod tests {
                 triangles.push([v + 1, v + side + 1, v + side]);
             }
         }
+        (positions, triangles)
+    }
+
+    #[test]
+    fn diffuse_fill_gives_each_channel_the_same_whatever_it_is_batched_with() {
+        // A 20×20 grid whose left half is known: the right half is filled.
+        let side = 20u32;
+        let (positions, triangles) = grid(side);
         let known: Vec<bool> = (0..side * side).map(|v| v % side < side / 2).collect();
         let plan = FillPlan::new(&positions, &triangles, &known, 6.0, &RigOptions::default())
             .expect("a diffuse plan");
@@ -566,17 +572,7 @@ mod tests {
         // moving as a smooth field: both orders sweep the same equations, so
         // they fill nearly the same, and neither moves beyond the fade.
         let side = 60u32;
-        let positions: Vec<Vec3> = (0..side * side)
-            .map(|v| Vec3::new((v % side) as f32, (v / side) as f32, 0.0))
-            .collect();
-        let mut triangles = Vec::new();
-        for j in 0..side - 1 {
-            for i in 0..side - 1 {
-                let v = j * side + i;
-                triangles.push([v, v + 1, v + side]);
-                triangles.push([v + 1, v + side + 1, v + side]);
-            }
-        }
+        let (positions, triangles) = grid(side);
         let centre = Vec3::new(30.0, 30.0, 0.0);
         let known: Vec<bool> = positions
             .iter()
