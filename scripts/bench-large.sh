@@ -25,6 +25,6 @@ for run in 1 2 3; do
 import json, os, sys
 r = json.load(open(sys.argv[1]))
 t = r['time_ms']
-print(f\"  read {t['read']:.0f} ms, rig {t['rig']:.0f} ms, total {t['total']:.0f} ms; GLB {os.path.getsize(sys.argv[2]) / 1e6:.0f} MB\")
+print(f\"  read {t['read']:.0f} ms, rig {t['rig']:.0f} ms, write {t['write']:.0f} ms, total {t['total']:.0f} ms; GLB {os.path.getsize(sys.argv[2]) / 1e6:.0f} MB\")
 " "$work/report.json" "$work/rig.glb"
 done

@@ -273,7 +273,10 @@ pub fn run(args: &Args) -> Result<()> {
     let n = mesh.vertex_count();
     let channel_names: Vec<String> = maps.channels.iter().map(|c| c.name.clone()).collect();
     // A GLB is written channel by channel as the rig hands them over, so
-    // the whole rig is never held (a 2 M-vertex head's is a gigabyte).
+    // the whole rig is never held (a 2 M-vertex head's is a gigabyte). The
+    // time spent writing (the base mesh here, each channel as it comes, the
+    // document at the end) is the report's `write`, not the rig's.
+    let write_started = Instant::now();
     let mut streamed = match args.format {
         RigFormat::Glb => {
             let name = args
@@ -292,7 +295,7 @@ pub fn run(args: &Args) -> Result<()> {
     };
     let mut kept: Vec<VertexDeltas> = Vec::new();
     let mut write_error: Option<movemap_io::FormatError> = None;
-    let mut write_s = 0.0;
+    let mut write_s = write_started.elapsed().as_secs_f64();
     let rigged = rig_target_each(
         &maps,
         reference.as_ref(),
@@ -327,6 +330,7 @@ pub fn run(args: &Args) -> Result<()> {
     // The maps are done with: their memory is not held while the rig is written.
     drop(maps);
     drop(reference);
+    let finish_started = Instant::now();
     match streamed {
         Some(writer) => writer.finish()?,
         None => {
@@ -348,11 +352,12 @@ pub fn run(args: &Args) -> Result<()> {
             json!({"photo": photo.display().to_string(), "generator": concat!("movemap ", env!("CARGO_PKG_VERSION"))}),
         )?;
     }
+    let write_ms = (write_s + finish_started.elapsed().as_secs_f64()) * 1e3;
     let total_ms = started.elapsed().as_secs_f64() * 1e3;
     let share = |k: usize| 100.0 * k as f64 / n as f64;
     let mouth_line_points = report.mouth_line.as_ref().map_or(0, |m| m.target_px.len());
     eprintln!(
-        "wrote {} ({} channels on {} vertices, {}; matched on the reference surface {:.1} %, sampled {:.1} %, hidden {:.1} %, outside the map {:.1} %, on a line of the map {:.1} %; {} anchors{}; rig {:.0} ms, total {:.0} ms)",
+        "wrote {} ({} channels on {} vertices, {}; matched on the reference surface {:.1} %, sampled {:.1} %, hidden {:.1} %, outside the map {:.1} %, on a line of the map {:.1} %; {} anchors{}; rig {:.0} ms, write {:.0} ms, total {:.0} ms)",
         args.out.display(),
         channel_names.len(),
         n,
@@ -369,6 +374,7 @@ pub fn run(args: &Args) -> Result<()> {
             Some(m) => format!(" and {} mouth-line points", m.target_px.len()),
         },
         rig_ms,
+        write_ms,
         total_ms
     );
     if report.flipped_winding {
@@ -418,7 +424,7 @@ pub fn run(args: &Args) -> Result<()> {
             "head_rotation_deg": report.head_rotation.map(|t| json!({"angle": t.angle_deg, "yaw": t.yaw_deg, "pitch": t.pitch_deg, "roll": t.roll_deg, "anchors": t.anchors})),
             "flipped_winding": report.flipped_winding,
             "hidden_fill": format!("{:?}", settings.options.hidden),
-            "time_ms": {"read": read_ms, "warp": report.warp_ms, "lookup": report.lookup_ms, "rig": rig_ms, "total": total_ms},
+            "time_ms": {"read": read_ms, "warp": report.warp_ms, "lookup": report.lookup_ms, "rig": rig_ms, "write": write_ms, "total": total_ms},
             "vertex_source": rigged.result.source.iter().map(|s| *s as u8).collect::<Vec<_>>(),
         });
         movemap_io::write_json_atomic(path, &report)?;

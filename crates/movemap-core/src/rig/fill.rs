@@ -1,157 +1,23 @@
 //! Vertices without a map sample filled over the mesh (multi-source Dijkstra,
-//! then Gauss–Seidel sweeps of the uniform Laplacian), fading to zero; and
-//! the channels of a rig computed in batches and kept as what moves.
-
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
+//! then Gauss–Seidel sweeps of the uniform Laplacian; on clusters first for
+//! a large band), fading to zero.
 
 use glam::Vec3;
 use rayon::prelude::*;
 
-use crate::VertexDeltas;
-
+use super::clusters::{Clusters, CLUSTER_TARGET};
+use super::mesh_graph::{adjacency, nearest_sources};
 use super::options::{HiddenFill, RigOptions};
 
-/// Vertex neighbours in compressed rows, with edge lengths.
-struct Adjacency {
-    offsets: Vec<u32>,
-    neighbours: Vec<u32>,
-    lengths: Vec<f32>,
-}
-
-fn adjacency(positions: &[Vec3], triangles: &[[u32; 3]]) -> Adjacency {
-    // Each triangle lists, at each corner, its two other corners; repeats
-    // (an interior edge is in two triangles) are dropped per vertex, in
-    // place.
-    let n = positions.len();
-    let mut offsets = vec![0u32; n + 1];
-    for t in triangles {
-        for &v in t {
-            offsets[v as usize + 1] += 2;
-        }
-    }
-    for v in 0..n {
-        offsets[v + 1] += offsets[v];
-    }
-    let mut next = offsets.clone();
-    let mut neighbours = vec![0u32; offsets[n] as usize];
-    for &[a, b, c] in triangles {
-        for (v, x, y) in [(a, b, c), (b, c, a), (c, a, b)] {
-            let at = next[v as usize] as usize;
-            neighbours[at] = x;
-            neighbours[at + 1] = y;
-            next[v as usize] += 2;
-        }
-    }
-    drop(next);
-    // Sort and dedup each vertex's list in place; `kept` per vertex.
-    let mut lists: Vec<&mut [u32]> = Vec::with_capacity(n);
-    let mut rest = neighbours.as_mut_slice();
-    for v in 0..n {
-        let (list, tail) = rest.split_at_mut((offsets[v + 1] - offsets[v]) as usize);
-        lists.push(list);
-        rest = tail;
-    }
-    let kept: Vec<u32> = lists
-        .into_par_iter()
-        .map(|list| {
-            list.sort_unstable();
-            let mut k = 0;
-            for i in 0..list.len() {
-                if i == 0 || list[i] != list[k - 1] {
-                    list[k] = list[i];
-                    k += 1;
-                }
-            }
-            k as u32
-        })
-        .collect();
-    let mut write = 0usize;
-    let mut packed_offsets = vec![0u32; n + 1];
-    for v in 0..n {
-        let lo = offsets[v] as usize;
-        let k = kept[v] as usize;
-        neighbours.copy_within(lo..lo + k, write);
-        write += k;
-        packed_offsets[v + 1] = write as u32;
-    }
-    neighbours.truncate(write);
-    neighbours.shrink_to_fit();
-    let offsets = packed_offsets;
-    let lengths = (0..n)
-        .into_par_iter()
-        .flat_map_iter(|v| {
-            let (lo, hi) = (offsets[v] as usize, offsets[v + 1] as usize);
-            let p = positions[v];
-            neighbours[lo..hi]
-                .iter()
-                .map(move |&u| (positions[u as usize] - p).length())
-        })
-        .collect();
-    Adjacency {
-        offsets,
-        neighbours,
-        lengths,
-    }
-}
-
-#[derive(PartialEq)]
-struct Queued(f32, u32);
-impl Eq for Queued {}
-impl PartialOrd for Queued {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
-}
-impl Ord for Queued {
-    fn cmp(&self, other: &Self) -> Ordering {
-        other.0.total_cmp(&self.0).then(other.1.cmp(&self.1))
-    }
-}
-
-/// Multi-source Dijkstra from the sampled vertices, up to `limit`: per
-/// vertex its distance and nearest source (`u32::MAX`: beyond the limit).
-fn nearest_sources(adj: &Adjacency, sampled: &[bool], limit: f32) -> (Vec<f32>, Vec<u32>) {
-    let n = sampled.len();
-    let mut distance = vec![f32::INFINITY; n];
-    let mut source = vec![u32::MAX; n];
-    let mut heap = BinaryHeap::new();
-    for v in 0..n {
-        if sampled[v] {
-            distance[v] = 0.0;
-            source[v] = v as u32;
-            // Only a sampled vertex beside an unsampled one can reach
-            // further: the others are not queued.
-            let (lo, hi) = (adj.offsets[v] as usize, adj.offsets[v + 1] as usize);
-            if adj.neighbours[lo..hi].iter().any(|&u| !sampled[u as usize]) {
-                heap.push(Queued(0.0, v as u32));
-            }
-        }
-    }
-    while let Some(Queued(d, v)) = heap.pop() {
-        if d > distance[v as usize] {
-            continue;
-        }
-        let (lo, hi) = (
-            adj.offsets[v as usize] as usize,
-            adj.offsets[v as usize + 1] as usize,
-        );
-        for k in lo..hi {
-            let u = adj.neighbours[k] as usize;
-            let du = d + adj.lengths[k];
-            if du < distance[u] && du < limit {
-                distance[u] = du;
-                source[u] = source[v as usize];
-                heap.push(Queued(du, u as u32));
-            }
-        }
-    }
-    (distance, source)
-}
-
 /// Band sizes above which the sweeps go in space order rather than
-/// distance order (the rows of 8 channels then outgrow a core's cache).
-const SPATIAL_ORDER_ROWS: usize = 1 << 16;
+/// distance order (the rows of 8 channels then outgrow a core's cache), and
+/// smooth on clusters of the band ([`Clusters`]) before a few sweeps on its
+/// vertices.
+const LARGE_BAND_ROWS: usize = 1 << 16;
+
+/// The sweeps on the vertices of a large band after its clusters are
+/// smoothed: they smooth the steps between clusters.
+const SEAM_SWEEPS: usize = 2;
 
 /// Morton codes (10 bits an axis) of the vertices `band` in their box.
 fn morton_codes(positions: &[Vec3], band: &[u32]) -> Vec<u64> {
@@ -195,6 +61,8 @@ pub(super) struct FillPlan {
     /// `neighbour_rows[neighbour_offsets[k]..neighbour_offsets[k + 1]]`.
     neighbour_offsets: Vec<u32>,
     neighbour_rows: Vec<u32>,
+    /// A large band's clusters, smoothed before its vertices are.
+    clusters: Option<Clusters>,
 }
 
 impl FillPlan {
@@ -208,35 +76,38 @@ impl FillPlan {
         fade: f32,
         options: &RigOptions,
     ) -> Option<FillPlan> {
-        Self::with_spatial_order_above(
-            positions,
-            triangles,
-            known,
-            fade,
-            options,
-            SPATIAL_ORDER_ROWS,
-        )
+        Self::with_large_band_above(positions, triangles, known, fade, options, LARGE_BAND_ROWS)
     }
 
-    /// [`FillPlan::new`], sweeping in space order where the band has more
-    /// than `spatial_order_rows` vertices.
-    fn with_spatial_order_above(
+    /// [`FillPlan::new`], sweeping in space order and on clusters first
+    /// where the band has more than `large_band_rows` vertices.
+    fn with_large_band_above(
         positions: &[Vec3],
         triangles: &[[u32; 3]],
         known: &[bool],
         fade: f32,
         options: &RigOptions,
-        spatial_order_rows: usize,
+        large_band_rows: usize,
     ) -> Option<FillPlan> {
         if options.hidden == HiddenFill::Zero || fade <= 0.0 {
             return None;
         }
-        let adj = adjacency(positions, triangles);
+        // Only edges with an unknown end are ever walked or read (between two
+        // known vertices the distance stays 0 and no row is swept): the
+        // triangles without an unknown corner are left out of the adjacency
+        // (2.2 M vertices, a third hidden: 335 → 178 ms).
+        let touching: Vec<[u32; 3]> = triangles
+            .par_iter()
+            .filter(|t| t.iter().any(|&v| !known[v as usize]))
+            .copied()
+            .collect();
+        let adj = adjacency(positions, &touching);
+        drop(touching);
         let (distance, source) = nearest_sources(&adj, known, fade);
         let mut band: Vec<u32> = (0..known.len() as u32)
             .filter(|&v| !known[v as usize] && source[v as usize] != u32::MAX)
             .collect();
-        if band.len() > spatial_order_rows {
+        if band.len() > large_band_rows {
             // A large band's rows outgrow the caches: swept in space order
             // (Morton), each row's neighbours are rows just read (2.2 M
             // vertices: fill 3.4 s in distance order, 2.0 s in this one).
@@ -296,6 +167,16 @@ impl FillPlan {
                 neighbour_offsets.push(neighbour_rows.len() as u32);
             }
         }
+        let clusters = (sweeps > 0 && band.len() > large_band_rows).then(|| {
+            Clusters::new(
+                positions,
+                &rows,
+                band.len(),
+                &neighbour_offsets,
+                &neighbour_rows,
+                CLUSTER_TARGET,
+            )
+        });
         Some(FillPlan {
             band,
             nearest,
@@ -304,19 +185,21 @@ impl FillPlan {
             rows,
             neighbour_offsets,
             neighbour_rows,
+            clusters,
         })
     }
 
     /// Fills the band of every channel in `deltas` (one value per vertex
     /// each; only band vertices are written).
     pub(super) fn apply(&self, deltas: &mut [Vec<Vec3>]) {
-        // Initial guess: the nearest known value, faded with distance.
-        deltas.par_iter_mut().for_each(|values| {
-            for ((&v, &s), &keep) in self.band.iter().zip(&self.nearest).zip(&self.keep) {
-                values[v as usize] = values[s as usize] * keep;
-            }
-        });
         if self.sweeps == 0 {
+            // The initial guess alone: the nearest known value, faded with
+            // distance.
+            deltas.par_iter_mut().for_each(|values| {
+                for ((&v, &s), &keep) in self.band.iter().zip(&self.nearest).zip(&self.keep) {
+                    values[v as usize] = values[s as usize] * keep;
+                }
+            });
             return;
         }
         // Gauss–Seidel sweeps in distance order over packed rows: the band
@@ -342,17 +225,32 @@ impl FillPlan {
     fn sweep<const C: usize>(&self, chunk: &mut [Vec<Vec3>]) {
         debug_assert!(chunk.len() <= C);
         let mut packed = vec![[[0.0f32; 3]; C]; self.rows.len()];
-        for (row, &v) in packed.iter_mut().zip(&self.rows) {
+        let (band_rows, other_rows) = packed.split_at_mut(self.band.len());
+        // The band's rows start at the initial guess: the nearest known
+        // value, faded with distance (known vertices are never in the band).
+        for ((row, &s), &keep) in band_rows.iter_mut().zip(&self.nearest).zip(&self.keep) {
+            for (c, values) in chunk.iter().enumerate() {
+                row[c] = (values[s as usize] * keep).to_array();
+            }
+        }
+        for (row, &v) in other_rows.iter_mut().zip(&self.rows[self.band.len()..]) {
             for (c, values) in chunk.iter().enumerate() {
                 row[c] = values[v as usize].to_array();
             }
         }
+        let sweeps = match &self.clusters {
+            Some(clusters) => {
+                self.smooth_clusters(clusters, &mut packed);
+                SEAM_SWEEPS.min(self.sweeps)
+            }
+            None => self.sweeps,
+        };
         let is_zero = |row: &[[f32; 3]; C]| row.iter().flatten().all(|x| *x == 0.0);
         // Rows that are not all zero: a zero row among zero neighbours stays
         // zero, and is skipped (most rows of a channel that moves one part
         // of the face).
         let mut nonzero: Vec<bool> = packed.iter().map(|row| !is_zero(row)).collect();
-        for _ in 0..self.sweeps {
+        for _ in 0..sweeps {
             for k in 0..self.band.len() {
                 let (lo, hi) = (
                     self.neighbour_offsets[k] as usize,
@@ -389,47 +287,66 @@ impl FillPlan {
             }
         }
     }
-}
 
-/// How many channels are computed at once (one dense buffer each): the
-/// memory of a rig stays what moves plus this many vertex-long buffers.
-pub(super) const CHANNEL_BATCH: usize = 16;
-
-/// The channels of a rig, `count` of them over `vertex_count` vertices:
-/// `sample(start, batch)` writes the values of channels `start..` at every
-/// vertex (one buffer each), the plan fills the band, and each channel is
-/// kept as what moves longer than
-/// `still_fraction` of its longest movement ([`VertexDeltas`]), computed
-/// [`CHANNEL_BATCH`] at a time and handed to `sink` in channel order as
-/// each batch is done.
-pub(super) fn channels_in_batches(
-    count: usize,
-    vertex_count: usize,
-    still_fraction: f32,
-    plan: Option<&FillPlan>,
-    sample: impl Fn(usize, &mut [Vec<Vec3>]) + Sync,
-    sink: &mut dyn FnMut(usize, VertexDeltas),
-) {
-    let mut buffers = vec![vec![Vec3::ZERO; vertex_count]; CHANNEL_BATCH.min(count)];
-    for start in (0..count).step_by(CHANNEL_BATCH) {
-        let batch = &mut buffers[..(count - start).min(CHANNEL_BATCH)];
-        sample(start, batch);
-        if let Some(plan) = plan {
-            plan.apply(batch);
+    /// The sweeps on the clusters of a large band: each cluster starts at
+    /// the mean of its rows, is swept as a vertex is (neighbours weighted
+    /// by the fine edges between them, the fixed rows kept), and adds what
+    /// it gained to each of its rows.
+    fn smooth_clusters<const C: usize>(&self, clusters: &Clusters, packed: &mut [[[f32; 3]; C]]) {
+        let band_len = self.band.len();
+        let count = clusters.count();
+        let mut coarse = vec![[[0.0f32; 3]; C]; count + packed.len() - band_len];
+        for (row, &c) in packed[..band_len].iter().zip(&clusters.of_band) {
+            for (s, x) in coarse[c as usize].iter_mut().zip(row) {
+                for (s, x) in s.iter_mut().zip(x) {
+                    *s += x;
+                }
+            }
         }
-        let kept: Vec<VertexDeltas> = batch
-            .par_iter()
-            .map(|values| {
-                let longest = values
+        for (row, scale) in coarse.iter_mut().zip(&clusters.inverse_size) {
+            for x in row.iter_mut() {
+                for x in x.iter_mut() {
+                    *x *= scale;
+                }
+            }
+        }
+        coarse[count..].copy_from_slice(&packed[band_len..]);
+        let before = coarse[..count].to_vec();
+        for _ in 0..self.sweeps {
+            for c in 0..count {
+                let (lo, hi) = (
+                    clusters.offsets[c] as usize,
+                    clusters.offsets[c + 1] as usize,
+                );
+                if hi == lo {
+                    continue;
+                }
+                let mut sum = [[0.0f32; 3]; C];
+                for (&u, &w) in clusters.neighbours[lo..hi]
                     .iter()
-                    .map(|d| d.length_squared())
-                    .fold(0.0f32, f32::max)
-                    .sqrt();
-                VertexDeltas::keeping_longer_than(values, still_fraction * longest)
-            })
-            .collect();
-        for (k, deltas) in kept.into_iter().enumerate() {
-            sink(start + k, deltas);
+                    .zip(&clusters.weights[lo..hi])
+                {
+                    for (s, x) in sum.iter_mut().zip(&coarse[u as usize]) {
+                        for (s, x) in s.iter_mut().zip(x) {
+                            *s += w * x;
+                        }
+                    }
+                }
+                let scale = clusters.inverse_weight[c];
+                for (out, s) in coarse[c].iter_mut().zip(&sum) {
+                    for (out, s) in out.iter_mut().zip(s) {
+                        *out = s * scale;
+                    }
+                }
+            }
+        }
+        for (row, &c) in packed[..band_len].iter_mut().zip(&clusters.of_band) {
+            let (after, before) = (&coarse[c as usize], &before[c as usize]);
+            for ((x, a), b) in row.iter_mut().zip(after).zip(before) {
+                for ((x, a), b) in x.iter_mut().zip(a).zip(b) {
+                    *x += a - b;
+                }
+            }
         }
     }
 }
@@ -497,80 +414,11 @@ mod tests {
     }
 
     #[test]
-    fn batches_keep_each_channel_what_moves_across_batch_boundaries() {
-        let (count, n) = (CHANNEL_BATCH * 2 + 5, 1000);
-        // Channel c moves vertices v ≡ c (mod 7) by c + 1, and every other
-        // vertex by a trace 1e-4 of that (under the 0.1 % kept).
-        let value = |c: usize, v: usize| {
-            let big = (c + 1) as f32;
-            if v % 7 == c % 7 {
-                Vec3::new(big, 0.0, -big)
-            } else {
-                Vec3::splat(big * 1e-4)
-            }
-        };
-        let mut order = Vec::new();
-        let kept = crate::rig::RigResult::collect(|sink| {
-            channels_in_batches(
-                count,
-                n,
-                1e-3,
-                None,
-                |start, batch| {
-                    for (k, out) in batch.iter_mut().enumerate() {
-                        for (v, out) in out.iter_mut().enumerate() {
-                            *out = value(start + k, v);
-                        }
-                    }
-                },
-                &mut |c, d| {
-                    order.push(c);
-                    sink(c, d)
-                },
-            );
-            Vec::new()
-        })
-        .deltas;
-        assert_eq!(order, (0..count).collect::<Vec<_>>());
-        assert_eq!(kept.len(), count);
-        for (c, deltas) in kept.iter().enumerate() {
-            assert!(deltas.is_sparse(), "channel {c}");
-            for v in 0..n {
-                let want = if v % 7 == c % 7 {
-                    value(c, v)
-                } else {
-                    Vec3::ZERO
-                };
-                assert_eq!(deltas[v], want, "channel {c}, vertex {v}");
-            }
-        }
-        // With 0, every movement is kept (dense: all vertices move).
-        let all = crate::rig::RigResult::collect(|sink| {
-            channels_in_batches(
-                3,
-                n,
-                0.0,
-                None,
-                |start, batch| {
-                    for (k, out) in batch.iter_mut().enumerate() {
-                        for (v, out) in out.iter_mut().enumerate() {
-                            *out = value(start + k, v);
-                        }
-                    }
-                },
-                sink,
-            );
-            Vec::new()
-        })
-        .deltas;
-        assert!((0..n).all(|v| all[2][v] == value(2, v)));
-    }
-
-    #[test]
-    fn space_order_sweeps_fill_close_to_distance_order_ones() {
+    fn large_band_fill_is_close_to_the_distance_order_one() {
         // A 60×60 grid, known inside a disc of radius 12 around its centre,
-        // moving as a smooth field: both orders sweep the same equations, so
-        // they fill nearly the same, and neither moves beyond the fade.
+        // moving as a smooth field: the large-band path (space order, the
+        // clusters first) fills nearly as the distance-order sweeps do, and
+        // neither moves beyond the fade.
         let side = 60u32;
         let (positions, triangles) = grid(side);
         let centre = Vec3::new(30.0, 30.0, 0.0);
@@ -591,7 +439,7 @@ mod tests {
             .collect();
         let fade = 8.0;
         let fill = |rows: usize| {
-            let plan = FillPlan::with_spatial_order_above(
+            let plan = FillPlan::with_large_band_above(
                 &positions,
                 &triangles,
                 &known,
@@ -629,5 +477,84 @@ mod tests {
             .iter()
             .zip(&known)
             .any(|(d, &k)| !k && *d != Vec3::ZERO));
+    }
+
+    /// A smooth field known inside a disc on a `side`² grid of spacing
+    /// `spacing`, filled with the large-band path above `rows`: the grid's
+    /// positions, the field, its fill and what is known.
+    fn disc_fill(side: u32, spacing: f32, rows: usize) -> [Vec<Vec3>; 3] {
+        let (mut positions, triangles) = grid(side);
+        positions.iter_mut().for_each(|p| *p *= spacing);
+        let centre = Vec3::new(30.0, 30.0, 0.0);
+        let known: Vec<bool> = positions
+            .iter()
+            .map(|p| p.distance(centre) < 12.0)
+            .collect();
+        let field: Vec<Vec3> = positions
+            .iter()
+            .zip(&known)
+            .map(|(p, &k)| {
+                if k {
+                    Vec3::new((p.x * 0.4).sin() + 2.0, (p.y * 0.3).cos(), 1.0)
+                } else {
+                    Vec3::ZERO
+                }
+            })
+            .collect();
+        let mut values = vec![field.clone()];
+        let plan = FillPlan::with_large_band_above(
+            &positions,
+            &triangles,
+            &known,
+            8.0,
+            &RigOptions::default(),
+            rows,
+        )
+        .expect("plan");
+        plan.apply(&mut values);
+        [positions, field, values.pop().expect("one")]
+    }
+
+    #[test]
+    fn clustered_fill_of_a_finer_mesh_stays_close_to_the_coarser_meshs_fill() {
+        // The same field on a grid of spacing 1 and on one of spacing 0.5:
+        // twelve sweeps on the finer grid's vertices smooth half as far; on
+        // its clusters (two of its edges a side, the coarser grid's spacing)
+        // they smooth as far, so the fill at the shared points is closer.
+        let [_, field, coarse] = disc_fill(60, 1.0, usize::MAX);
+        let [fine_positions, fine_field, by_vertices] = disc_fill(119, 0.5, usize::MAX);
+        let [_, _, by_clusters] = disc_fill(119, 0.5, 0);
+        let shared = |v: usize| (v % 60) * 2 + (v / 60) * 2 * 119;
+        let (mut vertices_error, mut clusters_error, mut total) = (0.0f32, 0.0f32, 0.0f32);
+        for v in (0..60 * 60).filter(|&v| field[v] == Vec3::ZERO) {
+            let f = shared(v);
+            assert_eq!(
+                fine_positions[f],
+                Vec3::new((v % 60) as f32, (v / 60) as f32, 0.0)
+            );
+            assert_eq!(fine_field[f], Vec3::ZERO);
+            vertices_error += (by_vertices[f] - coarse[v]).length_squared();
+            clusters_error += (by_clusters[f] - coarse[v]).length_squared();
+            total += coarse[v].length_squared();
+        }
+        let (vertices_error, clusters_error) = (
+            (vertices_error / total).sqrt(),
+            (clusters_error / total).sqrt(),
+        );
+        assert!(
+            clusters_error < 0.8 * vertices_error,
+            "clusters {clusters_error}, vertices {vertices_error}"
+        );
+        eprintln!("relative RMS from the coarser grid's fill: clusters {clusters_error}, vertices {vertices_error}");
+        // Known values kept on the finer grid, and the band filled.
+        for (f, d) in fine_field.iter().enumerate() {
+            if *d != Vec3::ZERO {
+                assert_eq!(by_clusters[f], *d, "known vertex {f}");
+            }
+        }
+        assert!(by_clusters
+            .iter()
+            .zip(&fine_field)
+            .any(|(d, k)| *k == Vec3::ZERO && *d != Vec3::ZERO));
     }
 }

@@ -8,8 +8,9 @@ use crate::align::rbf::RbfTransform;
 use crate::align::warp::{linear, taps, unit_ratio, Taps, VectorMode, WARP_GRID_STEP_PX};
 use crate::{MapFrame, MovementMaps, VertexDeltas};
 
+use super::batches::channels_in_batches;
 use super::depth::{DepthOffsets, DEPTH_CELL_PX};
-use super::fill::{channels_in_batches, FillPlan};
+use super::fill::FillPlan;
 use super::lines::line_pixels;
 use super::options::{RigOptions, VertexSource};
 use super::visibility::{visible_vertices, visible_vertices_in};

@@ -21,10 +21,13 @@
 
 use crate::VertexDeltas;
 
+mod batches;
+mod clusters;
 mod depth;
 mod fill;
 mod lines;
 mod map_lookup;
+mod mesh_graph;
 mod options;
 mod pipeline;
 mod reference;

@@ -8,8 +8,9 @@ use crate::align::rbf::RbfTransform;
 use crate::align::warp::{linear, unit_ratio, VectorMode};
 use crate::{MapFrame, MovementMaps, VertexDeltas};
 
+use super::batches::channels_in_batches;
 use super::depth::{DepthOffsets, SURFACE_DEPTH_CELL_PX, SURFACE_DEPTH_SPREAD_PX};
-use super::fill::{channels_in_batches, FillPlan};
+use super::fill::FillPlan;
 use super::map_lookup::MapSamples;
 use super::options::{RigOptions, VertexSource};
 use super::reference::ReferenceSurface;
