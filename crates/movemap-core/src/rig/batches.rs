@@ -14,7 +14,9 @@ pub(super) const CHANNEL_BATCH: usize = 16;
 
 /// The channels of a rig, `count` of them over `vertex_count` vertices:
 /// `sample(start, batch)` writes the values of channels `start..` at every
-/// vertex (one buffer each), the plan fills the band, and each channel is
+/// vertex (one buffer each, zero where a vertex is not known to the fill),
+/// the plan (`plan()`, made while the first batch is sampled: much of its
+/// making is one Dijkstra on one thread) fills the band, and each channel is
 /// kept as what moves longer than
 /// `still_fraction` of its longest movement ([`VertexDeltas`]), computed
 /// [`CHANNEL_BATCH`] at a time and handed to `sink` in channel order as
@@ -23,15 +25,20 @@ pub(super) fn channels_in_batches(
     count: usize,
     vertex_count: usize,
     still_fraction: f32,
-    plan: Option<&FillPlan>,
+    plan: impl FnOnce() -> Option<FillPlan> + Send,
     sample: impl Fn(usize, &mut [Vec<Vec3>]) + Sync,
     sink: &mut dyn FnMut(usize, VertexDeltas),
 ) {
     let mut buffers = vec![vec![Vec3::ZERO; vertex_count]; CHANNEL_BATCH.min(count)];
+    let mut make_plan = Some(plan);
+    let mut plan: Option<FillPlan> = None;
     for start in (0..count).step_by(CHANNEL_BATCH) {
         let batch = &mut buffers[..(count - start).min(CHANNEL_BATCH)];
-        sample(start, batch);
-        if let Some(plan) = plan {
+        match make_plan.take() {
+            Some(make) => plan = rayon::join(make, || sample(start, batch)).0,
+            None => sample(start, batch),
+        }
+        if let Some(plan) = &plan {
             plan.apply(batch);
         }
         let kept: Vec<VertexDeltas> = batch
@@ -74,7 +81,7 @@ mod tests {
                 count,
                 n,
                 1e-3,
-                None,
+                || None,
                 |start, batch| {
                     for (k, out) in batch.iter_mut().enumerate() {
                         for (v, out) in out.iter_mut().enumerate() {
@@ -109,7 +116,7 @@ mod tests {
                 3,
                 n,
                 0.0,
-                None,
+                || None,
                 |start, batch| {
                     for (k, out) in batch.iter_mut().enumerate() {
                         for (v, out) in out.iter_mut().enumerate() {

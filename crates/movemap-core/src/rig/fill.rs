@@ -5,6 +5,8 @@
 use glam::Vec3;
 use rayon::prelude::*;
 
+use std::sync::Mutex;
+
 use super::clusters::{Clusters, CLUSTER_TARGET};
 use super::mesh_graph::{adjacency, nearest_sources};
 use super::options::{HiddenFill, RigOptions};
@@ -63,6 +65,9 @@ pub(super) struct FillPlan {
     neighbour_rows: Vec<u32>,
     /// A large band's clusters, smoothed before its vertices are.
     clusters: Option<Clusters>,
+    /// Packed rows of earlier sweeps, kept for the next batch (a fresh
+    /// buffer of a large band's rows costs its page faults every batch).
+    packed_pool: Mutex<Vec<Vec<f32>>>,
 }
 
 impl FillPlan {
@@ -186,6 +191,7 @@ impl FillPlan {
             neighbour_offsets,
             neighbour_rows,
             clusters,
+            packed_pool: Mutex::new(Vec::new()),
         })
     }
 
@@ -222,25 +228,41 @@ impl FillPlan {
     }
 
     /// The diffuse sweeps of up to `C` channels side by side.
-    fn sweep<const C: usize>(&self, chunk: &mut [Vec<Vec3>]) {
+    fn sweep<const C: usize>(&self, chunk: &mut [Vec<Vec3>])
+    where
+        [[f32; 3]; C]: bytemuck::Pod,
+    {
         debug_assert!(chunk.len() <= C);
-        let mut packed = vec![[[0.0f32; 3]; C]; self.rows.len()];
+        let floats = self.rows.len() * 3 * C;
+        let mut buffer = self
+            .packed_pool
+            .lock()
+            .ok()
+            .and_then(|mut pool| pool.pop())
+            .unwrap_or_default();
+        if buffer.len() < floats {
+            buffer.resize(floats, 0.0);
+        }
+        let packed: &mut [[[f32; 3]; C]] = bytemuck::cast_slice_mut(&mut buffer[..floats]);
         let (band_rows, other_rows) = packed.split_at_mut(self.band.len());
         // The band's rows start at the initial guess: the nearest known
-        // value, faded with distance (known vertices are never in the band).
+        // value, faded with distance (known vertices are never in the band);
+        // columns past the chunk's channels are zero.
         for ((row, &s), &keep) in band_rows.iter_mut().zip(&self.nearest).zip(&self.keep) {
+            *row = [[0.0; 3]; C];
             for (c, values) in chunk.iter().enumerate() {
                 row[c] = (values[s as usize] * keep).to_array();
             }
         }
         for (row, &v) in other_rows.iter_mut().zip(&self.rows[self.band.len()..]) {
+            *row = [[0.0; 3]; C];
             for (c, values) in chunk.iter().enumerate() {
                 row[c] = values[v as usize].to_array();
             }
         }
         let sweeps = match &self.clusters {
             Some(clusters) => {
-                self.smooth_clusters(clusters, &mut packed);
+                self.smooth_clusters(clusters, packed);
                 SEAM_SWEEPS.min(self.sweeps)
             }
             None => self.sweeps,
@@ -285,6 +307,9 @@ impl FillPlan {
             for (c, values) in chunk.iter_mut().enumerate() {
                 values[v as usize] = Vec3::from_array(row[c]);
             }
+        }
+        if let Ok(mut pool) = self.packed_pool.lock() {
+            pool.push(buffer);
         }
     }
 

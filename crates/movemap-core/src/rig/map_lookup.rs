@@ -140,12 +140,11 @@ pub(super) fn rig_vertices_each(
         .map(|s| *s == VertexSource::Sampled)
         .collect();
     let fade = (options.fade_px / target_frame.px_per_unit()) as f32;
-    let plan = FillPlan::new(positions, triangles, &sampled, fade, options);
     channels_in_batches(
         maps.channels.len(),
         positions.len(),
         options.still_fraction,
-        plan.as_ref(),
+        || FillPlan::new(positions, triangles, &sampled, fade, options),
         |start, out| samples.channels(&maps.channels[start..start + out.len()], out),
         sink,
     );

@@ -177,7 +177,7 @@ pub(super) fn rig_vertices_surface_each(
             maps.channels.len(),
             positions.len(),
             options.still_fraction,
-            None,
+            || None,
             |start, out| samples.channels(&maps.channels[start..start + out.len()], out),
             sink,
         );
@@ -207,12 +207,11 @@ pub(super) fn rig_vertices_surface_each(
         .map(|s| matches!(s, VertexSource::Surface | VertexSource::Sampled))
         .collect();
     let fade = (options.fade_px / target_frame.px_per_unit()) as f32;
-    let plan = FillPlan::new(positions, triangles, &known, fade, options);
     channels_in_batches(
         maps.channels.len(),
         positions.len(),
         options.still_fraction,
-        plan.as_ref(),
+        || FillPlan::new(positions, triangles, &known, fade, options),
         |start, batch| {
             samples.channels(&maps.channels[start..start + batch.len()], batch);
             for (c, out) in batch.iter_mut().enumerate() {
