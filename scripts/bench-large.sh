@@ -4,7 +4,8 @@
 # mm, binary PLY, made by `examples/large_target.rs`) with the default maps
 # of the bundled reference (86 channels), whole command, three runs: wall
 # clock and peak memory (GNU time), the rig's own time from `--report`, and
-# the GLB's size. Goals: the rig ≤ 5 s, peak ≤ 2 GB.
+# the GLB's size (`write` in the report: the base mesh, each channel as it
+# comes, the document). Goals: the rig ≤ 5 s, peak ≤ 2 GB.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 mkdir -p docs/benchmarks
@@ -17,6 +18,9 @@ mkdir -p "$work"
 ./target/release/examples/large_target "$work/head.ply" 14
 ./target/release/movemap build-maps -o "$work/maps.exr" 2>/dev/null
 for run in 1 2 3; do
+  # The previous steps' dirty pages (a 1.3 GB GLB) are flushed first, so
+  # their write-back does not run during this run.
+  sync
   /usr/bin/time -f "run $run: wall %e s, peak %M KB" ./target/release/movemap rig \
     --maps "$work/maps.exr" --reference-anchors assets/ict/anchors.json \
     --target "$work/head.ply" --target-anchors "$work/head.anchors.json" \
