@@ -2,10 +2,10 @@
 //! then Gauss–Seidel sweeps of the uniform Laplacian; on clusters first for
 //! a large band), fading to zero.
 
+use std::sync::Mutex;
+
 use glam::Vec3;
 use rayon::prelude::*;
-
-use std::sync::Mutex;
 
 use super::clusters::{Clusters, CLUSTER_TARGET};
 use super::mesh_graph::{adjacency, nearest_sources};
