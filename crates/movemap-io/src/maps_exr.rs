@@ -492,16 +492,23 @@ fn header_in(
     })
 }
 
-/// [`read_maps_exr`] from bytes; `path` names the file in errors.
-pub fn decode_maps_exr(bytes: &[u8], path: &Path) -> FormatResult<(MovementMaps, MapsHeader)> {
-    let image = read()
+type FirstPart = Image<Layer<AnyChannels<FlatSamples>>>;
+
+/// The first part of a file (the maps), as the `exr` crate reads it.
+fn read_first_part(bytes: &[u8], path: &Path) -> FormatResult<FirstPart> {
+    read()
         .no_deep_data()
         .largest_resolution_level()
         .all_channels()
         .first_valid_layer()
         .all_attributes()
         .from_buffered(Cursor::new(bytes))
-        .map_err(|e| FormatError::item(path, "OpenEXR", e.to_string()))?;
+        .map_err(|e| FormatError::item(path, "OpenEXR", e.to_string()))
+}
+
+/// [`read_maps_exr`] from bytes; `path` names the file in errors.
+pub fn decode_maps_exr(bytes: &[u8], path: &Path) -> FormatResult<(MovementMaps, MapsHeader)> {
+    let image = read_first_part(bytes, path)?;
     maps_in(&image.layer_data, &image.attributes, path)
 }
 
@@ -643,15 +650,8 @@ mod tests {
     }
 
     /// The first part of an encoded maps file, as the `exr` crate reads it.
-    fn first_part(bytes: &[u8]) -> Image<Layer<AnyChannels<FlatSamples>>> {
-        read()
-            .no_deep_data()
-            .largest_resolution_level()
-            .all_channels()
-            .first_valid_layer()
-            .all_attributes()
-            .from_buffered(Cursor::new(bytes))
-            .expect("exr")
+    fn first_part(bytes: &[u8]) -> FirstPart {
+        read_first_part(bytes, Path::new("test.exr")).expect("exr")
     }
 
     /// Maps where nothing moves or is covered.
