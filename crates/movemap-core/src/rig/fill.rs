@@ -444,24 +444,10 @@ mod tests {
         // moving as a smooth field: the large-band path (space order, the
         // clusters first) fills nearly as the distance-order sweeps do, and
         // neither moves beyond the fade.
-        let side = 60u32;
-        let (positions, triangles) = grid(side);
+        let (positions, triangles, known, field) = disc(60, 1.0, |p| {
+            Vec3::new((p.x * 0.2).sin() + 2.0, p.y * 0.05, 1.0)
+        });
         let centre = Vec3::new(30.0, 30.0, 0.0);
-        let known: Vec<bool> = positions
-            .iter()
-            .map(|p| p.distance(centre) < 12.0)
-            .collect();
-        let field: Vec<Vec3> = positions
-            .iter()
-            .zip(&known)
-            .map(|(p, &k)| {
-                if k {
-                    Vec3::new((p.x * 0.2).sin() + 2.0, p.y * 0.05, 1.0)
-                } else {
-                    Vec3::ZERO
-                }
-            })
-            .collect();
         let fade = 8.0;
         let fill = |rows: usize| {
             let plan = FillPlan::with_large_band_above(
@@ -504,10 +490,14 @@ mod tests {
             .any(|(d, &k)| !k && *d != Vec3::ZERO));
     }
 
-    /// A smooth field known inside a disc on a `side`² grid of spacing
-    /// `spacing`, filled with the large-band path above `rows`: the grid's
-    /// positions, the field, its fill and what is known.
-    fn disc_fill(side: u32, spacing: f32, rows: usize) -> [Vec<Vec3>; 3] {
+    /// A `side`² grid of spacing `spacing` whose vertices within 12 of
+    /// (30, 30) are known, moving by `field`: positions, triangles, what is
+    /// known and the field (zero where not known).
+    fn disc(
+        side: u32,
+        spacing: f32,
+        field: impl Fn(Vec3) -> Vec3,
+    ) -> (Vec<Vec3>, Vec<[u32; 3]>, Vec<bool>, Vec<Vec3>) {
         let (mut positions, triangles) = grid(side);
         positions.iter_mut().for_each(|p| *p *= spacing);
         let centre = Vec3::new(30.0, 30.0, 0.0);
@@ -515,17 +505,20 @@ mod tests {
             .iter()
             .map(|p| p.distance(centre) < 12.0)
             .collect();
-        let field: Vec<Vec3> = positions
+        let values = positions
             .iter()
             .zip(&known)
-            .map(|(p, &k)| {
-                if k {
-                    Vec3::new((p.x * 0.4).sin() + 2.0, (p.y * 0.3).cos(), 1.0)
-                } else {
-                    Vec3::ZERO
-                }
-            })
+            .map(|(p, &k)| if k { field(*p) } else { Vec3::ZERO })
             .collect();
+        (positions, triangles, known, values)
+    }
+
+    /// A smooth field on [`disc`], filled with the large-band path above
+    /// `rows`: the grid's positions, the field and its fill.
+    fn disc_fill(side: u32, spacing: f32, rows: usize) -> [Vec<Vec3>; 3] {
+        let (positions, triangles, known, field) = disc(side, spacing, |p| {
+            Vec3::new((p.x * 0.4).sin() + 2.0, (p.y * 0.3).cos(), 1.0)
+        });
         let mut values = vec![field.clone()];
         let plan = FillPlan::with_large_band_above(
             &positions,
