@@ -41,6 +41,12 @@ fn spread_21(x: u32) -> u64 {
     (x | (x << 2)) & 0x1249_2492_4924_9249
 }
 
+/// The Morton code of a cell (21 bits an axis: x in bit 0, y in bit 1,
+/// z in bit 2 of each triple), so that cells sorted by it lie side by side.
+pub(super) fn morton_code(q: glam::UVec3) -> u64 {
+    spread_21(q.x) | (spread_21(q.y) << 1) | (spread_21(q.z) << 2)
+}
+
 fn find(parent: &mut [u32], mut v: u32) -> u32 {
     while parent[v as usize] != v {
         let up = parent[parent[v as usize] as usize];
@@ -86,10 +92,7 @@ impl Clusters {
         // Cells in Morton order, so consecutive clusters lie side by side.
         let key: Vec<u64> = (0..band_len)
             .into_par_iter()
-            .map(|k| {
-                let q = ((position(k as u32) - lo) / cell).as_uvec3();
-                spread_21(q.x) | (spread_21(q.y) << 1) | (spread_21(q.z) << 2)
-            })
+            .map(|k| morton_code(((position(k as u32) - lo) / cell).as_uvec3()))
             .collect();
         // A cell's rows joined where an edge inside the cell joins them.
         let mut parent: Vec<u32> = (0..band_len as u32).collect();

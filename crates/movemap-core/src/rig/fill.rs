@@ -7,7 +7,7 @@ use std::sync::Mutex;
 use glam::Vec3;
 use rayon::prelude::*;
 
-use super::clusters::{Clusters, CLUSTER_TARGET};
+use super::clusters::{morton_code, Clusters, CLUSTER_TARGET};
 use super::mesh_graph::{adjacency, nearest_sources};
 use super::options::{HiddenFill, RigOptions};
 
@@ -29,17 +29,10 @@ fn morton_codes(positions: &[Vec3], band: &[u32]) -> Vec<u64> {
             (lo.min(positions[v as usize]), hi.max(positions[v as usize]))
         });
     let scale = 1023.0 / (hi - lo).max_element().max(f32::MIN_POSITIVE);
-    let spread = |x: u32| -> u64 {
-        let mut x = u64::from(x.min(1023));
-        x = (x | (x << 16)) & 0x0300_00ff;
-        x = (x | (x << 8)) & 0x0300_f00f;
-        x = (x | (x << 4)) & 0x030c_30c3;
-        (x | (x << 2)) & 0x0924_9249
-    };
     band.par_iter()
         .map(|&v| {
             let q = ((positions[v as usize] - lo) * scale).as_uvec3();
-            spread(q.x) | (spread(q.y) << 1) | (spread(q.z) << 2)
+            morton_code(q.min(glam::UVec3::splat(1023)))
         })
         .collect()
 }
