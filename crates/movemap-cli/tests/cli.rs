@@ -1,5 +1,6 @@
 //! The `movemap` binary end to end: exit codes, messages, outputs.
 
+use movemap_core::glam::Vec3;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -53,6 +54,28 @@ fn bad_input_exits_non_zero_with_the_file_and_line() {
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
 
+/// A GLB movemap wrote, read back: in metres (glTF's unit), then converted
+/// into `unit` to be compared with the input it was made from.
+fn read_glb_in(path: &Path, unit: movemap_core::LengthUnit) -> movemap_core::Mesh {
+    let mut mesh = movemap_io::read_mesh(path).expect("a GLB movemap wrote");
+    assert_eq!(
+        mesh.unit(),
+        movemap_core::LengthUnit::Metre,
+        "{} is not in metres",
+        path.display()
+    );
+    assert!(mesh.convert_unit(unit));
+    mesh
+}
+
+/// Whether `a` and `b` agree to within f32 rounding of a unit change.
+fn same_positions(a: &[Vec3], b: &[Vec3]) -> bool {
+    a.len() == b.len()
+        && a.iter()
+            .zip(b)
+            .all(|(p, q)| (*p - *q).length() <= 1e-6 * q.length().max(1.0))
+}
+
 #[test]
 fn convert_round_trip_and_nothing_written_on_failure() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -64,7 +87,13 @@ fn convert_round_trip_and_nothing_written_on_failure() {
     let out = movemap(&["convert", glb_s, obj.to_str().expect("utf8")]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let head = std::fs::read_to_string(&obj).expect("obj written");
-    assert!(head.contains("# movemap: unit=cm"));
+    // Through a GLB, the mesh is in metres: life size, as glTF says.
+    assert!(head.contains("# movemap: unit=m\n"), "{}", &head[..200]);
+    let reference =
+        movemap_io::read_mesh(&repo_root().join("assets/ict/reference.glb")).expect("reference");
+    let mut back = movemap_io::read_mesh(&obj).expect("obj");
+    assert!(back.convert_unit(reference.unit()));
+    assert!(same_positions(back.positions(), reference.positions()));
     // An empty mesh cannot become a GLB: error, and no file left behind.
     let empty = dir.path().join("empty.obj");
     std::fs::write(&empty, "# nothing\n").expect("write");
@@ -591,11 +620,11 @@ fn rig_and_pose_a_target_of_other_topology() {
         p("report.json").leak(),
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
-    let mesh = movemap_io::read_mesh(Path::new(&p("rig.glb"))).expect("rig");
     let head = movemap_io::read_mesh(&repo_root().join("assets/makehuman/head.obj")).expect("head");
+    let mesh = read_glb_in(Path::new(&p("rig.glb")), head.unit());
     // The first N vertices are the input's, in order; one morph target per channel.
     assert_eq!(mesh.vertex_count(), head.vertex_count());
-    assert_eq!(mesh.positions(), head.positions());
+    assert!(same_positions(mesh.positions(), head.positions()));
     let names: Vec<&str> = mesh
         .morph_targets()
         .iter()
@@ -635,7 +664,9 @@ fn rig_and_pose_a_target_of_other_topology() {
         &p("posed.obj"),
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
-    let posed = movemap_io::read_mesh(Path::new(&p("posed.obj"))).expect("posed");
+    // The rig is in metres, so is what is posed from it.
+    let mut posed = movemap_io::read_mesh(Path::new(&p("posed.obj"))).expect("posed");
+    assert!(posed.convert_unit(head.unit()));
     let moved = posed.positions()[nearest] - head.positions()[nearest];
     assert!((moved - jaw * 0.6).length() < 1e-5, "{moved} vs {jaw}");
     let out = movemap(&[
@@ -1099,7 +1130,7 @@ fn jaw_open_separates_the_makehuman_lips_in_both_lookups() {
             "{}",
             text(&out.stderr)
         );
-        movemap_io::read_mesh(Path::new(&p(out_name))).expect("rig")
+        read_glb_in(Path::new(&p(out_name)), movemap_core::LengthUnit::Decimetre)
     };
     let head = movemap_io::read_mesh(&repo_root().join("assets/makehuman/head.obj")).expect("head");
     let landmarks = movemap_io::template_json::anchors_from_template(
@@ -1115,7 +1146,7 @@ fn jaw_open_separates_the_makehuman_lips_in_both_lookups() {
     let (left, right) = (lm("lm.48").x, lm("lm.54").x);
     let (centre, half) = ((left + right) / 2.0, (right - left) / 2.0 * 0.6);
     let slit = (lm("lm.62").y + lm("lm.66").y) / 2.0;
-    let normals = movemap_core::render::vertex_normals(head.positions(), &head.triangles());
+    let normals = movemap_core::vertex_normals(head.positions(), &head.triangles());
     let lip = |lo: f32, hi: f32| -> Vec<usize> {
         let boxed: Vec<usize> = (0..head.vertex_count())
             .filter(|&v| {

@@ -35,8 +35,8 @@ pub use aabb::Aabb;
 pub use maps::frame::{check_size_px, MapFrame, MAX_SIZE_PX, MIN_SIZE_PX};
 pub use maps::{build_movement_maps, MapChannel, MovementMaps};
 pub use mesh::{
-    CornerAttribute, FaceLabels, Mesh, MeshError, MeshParts, MorphTarget, SparseDeltasError,
-    Triangulation, VertexDeltas,
+    unit_vertex_normals, vertex_normals, CornerAttribute, FaceLabels, Mesh, MeshError, MeshParts,
+    MorphNormals, MorphTarget, SparseDeltasError, Triangulation, VertexDeltas,
 };
 pub use morph::exact_deltas;
 pub use similarity::Similarity;

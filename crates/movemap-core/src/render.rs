@@ -5,7 +5,7 @@ use glam::{Vec2, Vec3};
 
 use crate::maps::project;
 use crate::maps::raster::{rasterize, NO_TRIANGLE};
-use crate::{MapFrame, Mesh};
+use crate::{vertex_normals, MapFrame, Mesh};
 
 /// An 8-bit RGB image, row-major from the top-left.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -44,19 +44,6 @@ impl Texture<'_> {
         let bottom = at(i, j + 1) * (1.0 - fx) + at(i + 1, j + 1) * fx;
         top * (1.0 - fy) + bottom * fy
     }
-}
-
-/// Area-weighted vertex normals of `triangles`.
-pub fn vertex_normals(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> {
-    let mut normals = vec![Vec3::ZERO; positions.len()];
-    for t in triangles {
-        let [a, b, c] = t.map(|v| positions[v as usize]);
-        let n = (b - a).cross(c - a);
-        for &v in t {
-            normals[v as usize] += n;
-        }
-    }
-    normals.iter().map(|n| n.normalize_or_zero()).collect()
 }
 
 /// Light direction (toward the light): from the viewer's upper left, in front.

@@ -73,7 +73,9 @@ fn an_au_slider_moves_the_mesh_as_movemap_pose_says() {
     let glb = dir.path().join("rig.glb");
     let rig = session.rigged_mesh().expect("rigged");
     movemap_io::write_mesh(&glb, &rig, &movemap_io::WriteOptions::default()).expect("write");
-    let back = movemap_io::read_mesh(&glb).expect("read");
+    // The GLB is in metres; back in the session's unit to compare.
+    let mut back = movemap_io::read_mesh(&glb).expect("read");
+    assert!(back.convert_unit(rig.unit()));
     let target = back.morph_target("AU12").expect("AU12 target");
     let mut moved = 0;
     for (k, ((p, base), d)) in session

@@ -93,7 +93,7 @@ fn rig(c: &mut Criterion) {
         b.iter(|| movemap_core::rig::line_pixels(black_box(&maps), 1, 0.6))
     });
     group.bench_function("normals", |b| {
-        b.iter(|| movemap_core::render::vertex_normals(black_box(&positions), &triangles))
+        b.iter(|| movemap_core::vertex_normals(black_box(&positions), &triangles))
     });
     group.bench_function("rig_100k_vertices_57_channels", |b| {
         b.iter(|| rig_with(Lookup::Map))

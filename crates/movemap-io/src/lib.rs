@@ -71,6 +71,8 @@ impl MeshFormat {
 pub struct WriteOptions {
     /// Encoding of PLY output.
     pub ply_encoding: PlyEncoding,
+    /// How glTF/GLB output is written.
+    pub glb: gltf::GlbOptions,
 }
 
 /// Reads a mesh from bytes in a known format. `path` names the file in
@@ -185,7 +187,7 @@ pub fn write_mesh(path: &Path, mesh: &Mesh, options: &WriteOptions) -> FormatRes
     write_atomic(path, |out| match format {
         MeshFormat::Obj => obj::write_obj(mesh, out, path),
         MeshFormat::Ply => ply::write_ply(mesh, options.ply_encoding, out, path),
-        MeshFormat::Glb => gltf::write_glb(mesh, &name, out, path),
-        MeshFormat::Gltf => gltf::write_gltf_embedded(mesh, &name, out, path),
+        MeshFormat::Glb => gltf::write_glb_with(mesh, &name, None, &options.glb, out, path),
+        MeshFormat::Gltf => gltf::write_gltf_embedded(mesh, &name, &options.glb, out, path),
     })
 }

@@ -34,7 +34,14 @@ fn small_mesh() -> Mesh {
 
 fn gltf_json() -> Value {
     let mut out = Vec::new();
-    gltf::write_gltf_embedded(&small_mesh(), "m", &mut out, Path::new("m.gltf")).expect("write");
+    gltf::write_gltf_embedded(
+        &small_mesh(),
+        "m",
+        &Default::default(),
+        &mut out,
+        Path::new("m.gltf"),
+    )
+    .expect("write");
     serde_json::from_slice(&out).expect("json")
 }
 
@@ -319,7 +326,11 @@ fn cases() -> Vec<Case> {
         ),
         gltf(
             "triangle index past the last vertex",
-            mutated(|d| d["accessors"][0]["count"] = json!(3)),
+            mutated(|d| {
+                // POSITION and NORMAL (accessors 0 and 1) one vertex short.
+                d["accessors"][0]["count"] = json!(3);
+                d["accessors"][1]["count"] = json!(3);
+            }),
             "vertex index 3 is out of range",
         ),
         gltf(

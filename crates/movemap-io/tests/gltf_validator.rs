@@ -135,7 +135,8 @@ fn written_gltf_passes_the_khronos_validator() {
         files.push(path);
         let path = dir.path().join(format!("{name}.gltf"));
         let mut out = Vec::new();
-        gltf::write_gltf_embedded(mesh, name, &mut out, &path).expect("write gltf");
+        gltf::write_gltf_embedded(mesh, name, &Default::default(), &mut out, &path)
+            .expect("write gltf");
         std::fs::write(&path, out).expect("save gltf");
         files.push(path);
     }

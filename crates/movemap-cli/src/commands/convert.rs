@@ -19,6 +19,9 @@ pub struct Args {
     /// Write PLY as text instead of binary.
     #[arg(long)]
     pub ascii: bool,
+    /// glTF/GLB: give every morph target NORMAL deltas too.
+    #[arg(long)]
+    pub normal_targets: bool,
 }
 
 /// Runs `movemap convert`.
@@ -36,6 +39,9 @@ pub fn run(args: &Args) -> Result<()> {
             PlyEncoding::Ascii
         } else {
             PlyEncoding::BinaryLittleEndian
+        },
+        glb: movemap_io::gltf::GlbOptions {
+            normal_targets: args.normal_targets,
         },
     };
     movemap_io::write_mesh(&args.output, &mesh, &options)?;

@@ -107,6 +107,10 @@ pub struct Args {
     /// Also write a JSON report (vertex counts, hidden share, timings).
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// Give every morph target NORMAL deltas too (shading follows the
+    /// expression; the GLB grows by up to a third).
+    #[arg(long)]
+    pub normal_targets: bool,
 }
 
 /// The default target frame: the one `movemap render` fits.
@@ -288,6 +292,9 @@ pub fn run(args: &Args) -> Result<()> {
                 &mesh,
                 name,
                 &channel_names,
+                &movemap_io::gltf::GlbOptions {
+                    normal_targets: args.normal_targets,
+                },
                 &args.out,
             )?)
         }
@@ -361,7 +368,11 @@ pub fn run(args: &Args) -> Result<()> {
         args.out.display(),
         channel_names.len(),
         n,
-        mesh.unit(),
+        match (args.format, mesh.unit()) {
+            (RigFormat::Glb, unit @ (LengthUnit::Millimetre | LengthUnit::Centimetre | LengthUnit::Decimetre)) =>
+                format!("{unit}, written in metres"),
+            (_, unit) => unit.to_string(),
+        },
         share(counts.matched_on_surface),
         share(counts.sampled),
         share(counts.hidden),

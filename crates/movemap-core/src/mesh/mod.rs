@@ -8,12 +8,14 @@ use crate::{Aabb, LengthUnit};
 mod attributes;
 mod error;
 mod morph_target;
+mod normals;
 mod validate;
 mod vertex_deltas;
 
 pub use attributes::{CornerAttribute, FaceLabels};
 pub use error::MeshError;
 pub use morph_target::MorphTarget;
+pub use normals::{unit_vertex_normals, vertex_normals, MorphNormals};
 use validate::{check_attribute, check_finite, check_labels, check_morph_target};
 pub use vertex_deltas::{SparseDeltasError, VertexDeltas};
 
@@ -284,6 +286,28 @@ impl Mesh {
     /// Sets the unit of length without changing any coordinate.
     pub fn set_unit(&mut self, unit: LengthUnit) {
         self.parts.unit = unit;
+    }
+
+    /// Converts the mesh into `unit`: positions and morph-target deltas
+    /// scaled by the factor between the units (in double precision,
+    /// rounded once). Returns `false`, changing nothing, when either unit
+    /// is unknown.
+    pub fn convert_unit(&mut self, unit: LengthUnit) -> bool {
+        let Some(factor) = self.parts.unit.scale_to(unit) else {
+            return false;
+        };
+        if factor != 1.0 {
+            let scaled = |v: Vec3| (v.as_dvec3() * factor).as_vec3();
+            self.parts
+                .positions
+                .iter_mut()
+                .for_each(|p| *p = scaled(*p));
+            for target in &mut self.parts.morph_targets {
+                target.position_deltas.map_stored(scaled);
+            }
+        }
+        self.parts.unit = unit;
+        true
     }
 
     /// The morph targets, in order.

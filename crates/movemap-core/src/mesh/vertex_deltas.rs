@@ -230,6 +230,12 @@ impl VertexDeltas {
     pub fn scale(&mut self, factor: f32) {
         self.values.iter_mut().for_each(|d| *d *= factor);
     }
+
+    /// Every stored displacement replaced by `f` of it (`f` must keep zero
+    /// at zero, as a change of unit does).
+    pub fn map_stored(&mut self, f: impl Fn(Vec3) -> Vec3) {
+        self.values.iter_mut().for_each(|d| *d = f(*d));
+    }
 }
 
 impl std::ops::Index<usize> for VertexDeltas {

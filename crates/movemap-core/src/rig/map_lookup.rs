@@ -255,7 +255,7 @@ impl MapSamples {
         }
         if options.line_guard_px > 0 {
             let line = line_pixels(maps, options.line_guard_px, options.line_jump);
-            let normals = crate::render::vertex_normals(positions, triangles);
+            let normals = crate::vertex_normals(positions, triangles);
             let on_line = |t: &Taps| (0..4).any(|k| t.weight[k] > 0.0 && line[t.index[k] as usize]);
             per_vertex
                 .par_iter_mut()

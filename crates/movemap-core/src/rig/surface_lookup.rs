@@ -183,7 +183,7 @@ pub(super) fn rig_vertices_surface_each(
         );
         return source;
     };
-    let normals = crate::render::vertex_normals(positions, triangles);
+    let normals = crate::vertex_normals(positions, triangles);
     let lookup_cell = (surface.max_distance_px / maps.frame.px_per_unit()) as f32;
     let lookup = crate::rig::surface::SurfaceLookup::new(
         reference.positions,

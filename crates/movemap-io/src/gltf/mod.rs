@@ -8,7 +8,11 @@
 //! `data:` URIs, or from files inside the glTF file's own folder; any other
 //! URI (absolute, `..`, a URL) is refused.
 //!
-//! Written: one GLB, one mesh with one triangle primitive. The first N
+//! Written: one GLB, one mesh with one triangle primitive, in metres (glTF's
+//! unit: positions and deltas converted from the mesh's unit, so that
+//! Blender, three.js and Unity show it life size) with normals (the mesh's
+//! own, else smooth ones; NORMAL morph targets under
+//! [`GlbOptions::normal_targets`]). The first N
 //! vertices are the mesh's N vertices in order; copies made where texture
 //! coordinates or normals differ between corners of one vertex (UV seams)
 //! follow, and `mesh.extras.movemap.seamCopySource` gives each copy's source
@@ -31,5 +35,6 @@ mod write;
 pub use animation::MorphAnimation;
 pub use read::read_gltf;
 pub use write::{
-    write_glb, write_glb_animated, write_glb_animated_file, write_gltf_embedded, GlbTargetWriter,
+    write_glb, write_glb_animated, write_glb_animated_file, write_glb_with, write_gltf_embedded,
+    GlbOptions, GlbTargetWriter,
 };

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use super::read::read_gltf;
-use super::write::{split_seams, write_glb, write_gltf_embedded};
+use super::write::{split_seams, write_glb, write_glb_with, write_gltf_embedded, GlbOptions};
 use movemap_core::glam::{Vec2, Vec3};
 use movemap_core::{CornerAttribute, FaceLabels, LengthUnit, Mesh, MeshParts, MorphTarget};
 use serde_json::{json, Value};
@@ -35,7 +35,7 @@ fn sample() -> Mesh {
             names: vec!["a".into(), "b".into()],
             of_face: vec![0, 1],
         },
-        unit: LengthUnit::Centimetre,
+        unit: LengthUnit::Metre,
         morph_targets: vec![
             MorphTarget {
                 name: "up".into(),
@@ -67,7 +67,7 @@ fn glb_round_trip_keeps_polygons_order_and_targets() {
     assert_eq!(back.corner_positions(), mesh.corner_positions());
     assert_eq!(back.face_offsets(), mesh.face_offsets());
     assert_eq!(back.groups(), mesh.groups());
-    assert_eq!(back.unit(), LengthUnit::Centimetre);
+    assert_eq!(back.unit(), LengthUnit::Metre);
     assert_eq!(back.morph_targets(), mesh.morph_targets());
     let (a, b) = (mesh.uvs().expect("uvs"), back.uvs().expect("uvs"));
     for c in 0..mesh.corner_count() {
@@ -76,6 +76,103 @@ fn glb_round_trip_keeps_polygons_order_and_targets() {
             b.values[b.indices[c] as usize],
         );
         assert!((ta - tb).abs().max_element() < 1e-7, "corner {c}");
+    }
+}
+
+/// `v` in centimetres as the writer puts it in metres: rounded once from
+/// double precision.
+fn cm_in_metres(v: Vec3) -> Vec3 {
+    let s = |x: f32| (x as f64 * 0.01) as f32;
+    Vec3::new(s(v.x), s(v.y), s(v.z))
+}
+
+#[test]
+fn a_centimetre_mesh_is_written_in_metres_with_unit_normals() {
+    let mut parts = sample().into_parts();
+    parts.unit = LengthUnit::Centimetre;
+    parts.uvs = None;
+    let mesh = Mesh::new(parts).expect("valid");
+    let bytes = glb(&mesh);
+    let document = glb_json(&bytes);
+    assert_eq!(
+        document["meshes"][0]["extras"]["movemap"]["unit"],
+        json!("m")
+    );
+    let back = read_gltf(&bytes, Path::new("t.glb"), None).expect("read");
+    assert_eq!(back.unit(), LengthUnit::Metre);
+    let expected: Vec<Vec3> = mesh.positions().iter().map(|&p| cm_in_metres(p)).collect();
+    assert_eq!(back.positions(), expected.as_slice());
+    for (a, b) in mesh.morph_targets().iter().zip(back.morph_targets()) {
+        let expected: Vec<Vec3> = a.position_deltas.iter().map(cm_in_metres).collect();
+        assert_eq!(b.position_deltas.to_dense(), expected, "{}", a.name);
+    }
+    // The POSITION bounds are those of the metres written.
+    let position = &document["accessors"][0];
+    assert_eq!(position["max"], json!([0.02f32, 0.01f32, 0.0025f32]));
+    // Normals: smooth, unit, and those of the faces around each vertex
+    // (the quad is flat in z except its raised corner 3; the triangle is flat).
+    let normals = back.normals().expect("normals written");
+    for c in 0..back.corner_count() {
+        let n = normals.values[normals.indices[c] as usize];
+        assert!((n.length() - 1.0).abs() < 1e-6, "corner {c}: {n}");
+        assert!(n.z > 0.9, "corner {c}: {n}");
+    }
+    let at = |v: u32| {
+        let c = back
+            .corner_positions()
+            .iter()
+            .position(|&p| p == v)
+            .expect("used");
+        normals.values[normals.indices[c] as usize]
+    };
+    assert!((at(4) - Vec3::Z).length() < 1e-6, "{}", at(4));
+    assert!(
+        at(3).y < -0.05,
+        "the raised corner tilts the normal: {}",
+        at(3)
+    );
+}
+
+#[test]
+fn normal_targets_are_the_change_of_the_smooth_normals() {
+    let mesh = sample();
+    let mut out = Vec::new();
+    let options = GlbOptions {
+        normal_targets: true,
+    };
+    write_glb_with(&mesh, "s", None, &options, &mut out, Path::new("t.glb")).expect("write");
+    let document = glb_json(&out);
+    let targets = document["meshes"][0]["primitives"][0]["targets"]
+        .as_array()
+        .expect("targets");
+    assert!(
+        targets.iter().all(|t| t.get("NORMAL").is_some()),
+        "{targets:?}"
+    );
+    // Reading back the NORMAL deltas by hand: the "all" target moves every
+    // vertex the same way, so the normals do not change and its NORMAL
+    // accessor holds one zero entry.
+    let all = &document["accessors"][targets[1]["NORMAL"].as_u64().expect("index") as usize];
+    assert_eq!(all["sparse"]["count"], json!(1), "{all}");
+    // The "up" target raises vertex 2, which tilts the normals around it.
+    let up = &document["accessors"][targets[0]["NORMAL"].as_u64().expect("index") as usize];
+    assert!(up["sparse"]["count"].as_u64().expect("count") >= 3, "{up}");
+    let positions: Vec<Vec3> = mesh.positions().to_vec();
+    let triangles = mesh.triangles();
+    let base = movemap_core::unit_vertex_normals(&positions, &triangles);
+    let moved: Vec<Vec3> = positions
+        .iter()
+        .zip(mesh.morph_targets()[0].position_deltas.iter())
+        .map(|(p, d)| *p + d)
+        .collect();
+    let shape = movemap_core::unit_vertex_normals(&moved, &triangles);
+    let changes = movemap_core::MorphNormals::new(&positions, &triangles)
+        .deltas(&mesh.morph_targets()[0].position_deltas, 0.0);
+    for v in 0..positions.len() {
+        assert!(
+            (changes.get(v) - (shape[v] - base[v])).length() < 1e-6,
+            "vertex {v}"
+        );
     }
 }
 
@@ -91,7 +188,14 @@ fn seam_copies_follow_the_vertices() {
 fn embedded_gltf_reads_back() {
     let mesh = sample();
     let mut out = Vec::new();
-    write_gltf_embedded(&mesh, "sample", &mut out, Path::new("t.gltf")).expect("write");
+    write_gltf_embedded(
+        &mesh,
+        "sample",
+        &Default::default(),
+        &mut out,
+        Path::new("t.gltf"),
+    )
+    .expect("write");
     let back = read_gltf(&out, Path::new("t.gltf"), None).expect("read");
     assert_eq!(back.positions(), mesh.positions());
     assert_eq!(back.morph_targets(), mesh.morph_targets());
@@ -177,7 +281,14 @@ fn external_uris_are_confined() {
 fn external_buffer_beside_the_file_is_read_and_links_out_are_not() {
     use base64::Engine as _;
     let mut out = Vec::new();
-    write_gltf_embedded(&sample(), "s", &mut out, Path::new("t.gltf")).expect("write");
+    write_gltf_embedded(
+        &sample(),
+        "s",
+        &Default::default(),
+        &mut out,
+        Path::new("t.gltf"),
+    )
+    .expect("write");
     let mut doc: Value = serde_json::from_slice(&out).expect("json");
     let uri = doc["buffers"][0]["uri"].as_str().expect("uri").to_string();
     let (_, data) = uri.split_once(',').expect("data uri");
@@ -208,7 +319,14 @@ fn external_buffer_beside_the_file_is_read_and_links_out_are_not() {
 fn accessor_bounds_are_checked() {
     let mut doc: Value = serde_json::from_slice(&{
         let mut out = Vec::new();
-        write_gltf_embedded(&sample(), "s", &mut out, Path::new("t.gltf")).expect("write");
+        write_gltf_embedded(
+            &sample(),
+            "s",
+            &Default::default(),
+            &mut out,
+            Path::new("t.gltf"),
+        )
+        .expect("write");
         out
     })
     .expect("json");
@@ -315,8 +433,19 @@ fn glb_json(bytes: &[u8]) -> Value {
 
 #[test]
 fn a_glb_written_target_by_target_is_the_one_written_whole() {
-    for (quads, seam) in [(10, true), (40_000, false), (40_000, true)] {
-        let parts = strip(quads, seam);
+    let plain = GlbOptions::default();
+    let normals = GlbOptions {
+        normal_targets: true,
+    };
+    for (quads, seam, unit, options) in [
+        (10, true, LengthUnit::Unknown, plain),
+        (10, true, LengthUnit::Centimetre, normals),
+        (40_000, false, LengthUnit::Millimetre, plain),
+        (40_000, true, LengthUnit::Unknown, plain),
+        (40_000, true, LengthUnit::Centimetre, normals),
+    ] {
+        let mut parts = strip(quads, seam);
+        parts.unit = unit;
         let n = parts.positions.len();
         let targets = [
             (0..n)
@@ -339,9 +468,12 @@ fn a_glb_written_target_by_target_is_the_one_written_whole() {
         let dir = tempfile::tempdir().expect("tempdir");
         let path = dir.path().join("streamed.glb");
         let names = ["sparse".to_string(), "dense".to_string()];
-        assert!(super::write::GlbTargetWriter::new(&whole, "sample", &names, &path).is_err());
+        assert!(
+            super::write::GlbTargetWriter::new(&whole, "sample", &names, &options, &path).is_err()
+        );
         let mut writer =
-            super::write::GlbTargetWriter::new(&base, "sample", &names, &path).expect("start");
+            super::write::GlbTargetWriter::new(&base, "sample", &names, &options, &path)
+                .expect("start");
         let short = movemap_core::VertexDeltas::still(n - 1);
         assert!(writer.push(&short).is_err());
         writer.push(&targets[0]).expect("push");
@@ -349,13 +481,15 @@ fn a_glb_written_target_by_target_is_the_one_written_whole() {
         let err = writer.push(&targets[1]).expect_err("one more than named");
         assert!(err.to_string().contains("more than the 2 named"), "{err}");
         writer.finish().expect("finish");
-        let (streamed, written) = (std::fs::read(&path).expect("read"), glb(&whole));
+        let mut written = Vec::new();
+        write_glb_with(&whole, "sample", None, &options, &mut written, &path).expect("write");
+        let streamed = std::fs::read(&path).expect("read");
         // The same document and the same BIN chunk; the JSON chunk is padded
         // to the room left for it.
         assert_eq!(
             glb_json(&streamed),
             glb_json(&written),
-            "{quads} quads, seam {seam}"
+            "{quads} quads, seam {seam}, {unit}, {options:?}"
         );
         let bin = |b: &[u8]| {
             let json = u32::from_le_bytes(b[12..16].try_into().expect("4 bytes")) as usize;
@@ -367,7 +501,13 @@ fn a_glb_written_target_by_target_is_the_one_written_whole() {
             streamed.len()
         );
         let back = read_gltf(&streamed, Path::new("t.glb"), None).expect("read back");
-        assert_eq!(back.morph_targets(), whole.morph_targets());
+        let scale = unit.metres_per_unit().unwrap_or(1.0);
+        for (a, b) in whole.morph_targets().iter().zip(back.morph_targets()) {
+            for (da, db) in a.position_deltas.iter().zip(b.position_deltas.iter()) {
+                let expected = (da.as_dvec3() * scale).as_vec3();
+                assert_eq!(db, expected, "{}", a.name);
+            }
+        }
         // Nothing but the GLB is left in the folder.
         assert_eq!(std::fs::read_dir(dir.path()).expect("dir").count(), 1);
     }

@@ -1,13 +1,14 @@
 //! Writing one GLB (or a `.gltf` with its buffer embedded): one mesh, one
 //! triangle primitive, seam copies after the mesh's own vertices, morph
-//! targets sparse where smaller.
+//! targets sparse where smaller; positions and their deltas in metres,
+//! smooth normals where the mesh has none.
 
 use std::collections::HashMap;
 use std::io::Write;
 use std::path::Path;
 
 use movemap_core::glam::{Vec2, Vec3};
-use movemap_core::{Mesh, VertexDeltas};
+use movemap_core::{unit_vertex_normals, LengthUnit, Mesh, MorphNormals, VertexDeltas};
 use serde_json::{json, Value};
 
 use super::animation::{animation_json, MorphAnimation};
@@ -15,6 +16,36 @@ use super::extras::{label_runs, runs_of, MovemapExtras};
 use crate::{FormatError, FormatResult};
 
 // ---------------------------------------------------------------- writing
+
+/// How a GLB is written, beyond the mesh itself.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct GlbOptions {
+    /// Give every morph target a NORMAL delta too (the smooth normals of
+    /// its shape at weight 1 minus the base's), so that shading follows an
+    /// expression. Off by default: most viewers look right without, and
+    /// it adds up to a third to the file.
+    pub normal_targets: bool,
+}
+
+/// Changes of a normal shorter than this are not stored (a unit vector's
+/// change; 1e-4 is 0.006°).
+const NORMAL_DELTA_KEEP_ABOVE: f32 = 1e-4;
+
+/// The factor that takes `unit` to metres, glTF's unit: 1 where the unit
+/// is not known (the data is written as it is, and said to be of unknown
+/// unit).
+fn metres_per(unit: LengthUnit) -> f64 {
+    unit.metres_per_unit().unwrap_or(1.0)
+}
+
+/// `v` scaled by `scale`, rounded once from double precision.
+fn scaled(v: Vec3, scale: f64) -> Vec3 {
+    if scale == 1.0 {
+        return v;
+    }
+    let s = |x: f32| (x as f64 * scale) as f32;
+    Vec3::new(s(v.x), s(v.y), s(v.z))
+}
 
 /// The GLB's vertices: the mesh's own, then seam copies.
 pub(super) struct SplitVertices {
@@ -103,14 +134,25 @@ pub(super) fn split_seams(mesh: &Mesh) -> SplitVertices {
 enum Piece<'a> {
     Bytes(Vec<u8>),
     Floats(&'a [Vec3]),
+    /// Vectors written scaled (a unit's data in metres), block by block.
+    ScaledFloats(&'a [Vec3], f64),
     Indices(&'a [u32]),
 }
 
-impl Piece<'_> {
+impl<'a> Piece<'a> {
+    /// `values` scaled by `scale`: borrowed as they lie when the scale is 1.
+    fn vectors(values: &'a [Vec3], scale: f64) -> Piece<'a> {
+        if scale == 1.0 {
+            Piece::Floats(values)
+        } else {
+            Piece::ScaledFloats(values, scale)
+        }
+    }
+
     fn len(&self) -> usize {
         match self {
             Piece::Bytes(b) => b.len(),
-            Piece::Floats(v) => v.len() * 12,
+            Piece::Floats(v) | Piece::ScaledFloats(v, _) => v.len() * 12,
             Piece::Indices(i) => i.len() * 4,
         }
     }
@@ -119,6 +161,15 @@ impl Piece<'_> {
         match self {
             Piece::Bytes(b) => out.write_all(b),
             Piece::Floats(values) => write_words(bytemuck::cast_slice(values), out),
+            Piece::ScaledFloats(values, scale) => {
+                let mut block: Vec<Vec3> = Vec::with_capacity(4096);
+                for chunk in values.chunks(4096) {
+                    block.clear();
+                    block.extend(chunk.iter().map(|&v| scaled(v, *scale)));
+                    write_words(bytemuck::cast_slice(&block), out)?;
+                }
+                Ok(())
+            }
             Piece::Indices(indices) => write_words(indices, out),
         }
     }
@@ -247,11 +298,30 @@ impl<'a> BinBuilder<'a> {
         self.accessor(accessor)
     }
 
-    /// A morph target's POSITION deltas over the GLB's `total` vertices (the
-    /// mesh's, then the seam copies of `copy_source`): sparse when fewer
-    /// than about 3/4 of the vertices move, dense otherwise. A target
-    /// stored sparse, without seam copies, is written from where it lies.
-    fn deltas(&mut self, deltas: &'a VertexDeltas, copy_source: &[u32]) -> usize {
+    /// A morph target's deltas over the GLB's `total` vertices (the
+    /// mesh's, then the seam copies of `copy_source`), each scaled by
+    /// `scale`: sparse when fewer than about 3/4 of the vertices move, dense
+    /// otherwise. A target stored sparse, without seam copies, is written
+    /// from where it lies.
+    fn deltas(&mut self, deltas: &'a VertexDeltas, copy_source: &[u32], scale: f64) -> usize {
+        self.deltas_from(deltas, copy_source, scale, Some(deltas))
+    }
+
+    /// [`BinBuilder::deltas`] of deltas made for the file (normal changes):
+    /// copied into the BIN chunk, as they do not outlive the builder.
+    fn owned_deltas(&mut self, deltas: VertexDeltas, copy_source: &[u32]) -> usize {
+        self.deltas_from(&deltas, copy_source, 1.0, None)
+    }
+
+    /// [`BinBuilder::deltas`], borrowing the stored data where `borrowable`
+    /// (the same deltas, living as long as the builder) is given.
+    fn deltas_from(
+        &mut self,
+        deltas: &VertexDeltas,
+        copy_source: &[u32],
+        scale: f64,
+        borrowable: Option<&'a VertexDeltas>,
+    ) -> usize {
         let n = deltas.len();
         let total = n + copy_source.len();
         let copies: Vec<(u32, Vec3)> = copy_source
@@ -259,14 +329,19 @@ impl<'a> BinBuilder<'a> {
             .enumerate()
             .map(|(k, &s)| ((n + k) as u32, deltas.get(s as usize)))
             .filter(|(_, d)| *d != Vec3::ZERO)
+            .map(|(v, d)| (v, scaled(d, scale)))
             .collect();
         let moved = deltas.moving_count() + copies.len();
         let (stored_indices, stored_values) = deltas.stored();
         if moved * 16 >= total * 12 {
-            if stored_indices.is_none() && copy_source.is_empty() {
+            if let Some(stored_values) = borrowable
+                .map(|b| b.stored())
+                .filter(|(indices, _)| indices.is_none() && copy_source.is_empty())
+                .map(|(_, values)| values)
+            {
                 // Stored dense, no copies: written from where it lies.
-                let (min, max) = bounds(stored_values.iter().map(|d| d.to_array()));
-                let view = self.view_of(Piece::Floats(stored_values), Some(ARRAY_BUFFER));
+                let (min, max) = bounds(stored_values.iter().map(|&d| scaled(d, scale).to_array()));
+                let view = self.view_of(Piece::vectors(stored_values, scale), Some(ARRAY_BUFFER));
                 return self.accessor(json!({
                     "bufferView": view, "componentType": FLOAT, "count": total, "type": "VEC3",
                     "min": min, "max": max,
@@ -275,14 +350,14 @@ impl<'a> BinBuilder<'a> {
             let values: Vec<[f32; 3]> = deltas
                 .iter()
                 .chain(copy_source.iter().map(|&s| deltas.get(s as usize)))
-                .map(|d| d.to_array())
+                .map(|d| scaled(d, scale).to_array())
                 .collect();
             return self.floats(&values, true);
         }
         // A sparse accessor needs at least one entry: store vertex 0 as is.
         let moving: Vec<(u32, Vec3)>;
         let entries: &[(u32, Vec3)] = if moved == 0 {
-            moving = vec![(0, deltas.get(0))];
+            moving = vec![(0, scaled(deltas.get(0), scale))];
             &moving
         } else {
             &copies
@@ -291,30 +366,32 @@ impl<'a> BinBuilder<'a> {
         let (min, max) = bounds(
             deltas
                 .moving()
+                .map(|(v, d)| (v, scaled(d, scale)))
                 .chain(entries.iter().copied())
                 .map(|(_, d)| d.to_array())
                 .chain((moved < total).then_some([0.0; 3])),
         );
         let count = if moved == 0 { 1 } else { moved };
-        let (index_view, index_type, value_view) = match stored_indices {
-            // Borrowed: the stored entries, then the copies'.
-            Some(indices)
-                if moved > 0
-                    && total > u16::MAX as usize
-                    && all_stored_move
-                    && copies.is_empty() =>
-            {
-                (
-                    self.view_of(Piece::Indices(indices), None),
-                    UNSIGNED_INT,
-                    self.view_of(Piece::Floats(stored_values), None),
-                )
-            }
+        let borrowed = borrowable
+            .map(|b| b.stored())
+            .filter(|_| moved > 0 && total > u16::MAX as usize && all_stored_move)
+            .filter(|_| copies.is_empty() && stored_indices.is_some());
+        let (index_view, index_type, value_view) = match borrowed {
+            // Borrowed: the stored entries (no copies).
+            Some((Some(indices), values)) => (
+                self.view_of(Piece::Indices(indices), None),
+                UNSIGNED_INT,
+                self.view_of(Piece::vectors(values, scale), None),
+            ),
             _ => {
                 let list: Vec<(u32, Vec3)> = if moved == 0 {
                     entries.to_vec()
                 } else {
-                    deltas.moving().chain(copies.iter().copied()).collect()
+                    deltas
+                        .moving()
+                        .map(|(v, d)| (v, scaled(d, scale)))
+                        .chain(copies.iter().copied())
+                        .collect()
                 };
                 let (index_bytes, index_type): (Vec<u8>, u32) = if total <= u16::MAX as usize {
                     (
@@ -369,16 +446,39 @@ pub(super) fn bounds<const N: usize>(
 }
 
 /// What every GLB of a mesh holds before its morph targets: the attributes,
-/// the triangle indices and movemap's extras.
+/// the triangle indices and movemap's extras; and what its targets are
+/// written with.
 #[derive(Clone)]
 struct Base {
     attributes: serde_json::Map<String, Value>,
     index_accessor: usize,
     copy_source: Vec<u32>,
     movemap: MovemapExtras,
+    /// Metres per unit of the mesh's data.
+    scale: f64,
+    /// The base's smooth normals, for NORMAL morph targets when asked.
+    normals: Option<std::sync::Arc<MorphNormals>>,
 }
 
-fn base(mesh: &Mesh, bin: &mut BinBuilder, path: &Path) -> FormatResult<Base> {
+impl Base {
+    /// The `targets` entry of a morph target: its POSITION deltas in
+    /// metres and, when asked, its NORMAL deltas.
+    fn target<'a>(&self, deltas: &'a VertexDeltas, bin: &mut BinBuilder<'a>) -> Value {
+        let mut target = json!({"POSITION": bin.deltas(deltas, &self.copy_source, self.scale)});
+        if let Some(normals) = &self.normals {
+            let changes = normals.deltas(deltas, NORMAL_DELTA_KEEP_ABOVE);
+            target["NORMAL"] = json!(bin.owned_deltas(changes, &self.copy_source));
+        }
+        target
+    }
+}
+
+fn base(
+    mesh: &Mesh,
+    options: &GlbOptions,
+    bin: &mut BinBuilder,
+    path: &Path,
+) -> FormatResult<Base> {
     if mesh.face_count() == 0 {
         return Err(FormatError::item(
             path,
@@ -396,15 +496,28 @@ fn base(mesh: &Mesh, bin: &mut BinBuilder, path: &Path) -> FormatResult<Base> {
         }
     };
     let total = n + split.copy_source.len();
+    let scale = metres_per(mesh.unit());
     let positions: Vec<[f32; 3]> = (0..total)
-        .map(|v| mesh.positions()[source_of(v)].to_array())
+        .map(|v| scaled(mesh.positions()[source_of(v)], scale).to_array())
         .collect();
     let mut attributes = serde_json::Map::new();
     attributes.insert("POSITION".into(), json!(bin.floats(&positions, true)));
-    if let Some(normals) = &split.normals {
-        let values: Vec<[f32; 3]> = normals.iter().map(|v| v.to_array()).collect();
-        attributes.insert("NORMAL".into(), json!(bin.floats(&values, false)));
-    }
+    let triangles = || mesh.triangles();
+    let morph_normals = options
+        .normal_targets
+        .then(|| std::sync::Arc::new(MorphNormals::new(mesh.positions(), &triangles())));
+    // The mesh's own normals, else smooth ones (a seam copy takes its
+    // source's: UV seams are not creases).
+    let normals: Vec<Vec3> = match (&split.normals, &morph_normals) {
+        (Some(own), _) => own.clone(),
+        (None, Some(morph)) => (0..total).map(|v| morph.base()[source_of(v)]).collect(),
+        (None, None) => {
+            let smooth = unit_vertex_normals(mesh.positions(), &triangles());
+            (0..total).map(|v| smooth[source_of(v)]).collect()
+        }
+    };
+    let values: Vec<[f32; 3]> = normals.iter().map(|v| v.to_array()).collect();
+    attributes.insert("NORMAL".into(), json!(bin.floats(&values, false)));
     if let Some(uvs) = &split.uvs {
         let values: Vec<[f32; 2]> = uvs.iter().map(|t| [t.x, 1.0 - t.y]).collect();
         attributes.insert("TEXCOORD_0".into(), json!(bin.floats(&values, false)));
@@ -436,7 +549,14 @@ fn base(mesh: &Mesh, bin: &mut BinBuilder, path: &Path) -> FormatResult<Base> {
     }));
     let movemap = MovemapExtras {
         version: 1,
-        unit: Some(mesh.unit().symbol().to_string()),
+        unit: Some(
+            match mesh.unit() {
+                LengthUnit::Unknown => LengthUnit::Unknown,
+                _ => LengthUnit::Metre,
+            }
+            .symbol()
+            .to_string(),
+        ),
         vertex_count: n,
         seam_copy_source: split.copy_source.clone(),
         face_sizes: runs_of(mesh.faces().map(|f| f.len() as u32)),
@@ -448,20 +568,23 @@ fn base(mesh: &Mesh, bin: &mut BinBuilder, path: &Path) -> FormatResult<Base> {
         index_accessor,
         copy_source: split.copy_source,
         movemap,
+        scale,
+        normals: morph_normals,
     })
 }
 
 /// [`base`] and the mesh's own morph targets (their `targets` entries).
 fn base_with_targets<'a>(
     mesh: &'a Mesh,
+    options: &GlbOptions,
     bin: &mut BinBuilder<'a>,
     path: &Path,
 ) -> FormatResult<(Base, Vec<Value>)> {
-    let base = base(mesh, bin, path)?;
+    let base = base(mesh, options, bin, path)?;
     let targets = mesh
         .morph_targets()
         .iter()
-        .map(|t| json!({"POSITION": bin.deltas(&t.position_deltas, &base.copy_source)}))
+        .map(|t| base.target(&t.position_deltas, bin))
         .collect();
     Ok((base, targets))
 }
@@ -511,10 +634,11 @@ fn build_document<'a>(
     mesh: &'a Mesh,
     name: &str,
     animation: Option<&MorphAnimation>,
+    options: &GlbOptions,
     path: &Path,
 ) -> FormatResult<(Value, BinBuilder<'a>)> {
     let mut bin = BinBuilder::default();
-    let (base, targets) = base_with_targets(mesh, &mut bin, path)?;
+    let (base, targets) = base_with_targets(mesh, options, &mut bin, path)?;
     let names: Vec<&str> = mesh
         .morph_targets()
         .iter()
@@ -580,10 +704,15 @@ fn write_glb_head(
     write().map_err(|e| FormatError::io(path, e))
 }
 
-/// Writes `mesh` (base shape and morph targets) as a binary glTF (GLB).
-/// `name` names the glTF mesh and node.
+/// Writes `mesh` (base shape and morph targets) as a binary glTF (GLB)
+/// with the default [`GlbOptions`]. `name` names the glTF mesh and node.
+///
+/// Positions and deltas are written in metres (glTF's unit), converted
+/// from the mesh's unit (as they are where it is unknown), and the file
+/// says `m`; reading it back gives the mesh in metres. Normals are the
+/// mesh's own, or smooth ones (area-weighted) where it has none.
 pub fn write_glb(mesh: &Mesh, name: &str, out: &mut dyn Write, path: &Path) -> FormatResult<()> {
-    write_glb_animated(mesh, name, None, out, path)
+    write_glb_with(mesh, name, None, &GlbOptions::default(), out, path)
 }
 
 /// [`write_glb`] with, optionally, an animation of the morph-target weights.
@@ -594,7 +723,19 @@ pub fn write_glb_animated(
     out: &mut dyn Write,
     path: &Path,
 ) -> FormatResult<()> {
-    let (document, bin) = build_document(mesh, name, animation, path)?;
+    write_glb_with(mesh, name, animation, &GlbOptions::default(), out, path)
+}
+
+/// [`write_glb_animated`] with `options`.
+pub fn write_glb_with(
+    mesh: &Mesh,
+    name: &str,
+    animation: Option<&MorphAnimation>,
+    options: &GlbOptions,
+    out: &mut dyn Write,
+    path: &Path,
+) -> FormatResult<()> {
+    let (document, bin) = build_document(mesh, name, animation, options, path)?;
     write_glb_chunks(
         &document,
         bin.padded_len(),
@@ -624,15 +765,17 @@ pub fn write_glb_animated_file(
     })
 }
 
-/// Writes `mesh` as a `.gltf` JSON file with its buffer embedded as a `data:` URI.
+/// Writes `mesh` as a `.gltf` JSON file with its buffer embedded as a
+/// `data:` URI; in metres, with normals, as [`write_glb`].
 pub fn write_gltf_embedded(
     mesh: &Mesh,
     name: &str,
+    options: &GlbOptions,
     out: &mut dyn Write,
     path: &Path,
 ) -> FormatResult<()> {
     use base64::Engine as _;
-    let (mut document, bin) = build_document(mesh, name, None, path)?;
+    let (mut document, bin) = build_document(mesh, name, None, options, path)?;
     document["buffers"][0]["uri"] = json!(format!(
         "data:application/octet-stream;base64,{}",
         base64::engine::general_purpose::STANDARD.encode(bin.to_bytes())
@@ -672,11 +815,12 @@ impl GlbTargetWriter {
     /// Starts the GLB at `path` with `mesh` (its base shape and any morph
     /// targets it has), to be followed by one [`GlbTargetWriter::push`] per
     /// name of `target_names`, in order; `name` names the glTF mesh and
-    /// node.
+    /// node. Deltas pushed are in the mesh's unit (written in metres).
     pub fn new(
         mesh: &Mesh,
         name: &str,
         target_names: &[String],
+        options: &GlbOptions,
         path: &Path,
     ) -> FormatResult<GlbTargetWriter> {
         let mut names: Vec<String> = mesh
@@ -696,7 +840,8 @@ impl GlbTargetWriter {
         }
         let mut file = crate::atomic::AtomicFile::create(path)?;
         let mut bin = BinBuilder::default();
-        let (base, targets) = base_with_targets(mesh, &mut bin, path)?;
+        let (base, targets) = base_with_targets(mesh, options, &mut bin, path)?;
+        let per_target = TARGET_JSON_BOUND * if options.normal_targets { 2 } else { 1 };
         // Room for the JSON: the document as it is now, plus the bound of
         // every target still to come and its name (escaped, at most six
         // bytes per byte).
@@ -717,7 +862,7 @@ impl GlbTargetWriter {
             + 64
             + target_names
                 .iter()
-                .map(|n| TARGET_JSON_BOUND + 6 * n.len())
+                .map(|n| per_target + 6 * n.len())
                 .sum::<usize>())
         .next_multiple_of(4);
         let io = |e: std::io::Error| FormatError::io(path, e);
@@ -765,13 +910,13 @@ impl GlbTargetWriter {
             ));
         }
         let mut bin = BinBuilder::after(self.bin_end, self.views.len(), self.accessors.len());
-        let accessor = bin.deltas(deltas, &self.base.copy_source);
+        let target = self.base.target(deltas, &mut bin);
         bin.write_pieces(self.file.out())
             .map_err(|e| FormatError::io(&self.path, e))?;
         self.bin_end = bin.end();
         self.views.append(&mut bin.views);
         self.accessors.append(&mut bin.accessors);
-        self.targets.push(json!({"POSITION": accessor}));
+        self.targets.push(target);
         Ok(())
     }
 
