@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
 """Opens an OpenEXR file as an image in Blender (the `bpy` PyPI package) and
-prints, after `BLENDER-EXR `, its size and channel count and the largest
-value of its pixels, read through Blender:
+prints, after `BLENDER-EXR `, what Blender makes of it: the image type and,
+for a multilayer file, the layer a compositor Image node shows and its
+passes (Blender reads a multilayer file's pixels only when a
+node uses them):
 
     blender_exr.py FILE.exr"""
 import sys
@@ -11,10 +13,13 @@ import bpy
 
 def main():
     image = bpy.data.images.load(sys.argv[1])
-    pixels = image.pixels[:]
-    print(f"BLENDER-EXR Blender {bpy.app.version_string} opened it: "
-          f"{image.size[0]}×{image.size[1]} px, {image.channels} channels, "
-          f"largest value {max(pixels):.4g}")
+    tree = bpy.data.node_groups.new("check", "CompositorNodeTree")
+    node = tree.nodes.new("CompositorNodeImage")
+    node.image = image
+    passes = [o.name for o in node.outputs]
+    print(f"BLENDER-EXR Blender {bpy.app.version_string} opened it: {image.type}, "
+          f"layer {node.layer}: {len(passes)} passes "
+          f"({', '.join(passes[:4])}, …)")
 
 
 if __name__ == "__main__":

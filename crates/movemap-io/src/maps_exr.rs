@@ -14,11 +14,19 @@
 //! same).
 //!
 //! Optionally two more parts carry the reference's own mesh for the 3D
-//! surface lookup: `reference` (width = vertex count, 1 + channels rows:
-//! row 0 the neutral positions, row 1 + c channel c's per-vertex
-//! displacements; channels `X`, `Y`, `Z`, float32) and `triangles` (width =
-//! triangle count, one row; channels `A`, `B`, `C`, uint32). Readers that
-//! only know the maps read the first part.
+//! surface lookup, laid out so that Blender 5.0 opens the file (it crashes
+//! on a multi-part file whose later part is wider or taller than part 0, or
+//! has a channel named `A` in a layer of its own): `reference` holds the
+//! vertices in reading order, W to a row, W × H to a page, W and H no larger
+//! than part 0's window; channels `p<page>.r<row>.X|Y|Z` (float32), row 0
+//! the neutral positions, row 1 + c channel c's per-vertex displacements.
+//! `triangles` holds the triangles the same way, channels
+//! `p<page>.c0|c1|c2` (the corners' vertices, uint32). Each has a
+//! string attribute `movemapLayout`, `{"layout":2,"count":N,"rows":R}`; the
+//! pixels past the N-th are zero. Files of the first layout (no attribute:
+//! `reference` N wide and R tall with channels `X`, `Y`, `Z`; `triangles`
+//! one row with `A`, `B`, `C`) are still read. Readers that only know the
+//! maps read the first part.
 
 use std::io::Cursor;
 use std::path::Path;
@@ -181,6 +189,100 @@ fn data_window(maps: &MovementMaps) -> (usize, usize, usize, usize) {
     (b.0, b.1, b.2 - b.0, b.3 - b.1)
 }
 
+/// The attribute of the reference's parts that says how they are laid out.
+const LAYOUT_ATTRIBUTE: &str = "movemapLayout";
+
+/// How a part holding `count` items (vertices, triangles) is laid out.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+struct PartLayout {
+    /// 2: items in reading order, `width` to a row, a page of
+    /// `width × height` per channel set.
+    layout: u32,
+    /// Items held.
+    count: usize,
+    /// Rows of vectors per item (reference: 1 + channels; triangles: 1).
+    rows: usize,
+}
+
+/// Width, height and pages of a part holding `count` items no wider than
+/// `width_px` and no taller than `height_px`.
+fn tiling(count: usize, width_px: usize, height_px: usize) -> (usize, usize, usize) {
+    let w = width_px.min(count).max(1);
+    let h = count.div_ceil(w).clamp(1, height_px.max(1));
+    (w, h, count.div_ceil(w * h).max(1))
+}
+
+/// Part 0's window grown to the whole frame where a reference of
+/// `largest` items would need more than one page in the window itself
+/// (tiny maps, or maps that are almost all zero).
+fn window_for_reference(
+    window: (usize, usize, usize, usize),
+    size_px: [u32; 2],
+    largest: usize,
+) -> (usize, usize, usize, usize) {
+    let (_, _, ww, wh) = window;
+    if ww * wh >= largest {
+        window
+    } else {
+        (0, 0, size_px[0] as usize, size_px[1] as usize)
+    }
+}
+
+/// A part of `count` items in the tiled layout: `value(item, row, k)` for
+/// the k-th of `names` (one per row set, `p<page>.r<row>.<name>` or, with
+/// one row, `p<page>.<name>`), zero past the last item.
+fn tiled_part<T: Copy + Default + Send>(
+    part_name: &str,
+    count: usize,
+    rows: usize,
+    names: &[&str],
+    window: (usize, usize),
+    value: &(dyn Fn(usize, usize, usize) -> T + Sync),
+    samples: fn(Vec<T>) -> FlatSamples,
+) -> Layer<AnyChannels<FlatSamples>> {
+    let (w, h, pages) = tiling(count, window.0, window.1);
+    let cap = w * h;
+    let jobs: Vec<(usize, usize, usize)> = (0..pages)
+        .flat_map(|p| (0..rows).flat_map(move |r| (0..names.len()).map(move |k| (p, r, k))))
+        .collect();
+    let channels: Vec<AnyChannel<FlatSamples>> = jobs
+        .par_iter()
+        .map(|&(page, row, k)| {
+            let values: Vec<T> = (page * cap..(page + 1) * cap)
+                .map(|item| {
+                    if item < count {
+                        value(item, row, k)
+                    } else {
+                        T::default()
+                    }
+                })
+                .collect();
+            let name = if rows == 1 {
+                format!("p{page}.{}", names[k])
+            } else {
+                format!("p{page}.r{row}.{}", names[k])
+            };
+            AnyChannel::new(name.as_str(), samples(values))
+        })
+        .collect();
+    let mut attributes = LayerAttributes::named(part_name);
+    let layout = PartLayout {
+        layout: 2,
+        count,
+        rows,
+    };
+    attributes.other.insert(
+        Text::from(LAYOUT_ATTRIBUTE),
+        AttributeValue::Text(Text::new_or_panic(ascii_json(&layout))),
+    );
+    Layer::new(
+        (w, h),
+        attributes,
+        encoding(),
+        AnyChannels::sort(SmallVec::from_vec(channels)),
+    )
+}
+
 /// [`encode_maps_exr`] with, optionally, the reference's own mesh in two
 /// more parts (see the module docs).
 pub fn encode_maps_exr_with_reference(
@@ -214,7 +316,11 @@ pub fn encode_maps_exr_with_reference(
     }
     // The data window: the pixels where anything is not zero (the face; a
     // reader places the window in the full frame, the display window).
-    let window = data_window(maps);
+    let mut window = data_window(maps);
+    if let Some(reference) = reference {
+        let largest = reference.positions().len().max(reference.triangles().len());
+        window = window_for_reference(window, maps.frame.size_px, largest);
+    }
     let (x0, y0, ww, wh) = window;
     let crop = |values: &mut dyn FnMut(usize) -> f32| -> Vec<f32> {
         let mut out = Vec::with_capacity(ww * wh);
@@ -274,34 +380,24 @@ pub fn encode_maps_exr_with_reference(
         let rows: Vec<&[Vec3]> = std::iter::once(reference.positions())
             .chain(reference.deltas().iter().map(Vec::as_slice))
             .collect();
-        let axis = |k: usize| -> Vec<f32> {
-            rows.iter()
-                .flat_map(|r| r.iter().map(move |v| v[k]))
-                .collect()
-        };
-        let channels = ["X", "Y", "Z"]
-            .iter()
-            .enumerate()
-            .map(|(k, name)| AnyChannel::new(*name, FlatSamples::F32(axis(k))))
-            .collect();
-        layers.push(Layer::new(
-            (n, rows.len()),
-            LayerAttributes::named("reference"),
-            encoding(),
-            AnyChannels::sort(channels),
+        layers.push(tiled_part(
+            "reference",
+            n,
+            rows.len(),
+            &["X", "Y", "Z"],
+            (ww, wh),
+            &|v, row, k| rows[row][v][k],
+            FlatSamples::F32,
         ));
-        let corner =
-            |k: usize| -> Vec<u32> { reference.triangles().iter().map(|t| t[k]).collect() };
-        let channels = ["A", "B", "C"]
-            .iter()
-            .enumerate()
-            .map(|(k, name)| AnyChannel::new(*name, FlatSamples::U32(corner(k))))
-            .collect();
-        layers.push(Layer::new(
-            (reference.triangles().len(), 1),
-            LayerAttributes::named("triangles"),
-            encoding(),
-            AnyChannels::sort(channels),
+        let triangles = reference.triangles();
+        layers.push(tiled_part(
+            "triangles",
+            triangles.len(),
+            1,
+            &["c0", "c1", "c2"],
+            (ww, wh),
+            &|t, _, k| triangles[t][k],
+            FlatSamples::U32,
         ));
     }
     let mut bytes = Cursor::new(Vec::new());
@@ -384,6 +480,95 @@ fn samples_f32(samples: &FlatSamples) -> std::borrow::Cow<'_, [f32]> {
     }
 }
 
+/// The layout a part of the reference says it has, or `None` for the
+/// first layout (no attribute).
+fn layout_of(
+    layer: &Layer<AnyChannels<FlatSamples>>,
+    part: &str,
+    path: &Path,
+) -> FormatResult<Option<PartLayout>> {
+    let bad =
+        |message: String| FormatError::item(path, format!("{part} {LAYOUT_ATTRIBUTE}"), message);
+    let Some(value) = layer.attributes.other.get(&Text::from(LAYOUT_ATTRIBUTE)) else {
+        return Ok(None);
+    };
+    let AttributeValue::Text(text) = value else {
+        return Err(bad("is not text".into()));
+    };
+    let layout: PartLayout =
+        serde_json::from_str(&text.to_string()).map_err(|e| bad(e.to_string()))?;
+    if layout.layout != 2 || layout.rows == 0 || layout.count == 0 {
+        return Err(bad(format!(
+            "layout {}, {} rows of {} items: expected layout 2 with at least one row and item",
+            layout.layout, layout.rows, layout.count
+        )));
+    }
+    Ok(Some(layout))
+}
+
+/// The columns of a tiled part (see the module docs): for every row and
+/// every name, the `layout.count` values in item order, gathered from the
+/// pages. Every channel must be there and hold a page; the values are
+/// allocated only once they are known to be in the file.
+fn tiled_columns<'a, T: Copy + 'a>(
+    layer: &'a Layer<AnyChannels<FlatSamples>>,
+    layout: &PartLayout,
+    names: &[&str],
+    path: &Path,
+    part: &str,
+    samples: impl Fn(&'a FlatSamples) -> Option<std::borrow::Cow<'a, [T]>>,
+) -> FormatResult<Vec<Vec<T>>>
+where
+    [T]: ToOwned<Owned = Vec<T>>,
+{
+    let bad = |item: String, message: String| FormatError::item(path, item, message);
+    let cap = layer.size.0 * layer.size.1;
+    let pages = layout.count.div_ceil(cap.max(1));
+    let mut columns = Vec::new();
+    for row in 0..layout.rows {
+        for name in names {
+            let mut page_data = Vec::new();
+            for page in 0..pages {
+                let channel = if layout.rows == 1 {
+                    format!("p{page}.{name}")
+                } else {
+                    format!("p{page}.r{row}.{name}")
+                };
+                let found = layer
+                    .channel_data
+                    .list
+                    .iter()
+                    .find(|c| c.name.to_string() == channel)
+                    .ok_or_else(|| bad(format!("{part} channel {channel}"), "missing".into()))?;
+                let values = samples(&found.sample_data).ok_or_else(|| {
+                    bad(
+                        format!("{part} channel {channel}"),
+                        "has the wrong sample type".into(),
+                    )
+                })?;
+                if values.len() != cap {
+                    return Err(bad(
+                        format!("{part} channel {channel}"),
+                        format!("{} values, expected {cap}", values.len()),
+                    ));
+                }
+                page_data.push(values);
+            }
+            columns.push(page_data);
+        }
+    }
+    Ok(columns
+        .into_iter()
+        .map(|pages| {
+            pages
+                .iter()
+                .flat_map(|p| p.iter().copied())
+                .take(layout.count)
+                .collect()
+        })
+        .collect())
+}
+
 fn reference_in(image: &AllParts, path: &Path) -> FormatResult<Option<ReferenceMesh>> {
     let bad = |item: &str, message: String| FormatError::item(path, item, message);
     let named = |name: &str| {
@@ -408,36 +593,83 @@ fn reference_in(image: &AllParts, path: &Path) -> FormatResult<Option<ReferenceM
     let channel = |layer, name: &str, part: &str| {
         find(layer, name).ok_or_else(|| bad(&format!("{part} channel {name}"), "missing".into()))
     };
-    let (n, rows) = (reference.size.0, reference.size.1);
-    let [x, y, z] = ["X", "Y", "Z"]
-        .map(|a| channel(reference, a, "reference").map(|c| samples_f32(&c.sample_data)));
-    let (x, y, z) = (x?, y?, z?);
-    let vectors: Vec<Vec3> = x
-        .iter()
-        .zip(y.iter())
-        .zip(z.iter())
-        .map(|((&x, &y), &z)| Vec3::new(x, y, z))
-        .collect();
-    if rows < 1 || vectors.len() != n * rows {
-        return Err(bad(
-            "reference",
-            format!("{} values for {n}×{rows}", vectors.len()),
-        ));
-    }
-    let corners = ["A", "B", "C"].map(|a| {
-        channel(triangles, a, "triangles").and_then(|c| match &c.sample_data {
-            FlatSamples::U32(v) => Ok(v.as_slice()),
-            _ => Err(bad("triangles", "corners must be uint32".into())),
-        })
-    });
-    let [a, b, c] = corners;
-    let (a, b, c) = (a?, b?, c?);
-    let triangles: Vec<[u32; 3]> = a
-        .iter()
-        .zip(b)
-        .zip(c)
-        .map(|((&a, &b), &c)| [a, b, c])
-        .collect();
+    let (vectors, n) = match layout_of(reference, "reference", path)? {
+        Some(layout) => {
+            let rows = tiled_columns(
+                reference,
+                &layout,
+                &["X", "Y", "Z"],
+                path,
+                "reference",
+                |c| Some(samples_f32(c)),
+            )?;
+            let mut vectors = Vec::with_capacity(layout.count * layout.rows);
+            for row in rows.chunks_exact(3) {
+                vectors
+                    .extend((0..layout.count).map(|v| Vec3::new(row[0][v], row[1][v], row[2][v])));
+            }
+            (vectors, layout.count)
+        }
+        None => {
+            // The first layout: N wide, one row per vector set.
+            let (n, rows) = (reference.size.0, reference.size.1);
+            let [x, y, z] = ["X", "Y", "Z"]
+                .map(|a| channel(reference, a, "reference").map(|c| samples_f32(&c.sample_data)));
+            let (x, y, z) = (x?, y?, z?);
+            let vectors: Vec<Vec3> = x
+                .iter()
+                .zip(y.iter())
+                .zip(z.iter())
+                .map(|((&x, &y), &z)| Vec3::new(x, y, z))
+                .collect();
+            if rows < 1 || vectors.len() != n * rows {
+                return Err(bad(
+                    "reference",
+                    format!("{} values for {n}×{rows}", vectors.len()),
+                ));
+            }
+            (vectors, n)
+        }
+    };
+    let triangles: Vec<[u32; 3]> = match layout_of(triangles, "triangles", path)? {
+        Some(layout) => {
+            if layout.rows != 1 {
+                return Err(bad(
+                    "triangles",
+                    format!("{} rows, expected 1", layout.rows),
+                ));
+            }
+            let corners = tiled_columns(
+                triangles,
+                &layout,
+                &["c0", "c1", "c2"],
+                path,
+                "triangles",
+                |c| match c {
+                    FlatSamples::U32(v) => Some(std::borrow::Cow::Borrowed(v.as_slice())),
+                    _ => None,
+                },
+            )?;
+            (0..layout.count)
+                .map(|t| [corners[0][t], corners[1][t], corners[2][t]])
+                .collect()
+        }
+        None => {
+            let corners = ["A", "B", "C"].map(|a| {
+                channel(triangles, a, "triangles").and_then(|c| match &c.sample_data {
+                    FlatSamples::U32(v) => Ok(v.as_slice()),
+                    _ => Err(bad("triangles", "corners must be uint32".into())),
+                })
+            });
+            let [a, b, c] = corners;
+            let (a, b, c) = (a?, b?, c?);
+            a.iter()
+                .zip(b)
+                .zip(c)
+                .map(|((&a, &b), &c)| [a, b, c])
+                .collect()
+        }
+    };
     let header = match image.layer_data.first() {
         Some(first) => header_in(&first.attributes, &image.attributes, path)?,
         None => return Err(bad("OpenEXR", "no parts".into())),
@@ -708,6 +940,144 @@ mod tests {
         let plain = dir.path().join("p.exr");
         write_maps_exr(&plain, &maps, serde_json::json!({})).expect("write");
         assert_eq!(read_maps_reference(&plain).expect("read"), None);
+    }
+
+    /// A reference of `n` vertices and `t` triangles over the sample maps'
+    /// channels, with values that tell every vertex and row apart.
+    fn numbered_reference(maps: &MovementMaps, n: usize, t: usize) -> ReferenceMesh {
+        let at = |v: usize, row: usize| Vec3::new(v as f32, row as f32, -(v as f32) * 0.5);
+        ReferenceMesh::new(
+            (0..n).map(|v| at(v, 0)).collect(),
+            (0..t)
+                .map(|k| [k % n, (k + 1) % n, (k + 2) % n].map(|v| v as u32))
+                .collect(),
+            maps.channels.iter().map(|c| c.name.clone()).collect(),
+            (0..maps.channels.len())
+                .map(|c| (0..n).map(|v| at(v, c + 1)).collect())
+                .collect(),
+        )
+        .expect("valid")
+    }
+
+    /// Width and height of every part of an encoded file.
+    fn part_sizes(bytes: &[u8]) -> Vec<(String, (usize, usize))> {
+        read_all_parts(bytes, Path::new("m.exr"))
+            .expect("parts")
+            .layer_data
+            .iter()
+            .map(|l| {
+                let name = l.attributes.layer_name.as_ref().map(|n| n.to_string());
+                (name.unwrap_or_default(), (l.size.0, l.size.1))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_reference_parts_are_never_wider_or_taller_than_the_maps_part() {
+        // 16×16 maps: the mesh fits the first part's window in one page,
+        // needs the window grown to the frame, or needs pages.
+        for (n, t) in [(3, 2), (40, 90), (200, 1000), (1000, 700)] {
+            let maps = sample_maps();
+            let reference = numbered_reference(&maps, n, t);
+            let bytes = encode_maps_exr_with_reference(
+                &maps,
+                Some(&reference),
+                serde_json::json!({}),
+                Path::new("m.exr"),
+            )
+            .expect("encode");
+            let sizes = part_sizes(&bytes);
+            assert_eq!(sizes.len(), 3);
+            let (w0, h0) = sizes[0].1;
+            for (name, (w, h)) in &sizes[1..] {
+                assert!(
+                    *w <= w0 && *h <= h0,
+                    "{n}, {t}: {name} {w}×{h} over {w0}×{h0}"
+                );
+            }
+            let (back, _, mesh) =
+                decode_maps_exr_with_reference(&bytes, Path::new("m.exr")).expect("decode");
+            assert_eq!(back, maps, "{n}, {t}");
+            assert_eq!(mesh, Some(reference), "{n}, {t}");
+        }
+    }
+
+    #[test]
+    fn files_of_the_first_reference_layout_still_read() {
+        // The first layout, written as it was: `reference` N wide with one
+        // row per vector set, `triangles` one row.
+        let maps = sample_maps();
+        let reference = numbered_reference(&maps, 5, 4);
+        let plain =
+            encode_maps_exr(&maps, serde_json::json!({}), Path::new("m.exr")).expect("encode");
+        let mut image = read_all_parts(&plain, Path::new("m.exr")).expect("parts");
+        let rows: Vec<&[Vec3]> = std::iter::once(reference.positions())
+            .chain(reference.deltas().iter().map(Vec::as_slice))
+            .collect();
+        let axis = |k: usize| -> Vec<f32> {
+            rows.iter()
+                .flat_map(|r| r.iter().map(move |v| v[k]))
+                .collect()
+        };
+        let channels = ["X", "Y", "Z"]
+            .iter()
+            .enumerate()
+            .map(|(k, name)| AnyChannel::new(*name, FlatSamples::F32(axis(k))))
+            .collect();
+        image.layer_data.push(Layer::new(
+            (5, rows.len()),
+            LayerAttributes::named("reference"),
+            encoding(),
+            AnyChannels::sort(channels),
+        ));
+        let corner =
+            |k: usize| -> Vec<u32> { reference.triangles().iter().map(|t| t[k]).collect() };
+        let channels = ["A", "B", "C"]
+            .iter()
+            .enumerate()
+            .map(|(k, name)| AnyChannel::new(*name, FlatSamples::U32(corner(k))))
+            .collect();
+        image.layer_data.push(Layer::new(
+            (4, 1),
+            LayerAttributes::named("triangles"),
+            encoding(),
+            AnyChannels::sort(channels),
+        ));
+        let mut bytes = Cursor::new(Vec::new());
+        image.write().to_buffered(&mut bytes).expect("write");
+        let (_, _, mesh) =
+            decode_maps_exr_with_reference(bytes.get_ref(), Path::new("m.exr")).expect("decode");
+        assert_eq!(mesh, Some(reference));
+    }
+
+    #[test]
+    fn a_tiled_reference_that_claims_more_than_it_holds_is_refused() {
+        let maps = sample_maps();
+        let reference = numbered_reference(&maps, 40, 30);
+        let bytes = encode_maps_exr_with_reference(
+            &maps,
+            Some(&reference),
+            serde_json::json!({}),
+            Path::new("m.exr"),
+        )
+        .expect("encode");
+        for (layout, expected) in [
+            (r#"{"layout":2,"count":1000000000000,"rows":3}"#, "missing"),
+            (r#"{"layout":2,"count":40,"rows":9}"#, "missing"),
+            (r#"{"layout":3,"count":40,"rows":3}"#, "expected layout 2"),
+            (r#"{"layout":2,"count":40}"#, "rows"),
+        ] {
+            let mut image = read_all_parts(&bytes, Path::new("m.exr")).expect("parts");
+            image.layer_data[1].attributes.other.insert(
+                Text::from(LAYOUT_ATTRIBUTE),
+                AttributeValue::Text(Text::new_or_panic(layout)),
+            );
+            let mut out = Cursor::new(Vec::new());
+            image.write().to_buffered(&mut out).expect("write");
+            let error = decode_maps_exr_with_reference(out.get_ref(), Path::new("m.exr"))
+                .expect_err(layout);
+            assert!(error.to_string().contains(expected), "{layout}: {error}");
+        }
     }
 
     #[test]

@@ -414,11 +414,20 @@ fn maps_file_opens_in_python_openexr() {
         );
         return;
     }
-    let built = reference_maps();
+    // The maps with the reference's own mesh, as `movemap build-maps` writes them.
+    let mut built = built(ChannelSelection::Both);
+    let mesh = built
+        .take_reference_mesh(reference().positions())
+        .expect("reference mesh");
     let dir = tempfile::tempdir().expect("tempdir");
     let path = dir.path().join("maps.exr");
-    movemap_io::maps_exr::write_maps_exr(&path, &built.maps, serde_json::json!({"test": true}))
-        .expect("write");
+    movemap_io::maps_exr::write_maps_exr_with_reference(
+        &path,
+        &built.maps,
+        &mesh,
+        serde_json::json!({"test": true}),
+    )
+    .expect("write");
     let jaw = built.maps.channel("jawOpen").expect("jawOpen");
     let expected_sum: f64 = jaw.displacement.iter().map(|d| d.y as f64).sum();
     let script = r#"
@@ -434,7 +443,22 @@ def full(name):
     out[y0 - dy0:y1 - dy0 + 1, x0 - dx0:x1 - dx0 + 1] = channels[name].pixels
     return out
 jaw = full("jawOpen.Y")
+# The reference's parts: no wider or taller than part 0 (Blender 5.0 crashes
+# otherwise), no channel named A; the neutral read back in vertex order.
+def size(part):
+    (a, b), (c, d) = part.header["dataWindow"]
+    return [int(c - a + 1), int(d - b + 1)]
+parts = {p.name(): p for p in f.parts}
+layout = json.loads(parts["reference"].header["movemapLayout"])
+ref = parts["reference"].channels
+def column(name):
+    return np.concatenate([ref[f"p{k}.r0.{name}"].pixels.ravel() for k in range(len(ref) // (3 * layout["rows"]))])[:layout["count"]]
+neutral = np.stack([column(a) for a in "XYZ"], axis=1)
 print(json.dumps({
+    "part_sizes": [size(p) for p in f.parts],
+    "later_channels": sorted({n.split(".")[-1] for p in f.parts[1:] for n in p.channels}),
+    "neutral_sum": float(neutral.astype(np.float64).sum()),
+    "vertices": int(layout["count"]),
     "channels": len(channels),
     "names": header["channels"],
     "size": list(jaw.shape),
@@ -456,6 +480,30 @@ print(json.dumps({
     );
     let value: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
     assert_eq!(value["channels"], built.maps.channels.len() * 3 + 2);
+    let sizes: Vec<[usize; 2]> =
+        serde_json::from_value(value["part_sizes"].clone()).expect("sizes");
+    assert_eq!(sizes.len(), 3);
+    for later in &sizes[1..] {
+        assert!(
+            later[0] <= sizes[0][0] && later[1] <= sizes[0][1],
+            "{sizes:?}"
+        );
+    }
+    assert_eq!(
+        value["later_channels"],
+        serde_json::json!(["X", "Y", "Z", "c0", "c1", "c2"])
+    );
+    assert_eq!(value["vertices"], mesh.positions().len());
+    let neutral_sum: f64 = mesh
+        .positions()
+        .iter()
+        .map(|p| p.x as f64 + p.y as f64 + p.z as f64)
+        .sum();
+    let read_sum = value["neutral_sum"].as_f64().expect("sum");
+    assert!(
+        (read_sum - neutral_sum).abs() < 1e-6 * neutral_sum.abs().max(1.0),
+        "{read_sum} vs {neutral_sum}"
+    );
     assert_eq!(value["size"], serde_json::json!([512, 512]));
     // The data window is the face's box, smaller than the frame.
     let window: Vec<usize> = serde_json::from_value(value["window"].clone()).expect("window");
