@@ -1090,6 +1090,110 @@ fn photo_target_is_rigged_as_a_textured_grid_and_posed_over_the_photo() {
     assert!(!Path::new(&p("never.glb")).exists());
 }
 
+/// A GLB's JSON chunk edited by `edit`, the BIN chunk kept.
+fn edit_glb_json(bytes: &[u8], edit: impl FnOnce(&mut serde_json::Value)) -> Vec<u8> {
+    let json_len = u32::from_le_bytes(bytes[12..16].try_into().expect("4 bytes")) as usize;
+    let mut document: serde_json::Value =
+        serde_json::from_slice(&bytes[20..20 + json_len]).expect("JSON chunk");
+    edit(&mut document);
+    let mut json = serde_json::to_vec(&document).expect("json");
+    while !json.len().is_multiple_of(4) {
+        json.push(b' ');
+    }
+    let bin = &bytes[20 + json_len..];
+    let mut out = Vec::new();
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&((12 + 8 + json.len() + bin.len()) as u32).to_le_bytes());
+    out.extend_from_slice(&(json.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&json);
+    out.extend_from_slice(bin);
+    out
+}
+
+#[test]
+fn a_glb_split_at_its_seams_rigs_as_the_mesh_it_came_from() {
+    // What another exporter writes (Blender without extras): the head's UV
+    // seams as separate vertices at the same positions, nothing to join them.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
+    let out = movemap(&[
+        "build-maps",
+        "--channels",
+        "shapes",
+        "--size",
+        "256",
+        "-o",
+        &p("maps.exr"),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let out = movemap(&["convert", "assets/makehuman/head.obj", &p("head.glb")]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let glb = std::fs::read(p("head.glb")).expect("glb");
+    let mut copy_source: Vec<usize> = Vec::new();
+    let split = edit_glb_json(&glb, |d| {
+        let extras = &mut d["meshes"][0]["extras"];
+        copy_source = serde_json::from_value(extras["movemap"]["seamCopySource"].clone())
+            .expect("seam copies");
+        extras.as_object_mut().expect("extras").remove("movemap");
+    });
+    std::fs::write(p("split.glb"), split).expect("write");
+    let head = movemap_io::read_mesh(&repo_root().join("assets/makehuman/head.obj")).expect("head");
+    let n = head.vertex_count();
+    assert!(copy_source.len() > 100, "{} seam copies", copy_source.len());
+    let rig = |target: &str, out_name: &str| {
+        let out = movemap(&[
+            "rig",
+            "--maps",
+            &p("maps.exr"),
+            "--reference-anchors",
+            "assets/ict/anchors.json",
+            "--target",
+            target,
+            "--target-anchors",
+            "assets/makehuman/anchors.json",
+            "--channels",
+            "jawOpen,eyeBlink_L,mouthFunnel",
+            "-o",
+            &p(out_name),
+        ]);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        read_glb_in(Path::new(&p(out_name)), movemap_core::LengthUnit::Decimetre)
+    };
+    let whole = rig("assets/makehuman/head.obj", "whole.glb");
+    let parted = rig(&p("split.glb"), "parted.glb");
+    assert_eq!(parted.vertex_count(), n + copy_source.len());
+    for (a, b) in whole.morph_targets().iter().zip(parted.morph_targets()) {
+        let longest = a
+            .position_deltas
+            .iter()
+            .map(|d| d.length())
+            .fold(0.0, f32::max);
+        // Every seam copy moves with its source: the surface does not open.
+        for (k, &source) in copy_source.iter().enumerate() {
+            assert_eq!(
+                b.position_deltas[n + k],
+                b.position_deltas[source],
+                "{}: seam copy {} of vertex {source}",
+                a.name,
+                n + k
+            );
+        }
+        // And the rig is the one of the mesh it came from (in metres there,
+        // decimetres here: equal up to rounding, and to what is kept as
+        // moving, more than 0.1 % of the longest).
+        for v in 0..n {
+            let (da, db) = (a.position_deltas[v], b.position_deltas[v]);
+            assert!(
+                (da - db).length() <= 1.5e-3 * longest,
+                "{}: vertex {v}: {da} vs {db}",
+                a.name
+            );
+        }
+    }
+}
+
 #[test]
 fn jaw_open_separates_the_makehuman_lips_in_both_lookups() {
     let dir = tempfile::tempdir().expect("tempdir");

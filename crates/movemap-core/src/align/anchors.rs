@@ -118,8 +118,10 @@ impl AnchorSet {
         Ok(())
     }
 
-    /// The points in the pixel space of `frame` (model points are projected
-    /// with `pixel_from_model`; image points must have the frame's size).
+    /// The points in the pixel space of `frame` (model points are converted
+    /// from the set's unit into the frame's, where both are known, and
+    /// projected with `pixel_from_model`; image points must have the
+    /// frame's size).
     pub fn in_pixels(&self, frame: &MapFrame) -> Result<BTreeMap<String, DVec2>, AnchorError> {
         match self.space {
             AnchorSpace::Image { size_px } if size_px == frame.size_px => Ok(self.points.clone()),
@@ -130,23 +132,36 @@ impl AnchorSet {
                     size_px[0], size_px[1], frame.size_px[0], frame.size_px[1]
                 ),
             }),
-            AnchorSpace::Model => Ok(self
-                .points
-                .iter()
-                .map(|(n, p)| {
-                    (
-                        n.clone(),
-                        frame.pixel_from_model_point(p.as_vec2()).as_dvec2(),
-                    )
-                })
-                .collect()),
+            AnchorSpace::Model => {
+                let scale = self.unit.scale_to(frame.unit).unwrap_or(1.0);
+                Ok(self
+                    .points
+                    .iter()
+                    .map(|(n, p)| {
+                        (
+                            n.clone(),
+                            frame
+                                .pixel_from_model_point((*p * scale).as_vec2())
+                                .as_dvec2(),
+                        )
+                    })
+                    .collect())
+            }
         }
     }
 
-    /// The points in model space (image points are mapped back through `frame`).
+    /// The points in the model space of `frame`, in its unit (model points
+    /// are converted from the set's unit where both are known; image points
+    /// are mapped back through `frame`).
     pub fn in_model(&self, frame: &MapFrame) -> BTreeMap<String, DVec2> {
         match self.space {
-            AnchorSpace::Model => self.points.clone(),
+            AnchorSpace::Model => {
+                let scale = self.unit.scale_to(frame.unit).unwrap_or(1.0);
+                self.points
+                    .iter()
+                    .map(|(n, p)| (n.clone(), *p * scale))
+                    .collect()
+            }
             AnchorSpace::Image { .. } => self
                 .points
                 .iter()

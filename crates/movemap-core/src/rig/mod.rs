@@ -34,6 +34,7 @@ mod reference;
 mod storage;
 pub mod surface;
 mod surface_lookup;
+mod twins;
 mod visibility;
 
 pub use lines::line_pixels;

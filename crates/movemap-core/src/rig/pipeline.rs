@@ -418,6 +418,26 @@ fn rig_with_warp_each(
     options: &RigOptions,
     sink: &mut dyn FnMut(usize, VertexDeltas),
 ) -> Vec<VertexSource> {
+    // Vertices that share a position (seam copies) are rigged as one: the
+    // welded mesh keeps the triangles' count and order, so the raster's
+    // triangle ids still hold.
+    if let Some(twins) = super::twins::Twins::of(target.positions, target.triangles) {
+        let welded = RigTarget {
+            positions: &twins.positions,
+            triangles: &twins.triangles,
+            frame: target.frame,
+        };
+        let source = rig_with_warp_each(
+            maps,
+            reference,
+            &welded,
+            reference_from_target,
+            target_raster,
+            options,
+            &mut |c, deltas| sink(c, twins.expand_deltas(&deltas)),
+        );
+        return twins.expand(&source);
+    }
     match reference {
         None => super::map_lookup::rig_vertices_each(
             maps,
