@@ -367,18 +367,29 @@ fn cases() -> Vec<Case> {
             "attributes.POSITION: 99 is not an accessor index",
         ),
         gltf(
-            "movemap extras claiming 4 billion polygons",
+            "Meshopt-compressed geometry (what gltfpack and gltf-transform write)",
             mutated(|d| {
-                d["meshes"][0]["extras"]["movemap"]["faceSizes"] = json!([[3, 4000000000u64]]);
+                d["extensionsUsed"] = json!(["EXT_meshopt_compression", "KHR_mesh_quantization"]);
+                d["extensionsRequired"] =
+                    json!(["EXT_meshopt_compression", "KHR_mesh_quantization"]);
             }),
-            "faceSizes describe 4000000000 triangles",
+            "gltf-transform/cli dequantize",
         ),
         gltf(
-            "movemap extras that do not match the geometry",
+            "Draco-compressed geometry",
             mutated(|d| {
-                d["meshes"][0]["extras"]["movemap"]["vertexCount"] = json!(3);
+                d["extensionsUsed"] = json!(["KHR_draco_mesh_compression"]);
+                d["extensionsRequired"] = json!(["KHR_draco_mesh_compression"]);
             }),
-            "vertexCount 3",
+            "a compression movemap does not decode",
+        ),
+        gltf(
+            "a required extension movemap does not know",
+            mutated(|d| {
+                d["extensionsUsed"] = json!(["EXT_unheard_of"]);
+                d["extensionsRequired"] = json!(["EXT_unheard_of"]);
+            }),
+            "requires the glTF extension EXT_unheard_of, which movemap does not support",
         ),
     ]
 }

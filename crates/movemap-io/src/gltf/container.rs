@@ -53,6 +53,53 @@ pub(super) fn check_container(bytes: &[u8], path: &Path) -> FormatResult<()> {
     check_primitive_accessors(bytes, path)
 }
 
+/// Geometry compressions movemap does not decode, with what they are.
+const COMPRESSIONS: [(&str, &str); 3] = [
+    ("EXT_meshopt_compression", "Meshopt-compressed buffers"),
+    ("KHR_draco_mesh_compression", "Draco-compressed meshes"),
+    (
+        "KHR_mesh_quantization",
+        "quantized (integer) positions and normals",
+    ),
+];
+
+/// Extensions the file says it cannot be read without: unsupported is said
+/// as such (the `gltf` crate calls it invalid glTF), and compressed
+/// geometry with the command that writes it plain.
+fn check_required_extensions(doc: &Value, path: &Path) -> FormatResult<()> {
+    let required: Vec<&str> = doc["extensionsRequired"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(Value::as_str)
+        .collect();
+    let compressed: Vec<String> = required
+        .iter()
+        .filter_map(|name| {
+            COMPRESSIONS
+                .iter()
+                .find(|(known, _)| known == name)
+                .map(|(known, what)| format!("{known} ({what})"))
+        })
+        .collect();
+    if !compressed.is_empty() {
+        return Err(FormatError::unusable(
+            path,
+            format!(
+                "uses {}, a compression movemap does not decode yet; write the file uncompressed first, e.g. `npx @gltf-transform/cli dequantize IN.glb OUT.glb` (it decodes Meshopt, Draco and quantization; `gltf-transform copy` keeps them)",
+                compressed.join(" and ")
+            ),
+        ));
+    }
+    if let Some(name) = required.first() {
+        return Err(FormatError::unusable(
+            path,
+            format!("the file requires the glTF extension {name}, which movemap does not support"),
+        ));
+    }
+    Ok(())
+}
+
 /// Accessor indices in mesh primitives, checked before the `gltf` crate sees
 /// the document: its validation of POSITION's min/max indexes the accessor
 /// list before checking the index, and panics on a bad one (gltf-json 1.4.1;
@@ -62,6 +109,7 @@ pub(super) fn check_primitive_accessors(json: &[u8], path: &Path) -> FormatResul
     // accepts JSON with invalid UTF-8, which glTF forbids (found by the fuzzer).
     let doc = serde_json::from_slice::<Value>(json)
         .map_err(|e| FormatError::item(path, "document", format!("not valid glTF JSON: {e}")))?;
+    check_required_extensions(&doc, path)?;
     let accessors = doc["accessors"].as_array().map_or(0, Vec::len);
     let check = |value: &Value, item: String| -> FormatResult<()> {
         match value.as_u64() {

@@ -238,29 +238,38 @@ pub(super) fn collect_pieces(
     Ok(pieces)
 }
 
-/// Rebuilds the source mesh from a single primitive written by [`write_glb`].
-pub(super) fn rebuild_from_movemap(
-    piece: Piece,
+/// What movemap's extras say of a primitive, checked against it: the
+/// source mesh's polygons, labels and unit, ready to be rebuilt.
+pub(super) struct Rebuilt {
+    n: usize,
+    source_of: Vec<u32>,
+    face_offsets: Vec<u32>,
+    corner_gltf: Vec<u32>,
+    groups: FaceLabels,
+    materials: FaceLabels,
+    unit: LengthUnit,
+}
+
+/// Checks movemap's extras against the primitive they describe (written by
+/// [`write_glb`]); an error says why they do not fit it, as when another
+/// tool reordered, split or merged its vertices or triangles and kept the
+/// extras.
+pub(super) fn check_movemap_extras(
+    piece: &Piece,
     extras: MovemapExtras,
-    path: &Path,
-) -> FormatResult<Mesh> {
-    let item = format!("{}: mesh.extras.movemap", piece.item);
-    let bad = |why: String| FormatError::item(path, &item, why);
+) -> Result<Rebuilt, String> {
     let n = extras.vertex_count;
     let total = piece.positions.len();
     if n.checked_add(extras.seam_copy_source.len()) != Some(total) {
-        return Err(bad(format!(
+        return Err(format!(
             "vertexCount {n} plus {} seam copies does not match the {total} vertices",
             extras.seam_copy_source.len()
-        )));
+        ));
     }
     let mut source_of: Vec<u32> = (0..n as u32).collect();
     for (k, &s) in extras.seam_copy_source.iter().enumerate() {
         if s as usize >= n || piece.positions[s as usize] != piece.positions[n + k] {
-            return Err(bad(format!(
-                "seam copy {} has an invalid source {s}",
-                n + k
-            )));
+            return Err(format!("seam copy {} has an invalid source {s}", n + k));
         }
         source_of.push(s);
     }
@@ -269,20 +278,20 @@ pub(super) fn rebuild_from_movemap(
     let mut triangle_total: u64 = 0;
     for &[size, count] in &extras.face_sizes {
         if size < 3 {
-            return Err(bad(format!("faceSizes has a polygon of {size} corners")));
+            return Err(format!("faceSizes has a polygon of {size} corners"));
         }
         triangle_total =
             triangle_total.saturating_add((size as u64 - 2).saturating_mul(count as u64));
     }
     if triangle_total != piece.triangles.len() as u64 {
-        return Err(bad(format!(
+        return Err(format!(
             "faceSizes describe {triangle_total} triangles, the primitive has {}",
             piece.triangles.len()
-        )));
+        ));
     }
     let face_count: usize = extras.face_sizes.iter().map(|r| r[1] as usize).sum();
     let sizes = expand_runs(&extras.face_sizes, face_count)
-        .ok_or_else(|| bad("faceSizes is malformed".into()))?;
+        .ok_or_else(|| "faceSizes is malformed".to_string())?;
     let mut face_offsets = vec![0u32];
     let mut corner_gltf: Vec<u32> = Vec::with_capacity(piece.triangles.len() + 2 * sizes.len());
     let mut t = 0;
@@ -291,21 +300,19 @@ pub(super) fn rebuild_from_movemap(
         corner_gltf.extend_from_slice(&fan[0]);
         for k in 1..fan.len() {
             if fan[k][0] != fan[0][0] || fan[k][1] != fan[k - 1][2] {
-                return Err(bad(format!(
-                    "triangles {t}.. do not form the fan of a polygon"
-                )));
+                return Err(format!("triangles {t}.. do not form the fan of a polygon"));
             }
             corner_gltf.push(fan[k][2]);
         }
         t += fan.len();
         face_offsets.push(corner_gltf.len() as u32);
     }
-    let labels = |runs: Option<LabelRuns>, what: &str| -> FormatResult<FaceLabels> {
+    let labels = |runs: Option<LabelRuns>, what: &str| -> Result<FaceLabels, String> {
         let Some(runs) = runs else {
             return Ok(FaceLabels::default());
         };
         let of_face = expand_runs(&runs.runs, face_count)
-            .ok_or_else(|| bad(format!("{what} runs do not cover the {face_count} faces")))?;
+            .ok_or_else(|| format!("{what} runs do not cover the {face_count} faces"))?;
         Ok(FaceLabels {
             names: runs.names,
             of_face,
@@ -318,7 +325,26 @@ pub(super) fn rebuild_from_movemap(
         .as_deref()
         .and_then(|u| u.parse().ok())
         .unwrap_or(LengthUnit::Metre);
-    let corner_positions = corner_gltf.iter().map(|&v| source_of[v as usize]).collect();
+    Ok(Rebuilt {
+        n,
+        source_of,
+        face_offsets,
+        corner_gltf,
+        groups,
+        materials,
+        unit,
+    })
+}
+
+/// Rebuilds the source mesh from a single primitive written by
+/// [`write_glb`], with what [`check_movemap_extras`] found.
+pub(super) fn rebuild_from_movemap(piece: Piece, r: Rebuilt, path: &Path) -> FormatResult<Mesh> {
+    let corner_positions = r
+        .corner_gltf
+        .iter()
+        .map(|&v| r.source_of[v as usize])
+        .collect();
+    let n = r.n;
     let mut positions = piece.positions;
     positions.truncate(n);
     fn attribute<T>(values: Option<Vec<T>>, corners: &[u32]) -> Option<CornerAttribute<T>> {
@@ -329,13 +355,13 @@ pub(super) fn rebuild_from_movemap(
     }
     Mesh::new(MeshParts {
         positions,
-        face_offsets,
-        uvs: attribute(piece.uvs, &corner_gltf),
-        normals: attribute(piece.normals, &corner_gltf),
+        face_offsets: r.face_offsets,
+        uvs: attribute(piece.uvs, &r.corner_gltf),
+        normals: attribute(piece.normals, &r.corner_gltf),
         corner_positions,
-        groups,
-        materials,
-        unit,
+        groups: r.groups,
+        materials: r.materials,
+        unit: r.unit,
         morph_targets: piece
             .targets
             .into_iter()
@@ -432,8 +458,14 @@ pub fn read_gltf(bytes: &[u8], path: &Path, base_dir: Option<&Path>) -> FormatRe
                     e.to_string(),
                 )
             })?;
-            let piece = pieces.remove(0);
-            return rebuild_from_movemap(piece, extras, path);
+            // Extras that do not fit the data: another tool changed the
+            // mesh and kept them (Blender's export with custom properties,
+            // gltf-transform's reordering). The data is the truth: it is
+            // read as any glTF below (the extras' unit still holds).
+            if let Ok(rebuilt) = check_movemap_extras(&pieces[0], extras) {
+                let piece = pieces.remove(0);
+                return rebuild_from_movemap(piece, rebuilt, path);
+            }
         }
     }
     let unit = pieces

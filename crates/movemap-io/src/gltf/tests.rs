@@ -177,6 +177,53 @@ fn normal_targets_are_the_change_of_the_smooth_normals() {
 }
 
 #[test]
+fn extras_that_no_longer_fit_the_data_are_read_past() {
+    // Another tool changed the mesh and kept movemap's extras: the data is
+    // read as any glTF (its vertices, seam copies included, and triangles).
+    let mesh = sample();
+    let bytes = glb(&mesh);
+    let split = split_seams(&mesh);
+    let glb_vertices = mesh.vertex_count() + split.copy_source.len();
+    let edits: [(&str, Value); 3] = [
+        ("vertexCount", json!(3)),
+        ("faceSizes", json!([[3, 4000000000u64]])),
+        ("seamCopySource", json!([0])),
+    ];
+    for (key, value) in edits {
+        let mut document = glb_json(&bytes);
+        document["meshes"][0]["extras"]["movemap"][key] = value;
+        let edited = with_json(&bytes, &document);
+        let back = read_gltf(&edited, Path::new("t.glb"), None).expect(key);
+        assert_eq!(back.vertex_count(), glb_vertices, "{key}");
+        assert_eq!(back.face_count(), 3, "{key}: the glTF's triangles");
+        assert_eq!(back.unit(), LengthUnit::Metre, "{key}");
+        assert_eq!(
+            &back.positions()[..mesh.vertex_count()],
+            mesh.positions(),
+            "{key}"
+        );
+    }
+}
+
+/// A GLB with its JSON chunk replaced by `document`.
+fn with_json(bytes: &[u8], document: &Value) -> Vec<u8> {
+    let length = u32::from_le_bytes(bytes[12..16].try_into().expect("4 bytes")) as usize;
+    let mut json = serde_json::to_vec(document).expect("json");
+    while !json.len().is_multiple_of(4) {
+        json.push(b' ');
+    }
+    let bin = &bytes[20 + length..];
+    let mut out = b"glTF".to_vec();
+    out.extend(2u32.to_le_bytes());
+    out.extend(((20 + json.len() + bin.len()) as u32).to_le_bytes());
+    out.extend((json.len() as u32).to_le_bytes());
+    out.extend(b"JSON");
+    out.extend(&json);
+    out.extend(bin);
+    out
+}
+
+#[test]
 fn seam_copies_follow_the_vertices() {
     let mesh = sample();
     let split = split_seams(&mesh);
