@@ -1090,6 +1090,87 @@ fn photo_target_is_rigged_as_a_textured_grid_and_posed_over_the_photo() {
     assert!(!Path::new(&p("never.glb")).exists());
 }
 
+#[test]
+fn rig_names_arkit_ict_and_au_channels() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
+    let out = movemap(&["build-maps", "--size", "256", "-o", &p("maps.exr")]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let rig = |names: &str| {
+        let out_name = format!("{names}.glb");
+        let out = movemap(&[
+            "rig",
+            "--maps",
+            &p("maps.exr"),
+            "--reference-anchors",
+            "assets/ict/anchors.json",
+            "--target",
+            "assets/makehuman/head.obj",
+            "--target-anchors",
+            "assets/makehuman/anchors.json",
+            "--names",
+            names,
+            "-o",
+            &p(&out_name),
+        ]);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        (
+            read_glb_in(
+                Path::new(&p(&out_name)),
+                movemap_core::LengthUnit::Decimetre,
+            ),
+            text(&out.stderr),
+        )
+    };
+    let (maps, _) = rig("maps");
+    let (arkit, said) = rig("arkit");
+    let (au, _) = rig("au");
+    let names = |m: &movemap_core::Mesh| -> Vec<String> {
+        m.morph_targets().iter().map(|t| t.name.clone()).collect()
+    };
+    // ARKit's order and spelling, all 52 but tongueOut, which is said.
+    let expected: Vec<String> = movemap_core::arkit::ARKIT_SHAPES
+        .iter()
+        .map(|k| k.arkit_name())
+        .filter(|n| n != "tongueOut")
+        .collect();
+    assert_eq!(names(&arkit), expected);
+    assert!(said.contains("tongueOut"), "{said}");
+    assert!(names(&au).iter().all(|n| n.starts_with("AU")) && names(&au).len() == 29);
+    let target = |m: &movemap_core::Mesh, name: &str| {
+        m.morph_target(name)
+            .unwrap_or_else(|| panic!("{name}"))
+            .position_deltas
+            .to_dense()
+    };
+    // A renamed channel is the same channel; a shape ARKit does not split
+    // by side is the sum of ICT's two sides (up to what each keeps as moving).
+    // A renamed channel is the same channel.
+    for (arkit_name, ict_name) in [("eyeBlinkLeft", "eyeBlink_L"), ("jawOpen", "jawOpen")] {
+        assert!(
+            target(&arkit, arkit_name) == target(&maps, ict_name),
+            "{arkit_name} differs from {ict_name}"
+        );
+    }
+    // A shape ARKit does not split by side is the sum of ICT's two sides
+    // (up to what each keeps as moving: 0.1 % of its longest).
+    let (left, right) = (
+        target(&maps, "browInnerUp_L"),
+        target(&maps, "browInnerUp_R"),
+    );
+    let both = target(&arkit, "browInnerUp");
+    let longest = both.iter().map(|d| d.length()).fold(0.0, f32::max);
+    assert!(longest > 0.02, "browInnerUp moves {longest} dm");
+    for v in 0..both.len() {
+        let sum = left[v] + right[v];
+        let off = (both[v] - sum).length();
+        assert!(
+            off <= 2e-3 * longest,
+            "vertex {v}: {off} dm off the sum of the sides"
+        );
+    }
+}
+
 /// A GLB's JSON chunk edited by `edit`, the BIN chunk kept.
 fn edit_glb_json(bytes: &[u8], edit: impl FnOnce(&mut serde_json::Value)) -> Vec<u8> {
     let json_len = u32::from_le_bytes(bytes[12..16].try_into().expect("4 bytes")) as usize;

@@ -187,6 +187,41 @@ pub fn parse_shape_name(name: &str) -> Option<ShapeName> {
     None
 }
 
+/// ARKit's shapes as sums of `channels` (named in any spelling of
+/// [`parse_shape_name`]), in ARKit's order: each shape is the channel named
+/// for it, or, where ARKit has one shape and the channels are split by side
+/// (ICT-FaceKit's `browInnerUp_L`/`_R`, `cheekPuff_L`/`_R`), both sides
+/// added. The second list holds the shapes no channel makes (`tongueOut`
+/// for ICT-FaceKit's maps).
+pub fn arkit_from_channels(channels: &[String]) -> (Vec<(ShapeKey, Vec<usize>)>, Vec<ShapeKey>) {
+    let parsed: Vec<Option<ShapeKey>> = channels
+        .iter()
+        .map(|c| match parse_shape_name(c) {
+            Some(ShapeName::Shape(k)) => Some(k),
+            _ => None,
+        })
+        .collect();
+    let find = |wanted: ShapeKey| parsed.iter().position(|k| *k == Some(wanted));
+    let mut made = Vec::new();
+    let mut missing = Vec::new();
+    for shape in ARKIT_SHAPES {
+        let sources: Vec<usize> = match (find(shape), shape.side) {
+            (Some(c), _) => vec![c],
+            (None, None) => [Side::Left, Side::Right]
+                .iter()
+                .filter_map(|&side| find(key(shape.base, Some(side))))
+                .collect(),
+            (None, Some(_)) => Vec::new(),
+        };
+        if sources.is_empty() {
+            missing.push(shape);
+        } else {
+            made.push((shape, sources));
+        }
+    }
+    (made, missing)
+}
+
 /// How each input shape drives a rig's channels: per input, a weight on
 /// each channel (a row as long as the rig's channel list).
 #[derive(Clone, Debug, PartialEq)]
@@ -360,6 +395,40 @@ pub fn eye_look_weights(side: Side, yaw_deg: f32, pitch_deg: f32) -> [(ShapeKey,
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn arkit_shapes_come_from_ict_channels_with_split_sides_added() {
+        let channels: Vec<String> = [
+            "AU12",
+            "browInnerUp_L",
+            "eyeBlink_L",
+            "browInnerUp_R",
+            "jawOpen",
+            "PupilDilate_L",
+        ]
+        .map(String::from)
+        .to_vec();
+        let (made, missing) = arkit_from_channels(&channels);
+        let named: Vec<(String, Vec<usize>)> = made
+            .iter()
+            .map(|(k, s)| (k.arkit_name(), s.clone()))
+            .collect();
+        assert_eq!(
+            named,
+            [
+                ("eyeBlinkLeft".to_string(), vec![2]),
+                ("jawOpen".into(), vec![4]),
+                ("browInnerUp".into(), vec![1, 3])
+            ]
+        );
+        assert_eq!(missing.len(), 49);
+        assert!(missing.contains(&key("tongueOut", None)));
+        // ARKit's own sided names are read too, and a one-sided channel is
+        // not split into sides.
+        let (made, _) =
+            arkit_from_channels(&["EyeBlinkRight".to_string(), "mouthSmile".to_string()]);
+        assert_eq!(made, vec![(key("eyeBlink", R), vec![0])]);
+    }
 
     fn names(list: &[&str]) -> Vec<String> {
         list.iter().map(|s| s.to_string()).collect()

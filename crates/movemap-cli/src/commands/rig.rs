@@ -37,6 +37,22 @@ pub enum Lookup {
     Surface,
 }
 
+/// Which channels a rig gets, and how they are named.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Names {
+    /// The maps' channels as they are: ICT-FaceKit's shapes (`eyeBlink_L`), then FACS AUs.
+    Maps,
+    /// ARKit's shapes in ARKit's order and spelling (`eyeBlinkLeft`, `browInnerUp`), made from
+    /// the maps' shapes (split sides added); `tongueOut` has no ICT-FaceKit source.
+    Arkit,
+    /// The maps' shapes alone, in ICT-FaceKit's spelling (`eyeBlink_L`).
+    Ict,
+    /// The FACS Action Units alone (`AU1`, `AU12`, …).
+    Au,
+    /// ARKit's shapes, then the AUs.
+    Both,
+}
+
 /// Output layout.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum RigFormat {
@@ -79,7 +95,11 @@ pub struct Args {
     /// Output layout.
     #[arg(long, value_enum, default_value = "glb")]
     pub format: RigFormat,
-    /// Only these channels (comma-separated names), in this order.
+    /// Which channels, named how: the maps' own, ARKit's shapes, ICT's shapes, the AUs, or
+    /// ARKit's and the AUs.
+    #[arg(long, value_enum, default_value = "maps")]
+    pub names: Names,
+    /// Only these channels (comma-separated names, as --names names them), in this order.
     #[arg(long, value_delimiter = ',')]
     pub channels: Option<Vec<String>>,
     /// How each vertex finds its movement (surface: see docs/rig-accuracy.md).
@@ -231,6 +251,7 @@ pub fn run(args: &Args) -> Result<()> {
             );
         }
     }
+    let (maps, reference) = name_channels(maps, reference, args.names, &args.maps)?;
     let maps = select_channels(maps, args.channels.as_deref(), &args.maps)?;
     let settings = RigSettings {
         lookup: args.lookup.core(),
@@ -444,6 +465,104 @@ pub fn run(args: &Args) -> Result<()> {
 }
 
 /// Keeps the named channels, in the order given; an unknown name is an error.
+/// The channels `names` asks for, each the sum of some of the maps'
+/// channels (and so of the reference mesh's, which carries the same ones).
+pub fn name_channels(
+    maps: movemap_core::MovementMaps,
+    reference: Option<movemap_core::rig::ReferenceMesh>,
+    names: Names,
+    path: &Path,
+) -> Result<(
+    movemap_core::MovementMaps,
+    Option<movemap_core::rig::ReferenceMesh>,
+)> {
+    let channel_names: Vec<String> = maps.channels.iter().map(|c| c.name.clone()).collect();
+    let is_au = |name: &str| {
+        movemap_core::facs::ICT_AU_CHANNELS
+            .iter()
+            .any(|a| a.name == name)
+    };
+    let one = |pick: &dyn Fn(&str) -> bool| -> Vec<(String, Vec<usize>)> {
+        channel_names
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| pick(n))
+            .map(|(k, n)| (n.clone(), vec![k]))
+            .collect()
+    };
+    let arkit = || {
+        let (made, missing) = movemap_core::arkit::arkit_from_channels(&channel_names);
+        if !missing.is_empty() {
+            let names: Vec<String> = missing.iter().map(|k| k.arkit_name()).collect();
+            eprintln!(
+                "note: {}: no channel makes ARKit's {} (ICT-FaceKit has no tongue shape): not in the rig",
+                path.display(),
+                names.join(", ")
+            );
+        }
+        made.into_iter()
+            .map(|(k, sources)| (k.arkit_name(), sources))
+            .collect::<Vec<_>>()
+    };
+    let recipe: Vec<(String, Vec<usize>)> = match names {
+        Names::Maps => return Ok((maps, reference)),
+        Names::Ict => one(&|n| !is_au(n)),
+        Names::Au => one(&|n| is_au(n)),
+        Names::Arkit => arkit(),
+        Names::Both => arkit().into_iter().chain(one(&|n| is_au(n))).collect(),
+    };
+    if recipe.is_empty() {
+        bail!(
+            "{}: none of its channels ({}) makes what --names {} asks for",
+            path.display(),
+            channel_names.join(", "),
+            format!("{names:?}").to_lowercase()
+        );
+    }
+    fn sum<'a>(sources: &[usize], of: impl Fn(usize) -> &'a [Vec3]) -> Vec<Vec3> {
+        let mut total = of(sources[0]).to_vec();
+        for &k in &sources[1..] {
+            for (t, d) in total.iter_mut().zip(of(k)) {
+                *t += *d;
+            }
+        }
+        total
+    }
+    let reference = match reference {
+        None => None,
+        Some(mesh) => {
+            let index: Vec<usize> = channel_names
+                .iter()
+                .map(|n| mesh.channels().iter().position(|c| c == n))
+                .collect::<Option<_>>()
+                .with_context(|| {
+                    format!(
+                        "{}: the reference mesh does not carry every channel of the maps",
+                        path.display()
+                    )
+                })?;
+            let deltas = recipe
+                .iter()
+                .map(|(_, sources)| sum(sources, |k| &mesh.deltas()[index[k]]))
+                .collect();
+            Some(movemap_core::rig::ReferenceMesh::new(
+                mesh.positions().to_vec(),
+                mesh.triangles().to_vec(),
+                recipe.iter().map(|(n, _)| n.clone()).collect(),
+                deltas,
+            )?)
+        }
+    };
+    let channels = recipe
+        .iter()
+        .map(|(name, sources)| movemap_core::MapChannel {
+            name: name.clone(),
+            displacement: sum(sources, |k| &maps.channels[k].displacement),
+        })
+        .collect();
+    Ok((movemap_core::MovementMaps { channels, ..maps }, reference))
+}
+
 pub fn select_channels(
     mut maps: movemap_core::MovementMaps,
     names: Option<&[String]>,
