@@ -1,6 +1,8 @@
 // Plays a GLB's first animation in three.js (GLTFLoader and AnimationMixer,
 // in node) and prints, as JSON, the morph-target weights of its first mesh
-// and the rotation of the animated node at each given time:
+// and the rotation of the animated node at each given time, and what a
+// viewer draws it with: the mesh's size in metres (its box after the node
+// transforms) and whether it has normals:
 //   node three_sample.mjs FILE.glb T1 T2 ...
 import { readFileSync } from "node:fs";
 import * as THREE from "three";
@@ -31,7 +33,13 @@ new GLTFLoader().parse(buffer, "", (gltf) => {
       rotation: [q.x, q.y, q.z, q.w],
     };
   });
-  console.log(JSON.stringify({ duration: clip.duration, names, samples }));
+  mixer.setTime(0);
+  gltf.scene.updateMatrixWorld(true);
+  const size = new THREE.Box3().setFromObject(mesh).getSize(new THREE.Vector3());
+  const normals = mesh.geometry.getAttribute("normal") !== undefined;
+  console.log(JSON.stringify({
+    duration: clip.duration, names, samples, size_m: [size.x, size.y, size.z], normals,
+  }));
 }, (e) => {
   console.error(`${file}: ${e}`);
   process.exit(1);
