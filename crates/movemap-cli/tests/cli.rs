@@ -1692,7 +1692,10 @@ fn animate_a_rig_from_arkit_files_played_back_in_three_js() {
     let played: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
     // Life size in three.js (metres) and shaded with normals.
     let width = played["size_m"][0].as_f64().expect("size");
-    assert!((0.1..0.4).contains(&width), "the head is {width} m wide in three.js");
+    assert!(
+        (0.1..0.4).contains(&width),
+        "the head is {width} m wide in three.js"
+    );
     assert_eq!(played["normals"], serde_json::json!(true));
     let names: Vec<&str> = played["names"]
         .as_array()
