@@ -128,7 +128,7 @@ pub struct Args {
     #[arg(long)]
     pub report: Option<PathBuf>,
     /// Give every morph target NORMAL deltas too (shading follows the
-    /// expression; the GLB grows by up to a third).
+    /// expression; it about doubles the morph data).
     #[arg(long)]
     pub normal_targets: bool,
 }

@@ -22,8 +22,9 @@ use crate::{FormatError, FormatResult};
 pub struct GlbOptions {
     /// Give every morph target a NORMAL delta too (the smooth normals of
     /// its shape at weight 1 minus the base's), so that shading follows an
-    /// expression. Off by default: most viewers look right without, and
-    /// it adds up to a third to the file.
+    /// expression. Off by default: viewers look right without for most
+    /// expressions, and it about doubles the morph data (the MakeHuman
+    /// head's 86-channel rig: 2.1 → 4.3 MB).
     pub normal_targets: bool,
 }
 
