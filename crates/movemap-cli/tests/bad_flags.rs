@@ -246,6 +246,21 @@ fn bad_flags_and_files_are_refused_before_any_work() {
             expect: "is not finite",
         },
         Case {
+            what: "`rig --names arkit` on maps with no ARKit shape",
+            args: with(
+                &rig,
+                &[
+                    "--target-anchors",
+                    "anchors.json",
+                    "-o",
+                    "r.glb",
+                    "--names",
+                    "arkit",
+                ],
+            ),
+            expect: "makes what --names arkit asks for",
+        },
+        Case {
             what: "`rig --fade-px inf`",
             args: with(
                 &rig,

@@ -492,10 +492,15 @@ pub fn name_channels(
     };
     let arkit = || {
         let (made, missing) = movemap_core::arkit::arkit_from_channels(&channel_names);
-        if !missing.is_empty() {
+        if !missing.is_empty() && !made.is_empty() {
             let names: Vec<String> = missing.iter().map(|k| k.arkit_name()).collect();
+            let why = if names == ["tongueOut"] {
+                " (ICT-FaceKit has no tongue shape)"
+            } else {
+                ""
+            };
             eprintln!(
-                "note: {}: no channel makes ARKit's {} (ICT-FaceKit has no tongue shape): not in the rig",
+                "note: {}: no channel makes ARKit's {}{why}: not in the rig",
                 path.display(),
                 names.join(", ")
             );
