@@ -54,14 +54,16 @@ pub(super) fn check_container(bytes: &[u8], path: &Path) -> FormatResult<()> {
 }
 
 /// Geometry compressions movemap does not decode, with what they are.
-const COMPRESSIONS: [(&str, &str); 3] = [
+const COMPRESSIONS: [(&str, &str); 2] = [
     ("EXT_meshopt_compression", "Meshopt-compressed buffers"),
     ("KHR_draco_mesh_compression", "Draco-compressed meshes"),
-    (
-        "KHR_mesh_quantization",
-        "quantized (integer) positions and normals",
-    ),
 ];
+
+/// Extensions movemap reads although the `gltf` crate does not know them:
+/// `KHR_mesh_quantization` only allows integer (normalised or not) vertex
+/// attributes, which movemap's accessor reader takes as it takes any
+/// accessor, the dequantisation being the node transforms it applies.
+const READ_HERE: [&str; 1] = ["KHR_mesh_quantization"];
 
 /// Extensions the file says it cannot be read without: unsupported is said
 /// as such (the `gltf` crate calls it invalid glTF), and compressed
@@ -72,6 +74,7 @@ fn check_required_extensions(doc: &Value, path: &Path) -> FormatResult<()> {
         .into_iter()
         .flatten()
         .filter_map(Value::as_str)
+        .filter(|name| !READ_HERE.contains(name))
         .collect();
     let compressed: Vec<String> = required
         .iter()
@@ -98,6 +101,68 @@ fn check_required_extensions(doc: &Value, path: &Path) -> FormatResult<()> {
         ));
     }
     Ok(())
+}
+
+/// The file as the `gltf` crate is given it: without the extensions movemap
+/// reads itself ([`READ_HERE`]) in `extensionsUsed` and
+/// `extensionsRequired`, which that crate would refuse (the GLB rebuilt
+/// around the new JSON chunk); as it is where it names none.
+pub(super) fn for_the_gltf_crate<'b>(
+    bytes: &'b [u8],
+    path: &Path,
+) -> FormatResult<std::borrow::Cow<'b, [u8]>> {
+    use std::borrow::Cow;
+    let (json, bin): (&[u8], Option<&[u8]>) = if bytes.starts_with(b"glTF") {
+        let glb = ::gltf::binary::Glb::from_slice(bytes)
+            .map_err(|e| FormatError::item(path, "GLB", e.to_string()))?;
+        // Borrowed from `bytes` (the chunks are slices of it).
+        match (glb.json, glb.bin) {
+            (Cow::Borrowed(json), Some(Cow::Borrowed(bin))) => (json, Some(bin)),
+            (Cow::Borrowed(json), None) => (json, None),
+            _ => return Ok(Cow::Borrowed(bytes)),
+        }
+    } else {
+        (bytes, None)
+    };
+    let mut doc = serde_json::from_slice::<Value>(json)
+        .map_err(|e| FormatError::item(path, "document", format!("not valid glTF JSON: {e}")))?;
+    let mut changed = false;
+    for list in ["extensionsUsed", "extensionsRequired"] {
+        if let Some(names) = doc.get_mut(list).and_then(Value::as_array_mut) {
+            let before = names.len();
+            names.retain(|n| !n.as_str().is_some_and(|n| READ_HERE.contains(&n)));
+            changed |= names.len() != before;
+        }
+    }
+    if !changed {
+        return Ok(Cow::Borrowed(bytes));
+    }
+    let mut json =
+        serde_json::to_vec(&doc).map_err(|e| FormatError::item(path, "document", e.to_string()))?;
+    if !bytes.starts_with(b"glTF") {
+        return Ok(Cow::Owned(json));
+    }
+    while !json.len().is_multiple_of(4) {
+        json.push(b' ');
+    }
+    let bin_chunk = bin.map_or(0, |b| 8 + b.len().next_multiple_of(4));
+    let length = u32::try_from(12 + 8 + json.len() + bin_chunk)
+        .map_err(|_| FormatError::item(path, "GLB", "would exceed 4 GiB"))?;
+    let mut out = Vec::with_capacity(length as usize);
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&length.to_le_bytes());
+    out.extend_from_slice(&(json.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&json);
+    if let Some(bin) = bin {
+        let padded = bin.len().next_multiple_of(4);
+        out.extend_from_slice(&(padded as u32).to_le_bytes());
+        out.extend_from_slice(b"BIN\0");
+        out.extend_from_slice(bin);
+        out.resize(out.len() + padded - bin.len(), 0);
+    }
+    Ok(Cow::Owned(out))
 }
 
 /// Accessor indices in mesh primitives, checked before the `gltf` crate sees

@@ -300,6 +300,101 @@ fn plain_gltf_without_movemap_extras() {
 }
 
 #[test]
+fn quantized_geometry_reads_through_its_node_transform() {
+    // KHR_mesh_quantization as gltfpack and gltf-transform write it:
+    // positions as normalised int16 with the dequantisation on the node, a
+    // morph target as normalised int8, normals as normalised int8 (padded
+    // to 4 bytes a vertex), in a GLB.
+    let positions: [[i16; 3]; 3] = [[0, 0, 0], [32767, 0, 0], [0, 32767, -32767]];
+    let mut bin: Vec<u8> = Vec::new();
+    for p in positions {
+        bin.extend(p.iter().flat_map(|c| c.to_le_bytes()));
+        bin.extend([0, 0]); // int16 VEC3 padded to 8 bytes (stride 8)
+    }
+    for n in [[0i8, 0, 127, 0]; 3] {
+        bin.extend(n.map(|c| c as u8));
+    }
+    for d in [[0i8, 0, 0, 0], [0, 127, 0, 0], [-127, 0, 0, 0]] {
+        bin.extend(d.map(|c| c as u8));
+    }
+    let doc = json!({
+        "asset": {"version": "2.0"},
+        "extensionsUsed": ["KHR_mesh_quantization"],
+        "extensionsRequired": ["KHR_mesh_quantization"],
+        "buffers": [{"byteLength": bin.len()}],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": 24, "byteStride": 8},
+            {"buffer": 0, "byteOffset": 24, "byteLength": 12, "byteStride": 4},
+            {"buffer": 0, "byteOffset": 36, "byteLength": 12, "byteStride": 4}
+        ],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5122, "normalized": true, "count": 3, "type": "VEC3",
+             "min": [0, 0, -32767], "max": [32767, 32767, 0]},
+            {"bufferView": 1, "componentType": 5120, "normalized": true, "count": 3, "type": "VEC3"},
+            {"bufferView": 2, "componentType": 5120, "normalized": true, "count": 3, "type": "VEC3"}
+        ],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "NORMAL": 1}, "targets": [{"POSITION": 2}]}],
+                    "extras": {"targetNames": ["lift"]}}],
+        "nodes": [{"mesh": 0, "scale": [0.2, 0.2, 0.2], "translation": [0.5, 1.0, 0.0]}],
+        "scenes": [{"nodes": [0]}],
+        "scene": 0
+    });
+    let document = serde_json::to_vec(&doc).expect("json");
+    let mut glb_bytes = b"glTF".to_vec();
+    let mut json_chunk = document.clone();
+    while !json_chunk.len().is_multiple_of(4) {
+        json_chunk.push(b' ');
+    }
+    glb_bytes.extend(2u32.to_le_bytes());
+    glb_bytes.extend(((28 + json_chunk.len() + bin.len()) as u32).to_le_bytes());
+    glb_bytes.extend((json_chunk.len() as u32).to_le_bytes());
+    glb_bytes.extend(b"JSON");
+    glb_bytes.extend(&json_chunk);
+    glb_bytes.extend((bin.len() as u32).to_le_bytes());
+    glb_bytes.extend(b"BIN\0");
+    glb_bytes.extend(&bin);
+    let mesh = read_gltf(&glb_bytes, Path::new("q.glb"), None).expect("quantized GLB");
+    let expected = [
+        Vec3::new(0.5, 1.0, 0.0),
+        Vec3::new(0.7, 1.0, 0.0),
+        Vec3::new(0.5, 1.2, -0.2),
+    ];
+    for (p, e) in mesh.positions().iter().zip(expected) {
+        assert!((*p - e).length() < 1e-6, "{p} vs {e}");
+    }
+    let lift = &mesh.morph_target("lift").expect("named").position_deltas;
+    assert!(
+        (lift[1] - Vec3::new(0.0, 0.2, 0.0)).length() < 1e-6,
+        "{}",
+        lift[1]
+    );
+    assert!(
+        (lift[2] - Vec3::new(-0.2, 0.0, 0.0)).length() < 1e-6,
+        "{}",
+        lift[2]
+    );
+    let normals = mesh.normals().expect("normals");
+    assert!(normals
+        .values
+        .iter()
+        .all(|n| (*n - Vec3::Z).length() < 1e-6));
+    // The same document with Meshopt beside it is refused, naming it.
+    let mut meshopt = doc.clone();
+    meshopt["extensionsRequired"] = json!(["KHR_mesh_quantization", "EXT_meshopt_compression"]);
+    let error = read_gltf(
+        &serde_json::to_vec(&meshopt).expect("json"),
+        Path::new("m.gltf"),
+        None,
+    )
+    .expect_err("meshopt");
+    let message = error.to_string();
+    assert!(
+        message.contains("EXT_meshopt_compression") && !message.contains("KHR_mesh_quantization"),
+        "{message}"
+    );
+}
+
+#[test]
 fn external_uris_are_confined() {
     let doc = |uri: &str| {
         serde_json::to_vec(&json!({
