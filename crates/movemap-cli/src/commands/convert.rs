@@ -65,8 +65,15 @@ pub fn run(args: &Args) -> Result<()> {
             }
         }
     }
+    // glTF is written in metres: said where that changed the numbers.
+    let unit = match (kept_targets, mesh.unit()) {
+        (true, u @ (LengthUnit::Millimetre | LengthUnit::Centimetre | LengthUnit::Decimetre)) => {
+            format!("{u}, written in metres")
+        }
+        (_, u) => u.to_string(),
+    };
     eprintln!(
-        "wrote {} ({} vertices, {} faces, {} morph targets)",
+        "wrote {} ({} vertices, {} faces, {} morph targets, {unit})",
         args.output.display(),
         mesh.vertex_count(),
         mesh.face_count(),
