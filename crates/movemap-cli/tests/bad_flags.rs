@@ -246,6 +246,14 @@ fn bad_flags_and_files_are_refused_before_any_work() {
             expect: "is not finite",
         },
         Case {
+            what: "`rig -o head.vrm` (a head is not a humanoid)",
+            args: with(
+                &rig,
+                &["--target-anchors", "anchors.json", "-o", "head.vrm"],
+            ),
+            expect: "a VRM needs a humanoid skeleton",
+        },
+        Case {
             what: "`rig --names arkit` on maps with no ARKit shape",
             args: with(
                 &rig,

@@ -179,6 +179,16 @@ pub fn run(args: &Args) -> Result<()> {
         .collect();
     crate::outputs::check(&inputs, &files, &folders)?;
     if args.format == RigFormat::Glb {
+        let vrm = args
+            .out
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("vrm"));
+        if vrm {
+            bail!(
+                "{}: a VRM needs a humanoid skeleton (hips, spine, head, arms, legs), which a head mesh does not have; write the rig as .glb",
+                args.out.display()
+            );
+        }
         crate::outputs::expect_extension(&args.out, &["glb"], "a rig (or use --format obj-dir)")?;
     }
     if let Some(report) = &args.report {
