@@ -1145,11 +1145,17 @@ fn rig_names_arkit_ict_and_au_channels() {
     };
     // A renamed channel is the same channel; a shape ARKit does not split
     // by side is the sum of ICT's two sides (up to what each keeps as moving).
-    // A renamed channel is the same channel.
-    for (arkit_name, ict_name) in [("eyeBlinkLeft", "eyeBlink_L"), ("jawOpen", "jawOpen")] {
+    // A renamed channel is the same channel, and a channel's rig does not
+    // depend on its companions (the lines the lips and lids are guarded
+    // by are the maps', found over all their channels).
+    for (rig, name, ict_name) in [
+        (&arkit, "eyeBlinkLeft", "eyeBlink_L"),
+        (&arkit, "jawOpen", "jawOpen"),
+        (&au, "AU12", "AU12"),
+    ] {
         assert!(
-            target(&arkit, arkit_name) == target(&maps, ict_name),
-            "{arkit_name} differs from {ict_name}"
+            target(rig, name) == target(&maps, ict_name),
+            "{name} differs from {ict_name}"
         );
     }
     // A shape ARKit does not split by side is the sum of ICT's two sides

@@ -839,6 +839,7 @@ fn maps_in(
         .parse()
         .map_err(|e: movemap_core::ParseLengthUnitError| bad("header", e.to_string()))?;
     let maps = MovementMaps {
+        lines: None,
         frame: MapFrame {
             size_px: header.size_px,
             pixel_from_model: header.pixel_from_model,
@@ -865,6 +866,7 @@ mod tests {
         );
         let n = frame.pixel_count();
         MovementMaps {
+            lines: None,
             frame,
             covered: (0..n).map(|i| i % 3 != 0).collect(),
             depth: (0..n).map(|i| i as f32 * 0.01).collect(),

@@ -261,6 +261,16 @@ pub fn run(args: &Args) -> Result<()> {
             );
         }
     }
+    // The lines where the maps jump (closed lips, eyelids) belong to the
+    // maps: found over all their channels before any are picked or named,
+    // so that a rig of jawOpen alone guards the lips as a rig of all does.
+    let mut maps = maps;
+    let guard = RigOptions::default();
+    maps.lines = Some(std::sync::Arc::new(movemap_core::rig::LinePixels::of(
+        &maps,
+        guard.line_guard_px,
+        guard.line_jump,
+    )));
     let (maps, reference) = name_channels(maps, reference, args.names, &args.maps)?;
     let maps = select_channels(maps, args.channels.as_deref(), &args.maps)?;
     let settings = RigSettings {

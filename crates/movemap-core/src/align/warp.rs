@@ -199,6 +199,7 @@ pub fn warp_maps(maps: &MovementMaps, field: &WarpField) -> MovementMaps {
         })
         .collect();
     MovementMaps {
+        lines: None,
         frame: field.frame,
         covered: per_pixel.iter().map(Option::is_some).collect(),
         depth,

@@ -49,6 +49,11 @@ pub struct MovementMaps {
     pub depth: Vec<f32>,
     /// The channels, in order.
     pub channels: Vec<MapChannel>,
+    /// Where the maps jump (closed lips, eyelids), found over the channels
+    /// these maps were picked from, where that was done: lines belong to
+    /// the maps, so a rig of a few channels guards the same lines as a rig
+    /// of all. `None`: found over `channels` when needed.
+    pub lines: Option<std::sync::Arc<crate::rig::LinePixels>>,
 }
 
 /// Displacement per pixel: the barycentric mix of the front triangle's
@@ -102,6 +107,7 @@ pub fn build_movement_maps(
         })
         .collect();
     MovementMaps {
+        lines: None,
         frame,
         covered: raster.triangle.iter().map(|&t| t != NO_TRIANGLE).collect(),
         depth: raster
@@ -120,6 +126,7 @@ impl MovementMaps {
     pub fn uniform(frame: MapFrame, name: &str, displacement: Vec3) -> MovementMaps {
         let n = frame.pixel_count();
         MovementMaps {
+            lines: None,
             frame,
             covered: vec![true; n],
             depth: vec![0.0; n],

@@ -5,6 +5,50 @@ use rayon::prelude::*;
 
 use crate::MovementMaps;
 
+/// [`line_pixels`] found once, with what they were found with, to be kept
+/// with maps picked from the ones they were found on
+/// ([`MovementMaps::lines`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinePixels {
+    /// The guard's width, pixels.
+    pub guard_px: u32,
+    /// The jump, as a share of a channel's largest displacement.
+    pub jump: f32,
+    /// One flag per pixel of the maps' frame.
+    pub pixels: Vec<bool>,
+}
+
+impl LinePixels {
+    /// The line pixels of `maps` over all its channels.
+    pub fn of(maps: &MovementMaps, guard_px: u32, jump: f32) -> LinePixels {
+        LinePixels {
+            guard_px,
+            jump,
+            pixels: line_pixels(maps, guard_px, jump),
+        }
+    }
+}
+
+/// The line pixels a rig guards with: those kept with the maps where they
+/// were found with the same guard and jump, else found over `maps`' own
+/// channels.
+pub(crate) fn lines_for(
+    maps: &MovementMaps,
+    guard_px: u32,
+    jump: f32,
+) -> std::borrow::Cow<'_, [bool]> {
+    match &maps.lines {
+        Some(kept)
+            if kept.guard_px == guard_px
+                && kept.jump == jump
+                && kept.pixels.len() == maps.covered.len() =>
+        {
+            std::borrow::Cow::Borrowed(&kept.pixels)
+        }
+        _ => std::borrow::Cow::Owned(line_pixels(maps, guard_px, jump)),
+    }
+}
+
 /// Reference pixels on or within `guard_px` of a line where some channel
 /// jumps between neighbouring covered pixels by more than `jump` of its
 /// largest displacement.
@@ -64,4 +108,47 @@ pub fn line_pixels(maps: &MovementMaps, guard_px: u32, jump: f32) -> Vec<bool> {
         line = grown;
     }
     line
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{LengthUnit, MapChannel, MapFrame};
+    use glam::Vec3;
+
+    /// 16² covered maps: `step` jumps at column 8 (a lip line), `flat` moves
+    /// every pixel alike.
+    fn two_channels() -> MovementMaps {
+        let frame = MapFrame {
+            size_px: [16, 16],
+            pixel_from_model: [[1.0, 0.0, 8.0], [0.0, -1.0, 8.0]],
+            unit: LengthUnit::Centimetre,
+        };
+        let mut maps = MovementMaps::uniform(frame, "flat", Vec3::Y);
+        let step = (0..256)
+            .map(|p| if p % 16 < 8 { Vec3::ZERO } else { Vec3::Y })
+            .collect();
+        maps.channels.push(MapChannel {
+            name: "step".into(),
+            displacement: step,
+        });
+        maps
+    }
+
+    #[test]
+    fn lines_kept_with_picked_channels_are_those_of_all_channels() {
+        let maps = two_channels();
+        let all = line_pixels(&maps, 1, 0.6);
+        // Columns 6..=9: the jump between 7 and 8, widened by the guard.
+        for (p, on) in all.iter().enumerate() {
+            assert_eq!(*on, (6..=9).contains(&(p % 16)), "pixel {p}");
+        }
+        let mut flat_only = maps.clone();
+        flat_only.channels.truncate(1);
+        assert!(lines_for(&flat_only, 1, 0.6).iter().all(|l| !l));
+        flat_only.lines = Some(std::sync::Arc::new(LinePixels::of(&maps, 1, 0.6)));
+        assert_eq!(&*lines_for(&flat_only, 1, 0.6), all.as_slice());
+        // Other parameters than the kept ones: found again, over what is there.
+        assert!(lines_for(&flat_only, 2, 0.6).iter().all(|l| !l));
+    }
 }

@@ -11,7 +11,7 @@ use crate::{MapFrame, MovementMaps, VertexDeltas};
 use super::batches::channels_in_batches;
 use super::depth::{DepthOffsets, DEPTH_CELL_PX};
 use super::fill::FillPlan;
-use super::lines::line_pixels;
+use super::lines::lines_for;
 use super::options::{RigOptions, VertexSource};
 use super::visibility::{visible_vertices, visible_vertices_in};
 use super::RigResult;
@@ -254,7 +254,7 @@ impl MapSamples {
             );
         }
         if options.line_guard_px > 0 {
-            let line = line_pixels(maps, options.line_guard_px, options.line_jump);
+            let line = lines_for(maps, options.line_guard_px, options.line_jump);
             let normals = crate::vertex_normals(positions, triangles);
             let on_line = |t: &Taps| (0..4).any(|k| t.weight[k] > 0.0 && line[t.index[k] as usize]);
             per_vertex
