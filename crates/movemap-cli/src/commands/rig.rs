@@ -484,7 +484,6 @@ pub fn run(args: &Args) -> Result<()> {
     Ok(())
 }
 
-/// Keeps the named channels, in the order given; an unknown name is an error.
 /// The channels `names` asks for, each the sum of some of the maps'
 /// channels (and so of the reference mesh's, which carries the same ones).
 pub fn name_channels(
@@ -588,6 +587,7 @@ pub fn name_channels(
     Ok((movemap_core::MovementMaps { channels, ..maps }, reference))
 }
 
+/// Keeps the named channels, in the order given; an unknown name is an error.
 pub fn select_channels(
     mut maps: movemap_core::MovementMaps,
     names: Option<&[String]>,
