@@ -243,6 +243,40 @@ mod tests {
     use super::*;
 
     #[test]
+    fn model_anchors_are_taken_into_the_frames_unit() {
+        // A face in decimetres, its anchors given in decimetres, used with
+        // the frame of the same face written in metres.
+        let frame = MapFrame {
+            size_px: [512, 512],
+            pixel_from_model: [[2000.0, 0.0, 256.0], [0.0, -2000.0, 256.0]],
+            unit: LengthUnit::Metre,
+        };
+        let set = |unit, x: f64| AnchorSet {
+            space: AnchorSpace::Model,
+            unit,
+            points: [("lips.00".to_string(), DVec2::new(x, -x))].into(),
+        };
+        let in_dm = set(LengthUnit::Decimetre, 0.5)
+            .in_pixels(&frame)
+            .expect("pixels");
+        let in_m = set(LengthUnit::Metre, 0.05)
+            .in_pixels(&frame)
+            .expect("pixels");
+        assert!(
+            (in_dm["lips.00"] - in_m["lips.00"]).length() < 1e-4,
+            "{in_dm:?} {in_m:?}"
+        );
+        assert!((in_dm["lips.00"] - DVec2::new(356.0, 356.0)).length() < 1e-4);
+        let model = set(LengthUnit::Decimetre, 0.5).in_model(&frame);
+        assert!((model["lips.00"] - DVec2::new(0.05, -0.05)).length() < 1e-12);
+        // An unknown unit on either side: taken as it is.
+        let unknown = set(LengthUnit::Unknown, 0.05)
+            .in_pixels(&frame)
+            .expect("pixels");
+        assert!((unknown["lips.00"] - in_m["lips.00"]).length() < 1e-4);
+    }
+
+    #[test]
     fn there_are_110_standard_names() {
         let names = standard_anchor_names();
         assert_eq!(names.len(), 110);
