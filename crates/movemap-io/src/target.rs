@@ -59,7 +59,8 @@ pub fn fitted_frame(mesh: &Mesh, triangles: &[[u32; 3]], size_px: u32) -> Option
 ///
 /// # Errors
 /// The reader's error; [`FormatError::Unusable`] when the mesh is empty, the
-/// frame cannot be fitted, or a frame file is in another unit than the mesh.
+/// frame cannot be fitted, or a frame file is of unknown unit for a mesh of
+/// a known one (a frame in another known unit is converted).
 pub fn load_target(
     path: &Path,
     unit: Option<LengthUnit>,
@@ -79,15 +80,19 @@ pub fn load_target(
                 // The frame's unit does not make the mesh's known.
                 frame.unit = LengthUnit::Unknown;
             } else if frame.unit != mesh.unit() {
-                return Err(FormatError::unusable(
-                    frame_path,
-                    format!(
-                        "the frame is in {} but the target {} in {}",
-                        frame.unit,
-                        path.display(),
-                        mesh.unit()
-                    ),
-                ));
+                // A frame made for the same head in another unit (its OBJ
+                // in cm, the GLB movemap wrote in metres): converted.
+                frame = frame.in_unit(mesh.unit()).ok_or_else(|| {
+                    FormatError::unusable(
+                        frame_path,
+                        format!(
+                            "the frame is in {} but the target {} in {}",
+                            frame.unit,
+                            path.display(),
+                            mesh.unit()
+                        ),
+                    )
+                })?;
             }
             frame
         }

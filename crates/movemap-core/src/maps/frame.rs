@@ -135,11 +135,49 @@ impl MapFrame {
     pub fn pixel_count(&self) -> usize {
         self.size_px[0] as usize * self.size_px[1] as usize
     }
+
+    /// The same frame for model coordinates in `unit`: every model point
+    /// lands on the pixel it did in the frame's own unit. `None` when either
+    /// unit is unknown.
+    pub fn in_unit(&self, unit: LengthUnit) -> Option<MapFrame> {
+        let scale = unit.scale_to(self.unit)?;
+        let [a, b] = self.pixel_from_model;
+        Some(MapFrame {
+            size_px: self.size_px,
+            pixel_from_model: [
+                [a[0] * scale, a[1] * scale, a[2]],
+                [b[0] * scale, b[1] * scale, b[2]],
+            ],
+            unit,
+        })
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_frame_in_another_unit_puts_every_point_on_the_same_pixel() {
+        let cm = MapFrame::fit_frontal(
+            Vec2::new(-8.0, -10.0),
+            Vec2::new(8.0, 12.0),
+            512,
+            0.05,
+            LengthUnit::Centimetre,
+        );
+        let m = cm.in_unit(LengthUnit::Metre).expect("both known");
+        assert_eq!(m.unit, LengthUnit::Metre);
+        for p in [Vec2::new(-8.0, -10.0), Vec2::new(3.5, 7.25), Vec2::ZERO] {
+            let (a, b) = (
+                cm.pixel_from_model_point(p),
+                m.pixel_from_model_point(p * 0.01),
+            );
+            assert!((a - b).length() < 1e-3, "{p}: {a} vs {b}");
+        }
+        assert!((m.px_per_unit() - 100.0 * cm.px_per_unit()).abs() < 1e-6 * m.px_per_unit());
+        assert!(cm.in_unit(LengthUnit::Unknown).is_none());
+    }
 
     #[test]
     fn model_and_pixel_are_inverse() {
