@@ -119,3 +119,49 @@ pub fn implausible_face_width(
     let width = (hi - lo) * metres;
     (width.is_finite() && !(0.03..=0.4).contains(&width)).then_some(width)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_frame_file_in_another_unit_is_converted_to_the_targets() {
+        // The same quad in centimetres (OBJ) and in metres (as movemap's GLB
+        // holds it); a frame fitted to the first, used with the second.
+        let dir = tempfile::tempdir().expect("tempdir");
+        let quad = |scale: f32, unit: LengthUnit| {
+            let mut mesh = Mesh::from_triangles(
+                [
+                    [-5.0, -6.0, 0.0],
+                    [5.0, -6.0, 0.0],
+                    [5.0, 7.0, 1.0],
+                    [-5.0, 7.0, 0.0],
+                ]
+                .map(|p| Vec3::from_array(p) * scale)
+                .to_vec(),
+                &[[0, 1, 2], [0, 2, 3]],
+            )
+            .expect("mesh");
+            mesh.set_unit(unit);
+            mesh
+        };
+        let cm = quad(1.0, LengthUnit::Centimetre);
+        let frame_cm = fitted_frame(&cm, &cm.triangles(), 256).expect("frame");
+        let frame_path = dir.path().join("front.png.json");
+        crate::frame_json::write_frame_json(&frame_path, &frame_cm, serde_json::json!({}))
+            .expect("frame");
+        let glb = dir.path().join("quad.glb");
+        crate::write_mesh(&glb, &cm, &Default::default()).expect("glb");
+        let loaded = load_target(&glb, None, TargetFrame::File(&frame_path)).expect("converted");
+        assert_eq!(loaded.mesh.unit(), LengthUnit::Metre);
+        assert_eq!(loaded.frame.unit, LengthUnit::Metre);
+        let m = quad(0.01, LengthUnit::Metre);
+        for (p_cm, p_m) in cm.positions().iter().zip(m.positions()) {
+            let (a, b) = (
+                frame_cm.pixel_from_model_point(p_cm.truncate()),
+                loaded.frame.pixel_from_model_point(p_m.truncate()),
+            );
+            assert!((a - b).length() < 1e-3, "{a} vs {b}");
+        }
+    }
+}
