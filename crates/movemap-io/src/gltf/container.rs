@@ -8,8 +8,13 @@ use crate::{FormatError, FormatResult};
 
 /// Checks the container before the `gltf` crate parses it: a clear error for
 /// bytes that are neither GLB nor JSON and for a GLB whose chunks do not fit
-/// its length; then the accessor indices of mesh primitives.
-pub(super) fn check_container(bytes: &[u8], path: &Path) -> FormatResult<()> {
+/// its length; then the required extensions and the accessor indices of
+/// mesh primitives. Returns the bytes to hand the `gltf` crate (see
+/// [`for_the_gltf_crate`]).
+pub(super) fn check_container<'b>(
+    bytes: &'b [u8],
+    path: &Path,
+) -> FormatResult<std::borrow::Cow<'b, [u8]>> {
     use ::gltf::binary::Error as GlbError;
     if bytes.starts_with(b"glTF") {
         // gltf 1.4.1 subtracts the 12-byte header from the declared length
@@ -40,7 +45,8 @@ pub(super) fn check_container(bytes: &[u8], path: &Path) -> FormatResult<()> {
                 },
             )
         })?;
-        return check_primitive_accessors(&glb.json, path);
+        let doc = check_primitive_accessors(&glb.json, path)?;
+        return for_the_gltf_crate(bytes, doc, glb.bin.as_deref(), path);
     }
     let first = bytes.iter().find(|b| !b.is_ascii_whitespace());
     if first != Some(&b'{') && !bytes.starts_with(b"\xEF\xBB\xBF{") {
@@ -50,7 +56,8 @@ pub(super) fn check_container(bytes: &[u8], path: &Path) -> FormatResult<()> {
             "not glTF: neither a GLB (starting with `glTF`) nor a JSON object",
         ));
     }
-    check_primitive_accessors(bytes, path)
+    let doc = check_primitive_accessors(bytes, path)?;
+    for_the_gltf_crate(bytes, doc, None, path)
 }
 
 /// Geometry compressions movemap does not decode, with what they are.
@@ -103,29 +110,18 @@ fn check_required_extensions(doc: &Value, path: &Path) -> FormatResult<()> {
     Ok(())
 }
 
-/// The file as the `gltf` crate is given it: without the extensions movemap
+/// The file as the `gltf` crate is given it: `bytes` (its parsed JSON
+/// `doc`, and for a GLB its BIN chunk `bin`) without the extensions movemap
 /// reads itself ([`READ_HERE`]) in `extensionsUsed` and
-/// `extensionsRequired`, which that crate would refuse (the GLB rebuilt
-/// around the new JSON chunk); as it is where it names none.
-pub(super) fn for_the_gltf_crate<'b>(
+/// `extensionsRequired`, which that crate would refuse (a GLB rebuilt around
+/// the new JSON chunk); as it is where it names none.
+fn for_the_gltf_crate<'b>(
     bytes: &'b [u8],
+    mut doc: Value,
+    bin: Option<&[u8]>,
     path: &Path,
 ) -> FormatResult<std::borrow::Cow<'b, [u8]>> {
     use std::borrow::Cow;
-    let (json, bin): (&[u8], Option<&[u8]>) = if bytes.starts_with(b"glTF") {
-        let glb = ::gltf::binary::Glb::from_slice(bytes)
-            .map_err(|e| FormatError::item(path, "GLB", e.to_string()))?;
-        // Borrowed from `bytes` (the chunks are slices of it).
-        match (glb.json, glb.bin) {
-            (Cow::Borrowed(json), Some(Cow::Borrowed(bin))) => (json, Some(bin)),
-            (Cow::Borrowed(json), None) => (json, None),
-            _ => return Ok(Cow::Borrowed(bytes)),
-        }
-    } else {
-        (bytes, None)
-    };
-    let mut doc = serde_json::from_slice::<Value>(json)
-        .map_err(|e| FormatError::item(path, "document", format!("not valid glTF JSON: {e}")))?;
     let mut changed = false;
     for list in ["extensionsUsed", "extensionsRequired"] {
         if let Some(names) = doc.get_mut(list).and_then(Value::as_array_mut) {
@@ -145,23 +141,12 @@ pub(super) fn for_the_gltf_crate<'b>(
     while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
-    let bin_chunk = bin.map_or(0, |b| 8 + b.len().next_multiple_of(4));
-    let length = u32::try_from(12 + 8 + json.len() + bin_chunk)
-        .map_err(|_| FormatError::item(path, "GLB", "would exceed 4 GiB"))?;
-    let mut out = Vec::with_capacity(length as usize);
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&length.to_le_bytes());
-    out.extend_from_slice(&(json.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&json);
-    if let Some(bin) = bin {
-        let padded = bin.len().next_multiple_of(4);
-        out.extend_from_slice(&(padded as u32).to_le_bytes());
-        out.extend_from_slice(b"BIN\0");
-        out.extend_from_slice(bin);
-        out.resize(out.len() + padded - bin.len(), 0);
-    }
+    let bin = bin.unwrap_or_default();
+    let padded = bin.len().next_multiple_of(4);
+    let mut out = Vec::with_capacity(28 + json.len() + padded);
+    super::write::write_glb_head(&json, padded, &mut out, path)?;
+    out.extend_from_slice(bin);
+    out.resize(out.len() + padded - bin.len(), 0);
     Ok(Cow::Owned(out))
 }
 
@@ -169,7 +154,7 @@ pub(super) fn for_the_gltf_crate<'b>(
 /// the document: its validation of POSITION's min/max indexes the accessor
 /// list before checking the index, and panics on a bad one (gltf-json 1.4.1;
 /// found by the fuzzer, `fuzz/regressions/crash-gltf-json-position-index.glb`).
-pub(super) fn check_primitive_accessors(json: &[u8], path: &Path) -> FormatResult<()> {
+pub(super) fn check_primitive_accessors(json: &[u8], path: &Path) -> FormatResult<Value> {
     // Refuse what we cannot parse rather than pass it on: the gltf crate
     // accepts JSON with invalid UTF-8, which glTF forbids (found by the fuzzer).
     let doc = serde_json::from_slice::<Value>(json)
@@ -212,5 +197,5 @@ pub(super) fn check_primitive_accessors(json: &[u8], path: &Path) -> FormatResul
             }
         }
     }
-    Ok(())
+    Ok(doc)
 }

@@ -13,7 +13,7 @@ use serde_json::Value;
 
 use super::accessors::{read_accessor, to_vec3s};
 use super::buffers::{load_buffers, Buffers};
-use super::container::{check_container, for_the_gltf_crate};
+use super::container::check_container;
 use super::extras::{expand_runs, read_extras, LabelRuns, MovemapExtras};
 use crate::{FormatError, FormatResult};
 
@@ -444,8 +444,7 @@ pub(super) fn join_pieces(pieces: Vec<Piece>, path: &Path) -> FormatResult<Mesh>
 /// `base_dir` (the file's folder); with `None`, only GLB and `data:` buffers
 /// are allowed. `path` is used in error messages.
 pub fn read_gltf(bytes: &[u8], path: &Path, base_dir: Option<&Path>) -> FormatResult<Mesh> {
-    check_container(bytes, path)?;
-    let bytes = &for_the_gltf_crate(bytes, path)?;
+    let bytes = &check_container(bytes, path)?;
     let gltf = ::gltf::Gltf::from_slice(bytes)
         .map_err(|e| FormatError::item(path, "document", e.to_string()))?;
     let buffers = load_buffers(&gltf.document, gltf.blob, path, base_dir)?;

@@ -205,22 +205,23 @@ fn extras_that_no_longer_fit_the_data_are_read_past() {
     }
 }
 
-/// A GLB with its JSON chunk replaced by `document`.
-fn with_json(bytes: &[u8], document: &Value) -> Vec<u8> {
-    let length = u32::from_le_bytes(bytes[12..16].try_into().expect("4 bytes")) as usize;
+/// A GLB of `document` and the BIN chunk `bin` (a multiple of 4 bytes), its
+/// head written by the writer's own function.
+fn glb_of(document: &Value, bin: &[u8]) -> Vec<u8> {
     let mut json = serde_json::to_vec(document).expect("json");
     while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
-    let bin = &bytes[20 + length..];
-    let mut out = b"glTF".to_vec();
-    out.extend(2u32.to_le_bytes());
-    out.extend(((20 + json.len() + bin.len()) as u32).to_le_bytes());
-    out.extend((json.len() as u32).to_le_bytes());
-    out.extend(b"JSON");
-    out.extend(&json);
+    let mut out = Vec::new();
+    super::write::write_glb_head(&json, bin.len(), &mut out, Path::new("t.glb")).expect("head");
     out.extend(bin);
     out
+}
+
+/// A GLB with its JSON chunk replaced by `document`.
+fn with_json(bytes: &[u8], document: &Value) -> Vec<u8> {
+    let length = u32::from_le_bytes(bytes[12..16].try_into().expect("4 bytes")) as usize;
+    glb_of(document, &bytes[20 + length + 8..])
 }
 
 #[test]
@@ -339,20 +340,7 @@ fn quantized_geometry_reads_through_its_node_transform() {
         "scenes": [{"nodes": [0]}],
         "scene": 0
     });
-    let document = serde_json::to_vec(&doc).expect("json");
-    let mut glb_bytes = b"glTF".to_vec();
-    let mut json_chunk = document.clone();
-    while !json_chunk.len().is_multiple_of(4) {
-        json_chunk.push(b' ');
-    }
-    glb_bytes.extend(2u32.to_le_bytes());
-    glb_bytes.extend(((28 + json_chunk.len() + bin.len()) as u32).to_le_bytes());
-    glb_bytes.extend((json_chunk.len() as u32).to_le_bytes());
-    glb_bytes.extend(b"JSON");
-    glb_bytes.extend(&json_chunk);
-    glb_bytes.extend((bin.len() as u32).to_le_bytes());
-    glb_bytes.extend(b"BIN\0");
-    glb_bytes.extend(&bin);
+    let glb_bytes = glb_of(&doc, &bin);
     let mesh = read_gltf(&glb_bytes, Path::new("q.glb"), None).expect("quantized GLB");
     let expected = [
         Vec3::new(0.5, 1.0, 0.0),

@@ -683,7 +683,7 @@ fn write_glb_chunks(
 
 /// Writes a GLB's header, its JSON chunk (`json_bytes`, a multiple of 4
 /// long) and the header of a BIN chunk of `bin_length` bytes.
-fn write_glb_head(
+pub(super) fn write_glb_head(
     json_bytes: &[u8],
     bin_length: usize,
     out: &mut dyn Write,
