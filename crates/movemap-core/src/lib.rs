@@ -40,6 +40,6 @@ pub use mesh::{
 };
 pub use morph::exact_deltas;
 pub use similarity::Similarity;
-pub use unit::{LengthUnit, ParseLengthUnitError};
+pub use unit::{rescaled, LengthUnit, ParseLengthUnitError};
 
 pub use glam;

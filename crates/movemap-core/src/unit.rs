@@ -75,6 +75,13 @@ impl LengthUnit {
     }
 }
 
+/// A vector of lengths multiplied by a change-of-unit `factor` (as
+/// [`LengthUnit::scale_to`] gives it), in double precision and rounded once
+/// to `f32`: how a mesh's positions and deltas change unit everywhere.
+pub fn rescaled(v: glam::Vec3, factor: f64) -> glam::Vec3 {
+    (v.as_dvec3() * factor).as_vec3()
+}
+
 impl fmt::Display for LengthUnit {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.symbol())

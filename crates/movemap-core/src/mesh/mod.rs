@@ -297,7 +297,7 @@ impl Mesh {
             return false;
         };
         if factor != 1.0 {
-            let scaled = |v: Vec3| (v.as_dvec3() * factor).as_vec3();
+            let scaled = |v: Vec3| crate::rescaled(v, factor);
             self.parts
                 .positions
                 .iter_mut()

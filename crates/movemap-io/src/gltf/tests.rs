@@ -79,11 +79,9 @@ fn glb_round_trip_keeps_polygons_order_and_targets() {
     }
 }
 
-/// `v` in centimetres as the writer puts it in metres: rounded once from
-/// double precision.
+/// `v` in centimetres as the writer puts it in metres.
 fn cm_in_metres(v: Vec3) -> Vec3 {
-    let s = |x: f32| (x as f64 * 0.01) as f32;
-    Vec3::new(s(v.x), s(v.y), s(v.z))
+    movemap_core::rescaled(v, 0.01)
 }
 
 #[test]
@@ -634,7 +632,7 @@ fn a_glb_written_target_by_target_is_the_one_written_whole() {
         let scale = unit.metres_per_unit().unwrap_or(1.0);
         for (a, b) in whole.morph_targets().iter().zip(back.morph_targets()) {
             for (da, db) in a.position_deltas.iter().zip(b.position_deltas.iter()) {
-                let expected = (da.as_dvec3() * scale).as_vec3();
+                let expected = movemap_core::rescaled(da, scale);
                 assert_eq!(db, expected, "{}", a.name);
             }
         }

@@ -39,13 +39,12 @@ fn metres_per(unit: LengthUnit) -> f64 {
     unit.metres_per_unit().unwrap_or(1.0)
 }
 
-/// `v` scaled by `scale`, rounded once from double precision.
+/// `v` scaled by `scale` ([`movemap_core::rescaled`]), as it is at 1.
 fn scaled(v: Vec3, scale: f64) -> Vec3 {
     if scale == 1.0 {
         return v;
     }
-    let s = |x: f32| (x as f64 * scale) as f32;
-    Vec3::new(s(v.x), s(v.y), s(v.z))
+    movemap_core::rescaled(v, scale)
 }
 
 /// The GLB's vertices: the mesh's own, then seam copies.
