@@ -28,6 +28,7 @@ mod mesh;
 mod morph;
 pub mod render;
 pub mod rig;
+mod rows;
 mod similarity;
 mod unit;
 

@@ -68,25 +68,11 @@ impl MorphNormals {
     /// The base normals of `positions` with `triangles` (vertex-index
     /// triples, each index below `positions.len()`).
     pub fn new(positions: &[Vec3], triangles: &[[u32; 3]]) -> MorphNormals {
-        let n = positions.len();
-        let mut count = vec![0u32; n + 1];
-        for t in triangles {
-            for &v in t {
-                count[v as usize + 1] += 1;
-            }
-        }
-        for v in 0..n {
-            count[v + 1] += count[v];
-        }
-        let start = count;
-        let mut fill = start.clone();
-        let mut around = vec![0u32; start[n] as usize];
-        for (k, t) in triangles.iter().enumerate() {
-            for &v in t {
-                around[fill[v as usize] as usize] = k as u32;
-                fill[v as usize] += 1;
-            }
-        }
+        let corners = triangles
+            .iter()
+            .enumerate()
+            .flat_map(|(k, t)| t.iter().map(move |&v| (v, k as u32)));
+        let (start, around) = crate::rows::grouped(positions.len(), corners);
         MorphNormals {
             positions: positions.to_vec(),
             triangles: triangles.to_vec(),

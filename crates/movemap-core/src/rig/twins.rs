@@ -56,29 +56,19 @@ impl Twins {
         // Welded vertices numbered in the order of their first vertices.
         let mut welded_of = vec![0u32; n];
         let mut welded_positions = Vec::new();
-        let mut counts = Vec::new();
         for v in 0..n {
             let first = first_of[v] as usize;
             if first == v {
                 welded_of[v] = welded_positions.len() as u32;
                 welded_positions.push(positions[v]);
-                counts.push(1u32);
             } else {
                 welded_of[v] = welded_of[first];
-                counts[welded_of[v] as usize] += 1;
             }
         }
-        let mut start = Vec::with_capacity(counts.len() + 1);
-        start.push(0u32);
-        for c in &counts {
-            start.push(start.last().copied().unwrap_or(0) + c);
-        }
-        let mut fill = start.clone();
-        let mut members = vec![0u32; n];
-        for (v, &w) in welded_of.iter().enumerate() {
-            members[fill[w as usize] as usize] = v as u32;
-            fill[w as usize] += 1;
-        }
+        let (start, members) = crate::rows::grouped(
+            welded_positions.len(),
+            welded_of.iter().enumerate().map(|(v, &w)| (w, v as u32)),
+        );
         let welded_triangles = triangles
             .iter()
             .map(|t| t.map(|v| welded_of[v as usize]))
