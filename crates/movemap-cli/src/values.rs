@@ -144,3 +144,21 @@ mod tests {
         assert!(check_memory("test", 16, |_| 1).is_ok());
     }
 }
+
+/// How a maps file stores its displacements (`--precision`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum MapsPrecision {
+    /// 16-bit floats: within 2⁻¹¹ of each value, half the bytes.
+    Half,
+    /// 32-bit floats: exact.
+    Float,
+}
+
+impl From<MapsPrecision> for movemap_io::maps_exr::Precision {
+    fn from(precision: MapsPrecision) -> Self {
+        match precision {
+            MapsPrecision::Half => movemap_io::maps_exr::Precision::Half,
+            MapsPrecision::Float => movemap_io::maps_exr::Precision::Float,
+        }
+    }
+}

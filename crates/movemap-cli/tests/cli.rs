@@ -186,10 +186,14 @@ fn build_maps_from_a_folder_of_expressions() {
         maps.frame
             .pixel_from_model_point(movemap_core::glam::Vec2::new(model_x, model_y))
     };
+    // Within half precision's 2⁻¹¹ of the value (the file's displacements).
     let lift = maps.sample(0, at(1.0, 0.5)).expect("covered");
-    assert!((lift.z - 0.1).abs() < 1e-5, "{lift}");
+    assert!((lift.z - 0.1).abs() < 0.1 * 2f32.powi(-11) + 1e-6, "{lift}");
     let shift = maps.sample(1, at(-1.0, 1.5)).expect("covered");
-    assert!((shift.x - 0.075).abs() < 1e-5, "{shift}");
+    assert!(
+        (shift.x - 0.075).abs() < 0.075 * 2f32.powi(-11) + 1e-6,
+        "{shift}"
+    );
     for file in [
         "lift.png",
         "lift.bmp",

@@ -14,6 +14,7 @@ mod atomic;
 pub mod au_csv;
 pub mod bundled;
 mod error;
+mod exr_parts;
 pub mod frame_json;
 pub mod gltf;
 pub mod live;

@@ -1,13 +1,18 @@
 //! Movement maps as one OpenEXR file.
 //!
-//! The first part, float32, in OpenEXR's layer convention: channels `<name>.X`,
-//! `<name>.Y`, `<name>.Z` per map channel (displacement in model units),
-//! plus `mask` (1 where the neutral surface covers the pixel, else 0) and
-//! `depth` (model z of the neutral front surface, 0 where uncovered). A string
+//! The first part, in OpenEXR's layer convention: channels `<name>.X`,
+//! `<name>.Y`, `<name>.Z` per map channel (displacement in model units;
+//! half or full float, see [`Precision`]), plus `mask` (float32, 1 where the
+//! neutral surface covers the pixel, else 0) and `depth` (float32, model z
+//! of the neutral front surface, 0 where uncovered). A string
 //! attribute `movemap` holds JSON:
 //! `{"version":1,"pixel_from_model":[[a,b,c],[d,e,f]],"unit":"cm","size_px":[w,h],"channels":[…],"source":…}`
 //! with pixel = A·(x, y, 1) (pixel space: origin top-left, y down, centres
-//! at +0.5). Row 0 of the image is the top row. Compression: RLE (lossless).
+//! at +0.5). Row 0 of the image is the top row. Compression: RLE scan
+//! lines. Files are written and read a batch of lines at a time through the
+//! `exr` crate's block API (`exr_parts`), never as a whole image in memory;
+//! readers take any sample type, scan lines or tiles and any compression
+//! the crate reads.
 //! The display window is the whole map; the data window is the box of the
 //! pixels where anything is not zero (readers place it in the frame, zero
 //! outside, as OpenEXR prescribes; files with a full data window read the
@@ -31,6 +36,8 @@
 use std::io::Cursor;
 use std::path::Path;
 
+use exr::meta::attribute::SampleType;
+use exr::meta::MetaData;
 use exr::prelude::*;
 use movemap_core::glam::Vec3;
 use movemap_core::rig::ReferenceMesh;
@@ -38,6 +45,7 @@ use movemap_core::{LengthUnit, MapChannel, MapFrame, MovementMaps};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::exr_parts::{self, ChannelOut, Fill, Group, LineIn, PartOut};
 use crate::{FormatError, FormatResult};
 
 /// The JSON header stored in the `movemap` attribute.
@@ -137,51 +145,108 @@ fn check_channel_name(name: &str, path: &Path) -> FormatResult<()> {
     }
 }
 
-/// Encodes maps as OpenEXR bytes. `source` goes into the header's `source`.
+/// How the displacement channels of a maps file are stored.
+///
+/// `Half` (the default) stores each component as a 16-bit float: a relative
+/// error of at most 2⁻¹¹ (0.049 %) of the component (below 6.1·10⁻⁵ model
+/// units, an absolute error of at most 3·10⁻⁸), half the bytes to write and
+/// read. `Float` stores them exactly. The mask, the depth and the
+/// reference's parts are always 32-bit.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Precision {
+    /// 16-bit float displacements.
+    #[default]
+    Half,
+    /// 32-bit float displacements, exact.
+    Float,
+}
+
+impl Precision {
+    fn sample_type(self) -> SampleType {
+        match self {
+            Precision::Half => SampleType::F16,
+            Precision::Float => SampleType::F32,
+        }
+    }
+}
+
+/// Encodes maps as OpenEXR bytes (displacements in half precision, see
+/// [`Precision`]). `source` goes into the header's `source`.
 pub fn encode_maps_exr(
     maps: &MovementMaps,
     source: serde_json::Value,
     path: &Path,
 ) -> FormatResult<Vec<u8>> {
-    encode_maps_exr_with_reference(maps, None, source, path)
+    encode_maps_exr_with(maps, None, source, Precision::default(), path)
 }
 
-fn encoding() -> Encoding {
-    // RLE scanlines: lossless, read by every OpenEXR reader, and twice as
-    // fast to write as ZIP for 20 % more bytes (measured on 86 ICT channels).
-    Encoding {
-        compression: Compression::RLE,
-        blocks: Blocks::ScanLines,
-        line_order: LineOrder::Increasing,
-    }
+/// [`encode_maps_exr`] with, optionally, the reference's own mesh in two
+/// more parts (see the module docs).
+pub fn encode_maps_exr_with_reference(
+    maps: &MovementMaps,
+    reference: Option<&ReferenceMesh>,
+    source: serde_json::Value,
+    path: &Path,
+) -> FormatResult<Vec<u8>> {
+    encode_maps_exr_with(maps, reference, source, Precision::default(), path)
 }
+
+/// [`encode_maps_exr_with_reference`] with the displacements stored at
+/// `precision`.
+pub fn encode_maps_exr_with(
+    maps: &MovementMaps,
+    reference: Option<&ReferenceMesh>,
+    source: serde_json::Value,
+    precision: Precision,
+    path: &Path,
+) -> FormatResult<Vec<u8>> {
+    let mut bytes = Cursor::new(Vec::new());
+    write_maps_to(&mut bytes, maps, reference, source, precision, path)?;
+    Ok(bytes.into_inner())
+}
+
+/// RLE scan lines: lossless, read by every OpenEXR reader, and the fastest
+/// of the crate's codecs to write and read (measured on 86 ICT channels:
+/// RLE 166 ms to write and 60 ms to read for 28 MB at half precision;
+/// ZIP 500 / 81 ms for 18 MB; PIZ 330 / 290 ms; uncompressed 105 / 68 ms
+/// for 82 MB).
+const COMPRESSION: Compression = Compression::RLE;
 
 /// The smallest rectangle `(x, y, width, height)` holding every pixel where
 /// the mask, the depth or any channel is not zero (one pixel at the origin
 /// where nothing is).
 fn data_window(maps: &MovementMaps) -> (usize, usize, usize, usize) {
-    let w = maps.frame.size_px[0] as usize;
+    let w = (maps.frame.size_px[0] as usize).max(1);
     type Bounds = (usize, usize, usize, usize);
     let empty: Bounds = (usize::MAX, usize::MAX, 0, 0);
     let union = |a: Bounds, b: Bounds| (a.0.min(b.0), a.1.min(b.1), a.2.max(b.2), a.3.max(b.3));
-    let bounds_of = |not_zero: &(dyn Fn(usize) -> bool + Sync)| -> Bounds {
-        let mut b = empty;
-        for i in 0..maps.covered.len() {
-            if not_zero(i) {
-                let (x, y) = (i % w, i / w);
-                b = union(b, (x, y, x + 1, y + 1));
+    // Rows of a plane, each scanned for its first and last pixel set.
+    fn bounds_of<T: Sync>(values: &[T], w: usize, set: impl Fn(&T) -> bool + Sync) -> Bounds {
+        let mut b = (usize::MAX, usize::MAX, 0, 0);
+        for (y, row) in values.chunks(w).enumerate() {
+            if let Some(first) = row.iter().position(&set) {
+                let last = row.iter().rposition(&set).unwrap_or(first);
+                b = (
+                    b.0.min(first),
+                    b.1.min(y),
+                    b.2.max(last + 1),
+                    b.3.max(y + 1),
+                );
             }
         }
         b
-    };
+    }
     let channels = maps
         .channels
         .par_iter()
-        .map(|c| bounds_of(&|i| c.displacement[i] != Vec3::ZERO))
+        .map(|c| bounds_of(&c.displacement, w, |d| *d != Vec3::ZERO))
         .reduce(|| empty, union);
     let b = union(
         channels,
-        bounds_of(&|i| maps.covered[i] || maps.depth[i] != 0.0),
+        union(
+            bounds_of(&maps.covered, w, |c| *c),
+            bounds_of(&maps.depth, w, |d| *d != 0.0),
+        ),
     );
     if b.2 <= b.0 {
         return (0, 0, 1, 1);
@@ -228,43 +293,67 @@ fn window_for_reference(
     }
 }
 
-/// A part of `count` items in the tiled layout: `value(item, row, k)` for
-/// the k-th of `names` (one per row set, `p<page>.r<row>.<name>` or, with
-/// one row, `p<page>.<name>`), zero past the last item.
-fn tiled_part<T: Copy + Default + Send>(
+/// The values of a tiled part, by item, row and the index of the name.
+enum TiledValues<'a> {
+    Float(&'a (dyn Fn(usize, usize, usize) -> f32 + Sync)),
+    Uint(&'a (dyn Fn(usize, usize, usize) -> u32 + Sync)),
+}
+
+/// A part of `count` items in the tiled layout: the value of (item, row,
+/// k) for the k-th of `names` (one per row set, `p<page>.r<row>.<name>` or,
+/// with one row, `p<page>.<name>`), zero past the last item.
+fn tiled_part<'a>(
     part_name: &str,
     count: usize,
     rows: usize,
     names: &[&str],
     window: (usize, usize),
-    value: &(dyn Fn(usize, usize, usize) -> T + Sync),
-    samples: fn(Vec<T>) -> FlatSamples,
-) -> Layer<AnyChannels<FlatSamples>> {
+    values: TiledValues<'a>,
+) -> PartOut<'a> {
     let (w, h, pages) = tiling(count, window.0, window.1);
     let cap = w * h;
-    let jobs: Vec<(usize, usize, usize)> = (0..pages)
-        .flat_map(|p| (0..rows).flat_map(move |r| (0..names.len()).map(move |k| (p, r, k))))
-        .collect();
-    let channels: Vec<AnyChannel<FlatSamples>> = jobs
-        .par_iter()
-        .map(|&(page, row, k)| {
-            let values: Vec<T> = (page * cap..(page + 1) * cap)
-                .map(|item| {
-                    if item < count {
-                        value(item, row, k)
-                    } else {
-                        T::default()
-                    }
-                })
-                .collect();
-            let name = if rows == 1 {
-                format!("p{page}.{}", names[k])
-            } else {
-                format!("p{page}.r{row}.{}", names[k])
-            };
-            AnyChannel::new(name.as_str(), samples(values))
-        })
-        .collect();
+    let mut channels = Vec::with_capacity(pages * rows * names.len());
+    for page in 0..pages {
+        for row in 0..rows {
+            for (k, name) in names.iter().enumerate() {
+                let name = if rows == 1 {
+                    format!("p{page}.{name}")
+                } else {
+                    format!("p{page}.r{row}.{name}")
+                };
+                // Items of line y of this page.
+                let items = move |y: usize| {
+                    let first = page * cap + y * w;
+                    first..(first + w).min(count.max(first))
+                };
+                let (sample_type, fill) = match values {
+                    TiledValues::Float(value) => (
+                        SampleType::F32,
+                        Fill::Float(Box::new(move |y, line: &mut [f32]| {
+                            line.fill(0.0);
+                            for (o, item) in line.iter_mut().zip(items(y)) {
+                                *o = value(item, row, k);
+                            }
+                        })),
+                    ),
+                    TiledValues::Uint(value) => (
+                        SampleType::U32,
+                        Fill::Uint(Box::new(move |y, line: &mut [u32]| {
+                            line.fill(0);
+                            for (o, item) in line.iter_mut().zip(items(y)) {
+                                *o = value(item, row, k);
+                            }
+                        })),
+                    ),
+                };
+                channels.push(ChannelOut {
+                    name,
+                    sample_type,
+                    fill,
+                });
+            }
+        }
+    }
     let mut attributes = LayerAttributes::named(part_name);
     let layout = PartLayout {
         layout: 2,
@@ -275,32 +364,39 @@ fn tiled_part<T: Copy + Default + Send>(
         Text::from(LAYOUT_ATTRIBUTE),
         AttributeValue::Text(Text::new_or_panic(ascii_json(&layout))),
     );
-    Layer::new(
-        (w, h),
+    PartOut {
         attributes,
-        encoding(),
-        AnyChannels::sort(SmallVec::from_vec(channels)),
-    )
+        size: (w, h),
+        channels,
+    }
 }
 
-/// [`encode_maps_exr`] with, optionally, the reference's own mesh in two
-/// more parts (see the module docs).
-pub fn encode_maps_exr_with_reference(
+/// `precision`, or `Float` where a displacement is beyond what half
+/// precision holds (65504 model units).
+fn precision_for(maps: &MovementMaps, precision: Precision) -> Precision {
+    let largest = maps
+        .channels
+        .par_iter()
+        .map(|c| {
+            c.displacement
+                .iter()
+                .fold(0.0f32, |m, d| m.max(d.abs().max_element()))
+        })
+        .reduce(|| 0.0, f32::max);
+    if largest > f32::from(half::f16::MAX) {
+        Precision::Float
+    } else {
+        precision
+    }
+}
+
+/// Checks maps (and the reference) before anything is written.
+fn check_for_writing(
     maps: &MovementMaps,
     reference: Option<&ReferenceMesh>,
-    source: serde_json::Value,
     path: &Path,
-) -> FormatResult<Vec<u8>> {
-    let [w, h] = maps.frame.size_px;
-    let pixels = w as usize * h as usize;
-    let header = MapsHeader {
-        version: 1,
-        pixel_from_model: maps.frame.pixel_from_model,
-        unit: maps.frame.unit.symbol().to_string(),
-        size_px: maps.frame.size_px,
-        channels: maps.channels.iter().map(|c| c.name.clone()).collect(),
-        source,
-    };
+) -> FormatResult<()> {
+    let pixels = maps.frame.pixel_count();
     for channel in &maps.channels {
         check_channel_name(&channel.name, path)?;
         if channel.displacement.len() != pixels {
@@ -314,55 +410,6 @@ pub fn encode_maps_exr_with_reference(
     if maps.covered.len() != pixels || maps.depth.len() != pixels {
         return Err(FormatError::item(path, "mask", "wrong pixel count"));
     }
-    // The data window: the pixels where anything is not zero (the face; a
-    // reader places the window in the full frame, the display window).
-    let mut window = data_window(maps);
-    if let Some(reference) = reference {
-        let largest = reference.positions().len().max(reference.triangles().len());
-        window = window_for_reference(window, maps.frame.size_px, largest);
-    }
-    let (x0, y0, ww, wh) = window;
-    let crop = |values: &mut dyn FnMut(usize) -> f32| -> Vec<f32> {
-        let mut out = Vec::with_capacity(ww * wh);
-        for y in y0..y0 + wh {
-            for x in x0..x0 + ww {
-                out.push(values(y * w as usize + x));
-            }
-        }
-        out
-    };
-    let mut planes: Vec<(String, Vec<f32>)> = maps
-        .channels
-        .par_iter()
-        .flat_map_iter(|channel| {
-            let d = &channel.displacement;
-            [("X", 0), ("Y", 1), ("Z", 2)]
-                .map(|(axis, k)| (format!("{}.{axis}", channel.name), crop(&mut |i| d[i][k])))
-        })
-        .collect();
-    planes.push((
-        "mask".into(),
-        crop(&mut |i| f32::from(u8::from(maps.covered[i]))),
-    ));
-    planes.push(("depth".into(), crop(&mut |i| maps.depth[i])));
-    let list: Vec<AnyChannel<FlatSamples>> = planes
-        .into_iter()
-        .map(|(name, values)| AnyChannel::new(name.as_str(), FlatSamples::F32(values)))
-        .collect();
-    let mut attributes = LayerAttributes::named("movemap");
-    attributes.other.insert(
-        Text::from(HEADER_ATTRIBUTE),
-        AttributeValue::Text(Text::new_or_panic(ascii_json(&header))),
-    );
-    attributes.layer_position = Vec2(x0 as i32, y0 as i32);
-    let layer = Layer::new(
-        (ww, wh),
-        attributes,
-        encoding(),
-        AnyChannels::sort(SmallVec::from_vec(list)),
-    );
-    let mut layers: SmallVec<[Layer<AnyChannels<FlatSamples>>; 2]> = SmallVec::new();
-    layers.push(layer);
     if let Some(reference) = reference {
         let n = reference.positions().len();
         if n == 0 || reference.triangles().is_empty() {
@@ -377,50 +424,139 @@ pub fn encode_maps_exr_with_reference(
                 "needs one displacement per vertex for every channel",
             ));
         }
-        let rows: Vec<&[Vec3]> = std::iter::once(reference.positions())
-            .chain(reference.deltas().iter().map(Vec::as_slice))
-            .collect();
-        layers.push(tiled_part(
+    }
+    Ok(())
+}
+
+/// Writes the maps file (see the module docs) to `out`.
+fn write_maps_to(
+    out: impl std::io::Write + std::io::Seek,
+    maps: &MovementMaps,
+    reference: Option<&ReferenceMesh>,
+    source: serde_json::Value,
+    precision: Precision,
+    path: &Path,
+) -> FormatResult<()> {
+    check_for_writing(maps, reference, path)?;
+    let precision = precision_for(maps, precision);
+    let [w, h] = maps.frame.size_px.map(|v| v as usize);
+    let header = MapsHeader {
+        version: 1,
+        pixel_from_model: maps.frame.pixel_from_model,
+        unit: maps.frame.unit.symbol().to_string(),
+        size_px: maps.frame.size_px,
+        channels: maps.channels.iter().map(|c| c.name.clone()).collect(),
+        source,
+    };
+    // The data window: the pixels where anything is not zero (the face; a
+    // reader places the window in the full frame, the display window).
+    let mut window = data_window(maps);
+    if let Some(reference) = reference {
+        let largest = reference.positions().len().max(reference.triangles().len());
+        window = window_for_reference(window, maps.frame.size_px, largest);
+    }
+    let (x0, y0, ww, wh) = window;
+    // The reference's vector rows: positions, then each channel's deltas.
+    let rows: Vec<&[Vec3]> = reference
+        .iter()
+        .flat_map(|r| std::iter::once(r.positions()).chain(r.deltas().iter().map(Vec::as_slice)))
+        .collect();
+    let vector = |v: usize, row: usize, k: usize| rows[row][v][k];
+    let corner = |t: usize, _row: usize, k: usize| reference.map_or(0, |r| r.triangles()[t][k]);
+    // The frame's pixels of line y of the window.
+    let span = move |y: usize| (y0 + y) * w + x0..(y0 + y) * w + x0 + ww;
+    let mut channels: Vec<ChannelOut<'_>> = Vec::with_capacity(maps.channels.len() * 3 + 2);
+    for channel in &maps.channels {
+        for (k, axis) in ["X", "Y", "Z"].into_iter().enumerate() {
+            let d = &channel.displacement;
+            channels.push(ChannelOut {
+                name: format!("{}.{axis}", channel.name),
+                sample_type: precision.sample_type(),
+                fill: Fill::Float(Box::new(move |y, line: &mut [f32]| {
+                    let pixels = line.iter_mut().zip(&d[span(y)]);
+                    match k {
+                        0 => pixels.for_each(|(o, v)| *o = v.x),
+                        1 => pixels.for_each(|(o, v)| *o = v.y),
+                        _ => pixels.for_each(|(o, v)| *o = v.z),
+                    }
+                })),
+            });
+        }
+    }
+    channels.push(ChannelOut {
+        name: "mask".into(),
+        sample_type: SampleType::F32,
+        fill: Fill::Float(Box::new(move |y, line: &mut [f32]| {
+            for (o, &c) in line.iter_mut().zip(&maps.covered[span(y)]) {
+                *o = f32::from(u8::from(c));
+            }
+        })),
+    });
+    channels.push(ChannelOut {
+        name: "depth".into(),
+        sample_type: SampleType::F32,
+        fill: Fill::Float(Box::new(move |y, line: &mut [f32]| {
+            line.copy_from_slice(&maps.depth[span(y)]);
+        })),
+    });
+    let mut attributes = LayerAttributes::named("movemap");
+    attributes.other.insert(
+        Text::from(HEADER_ATTRIBUTE),
+        AttributeValue::Text(Text::new_or_panic(ascii_json(&header))),
+    );
+    attributes.layer_position = Vec2(x0 as i32, y0 as i32);
+    let mut parts = vec![PartOut {
+        attributes,
+        size: (ww, wh),
+        channels,
+    }];
+    if let Some(reference) = reference {
+        parts.push(tiled_part(
             "reference",
-            n,
+            reference.positions().len(),
             rows.len(),
             &["X", "Y", "Z"],
             (ww, wh),
-            &|v, row, k| rows[row][v][k],
-            FlatSamples::F32,
+            TiledValues::Float(&vector),
         ));
-        let triangles = reference.triangles();
-        layers.push(tiled_part(
+        parts.push(tiled_part(
             "triangles",
-            triangles.len(),
+            reference.triangles().len(),
             1,
             &["c0", "c1", "c2"],
             (ww, wh),
-            &|t, _, k| triangles[t][k],
-            FlatSamples::U32,
+            TiledValues::Uint(&corner),
         ));
     }
-    let mut bytes = Cursor::new(Vec::new());
-    let image = Image::from_layers(
-        ImageAttributes::new(IntegerBounds::from_dimensions((w as usize, h as usize))),
-        layers,
-    );
-    image
-        .write()
-        .to_buffered(&mut bytes)
-        .map_err(|e| FormatError::item(path, "OpenEXR", e.to_string()))?;
-    Ok(bytes.into_inner())
+    exr_parts::write_parts(out, (w, h), parts, COMPRESSION)
+        .map_err(|e| FormatError::item(path, "OpenEXR", e.to_string()))
 }
 
-/// Writes maps and the reference's own mesh (see the module docs), atomically.
+/// Writes maps and the reference's own mesh (see the module docs),
+/// atomically, displacements in half precision.
 pub fn write_maps_exr_with_reference(
     path: &Path,
     maps: &MovementMaps,
     reference: &ReferenceMesh,
     source: serde_json::Value,
 ) -> FormatResult<()> {
-    let bytes = encode_maps_exr_with_reference(maps, Some(reference), source, path)?;
-    crate::write_bytes_atomic(path, &bytes)
+    write_maps_exr_with(path, maps, Some(reference), source, Precision::default())
+}
+
+/// Writes maps, and the reference's own mesh where given, atomically,
+/// displacements at `precision`. The file is written as it is encoded (no
+/// copy of it in memory).
+pub fn write_maps_exr_with(
+    path: &Path,
+    maps: &MovementMaps,
+    reference: Option<&ReferenceMesh>,
+    source: serde_json::Value,
+    precision: Precision,
+) -> FormatResult<()> {
+    check_for_writing(maps, reference, path)?;
+    let mut file = crate::atomic::AtomicFile::create(path)?;
+    write_maps_to(file.out(), maps, reference, source, precision, path)?;
+    file.commit()
 }
 
 /// The reference mesh stored in a maps file, if it has one.
@@ -431,8 +567,8 @@ pub fn read_maps_reference(path: &Path) -> FormatResult<Option<ReferenceMesh>> {
 
 /// [`read_maps_reference`] from bytes; `path` names the file in errors.
 pub fn decode_maps_reference(bytes: &[u8], path: &Path) -> FormatResult<Option<ReferenceMesh>> {
-    let image = read_all_parts(bytes, path)?;
-    reference_in(&image, path)
+    let meta = meta_of(bytes, path)?;
+    reference_in(bytes, &meta, path)
 }
 
 /// Reads maps and, where the file has it, the reference's own mesh (see
@@ -450,46 +586,134 @@ pub fn decode_maps_exr_with_reference(
     bytes: &[u8],
     path: &Path,
 ) -> FormatResult<(MovementMaps, MapsHeader, Option<ReferenceMesh>)> {
-    let image = read_all_parts(bytes, path)?;
-    let Some(first) = image.layer_data.first() else {
-        return Err(FormatError::item(path, "OpenEXR", "no parts"));
-    };
-    let (maps, header) = maps_in(first, &image.attributes, path)?;
-    let reference = reference_in(&image, path)?;
+    let meta = meta_of(bytes, path)?;
+    let (maps, header) = maps_in(bytes, &meta, path)?;
+    let reference = reference_in(bytes, &meta, path)?;
     Ok((maps, header, reference))
 }
 
-type AllParts = Image<SmallVec<[Layer<AnyChannels<FlatSamples>>; 2]>>;
-
-fn read_all_parts(bytes: &[u8], path: &Path) -> FormatResult<AllParts> {
-    read()
-        .no_deep_data()
-        .largest_resolution_level()
-        .all_channels()
-        .all_layers()
-        .all_attributes()
-        .from_buffered(Cursor::new(bytes))
-        .map_err(|e| FormatError::item(path, "OpenEXR", e.to_string()))
+/// The headers of the file's parts.
+fn meta_of(bytes: &[u8], path: &Path) -> FormatResult<MetaData> {
+    let meta = exr_parts::read_meta(bytes).map_err(|e| exr_error(path, e))?;
+    if meta.headers.is_empty() {
+        return Err(FormatError::item(path, "OpenEXR", "no parts"));
+    }
+    Ok(meta)
 }
 
-/// The samples of a channel as f32, borrowed where they are f32.
-fn samples_f32(samples: &FlatSamples) -> std::borrow::Cow<'_, [f32]> {
-    match samples {
-        FlatSamples::F32(values) => std::borrow::Cow::Borrowed(values),
-        other => std::borrow::Cow::Owned(other.values_as_f32().collect()),
+fn exr_error(path: &Path, error: exr::error::Error) -> FormatError {
+    FormatError::item(path, "OpenEXR", error.to_string())
+}
+
+/// The most samples a part of the reference may hold (1 GiB of f32): a
+/// header claiming more is refused before anything is allocated.
+const MAX_REFERENCE_SAMPLES: usize = 1 << 28;
+
+/// A part's channel, as read.
+enum Plane {
+    /// Float samples (half ones converted).
+    F32(Vec<f32>),
+    /// Unsigned samples.
+    U32(Vec<u32>),
+}
+
+/// A part of the file read whole: its header and its channels by name.
+struct PartPlanes<'m> {
+    header: &'m exr::meta::header::Header,
+    planes: Vec<(String, Plane)>,
+}
+
+impl PartPlanes<'_> {
+    fn size(&self) -> (usize, usize) {
+        (self.header.layer_size.0, self.header.layer_size.1)
+    }
+
+    fn plane(&self, name: &str) -> Option<&Plane> {
+        self.planes.iter().find(|(n, _)| n == name).map(|(_, p)| p)
+    }
+}
+
+/// The part named `name`, every channel read into a plane.
+fn named_part<'m>(
+    bytes: &[u8],
+    meta: &'m MetaData,
+    name: &str,
+    path: &Path,
+) -> FormatResult<Option<PartPlanes<'m>>> {
+    let Some(index) = meta.headers.iter().position(|h| {
+        h.own_attributes
+            .layer_name
+            .as_ref()
+            .is_some_and(|n| n == name)
+    }) else {
+        return Ok(None);
+    };
+    let header = &meta.headers[index];
+    let (w, h) = (header.layer_size.0, header.layer_size.1);
+    let channels = &header.channels.list;
+    let samples = w.checked_mul(h).and_then(|a| a.checked_mul(channels.len()));
+    if samples.is_none_or(|s| s > MAX_REFERENCE_SAMPLES) {
+        return Err(FormatError::item(
+            path,
+            name,
+            format!(
+                "{w}×{h} with {} channels: more than the {MAX_REFERENCE_SAMPLES} samples a reference part may hold",
+                channels.len()
+            ),
+        ));
+    }
+    let mut planes: Vec<(String, Plane)> = channels
+        .iter()
+        .map(|c| {
+            let plane = if c.sample_type == SampleType::U32 {
+                Plane::U32(vec![0; w * h])
+            } else {
+                Plane::F32(vec![0.0; w * h])
+            };
+            (c.name.to_string(), plane)
+        })
+        .collect();
+    let mut groups: Vec<Group<'_>> = planes
+        .iter_mut()
+        .enumerate()
+        .map(|(c, (_, plane))| Group {
+            channels: vec![c],
+            sink: Box::new(move |x, y, lines: &[LineIn<'_>]| {
+                let start = y * w + x;
+                let n = lines[0].len();
+                match plane {
+                    Plane::F32(values) => lines[0].to_f32(&mut values[start..start + n]),
+                    Plane::U32(values) => {
+                        lines[0].to_u32(&mut values[start..start + n]);
+                    }
+                }
+            }),
+        })
+        .collect();
+    exr_parts::read_part(bytes, index, &mut groups).map_err(|e| exr_error(path, e))?;
+    drop(groups);
+    Ok(Some(PartPlanes { header, planes }))
+}
+
+/// The floats of a plane, converted where they are unsigned.
+fn floats(plane: &Plane) -> std::borrow::Cow<'_, [f32]> {
+    match plane {
+        Plane::F32(values) => std::borrow::Cow::Borrowed(values),
+        Plane::U32(values) => std::borrow::Cow::Owned(values.iter().map(|&v| v as f32).collect()),
     }
 }
 
 /// The layout a part of the reference says it has, or `None` for the
 /// first layout (no attribute).
-fn layout_of(
-    layer: &Layer<AnyChannels<FlatSamples>>,
-    part: &str,
-    path: &Path,
-) -> FormatResult<Option<PartLayout>> {
+fn layout_of(part: &PartPlanes<'_>, name: &str, path: &Path) -> FormatResult<Option<PartLayout>> {
     let bad =
-        |message: String| FormatError::item(path, format!("{part} {LAYOUT_ATTRIBUTE}"), message);
-    let Some(value) = layer.attributes.other.get(&Text::from(LAYOUT_ATTRIBUTE)) else {
+        |message: String| FormatError::item(path, format!("{name} {LAYOUT_ATTRIBUTE}"), message);
+    let Some(value) = part
+        .header
+        .own_attributes
+        .other
+        .get(&Text::from(LAYOUT_ATTRIBUTE))
+    else {
         return Ok(None);
     };
     let AttributeValue::Text(text) = value else {
@@ -511,18 +735,19 @@ fn layout_of(
 /// pages. Every channel must be there and hold a page; the values are
 /// allocated only once they are known to be in the file.
 fn tiled_columns<'a, T: Copy + 'a>(
-    layer: &'a Layer<AnyChannels<FlatSamples>>,
+    part: &'a PartPlanes<'_>,
     layout: &PartLayout,
     names: &[&str],
     path: &Path,
-    part: &str,
-    samples: impl Fn(&'a FlatSamples) -> Option<std::borrow::Cow<'a, [T]>>,
+    part_name: &str,
+    samples: impl Fn(&'a Plane) -> Option<std::borrow::Cow<'a, [T]>>,
 ) -> FormatResult<Vec<Vec<T>>>
 where
     [T]: ToOwned<Owned = Vec<T>>,
 {
     let bad = |item: String, message: String| FormatError::item(path, item, message);
-    let cap = layer.size.0 * layer.size.1;
+    let (w, h) = part.size();
+    let cap = w * h;
     let pages = layout.count.div_ceil(cap.max(1));
     let mut columns = Vec::new();
     for row in 0..layout.rows {
@@ -534,24 +759,15 @@ where
                 } else {
                     format!("p{page}.r{row}.{name}")
                 };
-                let found = layer
-                    .channel_data
-                    .list
-                    .iter()
-                    .find(|c| c.name.to_string() == channel)
-                    .ok_or_else(|| bad(format!("{part} channel {channel}"), "missing".into()))?;
-                let values = samples(&found.sample_data).ok_or_else(|| {
+                let found = part.plane(&channel).ok_or_else(|| {
+                    bad(format!("{part_name} channel {channel}"), "missing".into())
+                })?;
+                let values = samples(found).ok_or_else(|| {
                     bad(
-                        format!("{part} channel {channel}"),
+                        format!("{part_name} channel {channel}"),
                         "has the wrong sample type".into(),
                     )
                 })?;
-                if values.len() != cap {
-                    return Err(bad(
-                        format!("{part} channel {channel}"),
-                        format!("{} values, expected {cap}", values.len()),
-                    ));
-                }
                 page_data.push(values);
             }
             columns.push(page_data);
@@ -569,39 +785,49 @@ where
         .collect())
 }
 
-fn reference_in(image: &AllParts, path: &Path) -> FormatResult<Option<ReferenceMesh>> {
+fn reference_in(bytes: &[u8], meta: &MetaData, path: &Path) -> FormatResult<Option<ReferenceMesh>> {
     let bad = |item: &str, message: String| FormatError::item(path, item, message);
-    let named = |name: &str| {
-        image
-            .layer_data
-            .iter()
-            .find(|l| l.attributes.layer_name.as_ref().is_some_and(|n| n == name))
+    let has = |name: &str| {
+        meta.headers.iter().any(|h| {
+            h.own_attributes
+                .layer_name
+                .as_ref()
+                .is_some_and(|n| n == name)
+        })
     };
-    let (Some(reference), Some(triangles)) = (named("reference"), named("triangles")) else {
+    if !has("reference") || !has("triangles") {
+        return Ok(None);
+    }
+    let header = header_in(
+        &meta.headers[0].own_attributes,
+        &meta.headers[0].shared_attributes,
+        path,
+    )?;
+    let (Some(reference), Some(triangles)) = (
+        named_part(bytes, meta, "reference", path)?,
+        named_part(bytes, meta, "triangles", path)?,
+    ) else {
         return Ok(None);
     };
-    fn find<'a>(
-        layer: &'a Layer<AnyChannels<FlatSamples>>,
+    fn channel<'p>(
+        part: &'p PartPlanes<'_>,
         name: &str,
-    ) -> Option<&'a AnyChannel<FlatSamples>> {
-        layer
-            .channel_data
-            .list
-            .iter()
-            .find(|c| c.name.to_string() == name)
+        part_name: &str,
+        path: &Path,
+    ) -> FormatResult<&'p Plane> {
+        part.plane(name).ok_or_else(|| {
+            FormatError::item(path, format!("{part_name} channel {name}"), "missing")
+        })
     }
-    let channel = |layer, name: &str, part: &str| {
-        find(layer, name).ok_or_else(|| bad(&format!("{part} channel {name}"), "missing".into()))
-    };
-    let (vectors, n) = match layout_of(reference, "reference", path)? {
+    let (vectors, n) = match layout_of(&reference, "reference", path)? {
         Some(layout) => {
             let rows = tiled_columns(
-                reference,
+                &reference,
                 &layout,
                 &["X", "Y", "Z"],
                 path,
                 "reference",
-                |c| Some(samples_f32(c)),
+                |c| Some(floats(c)),
             )?;
             let mut vectors = Vec::with_capacity(layout.count * layout.rows);
             for row in rows.chunks_exact(3) {
@@ -612,9 +838,9 @@ fn reference_in(image: &AllParts, path: &Path) -> FormatResult<Option<ReferenceM
         }
         None => {
             // The first layout: N wide, one row per vector set.
-            let (n, rows) = (reference.size.0, reference.size.1);
-            let [x, y, z] = ["X", "Y", "Z"]
-                .map(|a| channel(reference, a, "reference").map(|c| samples_f32(&c.sample_data)));
+            let (n, rows) = reference.size();
+            let [x, y, z] =
+                ["X", "Y", "Z"].map(|a| channel(&reference, a, "reference", path).map(floats));
             let (x, y, z) = (x?, y?, z?);
             let vectors: Vec<Vec3> = x
                 .iter()
@@ -631,7 +857,13 @@ fn reference_in(image: &AllParts, path: &Path) -> FormatResult<Option<ReferenceM
             (vectors, n)
         }
     };
-    let triangles: Vec<[u32; 3]> = match layout_of(triangles, "triangles", path)? {
+    fn uints(plane: &Plane) -> Option<&[u32]> {
+        match plane {
+            Plane::U32(v) => Some(v.as_slice()),
+            Plane::F32(_) => None,
+        }
+    }
+    let triangles: Vec<[u32; 3]> = match layout_of(&triangles, "triangles", path)? {
         Some(layout) => {
             if layout.rows != 1 {
                 return Err(bad(
@@ -640,15 +872,12 @@ fn reference_in(image: &AllParts, path: &Path) -> FormatResult<Option<ReferenceM
                 ));
             }
             let corners = tiled_columns(
-                triangles,
+                &triangles,
                 &layout,
                 &["c0", "c1", "c2"],
                 path,
                 "triangles",
-                |c| match c {
-                    FlatSamples::U32(v) => Some(std::borrow::Cow::Borrowed(v.as_slice())),
-                    _ => None,
-                },
+                |c| uints(c).map(std::borrow::Cow::Borrowed),
             )?;
             (0..layout.count)
                 .map(|t| [corners[0][t], corners[1][t], corners[2][t]])
@@ -656,9 +885,8 @@ fn reference_in(image: &AllParts, path: &Path) -> FormatResult<Option<ReferenceM
         }
         None => {
             let corners = ["A", "B", "C"].map(|a| {
-                channel(triangles, a, "triangles").and_then(|c| match &c.sample_data {
-                    FlatSamples::U32(v) => Ok(v.as_slice()),
-                    _ => Err(bad("triangles", "corners must be uint32".into())),
+                channel(&triangles, a, "triangles", path).and_then(|c| {
+                    uints(c).ok_or_else(|| bad("triangles", "corners must be uint32".into()))
                 })
             });
             let [a, b, c] = corners;
@@ -670,10 +898,6 @@ fn reference_in(image: &AllParts, path: &Path) -> FormatResult<Option<ReferenceM
                 .collect()
         }
     };
-    let header = match image.layer_data.first() {
-        Some(first) => header_in(&first.attributes, &image.attributes, path)?,
-        None => return Err(bad("OpenEXR", "no parts".into())),
-    };
     let mut chunks = vectors.chunks_exact(n).map(<[Vec3]>::to_vec);
     let positions = chunks.next().unwrap_or_default();
     ReferenceMesh::new(positions, triangles, header.channels, chunks.collect())
@@ -681,18 +905,18 @@ fn reference_in(image: &AllParts, path: &Path) -> FormatResult<Option<ReferenceM
         .map_err(|e| bad("reference", e.to_string()))
 }
 
-/// Writes maps to an OpenEXR file, atomically.
+/// Writes maps to an OpenEXR file, atomically, displacements in half
+/// precision.
 pub fn write_maps_exr(
     path: &Path,
     maps: &MovementMaps,
     source: serde_json::Value,
 ) -> FormatResult<()> {
-    let bytes = encode_maps_exr(maps, source, path)?;
-    crate::write_bytes_atomic(path, &bytes)
+    write_maps_exr_with(path, maps, None, source, Precision::default())
 }
 
 /// Reads maps written by [`write_maps_exr`] (or any EXR with the same
-/// channels and header), with the header.
+/// channels and header), with the header. Only the first part is decoded.
 pub fn read_maps_exr(path: &Path) -> FormatResult<(MovementMaps, MapsHeader)> {
     let bytes = std::fs::read(path).map_err(|e| FormatError::io(path, e))?;
     decode_maps_exr(&bytes, path)
@@ -724,42 +948,26 @@ fn header_in(
     })
 }
 
-type FirstPart = Image<Layer<AnyChannels<FlatSamples>>>;
-
-/// The first part of a file (the maps), as the `exr` crate reads it.
-fn read_first_part(bytes: &[u8], path: &Path) -> FormatResult<FirstPart> {
-    read()
-        .no_deep_data()
-        .largest_resolution_level()
-        .all_channels()
-        .first_valid_layer()
-        .all_attributes()
-        .from_buffered(Cursor::new(bytes))
-        .map_err(|e| FormatError::item(path, "OpenEXR", e.to_string()))
-}
-
 /// [`read_maps_exr`] from bytes; `path` names the file in errors.
 pub fn decode_maps_exr(bytes: &[u8], path: &Path) -> FormatResult<(MovementMaps, MapsHeader)> {
-    let image = read_first_part(bytes, path)?;
-    maps_in(&image.layer_data, &image.attributes, path)
+    let meta = meta_of(bytes, path)?;
+    maps_in(bytes, &meta, path)
 }
 
 /// The maps in a file's first part: its data window placed in the frame
-/// (zero outside it), every plane converted in parallel.
-fn maps_in(
-    layer: &Layer<AnyChannels<FlatSamples>>,
-    image: &ImageAttributes,
-    path: &Path,
-) -> FormatResult<(MovementMaps, MapsHeader)> {
+/// (zero outside it), decoded straight into the maps, every channel by a
+/// task of its own.
+fn maps_in(bytes: &[u8], meta: &MetaData, path: &Path) -> FormatResult<(MovementMaps, MapsHeader)> {
     let bad = |item: &str, message: String| FormatError::item(path, item, message);
-    let header = header_in(&layer.attributes, image, path)?;
+    let part = &meta.headers[0];
+    let header = header_in(&part.own_attributes, &part.shared_attributes, path)?;
     // The frame is allocated whole whatever the data window holds: bounded
     // before anything is.
     movemap_core::check_size_px(header.size_px).map_err(|e| bad("header", e))?;
     let [w, h] = header.size_px.map(|v| v as usize);
-    let (ww, wh) = (layer.size.0, layer.size.1);
-    let position = layer.attributes.layer_position;
-    let display = image.display_window;
+    let (ww, wh) = (part.layer_size.0, part.layer_size.1);
+    let position = part.own_attributes.layer_position;
+    let display = part.shared_attributes.display_window;
     let (x0, y0) = (
         i64::from(position.0) - i64::from(display.position.0),
         i64::from(position.1) - i64::from(display.position.1),
@@ -779,59 +987,82 @@ fn maps_in(
         ));
     }
     let (x0, y0) = (x0 as usize, y0 as usize);
-    let find = |name: &str| -> FormatResult<std::borrow::Cow<'_, [f32]>> {
-        layer
-            .channel_data
-            .list
-            .iter()
-            .find(|c| c.name.to_string() == name)
-            .map(|c| samples_f32(&c.sample_data))
+    let find = |name: &str| {
+        exr_parts::channel_index(part, name)
             .ok_or_else(|| bad(&format!("channel {name}"), "missing".into()))
     };
-    // A plane of the window, placed in the frame.
-    let place = |window: &[f32], mut put: Box<dyn FnMut(usize, f32) + '_>| {
-        for (row, values) in window.chunks_exact(ww).enumerate() {
-            let start = (y0 + row) * w + x0;
-            for (x, &v) in values.iter().enumerate() {
-                put(start + x, v);
-            }
-        }
-    };
     let mask = find("mask")?;
-    let depth_window = find("depth")?;
-    let mut covered = vec![false; w * h];
-    place(&mask, Box::new(|i, v| covered[i] = v > 0.5));
-    let mut depth = vec![0.0f32; w * h];
-    place(&depth_window, Box::new(|i, v| depth[i] = v));
-    let planes: Vec<[std::borrow::Cow<'_, [f32]>; 3]> = header
+    let depth_channel = find("depth")?;
+    let axes: Vec<Vec<usize>> = header
         .channels
         .iter()
         .map(|name| {
-            let [x, y, z] = ["X", "Y", "Z"].map(|axis| find(&format!("{name}.{axis}")));
-            Ok([x?, y?, z?])
+            ["X", "Y", "Z"]
+                .iter()
+                .map(|axis| find(&format!("{name}.{axis}")))
+                .collect()
         })
         .collect::<FormatResult<_>>()?;
-    let channels = header
+    let mut covered = vec![false; w * h];
+    let mut depth = vec![0.0f32; w * h];
+    let mut displacements: Vec<Vec<Vec3>> = header
         .channels
         .par_iter()
-        .zip(&planes)
-        .map(|(name, [x, y, z])| {
-            let mut displacement = vec![Vec3::ZERO; w * h];
-            for (row, ((x, y), z)) in x
-                .chunks_exact(ww)
-                .zip(y.chunks_exact(ww))
-                .zip(z.chunks_exact(ww))
-                .enumerate()
-            {
-                let start = (y0 + row) * w + x0;
-                for (k, d) in displacement[start..start + ww].iter_mut().enumerate() {
-                    *d = Vec3::new(x[k], y[k], z[k]);
+        // Zeroed by the allocator: pages outside the window are never
+        // touched (`vec![Vec3::ZERO; n]` writes every element).
+        .map(|_| bytemuck::zeroed_vec::<Vec3>(w * h))
+        .collect();
+    // Where a run of the window's pixels lies in the frame.
+    let at = move |x: usize, y: usize| (y0 + y) * w + x0 + x;
+    let mut groups: Vec<Group<'_>> = Vec::with_capacity(displacements.len() + 2);
+    let covered_out = &mut covered;
+    let mut line = vec![0.0f32; ww];
+    groups.push(Group {
+        channels: vec![mask],
+        sink: Box::new(move |x, y, lines: &[LineIn<'_>]| {
+            let n = lines[0].len();
+            lines[0].to_f32(&mut line);
+            let start = at(x, y);
+            for (c, &v) in covered_out[start..start + n].iter_mut().zip(&line) {
+                *c = v > 0.5;
+            }
+        }),
+    });
+    let depth_out = &mut depth;
+    groups.push(Group {
+        channels: vec![depth_channel],
+        sink: Box::new(move |x, y, lines: &[LineIn<'_>]| {
+            let start = at(x, y);
+            lines[0].to_f32(&mut depth_out[start..start + lines[0].len()]);
+        }),
+    });
+    for (displacement, axes) in displacements.iter_mut().zip(axes) {
+        let mut xyz = vec![0.0f32; 3 * ww];
+        groups.push(Group {
+            channels: axes,
+            sink: Box::new(move |x, y, lines: &[LineIn<'_>]| {
+                let n = lines[0].len();
+                let (xs, rest) = xyz.split_at_mut(ww);
+                let (ys, zs) = rest.split_at_mut(ww);
+                lines[0].to_f32(xs);
+                lines[1].to_f32(ys);
+                lines[2].to_f32(zs);
+                let start = at(x, y);
+                for (k, d) in displacement[start..start + n].iter_mut().enumerate() {
+                    *d = Vec3::new(xs[k], ys[k], zs[k]);
                 }
-            }
-            MapChannel {
-                name: name.clone(),
-                displacement,
-            }
+            }),
+        });
+    }
+    exr_parts::read_part(bytes, 0, &mut groups).map_err(|e| exr_error(path, e))?;
+    drop(groups);
+    let channels = header
+        .channels
+        .iter()
+        .zip(displacements)
+        .map(|(name, displacement)| MapChannel {
+            name: name.clone(),
+            displacement,
         })
         .collect();
     let unit: LengthUnit = header
@@ -883,9 +1114,55 @@ mod tests {
         }
     }
 
-    /// The first part of an encoded maps file, as the `exr` crate reads it.
+    type FirstPart = Image<Layer<AnyChannels<FlatSamples>>>;
+    type AllParts = Image<SmallVec<[Layer<AnyChannels<FlatSamples>>; 2]>>;
+
+    /// The first part of an encoded maps file, as the `exr` crate's image
+    /// API reads it (an independent reader of what is written).
     fn first_part(bytes: &[u8]) -> FirstPart {
-        read_first_part(bytes, Path::new("test.exr")).expect("exr")
+        read()
+            .no_deep_data()
+            .largest_resolution_level()
+            .all_channels()
+            .first_valid_layer()
+            .all_attributes()
+            .from_buffered(Cursor::new(bytes))
+            .expect("exr")
+    }
+
+    /// Every part of an encoded file, as the image API reads it.
+    fn read_all_parts(bytes: &[u8], _path: &Path) -> exr::error::Result<AllParts> {
+        read()
+            .no_deep_data()
+            .largest_resolution_level()
+            .all_channels()
+            .all_layers()
+            .all_attributes()
+            .from_buffered(Cursor::new(bytes))
+    }
+
+    /// The encoding of files of earlier versions: RLE scan lines.
+    fn encoding() -> Encoding {
+        Encoding {
+            compression: Compression::RLE,
+            blocks: Blocks::ScanLines,
+            line_order: LineOrder::Increasing,
+        }
+    }
+
+    /// Maps (and a reference) encoded exactly, displacements in f32.
+    fn encode_exact(
+        maps: &MovementMaps,
+        reference: Option<&ReferenceMesh>,
+        source: serde_json::Value,
+    ) -> FormatResult<Vec<u8>> {
+        encode_maps_exr_with(
+            maps,
+            reference,
+            source,
+            Precision::Float,
+            Path::new("m.exr"),
+        )
     }
 
     /// Maps where nothing moves or is covered.
@@ -901,11 +1178,51 @@ mod tests {
     fn exr_round_trip_is_exact() {
         let maps = sample_maps();
         let source = serde_json::json!({"mesh": "café.glb"});
-        let bytes = encode_maps_exr(&maps, source.clone(), Path::new("m.exr")).expect("encode");
+        let bytes = encode_exact(&maps, None, source.clone()).expect("encode");
         let (back, header) = decode_maps_exr(&bytes, Path::new("m.exr")).expect("decode");
         assert_eq!(back, maps);
         assert_eq!(header.source, source);
         assert_eq!(header.channels, ["jawOpen", "AU12"]);
+    }
+
+    #[test]
+    fn half_precision_holds_each_component_within_its_bound() {
+        let mut maps = sample_maps();
+        maps.channels[1].displacement[7] = Vec3::new(3.0e-6, -1234.5678, 0.1);
+        let bytes =
+            encode_maps_exr(&maps, serde_json::Value::Null, Path::new("m.exr")).expect("encode");
+        let exact = encode_exact(&maps, None, serde_json::Value::Null).expect("encode");
+        assert!(
+            bytes.len() < exact.len(),
+            "{} vs {}",
+            bytes.len(),
+            exact.len()
+        );
+        let (back, _) = decode_maps_exr(&bytes, Path::new("m.exr")).expect("decode");
+        assert_eq!(
+            (back.covered.clone(), back.depth.clone()),
+            (maps.covered.clone(), maps.depth.clone())
+        );
+        let mut worst = 0.0f32;
+        for (a, b) in maps.channels.iter().zip(&back.channels) {
+            for (u, v) in a.displacement.iter().zip(&b.displacement) {
+                for k in 0..3 {
+                    let bound = u[k].abs() * 2f32.powi(-11) + 3.0e-8;
+                    assert!((u[k] - v[k]).abs() <= bound, "{} vs {}", u[k], v[k]);
+                    worst = worst.max((u[k] - v[k]).abs() / u[k].abs().max(1e-3));
+                }
+            }
+        }
+        assert!(
+            worst > 0.0,
+            "half precision changed nothing: not stored as half"
+        );
+        // Beyond half precision's range the file is written in f32, exact.
+        maps.channels[0].displacement[3] = Vec3::new(1.0e5, 0.0, 0.0);
+        let bytes =
+            encode_maps_exr(&maps, serde_json::Value::Null, Path::new("m.exr")).expect("encode");
+        let (back, _) = decode_maps_exr(&bytes, Path::new("m.exr")).expect("decode");
+        assert_eq!(back, maps);
     }
 
     #[test]
@@ -934,13 +1251,20 @@ mod tests {
         .expect("valid");
         let dir = tempfile::tempdir().expect("tempdir");
         let path = dir.path().join("m.exr");
-        write_maps_exr_with_reference(&path, &maps, &reference, serde_json::json!({}))
-            .expect("write");
+        write_maps_exr_with(
+            &path,
+            &maps,
+            Some(&reference),
+            serde_json::json!({}),
+            Precision::Float,
+        )
+        .expect("write");
         let (back, _) = read_maps_exr(&path).expect("maps still read");
         assert_eq!(back, maps);
         assert_eq!(read_maps_reference(&path).expect("read"), Some(reference));
         let plain = dir.path().join("p.exr");
-        write_maps_exr(&plain, &maps, serde_json::json!({})).expect("write");
+        write_maps_exr_with(&plain, &maps, None, serde_json::json!({}), Precision::Float)
+            .expect("write");
         assert_eq!(read_maps_reference(&plain).expect("read"), None);
     }
 
@@ -981,13 +1305,8 @@ mod tests {
         for (n, t) in [(3, 2), (40, 90), (200, 1000), (1000, 700)] {
             let maps = sample_maps();
             let reference = numbered_reference(&maps, n, t);
-            let bytes = encode_maps_exr_with_reference(
-                &maps,
-                Some(&reference),
-                serde_json::json!({}),
-                Path::new("m.exr"),
-            )
-            .expect("encode");
+            let bytes =
+                encode_exact(&maps, Some(&reference), serde_json::json!({})).expect("encode");
             let sizes = part_sizes(&bytes);
             assert_eq!(sizes.len(), 3);
             let (w0, h0) = sizes[0].1;
@@ -1010,8 +1329,7 @@ mod tests {
         // row per vector set, `triangles` one row.
         let maps = sample_maps();
         let reference = numbered_reference(&maps, 5, 4);
-        let plain =
-            encode_maps_exr(&maps, serde_json::json!({}), Path::new("m.exr")).expect("encode");
+        let plain = encode_exact(&maps, None, serde_json::json!({})).expect("encode");
         let mut image = read_all_parts(&plain, Path::new("m.exr")).expect("parts");
         let rows: Vec<&[Vec3]> = std::iter::once(reference.positions())
             .chain(reference.deltas().iter().map(Vec::as_slice))
@@ -1056,13 +1374,7 @@ mod tests {
     fn a_tiled_reference_that_claims_more_than_it_holds_is_refused() {
         let maps = sample_maps();
         let reference = numbered_reference(&maps, 40, 30);
-        let bytes = encode_maps_exr_with_reference(
-            &maps,
-            Some(&reference),
-            serde_json::json!({}),
-            Path::new("m.exr"),
-        )
-        .expect("encode");
+        let bytes = encode_exact(&maps, Some(&reference), serde_json::json!({})).expect("encode");
         for (layout, expected) in [
             (r#"{"layout":2,"count":1000000000000,"rows":3}"#, "missing"),
             (r#"{"layout":2,"count":40,"rows":9}"#, "missing"),
@@ -1105,8 +1417,7 @@ mod tests {
         }
         // One moving pixel outside the mask widens the window.
         maps.channels[1].displacement[10 * w as usize + 12] = Vec3::new(0.0, 0.0, 1e-30);
-        let bytes =
-            encode_maps_exr(&maps, serde_json::Value::Null, Path::new("m.exr")).expect("encode");
+        let bytes = encode_exact(&maps, None, serde_json::Value::Null).expect("encode");
         let image = first_part(&bytes);
         assert_eq!(image.layer_data.attributes.layer_position, Vec2(3, 5));
         assert_eq!(image.layer_data.size, Vec2(10, 6));
@@ -1115,8 +1426,7 @@ mod tests {
         assert_eq!(back, maps);
         // Nothing but zeros: a one-pixel window.
         clear(&mut maps);
-        let bytes =
-            encode_maps_exr(&maps, serde_json::Value::Null, Path::new("m.exr")).expect("encode");
+        let bytes = encode_exact(&maps, None, serde_json::Value::Null).expect("encode");
         let (back, _) = decode_maps_exr(&bytes, Path::new("m.exr")).expect("decode");
         assert_eq!(back, maps);
     }
@@ -1127,8 +1437,7 @@ mod tests {
         // hundred bytes that would decode to terabytes).
         let mut maps = sample_maps();
         clear(&mut maps);
-        let bytes =
-            encode_maps_exr(&maps, serde_json::Value::Null, Path::new("m.exr")).expect("encode");
+        let bytes = encode_exact(&maps, None, serde_json::Value::Null).expect("encode");
         let mut image = first_part(&bytes);
         let Some(AttributeValue::Text(text)) = image
             .layer_data
@@ -1155,15 +1464,13 @@ mod tests {
     fn bad_channel_names_are_refused() {
         let mut maps = sample_maps();
         maps.channels[0].name = "jaw.open".into();
-        let err =
-            encode_maps_exr(&maps, serde_json::Value::Null, Path::new("m.exr")).expect_err("dot");
+        let err = encode_exact(&maps, None, serde_json::Value::Null).expect_err("dot");
         assert!(err.to_string().contains("without '.'"), "{err}");
     }
 
     #[test]
     fn exr_without_header_is_refused() {
-        let bytes = encode_maps_exr(&sample_maps(), serde_json::Value::Null, Path::new("m.exr"))
-            .expect("encode");
+        let bytes = encode_exact(&sample_maps(), None, serde_json::Value::Null).expect("encode");
         let err =
             decode_maps_exr(&bytes[..bytes.len() / 2], Path::new("m.exr")).expect_err("truncated");
         assert!(err.to_string().starts_with("m.exr: OpenEXR"), "{err}");

@@ -464,6 +464,8 @@ print(json.dumps({
     "size": list(jaw.shape),
     "window": [int(x0), int(y0), int(x1 - x0 + 1), int(y1 - y0 + 1)],
     "jaw_y_sum": float(jaw.sum()),
+    "jaw_dtype": str(channels["jawOpen.Y"].pixels.dtype),
+    "depth_dtype": str(channels["depth"].pixels.dtype),
     "mask_sum": float(full("mask").sum()),
     "top_left_mask": float(full("mask")[0, 0]),
     "pixel_from_model": header["pixel_from_model"],
@@ -513,9 +515,14 @@ print(json.dumps({
     );
     let names: Vec<String> = serde_json::from_value(value["names"].clone()).expect("names");
     assert_eq!(names.len(), built.maps.channels.len());
+    // Displacements in half precision (each within 2⁻¹¹ of its value), the
+    // depth in full.
+    assert_eq!(value["jaw_dtype"], "float16");
+    assert_eq!(value["depth_dtype"], "float32");
     let sum = value["jaw_y_sum"].as_f64().expect("sum");
+    let magnitude: f64 = jaw.displacement.iter().map(|d| d.y.abs() as f64).sum();
     assert!(
-        (sum - expected_sum).abs() <= 1e-6 * expected_sum.abs().max(1.0),
+        (sum - expected_sum).abs() <= magnitude * 2f64.powi(-11) + 1e-6,
         "{sum} vs {expected_sum}"
     );
     let covered = built.maps.covered.iter().filter(|&&c| c).count() as f64;

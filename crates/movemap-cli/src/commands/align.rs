@@ -184,6 +184,10 @@ pub struct Args {
     /// Output: the maps in the target's frame (OpenEXR).
     #[arg(long, short)]
     pub out: PathBuf,
+    /// How the displacements are stored: `half` (16-bit floats, within
+    /// 2⁻¹¹ of each value) or `float` (32-bit, exact).
+    #[arg(long, value_enum, default_value = "half")]
+    pub precision: crate::values::MapsPrecision,
     /// The anchor warp's kernel and smoothing.
     #[command(flatten)]
     pub warp: WarpArgs,
@@ -266,7 +270,13 @@ pub fn run(args: &Args) -> Result<()> {
         "vectors": format!("{mode:?}"),
         "max_anchor_residual_px": residual,
     });
-    movemap_io::maps_exr::write_maps_exr(&args.out, &warped, source)?;
+    movemap_io::maps_exr::write_maps_exr_with(
+        &args.out,
+        &warped,
+        None,
+        source,
+        args.precision.into(),
+    )?;
     eprintln!(
         "wrote {} ({} channels warped into {}×{} px, {}; {} anchors shared, largest anchor residual {:.2e} px; {:.0} ms)",
         args.out.display(),

@@ -85,6 +85,10 @@ pub struct Args {
     /// Print how well the maps reproduce each vertex's displacement.
     #[arg(long)]
     pub report: bool,
+    /// How the displacements are stored: `half` (16-bit floats, within
+    /// 2⁻¹¹ of each value, half the file) or `float` (32-bit, exact).
+    #[arg(long, value_enum, default_value = "half")]
+    pub precision: crate::values::MapsPrecision,
 }
 
 /// The shapes to build maps from, and what the reference's sidecar says.
@@ -344,11 +348,12 @@ pub fn run(args: &Args) -> Result<()> {
     let reference = built
         .take_reference_mesh(inputs.neutral.positions())
         .context("the reference mesh stored with the maps")?;
-    movemap_io::maps_exr::write_maps_exr_with_reference(
+    movemap_io::maps_exr::write_maps_exr_with(
         &args.out,
         &built.maps,
-        &reference,
+        Some(&reference),
         source,
+        args.precision.into(),
     )?;
     let write_s = write_started.elapsed().as_secs_f64();
     let mut previews = Vec::new();
