@@ -212,35 +212,66 @@ pub fn encode_maps_exr_with(
 /// for 82 MB).
 const COMPRESSION: Compression = Compression::RLE;
 
-/// The smallest rectangle `(x, y, width, height)` holding every pixel where
-/// the mask, the depth or any channel is not zero (one pixel at the origin
-/// where nothing is).
-fn data_window(maps: &MovementMaps) -> (usize, usize, usize, usize) {
-    let w = (maps.frame.size_px[0] as usize).max(1);
-    type Bounds = (usize, usize, usize, usize);
-    let empty: Bounds = (usize::MAX, usize::MAX, 0, 0);
-    let union = |a: Bounds, b: Bounds| (a.0.min(b.0), a.1.min(b.1), a.2.max(b.2), a.3.max(b.3));
-    // Rows of a plane, each scanned for its first and last pixel set.
-    fn bounds_of<T: Sync>(values: &[T], w: usize, set: impl Fn(&T) -> bool + Sync) -> Bounds {
-        let mut b = (usize::MAX, usize::MAX, 0, 0);
-        for (y, row) in values.chunks(w).enumerate() {
-            if let Some(first) = row.iter().position(&set) {
-                let last = row.iter().rposition(&set).unwrap_or(first);
-                b = (
-                    b.0.min(first),
-                    b.1.min(y),
-                    b.2.max(last + 1),
-                    b.3.max(y + 1),
-                );
-            }
+/// What a scan of the maps finds: the smallest rectangle `(x, y, width,
+/// height)` holding every pixel where the mask, the depth or any channel is
+/// not zero (one pixel at the origin where nothing is), and the largest
+/// magnitude of a displacement component.
+struct Scan {
+    window: (usize, usize, usize, usize),
+    largest: f32,
+}
+
+/// Columns `first..last + 1` and rows set in a plane, as `(x0, y0, x1, y1)`.
+type Bounds = (usize, usize, usize, usize);
+
+const NO_BOUNDS: Bounds = (usize::MAX, usize::MAX, 0, 0);
+
+fn union(a: Bounds, b: Bounds) -> Bounds {
+    (a.0.min(b.0), a.1.min(b.1), a.2.max(b.2), a.3.max(b.3))
+}
+
+/// The bounds of the pixels set in a plane of rows `w` wide, scanned row by
+/// row for its first and last pixel set.
+fn bounds_of<T>(values: &[T], w: usize, set: impl Fn(&T) -> bool) -> Bounds {
+    let mut b = NO_BOUNDS;
+    for (y, row) in values.chunks(w).enumerate() {
+        if let Some(first) = row.iter().position(&set) {
+            let last = row.iter().rposition(&set).unwrap_or(first);
+            b = union(b, (first, y, last + 1, y + 1));
         }
-        b
     }
-    let channels = maps
+    b
+}
+
+/// The bounds of a channel's moving pixels and the bits of its largest
+/// component magnitude: each row's magnitudes reduced as integers (the
+/// bits of a finite non-negative float order as the float does), and only
+/// rows with one that moves searched for their ends.
+fn scan_channel(displacement: &[Vec3], w: usize) -> (Bounds, u32) {
+    let bits: &[u32] = bytemuck::cast_slice(displacement);
+    let mut b = NO_BOUNDS;
+    let mut largest = 0u32;
+    for (y, row) in bits.chunks(3 * w).enumerate() {
+        let row_largest = row.iter().fold(0u32, |m, &v| m.max(v & 0x7fff_ffff));
+        if row_largest == 0 {
+            continue;
+        }
+        largest = largest.max(row_largest);
+        let moves = |v: &u32| v & 0x7fff_ffff != 0;
+        let first = row.iter().position(moves).unwrap_or(0) / 3;
+        let last = row.iter().rposition(moves).unwrap_or(0) / 3;
+        b = union(b, (first, y, last + 1, y + 1));
+    }
+    (b, largest)
+}
+
+fn scan(maps: &MovementMaps) -> Scan {
+    let w = (maps.frame.size_px[0] as usize).max(1);
+    let (channels, largest) = maps
         .channels
         .par_iter()
-        .map(|c| bounds_of(&c.displacement, w, |d| *d != Vec3::ZERO))
-        .reduce(|| empty, union);
+        .map(|c| scan_channel(&c.displacement, w))
+        .reduce(|| (NO_BOUNDS, 0), |a, b| (union(a.0, b.0), a.1.max(b.1)));
     let b = union(
         channels,
         union(
@@ -248,10 +279,14 @@ fn data_window(maps: &MovementMaps) -> (usize, usize, usize, usize) {
             bounds_of(&maps.depth, w, |d| *d != 0.0),
         ),
     );
-    if b.2 <= b.0 {
-        return (0, 0, 1, 1);
+    Scan {
+        window: if b.2 <= b.0 {
+            (0, 0, 1, 1)
+        } else {
+            (b.0, b.1, b.2 - b.0, b.3 - b.1)
+        },
+        largest: f32::from_bits(largest),
     }
-    (b.0, b.1, b.2 - b.0, b.3 - b.1)
 }
 
 /// The attribute of the reference's parts that says how they are laid out.
@@ -371,19 +406,10 @@ fn tiled_part<'a>(
     }
 }
 
-/// `precision`, or `Float` where a displacement is beyond what half
-/// precision holds (65504 model units).
-fn precision_for(maps: &MovementMaps, precision: Precision) -> Precision {
-    let largest = maps
-        .channels
-        .par_iter()
-        .map(|c| {
-            c.displacement
-                .iter()
-                .fold(0.0f32, |m, d| m.max(d.abs().max_element()))
-        })
-        .reduce(|| 0.0, f32::max);
-    if largest > f32::from(half::f16::MAX) {
+/// `precision`, or `Float` where a displacement component of magnitude
+/// `largest` is beyond what half precision holds (65504 model units).
+fn precision_for(largest: f32, precision: Precision) -> Precision {
+    if largest.is_nan() || largest > f32::from(half::f16::MAX) {
         Precision::Float
     } else {
         precision
@@ -438,7 +464,8 @@ fn write_maps_to(
     path: &Path,
 ) -> FormatResult<()> {
     check_for_writing(maps, reference, path)?;
-    let precision = precision_for(maps, precision);
+    let scan = scan(maps);
+    let precision = precision_for(scan.largest, precision);
     let [w, h] = maps.frame.size_px.map(|v| v as usize);
     let header = MapsHeader {
         version: 1,
@@ -450,7 +477,7 @@ fn write_maps_to(
     };
     // The data window: the pixels where anything is not zero (the face; a
     // reader places the window in the full frame, the display window).
-    let mut window = data_window(maps);
+    let mut window = scan.window;
     if let Some(reference) = reference {
         let largest = reference.positions().len().max(reference.triangles().len());
         window = window_for_reference(window, maps.frame.size_px, largest);

@@ -214,6 +214,7 @@ pub fn run(args: &Args) -> Result<()> {
             (maps, Some(mesh))
         }
     };
+    let maps_ms = started.elapsed().as_secs_f64() * 1e3;
     let (target, target_name) = match (&args.target, &args.image) {
         (_, Some(photo)) => {
             let (mesh, frame) = photo_target(photo, &args.target_anchors, args.grid)?;
@@ -264,6 +265,8 @@ pub fn run(args: &Args) -> Result<()> {
     // The lines where the maps jump (closed lips, eyelids) belong to the
     // maps: found over all their channels before any are picked or named,
     // so that a rig of jawOpen alone guards the lips as a rig of all does.
+    let target_ms = started.elapsed().as_secs_f64() * 1e3 - maps_ms;
+    let lines_started = Instant::now();
     let mut maps = maps;
     let guard = RigOptions::default();
     maps.lines = Some(std::sync::Arc::new(movemap_core::rig::LinePixels::of(
@@ -271,6 +274,7 @@ pub fn run(args: &Args) -> Result<()> {
         guard.line_guard_px,
         guard.line_jump,
     )));
+    let lines_ms = lines_started.elapsed().as_secs_f64() * 1e3;
     let (maps, reference) = name_channels(maps, reference, args.names, &args.maps)?;
     let maps = select_channels(maps, args.channels.as_deref(), &args.maps)?;
     let settings = RigSettings {
@@ -476,7 +480,7 @@ pub fn run(args: &Args) -> Result<()> {
             "head_rotation_deg": report.head_rotation.map(|t| json!({"angle": t.angle_deg, "yaw": t.yaw_deg, "pitch": t.pitch_deg, "roll": t.roll_deg, "anchors": t.anchors})),
             "flipped_winding": report.flipped_winding,
             "hidden_fill": format!("{:?}", settings.options.hidden),
-            "time_ms": {"read": read_ms, "warp": report.warp_ms, "lookup": report.lookup_ms, "rig": rig_ms, "write": write_ms, "total": total_ms},
+            "time_ms": {"read": read_ms, "read_maps": maps_ms, "read_target": target_ms, "map_lines": lines_ms, "warp": report.warp_ms, "lookup": report.lookup_ms, "rig": rig_ms, "write": write_ms, "total": total_ms},
             "vertex_source": rigged.result.source.iter().map(|s| *s as u8).collect::<Vec<_>>(),
         });
         movemap_io::write_json_atomic(path, &report)?;
