@@ -70,10 +70,13 @@ fn bytes_of(sample_type: SampleType) -> usize {
     }
 }
 
+/// A batch of blocks (index in its header, block) and their chunks.
+type Compressed<'b> = (&'b [(usize, BlockIndex)], Vec<Chunk>);
+
 /// Writes `parts` (the first is the file's first part) as scan lines with
 /// `compression`, the display window `display_size` from the origin.
 pub(crate) fn write_parts(
-    out: impl Write + Seek,
+    out: impl Write + Seek + Send,
     display_size: (usize, usize),
     mut parts: Vec<PartOut<'_>>,
     compression: Compression,
@@ -109,8 +112,8 @@ pub(crate) fn write_parts(
     block::write(out, headers, true, |meta, writer| {
         let blocks: Vec<(usize, BlockIndex)> =
             block::enumerate_ordered_header_block_indices(&meta.headers).collect();
-        for batch in blocks.chunks(BATCH_BLOCKS) {
-            let chunks: Vec<Chunk> = batch
+        let compress = |batch: &[(usize, BlockIndex)]| -> exr::error::Result<Vec<Chunk>> {
+            batch
                 .par_iter()
                 .map(|(_, index)| {
                     let data = gather_block(&parts[index.layer], index);
@@ -125,10 +128,25 @@ pub(crate) fn write_parts(
                         .compress_to_chunk(&meta.headers)
                     }
                 })
-                .collect::<exr::error::Result<_>>()?;
-            for ((index_in_header, _), chunk) in batch.iter().zip(chunks) {
-                writer.write_chunk(*index_in_header, chunk)?;
-            }
+                .collect()
+        };
+        // Each batch is written while the next is compressed.
+        let mut pending: Option<Compressed<'_>> = None;
+        for batch in blocks.chunks(BATCH_BLOCKS).map(Some).chain([None]) {
+            let mut write_pending = |pending: Option<Compressed<'_>>| {
+                for ((index_in_header, _), chunk) in
+                    pending.into_iter().flat_map(|(b, c)| b.iter().zip(c))
+                {
+                    writer.write_chunk(*index_in_header, chunk)?;
+                }
+                exr::error::UnitResult::Ok(())
+            };
+            let (written, compressed) = rayon::join(
+                || write_pending(pending.take()),
+                || batch.map(|b| compress(b).map(|c| (b, c))).transpose(),
+            );
+            written?;
+            pending = compressed?;
         }
         Ok(())
     })

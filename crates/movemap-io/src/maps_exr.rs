@@ -4,7 +4,10 @@
 //! `<name>.Y`, `<name>.Z` per map channel (displacement in model units;
 //! half or full float, see [`Precision`]), plus `mask` (float32, 1 where the
 //! neutral surface covers the pixel, else 0) and `depth` (float32, model z
-//! of the neutral front surface, 0 where uncovered). A string
+//! of the neutral front surface, 0 where uncovered), and, in files from
+//! `movemap build-maps`, `lines` (half, 1 on and beside the lines where the
+//! maps jump, found with the header's `lines` guard and jump, so that a rig
+//! need not look for them). A string
 //! attribute `movemap` holds JSON:
 //! `{"version":1,"pixel_from_model":[[a,b,c],[d,e,f]],"unit":"cm","size_px":[w,h],"channels":[…],"source":…}`
 //! with pixel = A·(x, y, 1) (pixel space: origin top-left, y down, centres
@@ -40,7 +43,7 @@ use exr::meta::attribute::SampleType;
 use exr::meta::MetaData;
 use exr::prelude::*;
 use movemap_core::glam::Vec3;
-use movemap_core::rig::ReferenceMesh;
+use movemap_core::rig::{LinePixels, ReferenceMesh};
 use movemap_core::{LengthUnit, MapChannel, MapFrame, MovementMaps};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -64,7 +67,23 @@ pub struct MapsHeader {
     /// Where the maps came from (files, feature points, normalisation residuals, …).
     #[serde(default)]
     pub source: serde_json::Value,
+    /// What the `lines` channel was found with, where the file has one
+    /// (the pixels where the maps jump, [`movemap_core::rig::LinePixels`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lines: Option<LinesHeader>,
 }
+
+/// How the line pixels stored in a maps file were found.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+pub struct LinesHeader {
+    /// The guard's width, pixels.
+    pub guard_px: u32,
+    /// The jump, as a share of a channel's largest displacement.
+    pub jump: f32,
+}
+
+/// The channel of line pixels (1 on a line, else 0).
+const LINES_CHANNEL: &str = "lines";
 
 impl MapsHeader {
     /// Whether these maps were warped onto a target by `movemap align`
@@ -265,20 +284,23 @@ fn scan_channel(displacement: &[Vec3], w: usize) -> (Bounds, u32) {
     (b, largest)
 }
 
-fn scan(maps: &MovementMaps) -> Scan {
+fn scan(maps: &MovementMaps, lines: Option<&LinePixels>) -> Scan {
     let w = (maps.frame.size_px[0] as usize).max(1);
     let (channels, largest) = maps
         .channels
         .par_iter()
         .map(|c| scan_channel(&c.displacement, w))
         .reduce(|| (NO_BOUNDS, 0), |a, b| (union(a.0, b.0), a.1.max(b.1)));
-    let b = union(
+    let mut b = union(
         channels,
         union(
             bounds_of(&maps.covered, w, |c| *c),
             bounds_of(&maps.depth, w, |d| *d != 0.0),
         ),
     );
+    if let Some(lines) = lines {
+        b = union(b, bounds_of(&lines.pixels, w, |on| *on));
+    }
     Scan {
         window: if b.2 <= b.0 {
             (0, 0, 1, 1)
@@ -456,7 +478,7 @@ fn check_for_writing(
 
 /// Writes the maps file (see the module docs) to `out`.
 fn write_maps_to(
-    out: impl std::io::Write + std::io::Seek,
+    out: impl std::io::Write + std::io::Seek + Send,
     maps: &MovementMaps,
     reference: Option<&ReferenceMesh>,
     source: serde_json::Value,
@@ -464,7 +486,12 @@ fn write_maps_to(
     path: &Path,
 ) -> FormatResult<()> {
     check_for_writing(maps, reference, path)?;
-    let scan = scan(maps);
+    // Line pixels found on these maps' frame go with them.
+    let lines = maps
+        .lines
+        .as_deref()
+        .filter(|l| l.pixels.len() == maps.covered.len());
+    let scan = scan(maps, lines);
     let precision = precision_for(scan.largest, precision);
     let [w, h] = maps.frame.size_px.map(|v| v as usize);
     let header = MapsHeader {
@@ -474,6 +501,10 @@ fn write_maps_to(
         size_px: maps.frame.size_px,
         channels: maps.channels.iter().map(|c| c.name.clone()).collect(),
         source,
+        lines: lines.map(|l| LinesHeader {
+            guard_px: l.guard_px,
+            jump: l.jump,
+        }),
     };
     // The data window: the pixels where anything is not zero (the face; a
     // reader places the window in the full frame, the display window).
@@ -526,6 +557,17 @@ fn write_maps_to(
             line.copy_from_slice(&maps.depth[span(y)]);
         })),
     });
+    if let Some(lines) = lines {
+        channels.push(ChannelOut {
+            name: LINES_CHANNEL.into(),
+            sample_type: SampleType::F16,
+            fill: Fill::Float(Box::new(move |y, line: &mut [f32]| {
+                for (o, &on) in line.iter_mut().zip(&lines.pixels[span(y)]) {
+                    *o = f32::from(u8::from(on));
+                }
+            })),
+        });
+    }
     let mut attributes = LayerAttributes::named("movemap");
     attributes.other.insert(
         Text::from(HEADER_ATTRIBUTE),
@@ -1030,6 +1072,11 @@ fn maps_in(bytes: &[u8], meta: &MetaData, path: &Path) -> FormatResult<(Movement
                 .collect()
         })
         .collect::<FormatResult<_>>()?;
+    // Stored line pixels, where the header says what they were found with.
+    let lines_channel = header
+        .lines
+        .and_then(|_| exr_parts::channel_index(part, LINES_CHANNEL));
+    let mut line_pixels = vec![false; if lines_channel.is_some() { w * h } else { 0 }];
     let mut covered = vec![false; w * h];
     let mut depth = vec![0.0f32; w * h];
     let mut displacements: Vec<Vec<Vec3>> = header
@@ -1055,6 +1102,21 @@ fn maps_in(bytes: &[u8], meta: &MetaData, path: &Path) -> FormatResult<(Movement
             }
         }),
     });
+    if let Some(channel) = lines_channel {
+        let lines_out = &mut line_pixels;
+        let mut line = vec![0.0f32; ww];
+        groups.push(Group {
+            channels: vec![channel],
+            sink: Box::new(move |x, y, lines: &[LineIn<'_>]| {
+                let n = lines[0].len();
+                lines[0].to_f32(&mut line);
+                let start = at(x, y);
+                for (on, &v) in lines_out[start..start + n].iter_mut().zip(&line) {
+                    *on = v > 0.5;
+                }
+            }),
+        });
+    }
     let depth_out = &mut depth;
     groups.push(Group {
         channels: vec![depth_channel],
@@ -1096,8 +1158,16 @@ fn maps_in(bytes: &[u8], meta: &MetaData, path: &Path) -> FormatResult<(Movement
         .unit
         .parse()
         .map_err(|e: movemap_core::ParseLengthUnitError| bad("header", e.to_string()))?;
+    let lines = match (header.lines, lines_channel) {
+        (Some(found), Some(_)) => Some(std::sync::Arc::new(LinePixels {
+            guard_px: found.guard_px,
+            jump: found.jump,
+            pixels: line_pixels,
+        })),
+        _ => None,
+    };
     let maps = MovementMaps {
-        lines: None,
+        lines,
         frame: MapFrame {
             size_px: header.size_px,
             pixel_from_model: header.pixel_from_model,

@@ -344,6 +344,15 @@ pub fn run(args: &Args) -> Result<()> {
     });
     bar.set_message(format!("writing {}", args.out.display()));
     let write_started = Instant::now();
+    // The lines where the maps jump, found once here for every rig of them
+    // (with the rig's guard), on the maps before they are stored in half
+    // precision.
+    let guard = movemap_core::rig::RigOptions::default();
+    built.maps.lines = Some(std::sync::Arc::new(movemap_core::rig::LinePixels::of(
+        &built.maps,
+        guard.line_guard_px,
+        guard.line_jump,
+    )));
     // The reference's own mesh goes with the maps, for `rig --lookup surface`.
     let reference = built
         .take_reference_mesh(inputs.neutral.positions())

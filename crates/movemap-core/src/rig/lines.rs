@@ -68,11 +68,17 @@ pub fn line_pixels(maps: &MovementMaps, guard_px: u32, jump: f32) -> Vec<bool> {
         .collect();
     // Per pixel: bit 0, it jumps to its right neighbour; bit 1, to the one below.
     // Rows in parallel, channels inside (each channel's rows are contiguous).
+    // Only the covered span of each row can jump.
     let mut edges = vec![0u8; w * h];
     edges.par_chunks_mut(w).enumerate().for_each(|(j, row)| {
+        let covered = &maps.covered[j * w..(j + 1) * w];
+        let Some(first) = covered.iter().position(|&c| c) else {
+            return;
+        };
+        let last = covered.iter().rposition(|&c| c).unwrap_or(first);
         for (channel, limit) in maps.channels.iter().zip(&limits) {
             let d = &channel.displacement;
-            for (i, e) in row.iter_mut().enumerate() {
+            for (i, e) in row.iter_mut().enumerate().take(last + 1).skip(first) {
                 let p = j * w + i;
                 if *e == 3 || !maps.covered[p] {
                     continue;
