@@ -1323,6 +1323,41 @@ mod tests {
     }
 
     #[test]
+    fn line_pixels_round_trip_with_what_they_were_found_with() {
+        let mut maps = sample_maps();
+        let mut pixels = vec![false; maps.covered.len()];
+        for p in [17, 18, 200, 255] {
+            pixels[p] = true;
+        }
+        maps.lines = Some(std::sync::Arc::new(LinePixels {
+            guard_px: 2,
+            jump: 0.25,
+            pixels,
+        }));
+        let bytes = encode_exact(&maps, None, serde_json::Value::Null).expect("encode");
+        let (back, header) = decode_maps_exr(&bytes, Path::new("m.exr")).expect("decode");
+        assert_eq!(
+            header.lines,
+            Some(LinesHeader {
+                guard_px: 2,
+                jump: 0.25
+            })
+        );
+        assert_eq!(back.lines, maps.lines);
+        // Lines alone widen the data window: all else zero, the window
+        // still holds them.
+        clear(&mut maps);
+        let bytes = encode_exact(&maps, None, serde_json::Value::Null).expect("encode");
+        let (back, _) = decode_maps_exr(&bytes, Path::new("m.exr")).expect("decode");
+        assert_eq!(back.lines, maps.lines);
+        // Maps without lines read back without.
+        maps.lines = None;
+        let bytes = encode_exact(&maps, None, serde_json::Value::Null).expect("encode");
+        let (back, header) = decode_maps_exr(&bytes, Path::new("m.exr")).expect("decode");
+        assert_eq!((back.lines, header.lines), (None, None));
+    }
+
+    #[test]
     fn reference_mesh_round_trips_in_extra_parts() {
         let maps = sample_maps();
         let reference = ReferenceMesh::new(

@@ -322,23 +322,28 @@ impl MapSamples {
     /// are read once for all of them.
     pub(super) fn channels(&self, channels: &[crate::MapChannel], out: &mut [Vec<Vec3>]) {
         debug_assert_eq!(channels.len(), out.len());
-        // One bit per pixel that moves, per channel: a vertex whose taps all
-        // read still pixels is still, without reading the map (most
-        // vertices, for a channel that moves one part of the face).
-        let moving: Vec<Vec<u64>> = channels
-            .par_iter()
-            .map(|channel| {
-                let mut bits = vec![0u64; channel.displacement.len().div_ceil(64)];
-                for (i, d) in channel.displacement.iter().enumerate() {
-                    if *d != Vec3::ZERO {
-                        bits[i / 64] |= 1 << (i % 64);
-                    }
-                }
-                bits
-            })
-            .collect();
         const BLOCK: usize = 4096;
         let n = self.carried.len();
+        // One bit per pixel that moves, per channel: a vertex whose taps all
+        // read still pixels is still, without reading the map (most
+        // vertices, for a channel that moves one part of the face). Worth
+        // it only where the vertices' taps outnumber the pixels: for fewer,
+        // reading the taps costs less than finding the bits.
+        let pixels = channels.first().map_or(0, |c| c.displacement.len());
+        let moving: Option<Vec<Vec<u64>>> = (4 * n >= pixels).then(|| {
+            channels
+                .par_iter()
+                .map(|channel| {
+                    let mut bits = vec![0u64; channel.displacement.len().div_ceil(64)];
+                    for (i, d) in channel.displacement.iter().enumerate() {
+                        if *d != Vec3::ZERO {
+                            bits[i / 64] |= 1 << (i % 64);
+                        }
+                    }
+                    bits
+                })
+                .collect()
+        });
         let mut blocks: Vec<Vec<&mut [Vec3]>> =
             (0..n.div_ceil(BLOCK)).map(|_| Vec::new()).collect();
         for values in out.iter_mut() {
@@ -351,8 +356,10 @@ impl MapSamples {
             .enumerate()
             .for_each(|(k, mut parts)| {
                 let carried = &self.carried[k * BLOCK..(k * BLOCK + BLOCK).min(n)];
-                for (c, (channel, bits)) in channels.iter().zip(&moving).enumerate() {
-                    let moves = |i: u32| bits[i as usize / 64] & (1 << (i % 64)) != 0;
+                for (c, channel) in channels.iter().enumerate() {
+                    let bits = moving.as_ref().map(|m| &m[c]);
+                    let moves =
+                        |i: u32| bits.is_none_or(|b| b[i as usize / 64] & (1 << (i % 64)) != 0);
                     for (out, r) in parts[c].iter_mut().zip(carried) {
                         *out = match r {
                             None => Vec3::ZERO,
