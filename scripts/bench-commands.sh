@@ -6,7 +6,8 @@
 # (GNU time). Targets: the evaluation subject (11,248 vertices) and the same
 # with every triangle split into 3² (100,612 vertices), mm, binary PLY, made
 # by `examples/large_target.rs`; the default maps of the bundled reference
-# (86 channels at 512², with the reference mesh for the surface lookup).
+# (maps of the 57 shapes, and of shapes and AUs, at 512², with the reference
+# mesh for the surface lookup); the rigs use the 57 shape channels.
 # Bundled data only.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -35,8 +36,9 @@ done
 
 for target in t11k t100k; do
   for lookup in map surface; do
+    # 57 channels (the shapes), as issue 18's goals count them.
     for _ in 1 2 3; do
-      /usr/bin/time -f "%M" -o "$work/rss" "$movemap" rig --maps "$work/maps-both.exr" \
+      /usr/bin/time -f "%M" -o "$work/rss" "$movemap" rig --maps "$work/maps-shapes.exr" \
         --reference-anchors assets/ict/anchors.json --lookup "$lookup" \
         --target "$work/$target.ply" --target-anchors "$work/$target.anchors.json" \
         -o "$work/$target.glb" --report "$work/$target-$lookup-$RANDOM.json" 2>/dev/null
@@ -51,7 +53,8 @@ for path in glob.glob(f"{work}/{target}-{lookup}-*.json"):
 t = min(runs, key=lambda r: r["total"])
 rss = int(open(f"{work}/rss").read().split()[-1]) // 1024
 rest = t["total"] - t["read"] - t["warp"] - t["rig"]
-print(f"rig {target} --lookup {lookup} (best of 3): read {t['read']:.0f} ms (maps and target), "
+print(f"rig {target} --lookup {lookup} (best of 3): read {t['read']:.0f} ms "
+      f"(maps {t['read_maps']:.0f}, target {t['read_target']:.0f}, map lines {t['map_lines']:.0f}), "
       f"warp {t['warp']:.0f} ms, rig {t['rig']:.0f} ms (lookup and fill), "
       f"writing the GLB and the rest {rest:.0f} ms, total {t['total']:.0f} ms; peak RSS {rss} MB (last run)")
 EOF

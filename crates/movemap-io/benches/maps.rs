@@ -1,6 +1,7 @@
 //! Building movement maps of the bundled ICT reference: all 57 shape channels
 //! at 512², after parsing (goal ≤ 100 ms on the project's 2-core machine),
-//! the z-buffer pass alone, and the OpenEXR encoding. `scripts/bench-maps.sh`
+//! the z-buffer pass alone, and the OpenEXR encoding and decoding with the
+//! displacements in half and in full precision. `scripts/bench-maps.sh`
 //! runs this beside the numpy implementation in `scripts/maps_numpy.py` and
 //! times the whole `build-maps` command.
 
@@ -31,18 +32,26 @@ fn maps(c: &mut Criterion) {
         b.iter(|| black_box(rasterize(&points, &built.triangles, [512, 512])))
     });
     group.sample_size(10);
-    group.bench_function("encode_exr_57_channels", |b| {
-        b.iter(|| {
-            black_box(
-                movemap_io::maps_exr::encode_maps_exr(
-                    &built.maps,
-                    serde_json::Value::Null,
-                    Path::new("m.exr"),
-                )
-                .expect("encode"),
+    use movemap_io::maps_exr::{decode_maps_exr, encode_maps_exr_with, Precision};
+    for (name, precision) in [("half", Precision::Half), ("float", Precision::Float)] {
+        let encode = || {
+            encode_maps_exr_with(
+                &built.maps,
+                None,
+                serde_json::Value::Null,
+                precision,
+                Path::new("m.exr"),
             )
-        })
-    });
+            .expect("encode")
+        };
+        group.bench_function(format!("encode_exr_57_channels_{name}"), |b| {
+            b.iter(|| black_box(encode()))
+        });
+        let bytes = encode();
+        group.bench_function(format!("decode_exr_57_channels_{name}"), |b| {
+            b.iter(|| black_box(decode_maps_exr(&bytes, Path::new("m.exr")).expect("decode")))
+        });
+    }
     group.finish();
 }
 
