@@ -1034,6 +1034,11 @@ fn maps_in(bytes: &[u8], meta: &MetaData, path: &Path) -> FormatResult<(Movement
     // before anything is.
     movemap_core::check_size_px(header.size_px).map_err(|e| bad("header", e))?;
     let [w, h] = header.size_px.map(|v| v as usize);
+    // Each channel is allocated whole: one per name.
+    let mut seen = std::collections::HashSet::new();
+    if let Some(twice) = header.channels.iter().find(|n| !seen.insert(n.as_str())) {
+        return Err(bad("header", format!("channel {twice:?} is listed twice")));
+    }
     let (ww, wh) = (part.layer_size.0, part.layer_size.1);
     let position = part.own_attributes.layer_position;
     let display = part.shared_attributes.display_window;
@@ -1590,6 +1595,62 @@ mod tests {
         image.write().to_buffered(&mut crafted).expect("write");
         let err = decode_maps_exr(crafted.get_ref(), Path::new("m.exr")).expect_err("too large");
         assert!(err.to_string().contains("out of range"), "{err}");
+    }
+
+    #[test]
+    fn maps_rewritten_by_another_tool_as_tiles_with_zip_still_read() {
+        // What an OpenEXR tool may make of a maps file: the same channels
+        // and attributes, stored as 8×8 tiles with ZIP, the mask as half.
+        let maps = sample_maps();
+        let bytes = encode_exact(&maps, None, serde_json::json!({"k": 1})).expect("encode");
+        let mut image = first_part(&bytes);
+        image.layer_data.encoding = Encoding {
+            compression: Compression::ZIP16,
+            blocks: Blocks::Tiles(Vec2(8, 8)),
+            line_order: LineOrder::Increasing,
+        };
+        for channel in image.layer_data.channel_data.list.iter_mut() {
+            if channel.name == Text::from("mask") {
+                let half: Vec<half::f16> = channel
+                    .sample_data
+                    .values_as_f32()
+                    .map(half::f16::from_f32)
+                    .collect();
+                channel.sample_data = FlatSamples::F16(half);
+            }
+        }
+        let mut rewritten = Cursor::new(Vec::new());
+        image.write().to_buffered(&mut rewritten).expect("write");
+        let (back, header) =
+            decode_maps_exr(rewritten.get_ref(), Path::new("m.exr")).expect("decode");
+        assert_eq!(back, maps);
+        assert_eq!(header.source, serde_json::json!({"k": 1}));
+    }
+
+    #[test]
+    fn a_header_naming_a_channel_twice_is_refused() {
+        let maps = sample_maps();
+        let bytes = encode_exact(&maps, None, serde_json::Value::Null).expect("encode");
+        let mut image = first_part(&bytes);
+        let Some(AttributeValue::Text(text)) = image
+            .layer_data
+            .attributes
+            .other
+            .get(&Text::from(HEADER_ATTRIBUTE))
+        else {
+            panic!("no header");
+        };
+        let header = text
+            .to_string()
+            .replace(r#"["jawOpen","AU12"]"#, r#"["jawOpen","AU12","AU12"]"#);
+        image.layer_data.attributes.other.insert(
+            Text::from(HEADER_ATTRIBUTE),
+            AttributeValue::Text(Text::new_or_panic(header)),
+        );
+        let mut crafted = Cursor::new(Vec::new());
+        image.write().to_buffered(&mut crafted).expect("write");
+        let err = decode_maps_exr(crafted.get_ref(), Path::new("m.exr")).expect_err("twice");
+        assert!(err.to_string().contains("listed twice"), "{err}");
     }
 
     #[test]
