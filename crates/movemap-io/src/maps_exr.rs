@@ -1610,7 +1610,7 @@ mod tests {
             line_order: LineOrder::Increasing,
         };
         for channel in image.layer_data.channel_data.list.iter_mut() {
-            if channel.name == Text::from("mask") {
+            if channel.name == *"mask" {
                 let half: Vec<half::f16> = channel
                     .sample_data
                     .values_as_f32()
