@@ -656,7 +656,7 @@ pub fn decode_maps_exr_with_reference(
     path: &Path,
 ) -> FormatResult<(MovementMaps, MapsHeader, Option<ReferenceMesh>)> {
     let meta = meta_of(bytes, path)?;
-    let (maps, header) = maps_in(bytes, &meta, path)?;
+    let (maps, header) = maps_in(bytes, &meta, None, path)?;
     let reference = reference_in(bytes, &meta, path)?;
     Ok((maps, header, reference))
 }
@@ -1020,13 +1020,41 @@ fn header_in(
 /// [`read_maps_exr`] from bytes; `path` names the file in errors.
 pub fn decode_maps_exr(bytes: &[u8], path: &Path) -> FormatResult<(MovementMaps, MapsHeader)> {
     let meta = meta_of(bytes, path)?;
-    maps_in(bytes, &meta, path)
+    maps_in(bytes, &meta, None, path)
+}
+
+/// [`read_maps_exr`] of only the channels named in `only` (the others are
+/// not decoded), in the file's order; the header still lists every channel.
+/// A name the file does not have is an error that lists those it has.
+pub fn read_maps_exr_channels(
+    path: &Path,
+    only: &[String],
+) -> FormatResult<(MovementMaps, MapsHeader)> {
+    let bytes = std::fs::read(path).map_err(|e| FormatError::io(path, e))?;
+    let meta = meta_of(&bytes, path)?;
+    maps_in(&bytes, &meta, Some(only), path)
+}
+
+/// [`read_reference_maps_exr`] of only the channels named in `only`
+/// ([`read_maps_exr_channels`]).
+pub fn read_reference_maps_exr_channels(
+    path: &Path,
+    only: &[String],
+) -> FormatResult<(MovementMaps, MapsHeader)> {
+    let (maps, header) = read_maps_exr_channels(path, only)?;
+    refuse_warped(&header, path)?;
+    Ok((maps, header))
 }
 
 /// The maps in a file's first part: its data window placed in the frame
 /// (zero outside it), decoded straight into the maps, every channel by a
 /// task of its own.
-fn maps_in(bytes: &[u8], meta: &MetaData, path: &Path) -> FormatResult<(MovementMaps, MapsHeader)> {
+fn maps_in(
+    bytes: &[u8],
+    meta: &MetaData,
+    only: Option<&[String]>,
+    path: &Path,
+) -> FormatResult<(MovementMaps, MapsHeader)> {
     let bad = |item: &str, message: String| FormatError::item(path, item, message);
     let part = &meta.headers[0];
     let header = header_in(&part.own_attributes, &part.shared_attributes, path)?;
@@ -1067,8 +1095,21 @@ fn maps_in(bytes: &[u8], meta: &MetaData, path: &Path) -> FormatResult<(Movement
     };
     let mask = find("mask")?;
     let depth_channel = find("depth")?;
-    let axes: Vec<Vec<usize>> = header
+    // The channels decoded: all, or those asked for (in the file's order).
+    if let Some(only) = only {
+        if let Some(missing) = only.iter().find(|n| !header.channels.contains(n)) {
+            return Err(bad(
+                &format!("channel {missing:?}"),
+                format!("not in the file (it has {})", header.channels.join(", ")),
+            ));
+        }
+    }
+    let wanted: Vec<&String> = header
         .channels
+        .iter()
+        .filter(|n| only.is_none_or(|only| only.contains(n)))
+        .collect();
+    let axes: Vec<Vec<usize>> = wanted
         .iter()
         .map(|name| {
             ["X", "Y", "Z"]
@@ -1084,8 +1125,7 @@ fn maps_in(bytes: &[u8], meta: &MetaData, path: &Path) -> FormatResult<(Movement
     let mut line_pixels = vec![false; if lines_channel.is_some() { w * h } else { 0 }];
     let mut covered = vec![false; w * h];
     let mut depth = vec![0.0f32; w * h];
-    let mut displacements: Vec<Vec<Vec3>> = header
-        .channels
+    let mut displacements: Vec<Vec<Vec3>> = wanted
         .par_iter()
         // Zeroed by the allocator: pages outside the window are never
         // touched (`vec![Vec3::ZERO; n]` writes every element).
@@ -1150,12 +1190,11 @@ fn maps_in(bytes: &[u8], meta: &MetaData, path: &Path) -> FormatResult<(Movement
     }
     exr_parts::read_part(bytes, 0, &mut groups).map_err(|e| exr_error(path, e))?;
     drop(groups);
-    let channels = header
-        .channels
+    let channels = wanted
         .iter()
         .zip(displacements)
         .map(|(name, displacement)| MapChannel {
-            name: name.clone(),
+            name: (*name).clone(),
             displacement,
         })
         .collect();
@@ -1625,6 +1664,27 @@ mod tests {
             decode_maps_exr(rewritten.get_ref(), Path::new("m.exr")).expect("decode");
         assert_eq!(back, maps);
         assert_eq!(header.source, serde_json::json!({"k": 1}));
+    }
+
+    #[test]
+    fn only_the_channels_asked_for_are_read() {
+        let maps = sample_maps();
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("m.exr");
+        write_maps_exr_with(
+            &path,
+            &maps,
+            None,
+            serde_json::Value::Null,
+            Precision::Float,
+        )
+        .expect("write");
+        let (some, header) = read_maps_exr_channels(&path, &["AU12".to_string()]).expect("read");
+        assert_eq!(header.channels, ["jawOpen", "AU12"]);
+        assert_eq!(some.channels, maps.channels[1..]);
+        assert_eq!((&some.covered, &some.depth), (&maps.covered, &maps.depth));
+        let err = read_maps_exr_channels(&path, &["AU99".to_string()]).expect_err("missing");
+        assert!(err.to_string().contains("it has jawOpen, AU12"), "{err}");
     }
 
     #[test]

@@ -198,10 +198,17 @@ pub fn run(args: &Args) -> Result<()> {
     // The surface lookup needs the reference mesh stored beside the maps:
     // both come from one decoding of the file.
     let (maps, reference) = match args.lookup {
-        Lookup::Map => (
-            movemap_io::maps_exr::read_reference_maps_exr(&args.maps)?.0,
-            None,
-        ),
+        // Channels picked by the maps' own names: only those are decoded.
+        Lookup::Map => match (&args.channels, args.names) {
+            (Some(only), Names::Maps) => (
+                movemap_io::maps_exr::read_reference_maps_exr_channels(&args.maps, only)?.0,
+                None,
+            ),
+            _ => (
+                movemap_io::maps_exr::read_reference_maps_exr(&args.maps)?.0,
+                None,
+            ),
+        },
         Lookup::Surface => {
             let (maps, _, mesh) =
                 movemap_io::maps_exr::read_reference_maps_exr_with_mesh(&args.maps)?;
