@@ -529,3 +529,33 @@ print(json.dumps({
     assert_eq!(value["mask_sum"].as_f64(), Some(covered));
     assert_eq!(value["top_left_mask"].as_f64(), Some(0.0));
 }
+
+#[test]
+fn stored_line_pixels_are_those_a_rig_would_find_on_the_maps_read_back() {
+    // build-maps stores the lines found on the maps it built; read back
+    // exactly (f32), a rig searching them itself finds the same pixels.
+    let guard = movemap_core::rig::RigOptions::default();
+    let mut maps = reference_maps().maps.clone();
+    let found = movemap_core::rig::LinePixels::of(&maps, guard.line_guard_px, guard.line_jump);
+    let on = found.pixels.iter().filter(|&&p| p).count();
+    assert!(
+        on > 200,
+        "the bundled maps have lips and eyelids: {on} line pixels"
+    );
+    maps.lines = Some(std::sync::Arc::new(found));
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("maps.exr");
+    movemap_io::maps_exr::write_maps_exr_with(
+        &path,
+        &maps,
+        None,
+        serde_json::Value::Null,
+        movemap_io::maps_exr::Precision::Float,
+    )
+    .expect("write");
+    let (mut back, _) = movemap_io::maps_exr::read_maps_exr(&path).expect("read");
+    let stored = back.lines.take().expect("lines stored");
+    let again = movemap_core::rig::LinePixels::of(&back, guard.line_guard_px, guard.line_jump);
+    assert_eq!(*stored, again);
+    assert_eq!(Some(stored), maps.lines);
+}
