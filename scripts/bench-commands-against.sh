@@ -4,14 +4,16 @@
 # alternated, best of 3 wall-clock runs each: build-maps (57 and 86
 # channels, each binary its own file), rig of the 11k and 100k targets with
 # the 57 shape channels (map lookup), and the demo; peak memory of
-# build-maps. Usage: scripts/bench-commands-against.sh OTHER_MOVEMAP [OUT.txt]
+# build-maps. Usage: scripts/bench-commands-against.sh OTHER_MOVEMAP LABEL [OUT.txt]
+# (LABEL names the other binary in the output, e.g. its commit).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 other=$(realpath "$1")
-out=${2:-docs/benchmarks/commands-against.txt}
+label=$2
+out=${3:-docs/benchmarks/commands-against.txt}
 mkdir -p "$(dirname "$out")"
 exec > >(tee "$out") 2>&1
-echo "# $(date -u +%F) $(git rev-parse --short HEAD) against $other, $(nproc) cores"
+echo "# $(date -u +%F) $(git rev-parse --short HEAD) (this) against $label (other), $(nproc) cores"
 cargo build --release --quiet --bin movemap
 cargo build --release --quiet -p movemap-io --example large_target
 work=target/bench-against
