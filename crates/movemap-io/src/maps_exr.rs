@@ -1099,8 +1099,11 @@ fn maps_in(
     if let Some(only) = only {
         if let Some(missing) = only.iter().find(|n| !header.channels.contains(n)) {
             return Err(bad(
-                &format!("channel {missing:?}"),
-                format!("not in the file (it has {})", header.channels.join(", ")),
+                "channels",
+                format!(
+                    "no channel {missing:?} (it has {})",
+                    header.channels.join(", ")
+                ),
             ));
         }
     }

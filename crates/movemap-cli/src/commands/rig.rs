@@ -195,53 +195,70 @@ pub fn run(args: &Args) -> Result<()> {
         crate::outputs::expect_extension(report, &["json"], "the report (JSON)")?;
     }
     let started = Instant::now();
-    // The surface lookup needs the reference mesh stored beside the maps:
-    // both come from one decoding of the file.
-    let (maps, reference) = match args.lookup {
-        // Channels picked by the maps' own names: only those are decoded.
-        Lookup::Map => match (&args.channels, args.names) {
-            (Some(only), Names::Maps) => (
-                movemap_io::maps_exr::read_reference_maps_exr_channels(&args.maps, only)?.0,
-                None,
-            ),
-            _ => (
-                movemap_io::maps_exr::read_reference_maps_exr(&args.maps)?.0,
-                None,
-            ),
-        },
-        Lookup::Surface => {
-            let (maps, _, mesh) =
-                movemap_io::maps_exr::read_reference_maps_exr_with_mesh(&args.maps)?;
-            let Some(mesh) = mesh else {
-                bail!(
-                    "{}: holds no reference mesh for --lookup surface (rebuild it with `movemap build-maps`)",
-                    args.maps.display()
-                );
-            };
-            (maps, Some(mesh))
-        }
+    // The maps and the target are read side by side (the target's read is
+    // mostly one thread's parsing; the maps' decoding takes what is left).
+    let read_maps = || -> Result<(
+        movemap_core::MovementMaps,
+        Option<movemap_core::rig::ReferenceMesh>,
+        f64,
+    )> {
+        let started = Instant::now();
+        // The surface lookup needs the reference mesh stored beside the maps:
+        // both come from one decoding of the file.
+        let (maps, reference) = match args.lookup {
+            // Channels picked by the maps' own names: only those are decoded.
+            Lookup::Map => match (&args.channels, args.names) {
+                (Some(only), Names::Maps) => (
+                    movemap_io::maps_exr::read_reference_maps_exr_channels(&args.maps, only)?.0,
+                    None,
+                ),
+                _ => (
+                    movemap_io::maps_exr::read_reference_maps_exr(&args.maps)?.0,
+                    None,
+                ),
+            },
+            Lookup::Surface => {
+                let (maps, _, mesh) =
+                    movemap_io::maps_exr::read_reference_maps_exr_with_mesh(&args.maps)?;
+                let Some(mesh) = mesh else {
+                    bail!(
+                        "{}: holds no reference mesh for --lookup surface (rebuild it with `movemap build-maps`)",
+                        args.maps.display()
+                    );
+                };
+                (maps, Some(mesh))
+            }
+        };
+        Ok((maps, reference, started.elapsed().as_secs_f64() * 1e3))
     };
-    let maps_ms = started.elapsed().as_secs_f64() * 1e3;
-    let (target, target_name) = match (&args.target, &args.image) {
-        (_, Some(photo)) => {
-            let (mesh, frame) = photo_target(photo, &args.target_anchors, args.grid)?;
-            let triangles = mesh.triangles();
-            let target = LoadedTarget {
-                mesh,
-                triangles,
-                frame,
-            };
-            (target, photo.clone())
-        }
-        (Some(path), None) => {
-            let frame = match &args.target_frame {
-                Some(frame_path) => TargetFrame::File(frame_path),
-                None => TargetFrame::Fit { size_px: args.size },
-            };
-            (load_target(path, args.unit, frame)?, path.clone())
-        }
-        (None, None) => bail!("give --target MESH or --image PHOTO"),
+    let read_target = || -> Result<(LoadedTarget, PathBuf, f64)> {
+        let started = Instant::now();
+        let (target, name) = match (&args.target, &args.image) {
+            (_, Some(photo)) => {
+                let (mesh, frame) = photo_target(photo, &args.target_anchors, args.grid)?;
+                let triangles = mesh.triangles();
+                let target = LoadedTarget {
+                    mesh,
+                    triangles,
+                    frame,
+                };
+                (target, photo.clone())
+            }
+            (Some(path), None) => {
+                let frame = match &args.target_frame {
+                    Some(frame_path) => TargetFrame::File(frame_path),
+                    None => TargetFrame::Fit { size_px: args.size },
+                };
+                (load_target(path, args.unit, frame)?, path.clone())
+            }
+            (None, None) => bail!("give --target MESH or --image PHOTO"),
+        };
+        Ok((target, name, started.elapsed().as_secs_f64() * 1e3))
     };
+    let (maps_read, target_read) = rayon::join(read_maps, read_target);
+    // The maps' error first, as when they were read first.
+    let (maps, reference, maps_ms) = maps_read?;
+    let (target, target_name, target_ms) = target_read?;
     let warp = AnchorWarp::pairs(
         &maps.frame,
         &target.frame,
@@ -272,7 +289,6 @@ pub fn run(args: &Args) -> Result<()> {
     // The lines where the maps jump (closed lips, eyelids) belong to the
     // maps: found over all their channels before any are picked or named,
     // so that a rig of jawOpen alone guards the lips as a rig of all does.
-    let target_ms = started.elapsed().as_secs_f64() * 1e3 - maps_ms;
     let lines_started = Instant::now();
     // Files from `build-maps` hold them; other maps have them found here.
     let mut maps = maps;
