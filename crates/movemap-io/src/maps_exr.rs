@@ -1026,6 +1026,8 @@ pub fn decode_maps_exr(bytes: &[u8], path: &Path) -> FormatResult<(MovementMaps,
 /// [`read_maps_exr`] of only the channels named in `only` (the others are
 /// not decoded), in the file's order; the header still lists every channel.
 /// A name the file does not have is an error that lists those it has.
+/// A file without stored line pixels (from before they were stored) is
+/// read whole: the lines a rig finds belong to all of its channels.
 pub fn read_maps_exr_channels(
     path: &Path,
     only: &[String],
@@ -1107,6 +1109,11 @@ fn maps_in(
             ));
         }
     }
+    // Without stored line pixels every channel is decoded all the same: a
+    // rig finds the lines over all of them, whatever it picks.
+    let has_lines =
+        header.lines.is_some() && exr_parts::channel_index(part, LINES_CHANNEL).is_some();
+    let only = only.filter(|_| has_lines);
     let wanted: Vec<&String> = header
         .channels
         .iter()
@@ -1671,8 +1678,25 @@ mod tests {
 
     #[test]
     fn only_the_channels_asked_for_are_read() {
-        let maps = sample_maps();
+        let mut maps = sample_maps();
+        // Without stored lines the file is read whole.
         let dir = tempfile::tempdir().expect("tempdir");
+        let plain = dir.path().join("plain.exr");
+        write_maps_exr_with(
+            &plain,
+            &maps,
+            None,
+            serde_json::Value::Null,
+            Precision::Float,
+        )
+        .expect("write");
+        let (all, _) = read_maps_exr_channels(&plain, &["AU12".to_string()]).expect("read");
+        assert_eq!(all.channels, maps.channels);
+        maps.lines = Some(std::sync::Arc::new(LinePixels {
+            guard_px: 1,
+            jump: 0.6,
+            pixels: vec![false; maps.covered.len()],
+        }));
         let path = dir.path().join("m.exr");
         write_maps_exr_with(
             &path,
