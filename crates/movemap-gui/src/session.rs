@@ -95,12 +95,7 @@ pub fn load_reference(project: &Project, progress: &Progress) -> Result<Referenc
         .with_context(|| format!("{}: the reference mesh", path.display()))?;
     // The lines where the maps jump depend on the maps alone: found once
     // here, not at every re-rig.
-    let guard = RigOptions::default();
-    built.maps.lines = Some(std::sync::Arc::new(movemap_core::rig::LinePixels::of(
-        &built.maps,
-        guard.line_guard_px,
-        guard.line_jump,
-    )));
+    movemap_core::rig::keep_line_pixels(&mut built.maps, &RigOptions::default());
     progress.step(0.3, "rendering the reference".into())?;
     let image = render_frontal(
         &mesh,

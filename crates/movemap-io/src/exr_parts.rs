@@ -63,13 +63,6 @@ pub(crate) struct PartOut<'a> {
     pub channels: Vec<ChannelOut<'a>>,
 }
 
-fn bytes_of(sample_type: SampleType) -> usize {
-    match sample_type {
-        SampleType::F16 => 2,
-        SampleType::F32 | SampleType::U32 => 4,
-    }
-}
-
 /// A batch of blocks (index in its header, block) and their chunks.
 type Compressed<'b> = (&'b [(usize, BlockIndex)], Vec<Chunk>);
 
@@ -303,7 +296,7 @@ fn gather_block(part: &PartOut<'_>, index: &BlockIndex) -> Vec<u8> {
     let line_bytes: usize = part
         .channels
         .iter()
-        .map(|c| bytes_of(c.sample_type) * width)
+        .map(|c| c.sample_type.bytes_per_sample() * width)
         .sum();
     let mut data = Vec::with_capacity(line_bytes * index.pixel_size.1);
     let mut floats = vec![0f32; width];
@@ -342,7 +335,7 @@ pub(crate) struct LineIn<'a> {
 impl LineIn<'_> {
     /// How many samples.
     pub(crate) fn len(self) -> usize {
-        self.bytes.len() / bytes_of(self.sample_type)
+        self.bytes.len() / self.sample_type.bytes_per_sample()
     }
 
     /// The samples as f32 (unsigned ones converted), into `out[..len]`.
@@ -429,6 +422,16 @@ pub(crate) fn read_part(
     {
         return Err(exr::error::Error::Invalid("channel index".into()));
     }
+    // Where each channel's line starts within a line of a block, per
+    // sample of the block's width.
+    let offsets: Vec<usize> = channels
+        .iter()
+        .scan(0, |at, c| {
+            let start = *at;
+            *at += c.sample_type.bytes_per_sample();
+            Some(start)
+        })
+        .collect();
     let mut chunks = reader
         .filter_chunks(false, |_, _, index| {
             index.layer == part && index.level == Vec2(0, 0)
@@ -453,16 +456,6 @@ pub(crate) fn read_part(
                 return Err(exr::error::Error::Invalid("block outside its part".into()));
             }
         }
-        // Where each channel's line starts within a line of a block, per
-        // sample of the block's width.
-        let offsets: Vec<usize> = channels
-            .iter()
-            .scan(0, |at, c| {
-                let start = *at;
-                *at += bytes_of(c.sample_type);
-                Some(start)
-            })
-            .collect();
         groups.par_iter_mut().for_each(|group| {
             let mut lines = Vec::with_capacity(group.channels.len());
             for b in &blocks {
@@ -477,7 +470,7 @@ pub(crate) fn read_part(
                         let start = offsets[c] * w;
                         LineIn {
                             sample_type,
-                            bytes: &line[start..start + bytes_of(sample_type) * w],
+                            bytes: &line[start..start + sample_type.bytes_per_sample() * w],
                         }
                     }));
                     (group.sink)(x, y + row, &lines);

@@ -219,6 +219,7 @@ pub fn encode_maps_exr_with(
     precision: Precision,
     path: &Path,
 ) -> FormatResult<Vec<u8>> {
+    check_for_writing(maps, reference, path)?;
     let mut bytes = Cursor::new(Vec::new());
     write_maps_to(&mut bytes, maps, reference, source, precision, path)?;
     Ok(bytes.into_inner())
@@ -476,7 +477,8 @@ fn check_for_writing(
     Ok(())
 }
 
-/// Writes the maps file (see the module docs) to `out`.
+/// Writes the maps file (see the module docs) to `out`; the maps and the
+/// reference passed [`check_for_writing`].
 fn write_maps_to(
     out: impl std::io::Write + std::io::Seek + Send,
     maps: &MovementMaps,
@@ -485,7 +487,6 @@ fn write_maps_to(
     precision: Precision,
     path: &Path,
 ) -> FormatResult<()> {
-    check_for_writing(maps, reference, path)?;
     // Line pixels found on these maps' frame go with them.
     let lines = maps
         .lines
@@ -1048,6 +1049,29 @@ pub fn read_reference_maps_exr_channels(
     Ok((maps, header))
 }
 
+/// A channel of 0/1 flags (mask, lines) read into `out`, a flag set where
+/// the sample is above one half; `at(x, y)` is where a run of the part's
+/// pixels starts in `out`, runs at most `width` long.
+fn flag_group<'a>(
+    channel: usize,
+    out: &'a mut [bool],
+    width: usize,
+    at: impl Fn(usize, usize) -> usize + Send + 'a,
+) -> Group<'a> {
+    let mut line = vec![0.0f32; width];
+    Group {
+        channels: vec![channel],
+        sink: Box::new(move |x, y, lines: &[LineIn<'_>]| {
+            let n = lines[0].len();
+            lines[0].to_f32(&mut line);
+            let start = at(x, y);
+            for (flag, &v) in out[start..start + n].iter_mut().zip(&line) {
+                *flag = v > 0.5;
+            }
+        }),
+    }
+}
+
 /// The maps in a file's first part: its data window placed in the frame
 /// (zero outside it), decoded straight into the maps, every channel by a
 /// task of its own.
@@ -1144,33 +1168,9 @@ fn maps_in(
     // Where a run of the window's pixels lies in the frame.
     let at = move |x: usize, y: usize| (y0 + y) * w + x0 + x;
     let mut groups: Vec<Group<'_>> = Vec::with_capacity(displacements.len() + 2);
-    let covered_out = &mut covered;
-    let mut line = vec![0.0f32; ww];
-    groups.push(Group {
-        channels: vec![mask],
-        sink: Box::new(move |x, y, lines: &[LineIn<'_>]| {
-            let n = lines[0].len();
-            lines[0].to_f32(&mut line);
-            let start = at(x, y);
-            for (c, &v) in covered_out[start..start + n].iter_mut().zip(&line) {
-                *c = v > 0.5;
-            }
-        }),
-    });
+    groups.push(flag_group(mask, &mut covered, ww, at));
     if let Some(channel) = lines_channel {
-        let lines_out = &mut line_pixels;
-        let mut line = vec![0.0f32; ww];
-        groups.push(Group {
-            channels: vec![channel],
-            sink: Box::new(move |x, y, lines: &[LineIn<'_>]| {
-                let n = lines[0].len();
-                lines[0].to_f32(&mut line);
-                let start = at(x, y);
-                for (on, &v) in lines_out[start..start + n].iter_mut().zip(&line) {
-                    *on = v > 0.5;
-                }
-            }),
-        });
+        groups.push(flag_group(channel, &mut line_pixels, ww, at));
     }
     let depth_out = &mut depth;
     groups.push(Group {

@@ -347,12 +347,7 @@ pub fn run(args: &Args) -> Result<()> {
     // The lines where the maps jump, found once here for every rig of them
     // (with the rig's guard), on the maps before they are stored in half
     // precision.
-    let guard = movemap_core::rig::RigOptions::default();
-    built.maps.lines = Some(std::sync::Arc::new(movemap_core::rig::LinePixels::of(
-        &built.maps,
-        guard.line_guard_px,
-        guard.line_jump,
-    )));
+    movemap_core::rig::keep_line_pixels(&mut built.maps, &movemap_core::rig::RigOptions::default());
     // The reference's own mesh goes with the maps, for `rig --lookup surface`.
     let reference = built
         .take_reference_mesh(inputs.neutral.positions())

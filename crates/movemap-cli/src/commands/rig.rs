@@ -292,19 +292,7 @@ pub fn run(args: &Args) -> Result<()> {
     let lines_started = Instant::now();
     // Files from `build-maps` hold them; other maps have them found here.
     let mut maps = maps;
-    let guard = RigOptions::default();
-    let stored = maps.lines.as_ref().is_some_and(|l| {
-        l.guard_px == guard.line_guard_px
-            && l.jump == guard.line_jump
-            && l.pixels.len() == maps.covered.len()
-    });
-    if !stored {
-        maps.lines = Some(std::sync::Arc::new(movemap_core::rig::LinePixels::of(
-            &maps,
-            guard.line_guard_px,
-            guard.line_jump,
-        )));
-    }
+    movemap_core::rig::keep_line_pixels(&mut maps, &RigOptions::default());
     let lines_ms = lines_started.elapsed().as_secs_f64() * 1e3;
     let (maps, reference) = name_channels(maps, reference, args.names, &args.maps)?;
     let maps = select_channels(maps, args.channels.as_deref(), &args.maps)?;

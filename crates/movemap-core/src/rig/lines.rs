@@ -3,6 +3,7 @@
 
 use rayon::prelude::*;
 
+use super::RigOptions;
 use crate::MovementMaps;
 
 /// [`line_pixels`] found once, with what they were found with, to be kept
@@ -27,6 +28,26 @@ impl LinePixels {
             pixels: line_pixels(maps, guard_px, jump),
         }
     }
+
+    /// Whether these are the lines a rig guarding with `guard_px` and
+    /// `jump` would find, on maps of `pixel_count` pixels.
+    pub fn serves(&self, guard_px: u32, jump: f32, pixel_count: usize) -> bool {
+        self.guard_px == guard_px && self.jump == jump && self.pixels.len() == pixel_count
+    }
+}
+
+/// Keeps with `maps` the line pixels a rig with `options` guards with: those
+/// it keeps already where they serve (read with the maps), else found now
+/// over all its channels, before any are picked or named.
+pub fn keep_line_pixels(maps: &mut MovementMaps, options: &RigOptions) {
+    let (guard_px, jump) = (options.line_guard_px, options.line_jump);
+    if !maps
+        .lines
+        .as_ref()
+        .is_some_and(|l| l.serves(guard_px, jump, maps.covered.len()))
+    {
+        maps.lines = Some(std::sync::Arc::new(LinePixels::of(maps, guard_px, jump)));
+    }
 }
 
 /// The line pixels a rig guards with: those kept with the maps where they
@@ -38,11 +59,7 @@ pub(crate) fn lines_for(
     jump: f32,
 ) -> std::borrow::Cow<'_, [bool]> {
     match &maps.lines {
-        Some(kept)
-            if kept.guard_px == guard_px
-                && kept.jump == jump
-                && kept.pixels.len() == maps.covered.len() =>
-        {
+        Some(kept) if kept.serves(guard_px, jump, maps.covered.len()) => {
             std::borrow::Cow::Borrowed(&kept.pixels)
         }
         _ => std::borrow::Cow::Owned(line_pixels(maps, guard_px, jump)),

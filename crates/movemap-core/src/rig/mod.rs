@@ -37,7 +37,7 @@ mod surface_lookup;
 mod twins;
 mod visibility;
 
-pub use lines::{line_pixels, LinePixels};
+pub use lines::{keep_line_pixels, line_pixels, LinePixels};
 pub use map_lookup::rig_vertices;
 pub use options::{HiddenFill, RigOptions, VertexSource};
 pub use pipeline::{
