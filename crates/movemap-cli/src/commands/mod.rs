@@ -12,6 +12,7 @@ pub mod pack_reference;
 pub mod pose;
 pub mod render;
 pub mod rig;
+pub mod rig_asset;
 
 use std::io::Write as _;
 

@@ -131,6 +131,11 @@ pub struct Args {
     /// expression; it about doubles the morph data).
     #[arg(long)]
     pub normal_targets: bool,
+    /// For a glTF/VRM character: what a part does, NAME=ROLE (a node, mesh or
+    /// material name; ROLE: skin, follow, jaw, skull, eye, still); parts not
+    /// named are found from the anchors, their names and their shape.
+    #[arg(long = "part", value_parser = super::rig_asset::parse_part_flag, value_delimiter = ',')]
+    pub parts: Vec<super::rig_asset::PartFlag>,
 }
 
 /// The default target frame: the one `movemap render` fits.
@@ -178,18 +183,36 @@ pub fn run(args: &Args) -> Result<()> {
         .into_iter()
         .collect();
     crate::outputs::check(&inputs, &files, &folders)?;
+    // A glTF/VRM target comes back whole (the asset with its new targets).
+    let asset_mode = args.image.is_none()
+        && args.format == RigFormat::Glb
+        && args
+            .target
+            .as_deref()
+            .is_some_and(super::rig_asset::is_asset);
+    if !asset_mode && !args.parts.is_empty() {
+        bail!("--part names parts of a glTF/VRM character (--target .glb, .gltf or .vrm, written as .glb or .vrm)");
+    }
+    let vrm_out = args
+        .out
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("vrm"));
     if args.format == RigFormat::Glb {
-        let vrm = args
-            .out
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("vrm"));
-        if vrm {
+        if vrm_out && !asset_mode {
             bail!(
                 "{}: a VRM needs a humanoid skeleton (hips, spine, head, arms, legs), which a head mesh does not have; write the rig as .glb",
                 args.out.display()
             );
         }
-        crate::outputs::expect_extension(&args.out, &["glb"], "a rig (or use --format obj-dir)")?;
+        let allowed: &[&str] = if asset_mode {
+            &["glb", "vrm"]
+        } else {
+            &["glb"]
+        };
+        crate::outputs::expect_extension(&args.out, allowed, "a rig (or use --format obj-dir)")?;
+    }
+    if asset_mode && args.normal_targets {
+        bail!("--normal-targets is not written for a glTF/VRM character yet (its normals are the asset's own; three.js and Blender recompute them as the shapes play)");
     }
     if let Some(report) = &args.report {
         crate::outputs::expect_extension(report, &["json"], "the report (JSON)")?;
@@ -231,8 +254,21 @@ pub fn run(args: &Args) -> Result<()> {
         };
         Ok((maps, reference, started.elapsed().as_secs_f64() * 1e3))
     };
-    let read_target = || -> Result<(LoadedTarget, PathBuf, f64)> {
+    let read_target = || -> Result<(LoadedTarget, PathBuf, f64, Option<super::rig_asset::AssetTarget>)> {
         let started = Instant::now();
+        if asset_mode {
+            let path = args.target.as_ref().expect("asset mode has a target");
+            let (asset, target) =
+                super::rig_asset::load(path, &args.target_anchors, &args.parts, args.size)?;
+            if vrm_out && asset.asset.vrm_version().is_none() {
+                bail!(
+                    "{}: {} is not a VRM (no VRMC_vrm or VRM extension), so the rig cannot be one; write it as .glb",
+                    args.out.display(),
+                    path.display()
+                );
+            }
+            return Ok((target, path.clone(), started.elapsed().as_secs_f64() * 1e3, Some(asset)));
+        }
         let (target, name) = match (&args.target, &args.image) {
             (_, Some(photo)) => {
                 let (mesh, frame) = photo_target(photo, &args.target_anchors, args.grid)?;
@@ -253,12 +289,12 @@ pub fn run(args: &Args) -> Result<()> {
             }
             (None, None) => bail!("give --target MESH or --image PHOTO"),
         };
-        Ok((target, name, started.elapsed().as_secs_f64() * 1e3))
+        Ok((target, name, started.elapsed().as_secs_f64() * 1e3, None))
     };
     let (maps_read, target_read) = rayon::join(read_maps, read_target);
     // The maps' error first, as when they were read first.
     let (maps, reference, maps_ms) = maps_read?;
-    let (target, target_name, target_ms) = target_read?;
+    let (target, target_name, target_ms, asset) = target_read?;
     let warp = AnchorWarp::pairs(
         &maps.frame,
         &target.frame,
@@ -321,6 +357,7 @@ pub fn run(args: &Args) -> Result<()> {
     };
     let read_ms = started.elapsed().as_secs_f64() * 1e3;
     if args.format == RigFormat::Glb
+        && !(asset_mode && vrm_out)
         && movemap_io::MeshFormat::from_path(&args.out)? != movemap_io::MeshFormat::Glb
     {
         bail!(
@@ -346,6 +383,8 @@ pub fn run(args: &Args) -> Result<()> {
     // document at the end) is the report's `write`, not the rig's.
     let write_started = Instant::now();
     let mut streamed = match args.format {
+        // A character is written whole once the other parts have their movement.
+        RigFormat::Glb if asset.is_some() => None,
         RigFormat::Glb => {
             let name = args
                 .out
@@ -402,8 +441,20 @@ pub fn run(args: &Args) -> Result<()> {
     drop(maps);
     drop(reference);
     let finish_started = Instant::now();
+    let mut part_summary = Vec::new();
     match streamed {
         Some(writer) => writer.finish()?,
+        None if asset.is_some() => {
+            let asset = asset.as_ref().expect("checked");
+            part_summary = super::rig_asset::write(
+                asset,
+                &mesh,
+                &triangles,
+                &channel_names,
+                std::mem::take(&mut kept),
+                &args.out,
+            )?;
+        }
         None => {
             for (name, deltas) in channel_names.iter().zip(kept) {
                 mesh.push_morph_target(MorphTarget {
@@ -452,6 +503,17 @@ pub fn run(args: &Args) -> Result<()> {
         write_ms,
         total_ms
     );
+    for part in &part_summary {
+        eprintln!(
+            "  {}: {} ({} vertices{})",
+            part.label,
+            part.role.name(),
+            part.vertices,
+            part.detail
+                .as_ref()
+                .map_or(String::new(), |d| format!("; {d}"))
+        );
+    }
     if report.flipped_winding {
         eprintln!(
             "note: {}: its triangles face away from the viewer in the frontal view (flipped winding); the rig took them the other way round",
@@ -472,10 +534,29 @@ pub fn run(args: &Args) -> Result<()> {
             100.0 * report.folded_share
         );
     }
-    if counts.outside_share() > OUTSIDE_WARNING_SHARE {
+    // A character's body lies outside its face: only what lies within the
+    // anchors' box counts.
+    let outside_share = if asset.is_some() {
+        let (lo, hi) = warp.pairs.target.iter().fold(
+            (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)),
+            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+        );
+        let (mut inside, mut outside) = (0usize, 0usize);
+        for (p, source) in mesh.positions().iter().zip(&rigged.result.source) {
+            let px = target_frame.pixel_from_model_point(p.truncate()).as_dvec2();
+            if px.cmpge(lo).all() && px.cmple(hi).all() {
+                inside += 1;
+                outside += usize::from(*source == movemap_core::rig::VertexSource::Uncovered);
+            }
+        }
+        outside as f64 / inside.max(1) as f64
+    } else {
+        counts.outside_share()
+    };
+    if outside_share > OUTSIDE_WARNING_SHARE {
         eprintln!(
             "warning: {:.1} % of the target's vertices fall outside the reference's maps and were filled: check the anchors and the target's frame",
-            100.0 * counts.outside_share()
+            100.0 * outside_share
         );
     }
     if let Some(path) = &args.report {
@@ -498,6 +579,7 @@ pub fn run(args: &Args) -> Result<()> {
             "folded_share": report.folded_share,
             "head_rotation_deg": report.head_rotation.map(|t| json!({"angle": t.angle_deg, "yaw": t.yaw_deg, "pitch": t.pitch_deg, "roll": t.roll_deg, "anchors": t.anchors})),
             "flipped_winding": report.flipped_winding,
+            "parts": part_summary.iter().map(|p| json!({"part": p.label, "role": p.role.name(), "vertices": p.vertices, "detail": p.detail})).collect::<Vec<_>>(),
             "hidden_fill": format!("{:?}", settings.options.hidden),
             "time_ms": {"read": read_ms, "read_maps": maps_ms, "read_target": target_ms, "map_lines": lines_ms, "warp": report.warp_ms, "lookup": report.lookup_ms, "rig": rig_ms, "write": write_ms, "total": total_ms},
             "vertex_source": rigged.result.source.iter().map(|s| *s as u8).collect::<Vec<_>>(),

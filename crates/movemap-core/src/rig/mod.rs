@@ -29,6 +29,7 @@ mod lines;
 mod map_lookup;
 mod mesh_graph;
 mod options;
+pub mod parts;
 mod pipeline;
 mod reference;
 mod storage;

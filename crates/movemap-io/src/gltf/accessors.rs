@@ -122,11 +122,15 @@ pub(super) fn read_accessor(
 ) -> FormatResult<(Vec<f64>, usize)> {
     let item = format!("accessors[{}]", accessor.index());
     let dims = accessor.dimensions().multiplicity();
+    // Matrices: only float MAT4 (a skin's inverse bind matrices), whose
+    // columns have no padding; MAT2/MAT3 of small components do.
+    let matrix_ok =
+        accessor.dimensions() == Dimensions::Mat4 && accessor.data_type() == DataType::F32;
     if !dims_wanted.contains(&dims)
-        || matches!(
+        || (matches!(
             accessor.dimensions(),
             Dimensions::Mat2 | Dimensions::Mat3 | Dimensions::Mat4
-        )
+        ) && !matrix_ok)
     {
         return Err(FormatError::item(
             path,

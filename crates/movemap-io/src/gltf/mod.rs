@@ -24,6 +24,7 @@
 
 mod accessors;
 mod animation;
+mod asset;
 mod buffers;
 mod container;
 mod extras;
@@ -33,6 +34,7 @@ mod tests;
 mod write;
 
 pub use animation::MorphAnimation;
+pub use asset::{read_gltf_asset, write_gltf_asset, AssetPart, GltfAsset, PartTargets};
 pub use read::read_gltf;
 pub use write::{
     write_glb, write_glb_animated, write_glb_animated_file, write_glb_with, write_gltf_embedded,

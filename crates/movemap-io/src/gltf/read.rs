@@ -178,6 +178,25 @@ pub(super) fn read_primitive(
     })
 }
 
+/// Places a piece read in its vertex space by one matrix per vertex (a
+/// skin's bind pose): positions, normals and target deltas.
+fn apply_per_vertex(piece: &mut Piece, per_vertex: &[Mat4]) {
+    for (p, m) in piece.positions.iter_mut().zip(per_vertex) {
+        *p = m.transform_point3(*p);
+    }
+    if let Some(normals) = &mut piece.normals {
+        for (nrm, m) in normals.iter_mut().zip(per_vertex) {
+            let normal_matrix = Mat3::from_mat4(*m).inverse().transpose();
+            *nrm = (normal_matrix * *nrm).normalize_or_zero();
+        }
+    }
+    for (_, deltas) in &mut piece.targets {
+        for (d, m) in deltas.iter_mut().zip(per_vertex) {
+            *d = Mat3::from_mat4(*m) * *d;
+        }
+    }
+}
+
 pub(super) fn collect_pieces(
     document: &::gltf::Document,
     buffers: &Buffers,
@@ -193,6 +212,7 @@ pub(super) fn collect_pieces(
                 scene.nodes().map(|n| (n, Mat4::IDENTITY, 0)).collect();
             stack.reverse();
             let mut visited = 0usize;
+            let mut world_all: Option<Vec<Option<Mat4>>> = None;
             while let Some((node, parent, depth)) = stack.pop() {
                 visited += 1;
                 if depth > 64 || visited > 100_000 {
@@ -205,7 +225,37 @@ pub(super) fn collect_pieces(
                 let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
                 if let Some(mesh) = node.mesh() {
                     for primitive in mesh.primitives() {
-                        pieces.push(read_primitive(&mesh, &primitive, world, buffers, path)?);
+                        match node.skin() {
+                            // A skinned mesh stands where its bind pose puts it
+                            // (its node's transform is ignored, glTF §3.7.3).
+                            Some(skin) => {
+                                if world_all.is_none() {
+                                    world_all =
+                                        Some(super::asset::world_matrices(document, path)?.0);
+                                }
+                                let all = world_all.as_deref().unwrap_or_default();
+                                let joints =
+                                    super::asset::skin_matrices(&skin, all, buffers, path)?;
+                                let mut piece = read_primitive(
+                                    &mesh,
+                                    &primitive,
+                                    Mat4::IDENTITY,
+                                    buffers,
+                                    path,
+                                )?;
+                                let per_vertex = super::asset::bind_pose(
+                                    &primitive,
+                                    &joints,
+                                    piece.positions.len(),
+                                    buffers,
+                                    path,
+                                )?;
+                                apply_per_vertex(&mut piece, &per_vertex);
+                                pieces.push(piece);
+                            }
+                            None => pieces
+                                .push(read_primitive(&mesh, &primitive, world, buffers, path)?),
+                        }
                     }
                 }
                 let children: Vec<_> = node.children().collect();

@@ -214,7 +214,7 @@ pub(super) const UNSIGNED_INT: u32 = 5125;
 impl<'a> BinBuilder<'a> {
     /// A builder continuing a BIN chunk of `start` bytes with `views` views
     /// and `accessors` accessors made before it.
-    fn after(start: usize, views: usize, accessors: usize) -> BinBuilder<'a> {
+    pub(super) fn after(start: usize, views: usize, accessors: usize) -> BinBuilder<'a> {
         BinBuilder {
             start,
             view_base: views,
@@ -254,7 +254,7 @@ impl<'a> BinBuilder<'a> {
     }
 
     /// The BIN chunk's length, padded to 4 bytes.
-    fn padded_len(&self) -> usize {
+    pub(super) fn padded_len(&self) -> usize {
         self.end().next_multiple_of(4)
     }
 
@@ -267,7 +267,7 @@ impl<'a> BinBuilder<'a> {
     }
 
     /// Writes the BIN chunk's content, padded to 4 bytes with zeros.
-    fn write_to(&self, out: &mut dyn Write) -> std::io::Result<()> {
+    pub(super) fn write_to(&self, out: &mut dyn Write) -> std::io::Result<()> {
         self.write_pieces(out)?;
         out.write_all(&[0; 3][..self.padded_len() - self.end()])
     }
@@ -279,7 +279,11 @@ impl<'a> BinBuilder<'a> {
         bytes
     }
 
-    fn floats<const N: usize>(&mut self, values: &[[f32; N]], with_bounds: bool) -> usize {
+    pub(super) fn floats<const N: usize>(
+        &mut self,
+        values: &[[f32; N]],
+        with_bounds: bool,
+    ) -> usize {
         let bytes: Vec<u8> = values
             .iter()
             .flatten()
@@ -305,6 +309,12 @@ impl<'a> BinBuilder<'a> {
     /// from where it lies.
     fn deltas(&mut self, deltas: &'a VertexDeltas, copy_source: &[u32], scale: f64) -> usize {
         self.deltas_from(deltas, copy_source, scale, Some(deltas))
+    }
+
+    /// [`BinBuilder::deltas`] of deltas that do not outlive the builder,
+    /// without seam copies and unscaled: copied into the BIN chunk.
+    pub(super) fn deltas_copied(&mut self, deltas: &VertexDeltas) -> usize {
+        self.deltas_from(deltas, &[], 1.0, None)
     }
 
     /// [`BinBuilder::deltas`] of deltas made for the file (normal changes):

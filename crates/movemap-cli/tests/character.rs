@@ -1,0 +1,369 @@
+//! A whole character (issue 16): the bundled MakeHuman test character
+//! (`assets/character/`, a skinned, textured, animated GLB and VRM 1.0)
+//! rigged with `movemap rig` comes back whole, with every head part moving.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use movemap_core::glam::Vec3;
+use movemap_io::gltf::read_gltf_asset;
+use serde_json::Value;
+
+fn movemap(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_movemap"))
+        .args(args)
+        .current_dir(repo_root())
+        .output()
+        .expect("run movemap")
+}
+
+fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+fn under_ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| v == "true")
+}
+
+/// The JSON and BIN chunks of a GLB.
+fn glb_chunks(path: &Path) -> (Value, Vec<u8>) {
+    let bytes = std::fs::read(path).expect("read glb");
+    let json_len = u32::from_le_bytes(bytes[12..16].try_into().expect("4 bytes")) as usize;
+    let json = serde_json::from_slice(&bytes[20..20 + json_len]).expect("json");
+    let bin = bytes[20 + json_len + 8..].to_vec();
+    (json, bin)
+}
+
+/// The bytes of a buffer view of a one-buffer GLB.
+fn view_bytes<'a>(doc: &Value, bin: &'a [u8], view: usize) -> &'a [u8] {
+    let v = &doc["bufferViews"][view];
+    let offset = v["byteOffset"].as_u64().unwrap_or(0) as usize;
+    let len = v["byteLength"].as_u64().expect("length") as usize;
+    &bin[offset..offset + len]
+}
+
+/// Node tools (the Khronos validator, three.js): required under CI.
+fn node_tool(script: &str, args: &[&str]) -> Option<String> {
+    let tools = repo_root().join("tools/gltf-validator");
+    if !tools.join("node_modules/three").is_dir() && !under_ci() {
+        eprintln!("skipping {script}: run scripts/setup.sh");
+        return None;
+    }
+    let out = Command::new("node")
+        .arg(tools.join(script))
+        .args(args)
+        .output()
+        .expect("run node");
+    assert!(
+        out.status.success(),
+        "{script}: {}{}",
+        text(&out.stdout),
+        text(&out.stderr)
+    );
+    Some(text(&out.stdout))
+}
+
+#[test]
+fn a_character_comes_back_whole_with_every_head_part_moving() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = |name: &str| dir.path().join(name).display().to_string();
+    let out = movemap(&["build-maps", "--size", "256", "-o", &p("maps.exr")]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let input = repo_root().join("assets/character/character.glb");
+    let rig = |extra: &[&str], input: &str, output: &str| {
+        let mut args = vec![
+            "rig",
+            "--maps",
+            &p("maps.exr"),
+            "--reference-anchors",
+            "assets/ict/anchors.json",
+            "--target",
+            input,
+            "--target-anchors",
+            "assets/character/anchors.json",
+            "--names",
+            "arkit",
+            "-o",
+            output,
+        ]
+        .into_iter()
+        .map(str::to_owned)
+        .collect::<Vec<_>>();
+        args.extend(extra.iter().map(|s| s.to_string()));
+        let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+        movemap(&refs)
+    };
+    let out = rig(&[], "assets/character/character.glb", &p("rig.glb"));
+    let stderr = text(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    eprintln!("{stderr}");
+    // The parts were told apart without flags.
+    for (part, role) in [
+        ("material \"Skin\"): skin", "skin"),
+        ("material \"Eye\"): eye", "eye"),
+        ("material \"Lashes\"): follow", "follow"),
+        ("material \"Tongue\"): jaw", "jaw"),
+    ] {
+        assert!(stderr.contains(part), "{role}: {stderr}");
+    }
+    assert!(!stderr.contains("warning"), "{stderr}");
+
+    // Every item of the input is in the output, unchanged but for the targets.
+    let (before, before_bin) = glb_chunks(&input);
+    let (after, after_bin) = glb_chunks(&dir.path().join("rig.glb"));
+    for list in [
+        "nodes",
+        "scenes",
+        "materials",
+        "textures",
+        "samplers",
+        "images",
+        "skins",
+        "animations",
+        "cameras",
+    ] {
+        assert_eq!(before[list], after[list], "{list}");
+    }
+    assert_eq!(before["asset"], after["asset"]);
+    assert_eq!(before["scene"], after["scene"]);
+    let accessors_before = before["accessors"].as_array().expect("accessors");
+    assert_eq!(
+        &after["accessors"].as_array().expect("accessors")[..accessors_before.len()],
+        &accessors_before[..]
+    );
+    let views_before = before["bufferViews"].as_array().expect("views").len();
+    for v in 0..views_before {
+        assert_eq!(
+            view_bytes(&before, &before_bin, v),
+            view_bytes(&after, &after_bin, v),
+            "bufferViews[{v}] by content"
+        );
+    }
+    let names: Vec<String> =
+        serde_json::from_value(after["meshes"][0]["extras"]["targetNames"].clone())
+            .expect("target names");
+    assert_eq!(names.len(), 51, "ARKit's 52 but tongueOut");
+    assert_eq!(names[0], "eyeBlinkLeft");
+    for (m, mesh) in after["meshes"]
+        .as_array()
+        .expect("meshes")
+        .iter()
+        .enumerate()
+    {
+        let mut plain = mesh.clone();
+        let object = plain.as_object_mut().expect("mesh");
+        for key in ["weights", "extras"] {
+            object.remove(key);
+        }
+        for primitive in object["primitives"].as_array_mut().expect("primitives") {
+            assert_eq!(
+                primitive["targets"].as_array().map(Vec::len),
+                Some(51),
+                "meshes[{m}]"
+            );
+            primitive
+                .as_object_mut()
+                .expect("primitive")
+                .remove("targets");
+        }
+        assert_eq!(plain, before["meshes"][m], "meshes[{m}] but its targets");
+        assert_eq!(mesh["weights"].as_array().map(Vec::len), Some(51));
+    }
+
+    // What each part does, read back through the asset reader (scene space, metres).
+    let asset = read_gltf_asset(&dir.path().join("rig.glb")).expect("read the rig");
+    let rigged = movemap_io::read_mesh(&dir.path().join("rig.glb")).expect("read as a mesh");
+    assert_eq!(rigged.morph_targets().len(), 51);
+    let target = |name: &str| names.iter().position(|n| n == name).expect("target");
+    let part_deltas = |part: usize, channel: usize| -> Vec<Vec3> {
+        // Offsets of the parts in the joined mesh follow the scene order.
+        let start: usize = asset.parts[..part].iter().map(|p| p.positions.len()).sum();
+        let n = asset.parts[part].positions.len();
+        (start..start + n)
+            .map(|v| rigged.morph_targets()[channel].position_deltas.get(v))
+            .collect()
+    };
+    let find = |material: &str, nth: usize| {
+        asset
+            .parts
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.material_name.as_deref() == Some(material))
+            .nth(nth)
+            .map(|(k, _)| k)
+            .expect("part")
+    };
+    let (skin, upper, lower, lashes) = (
+        find("Skin", 0),
+        find("Teeth", 0),
+        find("Teeth", 1),
+        find("Lashes", 0),
+    );
+    let longest = |d: &[Vec3]| d.iter().map(|v| v.length()).fold(0.0f32, f32::max);
+    // The body below the neck does not move; the face does.
+    let jaw = target("jawOpen");
+    let body = &asset.parts[skin];
+    let skin_jaw = part_deltas(skin, jaw);
+    let below_neck = body
+        .positions
+        .iter()
+        .zip(&skin_jaw)
+        .filter(|(p, _)| p.y < 1.3)
+        .map(|(_, d)| d.length())
+        .fold(0.0f32, f32::max);
+    assert!(
+        below_neck == 0.0,
+        "the body below the neck moved {below_neck} m"
+    );
+    assert!(longest(&skin_jaw) > 0.01, "jawOpen opens the mouth");
+    // Lower teeth follow the chin; upper teeth stay with the skull.
+    let teeth = part_deltas(lower, jaw);
+    let chin_drop = {
+        let lowest = body
+            .positions
+            .iter()
+            .zip(&skin_jaw)
+            .filter(|(p, _)| p.x.abs() < 0.01 && (1.44..1.47).contains(&p.y) && p.z > 0.13)
+            .map(|(_, d)| d.y)
+            .collect::<Vec<_>>();
+        assert!(!lowest.is_empty());
+        lowest.iter().sum::<f32>() / lowest.len() as f32
+    };
+    let front = asset.parts[lower]
+        .positions
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.z.total_cmp(&b.1.z))
+        .map(|(v, _)| v)
+        .expect("teeth");
+    let incisor_drop = teeth[front].y;
+    eprintln!(
+        "jawOpen: chin {:.1} mm, lower incisors {:.1} mm down",
+        chin_drop * 1e3,
+        incisor_drop * 1e3
+    );
+    assert!(chin_drop < -0.005, "the chin drops: {chin_drop}");
+    assert!(
+        (incisor_drop - chin_drop).abs() < 0.005,
+        "the incisors drop with the chin: {incisor_drop} vs {chin_drop}"
+    );
+    assert_eq!(longest(&part_deltas(upper, jaw)), 0.0, "upper teeth stay");
+    assert_eq!(
+        longest(&part_deltas(lower, target("mouthSmileLeft"))),
+        0.0,
+        "a smile leaves the jaw"
+    );
+    // The eyes turn about their centres for eyeLook*, the left for Left alone.
+    let (left_eye, right_eye) = {
+        let (a, b) = (find("Eye", 0), find("Eye", 1));
+        if asset.parts[a].positions[0].x > asset.parts[b].positions[0].x {
+            (a, b)
+        } else {
+            (b, a)
+        }
+    };
+    let look = target("eyeLookOutLeft");
+    let eye = &asset.parts[left_eye].positions;
+    let turned = part_deltas(left_eye, look);
+    let centre = movemap_core::rig::parts::eye_centre(eye);
+    assert!(longest(&turned) > 0.003, "the left eye turns");
+    for (p, d) in eye.iter().zip(&turned) {
+        let change = ((*p + *d - centre).length() - (*p - centre).length()).abs();
+        assert!(
+            change < 2e-4,
+            "a turn keeps each vertex's distance from the centre: {change}"
+        );
+    }
+    assert_eq!(longest(&part_deltas(right_eye, look)), 0.0);
+    assert_eq!(
+        longest(&part_deltas(left_eye, target("eyeBlinkLeft"))),
+        0.0,
+        "a blink leaves the eyeball"
+    );
+    // The lashes ride the lids they sit on.
+    let blink = target("eyeBlinkLeft");
+    let lash = part_deltas(lashes, blink);
+    let skin_blink = part_deltas(skin, blink);
+    let lid = longest(&skin_blink);
+    let lash_max = longest(&lash);
+    assert!(
+        lash_max > 0.5 * lid && lash_max < 1.2 * lid,
+        "lashes {lash_max} vs lid {lid}"
+    );
+
+    // The Khronos validator and three.js take it as it is.
+    if let Some(report) = node_tool("validate.mjs", &[&p("rig.glb")]) {
+        let report: Value = serde_json::from_str(report.trim()).expect("report");
+        assert_eq!(
+            (report["numErrors"].as_u64(), report["numWarnings"].as_u64()),
+            (Some(0), Some(0)),
+            "{report}"
+        );
+    }
+    if let Some(seen) = node_tool("three_character.mjs", &[&p("rig.glb"), "jawOpen"]) {
+        let seen: Value = serde_json::from_str(seen.trim()).expect("three.js");
+        let meshes = seen["meshes"].as_array().expect("meshes");
+        assert_eq!(meshes.len(), 7, "{seen}");
+        assert!(
+            meshes
+                .iter()
+                .all(|m| m["skinned"] == true && m["targets"] == 51),
+            "{seen}"
+        );
+        assert!(
+            meshes.iter().any(|m| m["textured"] == true),
+            "the skin keeps its texture: {seen}"
+        );
+        let height = seen["size_m"][1].as_f64().expect("size");
+        assert!((1.5..1.9).contains(&height), "life size: {height} m");
+        let moved = seen["moved_m"].as_f64().expect("moved");
+        assert!(
+            (moved - f64::from(longest(&skin_jaw).max(longest(&teeth)))).abs() < 2e-3,
+            "{moved}"
+        );
+        assert_eq!(seen["animations"], serde_json::json!(["Nod"]));
+    }
+
+    // A VRM comes back a VRM; a GLB cannot become one.
+    let out = rig(&[], "assets/character/character.vrm", &p("rig.vrm"));
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let (vrm_before, _) = glb_chunks(&repo_root().join("assets/character/character.vrm"));
+    let (vrm_after, _) = glb_chunks(&dir.path().join("rig.vrm"));
+    assert_eq!(vrm_before["extensions"], vrm_after["extensions"]);
+    assert_eq!(vrm_before["extensionsUsed"], vrm_after["extensionsUsed"]);
+    let out = rig(&[], "assets/character/character.glb", &p("nope.vrm"));
+    assert!(!out.status.success());
+    assert!(
+        text(&out.stderr).contains("is not a VRM"),
+        "{}",
+        text(&out.stderr)
+    );
+    assert!(!dir.path().join("nope.vrm").exists());
+    // Parts named on the command line win; a name the file lacks is refused.
+    let out = rig(
+        &["--part", "Eyelashes=still"],
+        "assets/character/character.glb",
+        &p("still.glb"),
+    );
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("material \"Lashes\"): still"),
+        "{}",
+        text(&out.stderr)
+    );
+    let out = rig(
+        &["--part", "Hat=follow"],
+        "assets/character/character.glb",
+        &p("hat.glb"),
+    );
+    assert!(!out.status.success());
+    let message = text(&out.stderr);
+    assert!(
+        message.contains("--part Hat") && message.contains("Eyelashes"),
+        "{message}"
+    );
+}
