@@ -487,16 +487,8 @@ pub fn write(
         let role = target.roles[k];
         let mut detail = None;
         let deltas = match role {
-            PartRole::Skin => {
-                let start = target
-                    .skin
-                    .iter()
-                    .find(|(p, _)| *p == k)
-                    .map(|(_, s)| *s)
-                    .expect("a skin part is in the merged skin");
-                let ids: Vec<u32> = (start..start + part.positions.len() as u32).collect();
-                Some(skin_deltas.iter().map(|d| d.select(&ids)).collect())
-            }
+            // Split off below, once the other parts have used the skin's movement.
+            PartRole::Skin => None,
             PartRole::Follow => {
                 let reach = 0.1 * target.face_width;
                 let followers = Followers::new(&motion, &part.positions, reach);
@@ -572,7 +564,21 @@ pub fn write(
             detail,
         });
     }
-    drop(skin_deltas);
+    // The skin's channels, split into its parts (one part takes them whole).
+    if let [(k, _)] = target.skin[..] {
+        added.push(PartTargets {
+            part: k,
+            deltas: skin_deltas,
+        });
+    } else {
+        for &(k, start) in &target.skin {
+            let ids: Vec<u32> = (start..start + asset.parts[k].positions.len() as u32).collect();
+            added.push(PartTargets {
+                part: k,
+                deltas: skin_deltas.iter().map(|d| d.select(&ids)).collect(),
+            });
+        }
+    }
     movemap_io::gltf::write_gltf_asset(asset, names, &added, out)?;
     Ok(summary)
 }

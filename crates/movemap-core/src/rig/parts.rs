@@ -165,7 +165,27 @@ impl Followers {
     /// Finds the closest skin point of each of `part`'s vertices.
     pub fn new(skin: &SkinMotion, part: &[Vec3], max_distance: f32) -> Followers {
         let cell = (max_distance / 4.0).max(f32::MIN_POSITIVE);
-        let lookup = SurfaceLookup::new(skin.positions, skin.triangles, cell);
+        // Only the skin within reach of the part (a body's skin is mostly far).
+        let (lo, hi) = part.iter().fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(lo, hi), &p| (lo.min(p), hi.max(p)),
+        );
+        let (lo, hi) = (
+            lo - Vec3::splat(max_distance),
+            hi + Vec3::splat(max_distance),
+        );
+        let near: Vec<[u32; 3]> = skin
+            .triangles
+            .iter()
+            .copied()
+            .filter(|t| {
+                t.iter().any(|&v| {
+                    let p = skin.positions[v as usize];
+                    p.cmpge(lo).all() && p.cmple(hi).all()
+                })
+            })
+            .collect();
+        let lookup = SurfaceLookup::new(skin.positions, &near, cell);
         // Any facing: a lash's closest skin point may face any way.
         let normals = vec![Vec3::Z; part.len()];
         let points = lookup.closest_all(part, &normals, max_distance, -2.0);

@@ -763,3 +763,207 @@ fn vertex_count(doc: &Value, m: usize, p: usize) -> Option<u64> {
     let accessor = doc["meshes"][m]["primitives"][p]["attributes"]["POSITION"].as_u64()?;
     doc["accessors"][accessor as usize]["count"].as_u64()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn f32_bytes(values: &[f32]) -> Vec<u8> {
+        values.iter().flat_map(|v| v.to_le_bytes()).collect()
+    }
+
+    /// A `.gltf` with an external buffer and image, two primitives (one with
+    /// a morph target already), a node scaled by 2 with its own weights, a
+    /// weight animation, a camera, an extension and extras.
+    fn write_fixture(dir: &Path) -> PathBuf {
+        let positions = f32_bytes(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
+        let old_target = f32_bytes(&[0.0, 0.0, 0.5, 0.0, 0.0, 0.5, 0.0, 0.0, 0.5]);
+        let times = f32_bytes(&[0.0, 1.0]);
+        let weights = f32_bytes(&[0.25, 0.75]);
+        let mut bin = Vec::new();
+        for part in [&positions, &old_target, &times, &weights] {
+            bin.extend_from_slice(part);
+        }
+        std::fs::write(dir.join("data.bin"), &bin).expect("bin");
+        std::fs::write(dir.join("tex.png"), b"\x89PNG\r\n\x1a\nnot really").expect("png");
+        let doc = json!({
+            "asset": {"version": "2.0", "generator": "fixture"},
+            "extensionsUsed": ["EXT_fixture_only"],
+            "extensions": {"EXT_fixture_only": {"kept": [1, 2, 3]}},
+            "scene": 0,
+            "scenes": [{"nodes": [0, 1]}],
+            "nodes": [
+                {"name": "Head", "mesh": 0, "scale": [2.0, 2.0, 2.0], "weights": [0.1], "extras": {"x": 1}},
+                {"name": "Cam", "camera": 0},
+            ],
+            "cameras": [{"type": "perspective", "perspective": {"yfov": 0.7, "znear": 0.1}}],
+            "meshes": [{"name": "Face", "primitives": [
+                {"attributes": {"POSITION": 0}, "targets": [{"POSITION": 1}], "material": 0},
+                {"attributes": {"POSITION": 0}, "targets": [{"POSITION": 1}]},
+            ], "weights": [0.3], "extras": {"targetNames": ["old"], "other": true}}],
+            "materials": [{"name": "Skin", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}],
+            "textures": [{"source": 0}],
+            "images": [{"uri": "tex.png"}],
+            "animations": [{"channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}],
+                "samplers": [{"input": 2, "output": 3}]}],
+            "accessors": [
+                {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 0]},
+                {"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0.5], "max": [0, 0, 0.5]},
+                {"bufferView": 2, "componentType": 5126, "count": 2, "type": "SCALAR", "min": [0], "max": [1]},
+                {"bufferView": 3, "componentType": 5126, "count": 2, "type": "SCALAR"},
+            ],
+            "bufferViews": [
+                {"buffer": 0, "byteOffset": 0, "byteLength": 36},
+                {"buffer": 0, "byteOffset": 36, "byteLength": 36},
+                {"buffer": 0, "byteOffset": 72, "byteLength": 8},
+                {"buffer": 0, "byteOffset": 80, "byteLength": 8},
+            ],
+            "buffers": [{"uri": "data.bin", "byteLength": bin.len()}],
+        });
+        let path = dir.join("head.gltf");
+        std::fs::write(&path, serde_json::to_vec(&doc).expect("json")).expect("gltf");
+        path
+    }
+
+    fn chunks(path: &Path) -> (Value, Vec<u8>) {
+        let bytes = std::fs::read(path).expect("glb");
+        let glb = ::gltf::binary::Glb::from_slice(&bytes).expect("a GLB");
+        (
+            serde_json::from_slice(&glb.json).expect("json"),
+            glb.bin.expect("bin").into_owned(),
+        )
+    }
+
+    fn view<'a>(doc: &Value, bin: &'a [u8], v: u64) -> &'a [u8] {
+        let view = &doc["bufferViews"][v as usize];
+        let offset = view["byteOffset"].as_u64().unwrap_or(0) as usize;
+        &bin[offset..offset + view["byteLength"].as_u64().expect("length") as usize]
+    }
+
+    #[test]
+    fn an_asset_comes_back_whole_with_its_new_targets() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let input = write_fixture(dir.path());
+        let asset = read_gltf_asset(&input).expect("asset");
+        assert_eq!(asset.parts.len(), 2);
+        // The node's scale places the parts.
+        assert_eq!(asset.parts[0].positions[1], Vec3::new(2.0, 0.0, 0.0));
+        assert_eq!(asset.parts[0].existing_targets, 1);
+        // A new target on the first primitive: vertex 2 moves 1 up in the scene.
+        let deltas = VertexDeltas::sparse(3, vec![2], vec![Vec3::Y]).expect("deltas");
+        let out = dir.path().join("rig.glb");
+        write_gltf_asset(
+            &asset,
+            &["smile".to_owned()],
+            &[PartTargets {
+                part: 0,
+                deltas: vec![deltas],
+            }],
+            &out,
+        )
+        .expect("write");
+        let before = asset.document().clone();
+        let (after, bin) = chunks(&out);
+        for key in [
+            "asset",
+            "extensionsUsed",
+            "extensions",
+            "scenes",
+            "cameras",
+            "materials",
+            "textures",
+        ] {
+            assert_eq!(before[key], after[key], "{key}");
+        }
+        // Nodes: the same, the mesh node's weights lengthened.
+        assert_eq!(after["nodes"][1], before["nodes"][1]);
+        assert_eq!(after["nodes"][0]["weights"], json!([0.1, 0.0]));
+        assert_eq!(after["nodes"][0]["extras"], before["nodes"][0]["extras"]);
+        let mesh = &after["meshes"][0];
+        assert_eq!(mesh["weights"], json!([0.3, 0.0]));
+        assert_eq!(
+            mesh["extras"],
+            json!({"targetNames": ["old", "smile"], "other": true})
+        );
+        for p in 0..2 {
+            assert_eq!(mesh["primitives"][p]["targets"][0], json!({"POSITION": 1}));
+            assert_eq!(
+                mesh["primitives"][p]["targets"].as_array().map(Vec::len),
+                Some(2)
+            );
+        }
+        // One buffer, the BIN chunk; the input's views hold the same bytes.
+        assert_eq!(after["buffers"].as_array().map(Vec::len), Some(1));
+        assert!(after["buffers"][0].get("uri").is_none());
+        let data = std::fs::read(dir.path().join("data.bin")).expect("bin");
+        for (v, range) in [(0u64, 0..36), (1, 36..72), (2, 72..80), (3, 80..88)] {
+            assert_eq!(view(&after, &bin, v), &data[range], "bufferViews[{v}]");
+        }
+        // The image is embedded with its bytes and type.
+        let image = &after["images"][0];
+        assert!(image.get("uri").is_none());
+        assert_eq!(image["mimeType"], "image/png");
+        assert_eq!(
+            view(&after, &bin, image["bufferView"].as_u64().expect("view")),
+            std::fs::read(dir.path().join("tex.png")).expect("png")
+        );
+        // The weight animation: a zero for the new target at each key.
+        let output = after["animations"][0]["samplers"][0]["output"]
+            .as_u64()
+            .expect("output");
+        assert_ne!(output, 3);
+        let accessor = &after["accessors"][output as usize];
+        assert_eq!(accessor["count"], 4);
+        let values = view(&after, &bin, accessor["bufferView"].as_u64().expect("view"));
+        assert_eq!(values, f32_bytes(&[0.25, 0.0, 0.75, 0.0]));
+        // Read back: the new target in the primitive's own space (the node's
+        // scale undone), the other primitive still; the old target kept.
+        let back = read_gltf_asset(&out).expect("read back");
+        assert_eq!(back.parts[0].existing_targets, 2);
+        let mesh = crate::read_mesh(&out).expect("mesh");
+        let names: Vec<&str> = mesh
+            .morph_targets()
+            .iter()
+            .map(|t| t.name.as_str())
+            .collect();
+        assert_eq!(names, ["old", "smile"]);
+        let smile = &mesh.morph_targets()[1].position_deltas;
+        assert!((smile.get(2) - Vec3::Y).length() < 1e-6, "{}", smile.get(2));
+        assert_eq!(smile.get(3 + 2), Vec3::ZERO, "the other primitive is still");
+        // The gltf crate (Bevy's reader) takes the still targets too.
+        ::gltf::Gltf::from_slice(&std::fs::read(&out).expect("glb"))
+            .expect("the gltf crate reads it");
+    }
+
+    #[test]
+    fn primitives_that_disagree_on_their_targets_are_refused() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let input = write_fixture(dir.path());
+        let mut doc: Value =
+            serde_json::from_slice(&std::fs::read(&input).expect("read")).expect("json");
+        doc["meshes"][0]["primitives"][1]
+            .as_object_mut()
+            .expect("primitive")
+            .remove("targets");
+        std::fs::write(&input, serde_json::to_vec(&doc).expect("json")).expect("write");
+        let asset = read_gltf_asset(&input).expect("asset");
+        let out = dir.path().join("rig.glb");
+        let error = write_gltf_asset(
+            &asset,
+            &["smile".to_owned()],
+            &[PartTargets {
+                part: 0,
+                deltas: vec![VertexDeltas::still(3)],
+            }],
+            &out,
+        )
+        .expect_err("refused");
+        assert!(
+            error
+                .to_string()
+                .contains("different numbers of morph targets"),
+            "{error}"
+        );
+        assert!(!out.exists(), "nothing written");
+    }
+}
