@@ -328,6 +328,25 @@ fn a_character_comes_back_whole_with_every_head_part_moving() {
         assert_eq!(seen["animations"], serde_json::json!(["Nod"]));
     }
 
+    // Rigged again, the rig's targets are replaced where they are, not doubled.
+    let out = rig(&[], &p("rig.glb"), &p("again.glb"));
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let (again, _) = glb_chunks(&dir.path().join("again.glb"));
+    assert_eq!(
+        again["meshes"][0]["extras"]["targetNames"],
+        after["meshes"][0]["extras"]["targetNames"]
+    );
+    assert_eq!(
+        again["meshes"][0]["primitives"][0]["targets"]
+            .as_array()
+            .map(Vec::len),
+        Some(51)
+    );
+    assert!(
+        dir.path().join("again.glb.json").exists(),
+        "the head's frame beside the rig"
+    );
+
     // A VRM comes back a VRM; a GLB cannot become one.
     let out = rig(&[], "assets/character/character.vrm", &p("rig.vrm"));
     assert!(out.status.success(), "{}", text(&out.stderr));

@@ -114,16 +114,22 @@ pub fn add_channel_weight(
     weight: f32,
     weights: &mut [f32],
 ) -> Result<(), UnknownChannel> {
-    if let Some(k) = channels.iter().position(|c| c == name) {
+    // A shape is found in any spelling (`mouthSmile_R` in a rig named as
+    // ARKit's, `mouthSmileRight`).
+    let position = |name: &str| {
+        channels.iter().position(|c| c == name).or_else(|| {
+            let key = crate::arkit::parse_shape_name(name)?;
+            channels
+                .iter()
+                .position(|c| crate::arkit::parse_shape_name(c) == Some(key))
+        })
+    };
+    if let Some(k) = position(name) {
         weights[k] += weight;
         return Ok(());
     }
     if let Some(au) = ICT_AU_CHANNELS.iter().find(|c| c.name == name) {
-        let found: Option<Vec<usize>> = au
-            .shapes
-            .iter()
-            .map(|s| channels.iter().position(|c| c == s))
-            .collect();
+        let found: Option<Vec<usize>> = au.shapes.iter().map(|s| position(s)).collect();
         if let Some(found) = found {
             for k in found {
                 weights[k] += weight;
@@ -162,6 +168,15 @@ mod tests {
         names.sort();
         names.dedup();
         names
+    }
+
+    #[test]
+    fn shapes_are_found_in_any_spelling() {
+        let channels: Vec<String> = ["mouthSmileRight", "jawOpen"].map(String::from).to_vec();
+        let mut weights = vec![0.0; 2];
+        add_channel_weight(&channels, "mouthSmile_R", 0.5, &mut weights).expect("ICT spelling");
+        assert_eq!(weights, [0.5, 0.0]);
+        assert!(add_channel_weight(&channels, "mouthSmile_L", 0.5, &mut weights).is_err());
     }
 
     #[test]

@@ -192,11 +192,56 @@ pub fn run(args: &Args) -> Result<()> {
         &s(&take),
     ])?;
 
+    step("a whole character (the MakeHuman test character, GLB): rigged with ARKit's shapes and the AUs, every part back");
+    let character = out.join("character.rig.glb");
+    run_words(&[
+        "rig",
+        "--maps",
+        &s(&maps),
+        "--reference-anchors",
+        &s(&assets.join("ict/anchors.json")),
+        "--target",
+        &s(&assets.join("character/character.glb")),
+        "--target-anchors",
+        &s(&assets.join("character/anchors.json")),
+        // ARKit's shapes, and the AUs the emotions are made of.
+        "--names",
+        "both",
+        "-o",
+        &s(&character),
+    ])?;
+    // Its head's frame, written beside the rig, frames the posed pictures.
+    let head_frame = s(&super::sidecar_path(&character));
+    let rig_path = s(&character);
+    let mut row = Vec::new();
+    for (name, emotion) in
+        std::iter::once(("neutral", None)).chain(DEMO_EMOTIONS.iter().map(|e| (*e, Some(*e))))
+    {
+        let png = out.join(format!("character.{name}.png"));
+        let png_path = s(&png);
+        let mut words = vec![
+            "pose",
+            "--rig",
+            &rig_path,
+            "--frame",
+            &head_frame,
+            "-o",
+            &png_path,
+        ];
+        match emotion {
+            Some(emotion) => words.extend(["--emotion", emotion, "--intensity", "0.8"]),
+            None => words.extend(["--weights", "jawOpen=0"]),
+        }
+        run_words(&words)?;
+        row.push(png);
+    }
+    rows.push(row);
+
     step("summary picture");
     let summary = out.join("summary.png");
     write_summary(&summary, &rows)?;
     eprintln!(
-        "\ndemo done in {:.1} s; everything is in {}:\n  maps.exr, reference.png                   the reference's movement maps and frontal image\n  <target>.front.png, <target>.blend.png     frontal images and 50:50 blend checks\n  <target>.rig.glb                           rigs (one morph target per channel)\n  <target>.<emotion>.png                     {} at intensity 0.8\n  makehuman.take.glb                         the MakeHuman rig animated by an ARKit take (weights and head turn)\n  summary.png                                rows: reference, MediaPipe, MakeHuman; columns: neutral, blend check, emotions",
+        "\ndemo done in {:.1} s; everything is in {}:\n  maps.exr, reference.png                   the reference's movement maps and frontal image\n  <target>.front.png, <target>.blend.png     frontal images and 50:50 blend checks\n  <target>.rig.glb                           rigs (one morph target per channel)\n  <target>.<emotion>.png                     {} at intensity 0.8\n  makehuman.take.glb                         the MakeHuman rig animated by an ARKit take (weights and head turn)\n  character.rig.glb, .json                   the test character back whole, ARKit's shapes and the AUs on skin, eyes, teeth, tongue, lashes; its head's frame\n  character.<emotion>.png                    the character's face posed\n  summary.png                                rows: reference, MediaPipe, MakeHuman, the character; columns: neutral, blend check, emotions",
         started.elapsed().as_secs_f64(),
         out.display(),
         DEMO_EMOTIONS.join(", ")

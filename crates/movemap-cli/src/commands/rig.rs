@@ -171,7 +171,15 @@ pub fn run(args: &Args) -> Result<()> {
         .chain(&args.target_frame)
         .map(PathBuf::as_path)
         .collect();
-    let photo_frame = args.image.as_ref().map(|_| super::sidecar_path(&args.out));
+    // A glTF/VRM target comes back whole (the asset with its new targets).
+    let asset_mode = args.image.is_none()
+        && args.format == RigFormat::Glb
+        && args
+            .target
+            .as_deref()
+            .is_some_and(super::rig_asset::is_asset);
+    // A photo's frame, or a character's head frame, is written beside the rig.
+    let photo_frame = (args.image.is_some() || asset_mode).then(|| super::sidecar_path(&args.out));
     let files: Vec<&Path> = (args.format == RigFormat::Glb)
         .then_some(args.out.as_path())
         .into_iter()
@@ -183,13 +191,6 @@ pub fn run(args: &Args) -> Result<()> {
         .into_iter()
         .collect();
     crate::outputs::check(&inputs, &files, &folders)?;
-    // A glTF/VRM target comes back whole (the asset with its new targets).
-    let asset_mode = args.image.is_none()
-        && args.format == RigFormat::Glb
-        && args
-            .target
-            .as_deref()
-            .is_some_and(super::rig_asset::is_asset);
     if !asset_mode && !args.parts.is_empty() {
         bail!("--part names parts of a glTF/VRM character (--target .glb, .gltf or .vrm, written as .glb or .vrm)");
     }
@@ -258,16 +259,26 @@ pub fn run(args: &Args) -> Result<()> {
         let started = Instant::now();
         if asset_mode {
             let path = args.target.as_ref().expect("asset mode has a target");
-            let (asset, target) =
+            let loaded =
                 super::rig_asset::load(path, &args.target_anchors, &args.parts, args.size)?;
-            if vrm_out && asset.asset.vrm_version().is_none() {
+            if vrm_out && loaded.as_ref().is_none_or(|(a, _)| a.asset.vrm_version().is_none()) {
                 bail!(
                     "{}: {} is not a VRM (no VRMC_vrm or VRM extension), so the rig cannot be one; write it as .glb",
                     args.out.display(),
                     path.display()
                 );
             }
-            return Ok((target, path.clone(), started.elapsed().as_secs_f64() * 1e3, Some(asset)));
+            match loaded {
+                Some((asset, target)) => {
+                    return Ok((target, path.clone(), started.elapsed().as_secs_f64() * 1e3, Some(asset)));
+                }
+                // A head movemap wrote: rigged as the mesh it holds.
+                None if !args.parts.is_empty() => bail!(
+                    "{}: a mesh movemap wrote is rigged as one mesh; --part is for characters",
+                    path.display()
+                ),
+                None => {}
+            }
         }
         let (target, name) = match (&args.target, &args.image) {
             (_, Some(photo)) => {
@@ -472,6 +483,13 @@ pub fn run(args: &Args) -> Result<()> {
             &super::sidecar_path(&args.out),
             &target_frame,
             json!({"photo": photo.display().to_string(), "generator": concat!("movemap ", env!("CARGO_PKG_VERSION"))}),
+        )?;
+    } else if asset.is_some() {
+        // The head's frame, for `pose --frame` (a close-up of the face).
+        movemap_io::frame_json::write_frame_json(
+            &super::sidecar_path(&args.out),
+            &target_frame,
+            json!({"character": target_name.display().to_string(), "generator": concat!("movemap ", env!("CARGO_PKG_VERSION"))}),
         )?;
     }
     let write_ms = (write_s + finish_started.elapsed().as_secs_f64()) * 1e3;

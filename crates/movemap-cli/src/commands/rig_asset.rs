@@ -325,14 +325,19 @@ pub struct AssetTarget {
     face_width: f32,
 }
 
-/// Reads a glTF/VRM character and makes its skin the rig's target.
+/// Reads a glTF/VRM character and makes its skin the rig's target; `None`
+/// for a mesh movemap wrote (a head rigged or converted before), which is
+/// rigged as a mesh.
 pub fn load(
     path: &Path,
     anchors_path: &Path,
     flags: &[PartFlag],
     size_px: u32,
-) -> Result<(AssetTarget, LoadedTarget)> {
+) -> Result<Option<(AssetTarget, LoadedTarget)>> {
     let asset = movemap_io::gltf::read_gltf_asset(path)?;
+    if asset.written_by_movemap() {
+        return Ok(None);
+    }
     let anchors = HeadAnchors::read(anchors_path)?;
     let roles = part_roles(&asset, &anchors, flags)?;
     let mut positions: Vec<Vec3> = Vec::new();
@@ -395,7 +400,7 @@ pub fn load(
         triangles,
         frame,
     };
-    Ok((
+    Ok(Some((
         AssetTarget {
             asset,
             roles,
@@ -406,7 +411,7 @@ pub fn load(
             face_width: anchors.width() as f32,
         },
         target,
-    ))
+    )))
 }
 
 /// Behind the chin, how far the jaw's joints lie, in face widths (the face

@@ -142,6 +142,15 @@ impl GltfAsset {
         &self.document
     }
 
+    /// Whether it is a mesh movemap wrote (`mesh.extras.movemap`: its source
+    /// mesh's polygons and unit), which reads back as that mesh rather than
+    /// as an asset.
+    pub fn written_by_movemap(&self) -> bool {
+        self.document["meshes"]
+            .as_array()
+            .is_some_and(|meshes| meshes.iter().any(|m| m["extras"].get("movemap").is_some()))
+    }
+
     /// Whether the document carries VRM (1.0's `VRMC_vrm` or 0.x's `VRM`).
     pub fn vrm_version(&self) -> Option<&'static str> {
         let extensions = self.document.get("extensions")?;
@@ -572,7 +581,7 @@ pub fn write_gltf_asset(
                 .collect()
         })
         .collect();
-    let mut grown: Vec<(usize, usize)> = Vec::new(); // (mesh, targets before)
+    let mut grown: Vec<(usize, usize, usize)> = Vec::new(); // (mesh, targets before, appended)
     let mut zero_views: Option<(usize, usize)> = None;
     for (&m, rigged) in &meshes {
         let item = format!("meshes[{m}]");
@@ -587,6 +596,23 @@ pub fn write_gltf_asset(
             })
             .collect();
         let old = before.first().copied().unwrap_or(0);
+        // A target named as a new one (a character rigged before) is replaced
+        // where it is; the rest are appended.
+        let old_names: Vec<String> = doc["meshes"][m]["extras"]["targetNames"]
+            .as_array()
+            .map(|names| {
+                names
+                    .iter()
+                    .take(old)
+                    .map(|n| n.as_str().unwrap_or_default().to_owned())
+                    .collect()
+            })
+            .unwrap_or_default();
+        let slot: Vec<Option<usize>> = names
+            .iter()
+            .map(|n| old_names.iter().position(|o| o == n))
+            .collect();
+        let appended = slot.iter().filter(|s| s.is_none()).count();
         if before.iter().any(|&b| b != old) {
             return Err(FormatError::item(
                 path,
@@ -637,16 +663,24 @@ pub fn write_gltf_asset(
                 }
             }
             let primitive = &mut doc["meshes"][m]["primitives"][p];
-            match primitive.get_mut("targets").and_then(Value::as_array_mut) {
-                Some(list) => list.extend(new_targets),
-                None => primitive["targets"] = Value::Array(new_targets),
+            if !primitive["targets"].is_array() {
+                primitive["targets"] = json!([]);
+            }
+            let list = primitive["targets"]
+                .as_array_mut()
+                .expect("made an array above");
+            for (target, slot) in new_targets.into_iter().zip(&slot) {
+                match slot {
+                    Some(i) => list[*i] = target,
+                    None => list.push(target),
+                }
             }
         }
         let mesh = &mut doc["meshes"][m];
         let zeros = |n: usize| (0..n).map(|_| json!(0.0));
         match mesh.get_mut("weights").and_then(Value::as_array_mut) {
-            Some(weights) => weights.extend(zeros(names.len())),
-            None => mesh["weights"] = Value::Array(zeros(old + names.len()).collect()),
+            Some(weights) => weights.extend(zeros(appended)),
+            None => mesh["weights"] = Value::Array(zeros(old + appended).collect()),
         }
         let extras = mesh
             .as_object_mut()
@@ -669,23 +703,30 @@ pub fn write_gltf_asset(
         while all_names.len() < old {
             all_names.push(json!(format!("target_{}", all_names.len())));
         }
-        all_names.extend(names.iter().map(|n| json!(n)));
+        all_names.extend(
+            names
+                .iter()
+                .zip(&slot)
+                .filter(|(_, s)| s.is_none())
+                .map(|(n, _)| json!(n)),
+        );
         extras.insert("targetNames".into(), Value::Array(all_names));
-        grown.push((m, old));
+        grown.push((m, old, appended));
     }
     // Nodes' own weights, and weight animations of the grown meshes' nodes.
-    let mut grown_nodes: std::collections::BTreeMap<usize, usize> = Default::default();
+    let mut grown_nodes: std::collections::BTreeMap<usize, (usize, usize)> = Default::default();
     if let Some(nodes) = doc.get_mut("nodes").and_then(Value::as_array_mut) {
         for (n, node) in nodes.iter_mut().enumerate() {
             let Some(m) = node.get("mesh").and_then(Value::as_u64) else {
                 continue;
             };
-            let Some(&(_, old)) = grown.iter().find(|(gm, _)| *gm == m as usize) else {
+            let Some(&(_, old, appended)) = grown.iter().find(|(gm, _, _)| *gm == m as usize)
+            else {
                 continue;
             };
-            grown_nodes.insert(n, old);
+            grown_nodes.insert(n, (old, appended));
             if let Some(weights) = node.get_mut("weights").and_then(Value::as_array_mut) {
-                weights.extend((0..names.len()).map(|_| json!(0.0)));
+                weights.extend((0..appended).map(|_| json!(0.0)));
             }
         }
     }
@@ -695,9 +736,12 @@ pub fn write_gltf_asset(
             if target.property() != ::gltf::animation::Property::MorphTargetWeights {
                 continue;
             }
-            let Some(&old) = grown_nodes.get(&target.node().index()) else {
+            let Some(&(old, appended)) = grown_nodes.get(&target.node().index()) else {
                 continue;
             };
+            if appended == 0 {
+                continue;
+            }
             let sampler = channel.sampler();
             let item = format!(
                 "animations[{}].samplers[{}]",
@@ -722,10 +766,10 @@ pub fn write_gltf_asset(
                 ));
             }
             let mut padded: Vec<[f32; 1]> =
-                Vec::with_capacity(values.len() / old * (old + names.len()));
+                Vec::with_capacity(values.len() / old * (old + appended));
             for group in values.chunks_exact(old) {
                 padded.extend(group.iter().map(|&v| [v as f32]));
-                padded.extend((0..names.len()).map(|_| [0.0]));
+                padded.extend((0..appended).map(|_| [0.0]));
             }
             let accessor = builder.floats(&padded, false);
             doc["animations"][animation.index()]["samplers"][sampler.index()]["output"] =
