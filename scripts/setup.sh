@@ -31,8 +31,10 @@ if [ -n "$need_apt" ]; then
   $as_root apt-get install -y -q --no-install-recommends $need_apt
 fi
 
-# The Khronos glTF validator (pinned by tools/gltf-validator/package-lock.json).
-if [ ! -d tools/gltf-validator/node_modules/gltf-validator ]; then
+# The Khronos glTF validator, three.js and three-vrm (pinned by
+# tools/gltf-validator/package-lock.json).
+if [ ! -d tools/gltf-validator/node_modules/gltf-validator ] \
+  || [ ! -d tools/gltf-validator/node_modules/@pixiv/three-vrm ]; then
   npm ci --prefix tools/gltf-validator --no-audit --no-fund
 fi
 

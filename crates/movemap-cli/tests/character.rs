@@ -49,7 +49,7 @@ fn view_bytes<'a>(doc: &Value, bin: &'a [u8], view: usize) -> &'a [u8] {
 /// Node tools (the Khronos validator, three.js): required under CI.
 fn node_tool(script: &str, args: &[&str]) -> Option<String> {
     let tools = repo_root().join("tools/gltf-validator");
-    if !tools.join("node_modules/three").is_dir() && !under_ci() {
+    if !tools.join("node_modules/@pixiv/three-vrm").is_dir() && !under_ci() {
         eprintln!("skipping {script}: run scripts/setup.sh");
         return None;
     }
@@ -352,8 +352,47 @@ fn a_character_comes_back_whole_with_every_head_part_moving() {
     assert!(out.status.success(), "{}", text(&out.stderr));
     let (vrm_before, _) = glb_chunks(&repo_root().join("assets/character/character.vrm"));
     let (vrm_after, _) = glb_chunks(&dir.path().join("rig.vrm"));
-    assert_eq!(vrm_before["extensions"], vrm_after["extensions"]);
     assert_eq!(vrm_before["extensionsUsed"], vrm_after["extensionsUsed"]);
+    let (meta_before, meta_after) = (
+        &vrm_before["extensions"]["VRMC_vrm"],
+        &vrm_after["extensions"]["VRMC_vrm"],
+    );
+    for key in ["specVersion", "meta", "humanoid"] {
+        assert_eq!(meta_before[key], meta_after[key], "VRMC_vrm.{key}");
+    }
+    let expressions = &meta_after["expressions"];
+    assert_eq!(expressions["preset"].as_object().map(|o| o.len()), Some(18));
+    assert_eq!(
+        expressions["custom"].as_object().map(|o| o.len()),
+        Some(51),
+        "perfect sync but TongueOut"
+    );
+    if let Some(seen) = node_tool(
+        "three_vrm.mjs",
+        &[&p("rig.vrm"), "happy", "JawOpen", "lookLeft"],
+    ) {
+        let seen: Value = serde_json::from_str(seen.trim()).expect("three-vrm");
+        assert_eq!(
+            seen["expressions"].as_array().map(Vec::len),
+            Some(18 + 51),
+            "{seen}"
+        );
+        assert_eq!(seen["humanoid"], 25);
+        for expression in ["happy", "JawOpen", "lookLeft"] {
+            let body = seen["reached"][expression]["Body"].as_f64().unwrap_or(0.0);
+            assert!(
+                body > 0.99,
+                "{expression} reaches the body's targets: {seen}"
+            );
+            let eyes = seen["reached"][expression]["Eyes_1"]
+                .as_f64()
+                .unwrap_or(0.0);
+            assert!(
+                eyes > 0.99,
+                "{expression} reaches the eyes' targets too: {seen}"
+            );
+        }
+    }
     let out = rig(&[], "assets/character/character.glb", &p("nope.vrm"));
     assert!(!out.status.success());
     assert!(

@@ -115,24 +115,36 @@ pub fn add_channel_weight(
     weights: &mut [f32],
 ) -> Result<(), UnknownChannel> {
     // A shape is found in any spelling (`mouthSmile_R` in a rig named as
-    // ARKit's, `mouthSmileRight`).
-    let position = |name: &str| {
-        channels.iter().position(|c| c == name).or_else(|| {
-            let key = crate::arkit::parse_shape_name(name)?;
-            channels
-                .iter()
-                .position(|c| crate::arkit::parse_shape_name(c) == Some(key))
-        })
+    // ARKit's, `mouthSmileRight`); ICT's split `browInnerUp_L`/`_R` in a rig
+    // with ARKit's one `browInnerUp` is half of it each.
+    let shape_of = |c: &str| match crate::arkit::parse_shape_name(c) {
+        Some(crate::arkit::ShapeName::Shape(k)) => Some(k),
+        _ => None,
     };
-    if let Some(k) = position(name) {
-        weights[k] += weight;
+    let position = |name: &str| -> Option<(usize, f32)> {
+        if let Some(k) = channels.iter().position(|c| c == name) {
+            return Some((k, 1.0));
+        }
+        let key = shape_of(name)?;
+        if let Some(k) = channels.iter().position(|c| shape_of(c) == Some(key)) {
+            return Some((k, 1.0));
+        }
+        let unsided = crate::arkit::ShapeKey { side: None, ..key };
+        key.side?;
+        channels
+            .iter()
+            .position(|c| shape_of(c) == Some(unsided))
+            .map(|k| (k, 0.5))
+    };
+    if let Some((k, factor)) = position(name) {
+        weights[k] += weight * factor;
         return Ok(());
     }
     if let Some(au) = ICT_AU_CHANNELS.iter().find(|c| c.name == name) {
-        let found: Option<Vec<usize>> = au.shapes.iter().map(|s| position(s)).collect();
+        let found: Option<Vec<(usize, f32)>> = au.shapes.iter().map(|s| position(s)).collect();
         if let Some(found) = found {
-            for k in found {
-                weights[k] += weight;
+            for (k, factor) in found {
+                weights[k] += weight * factor;
             }
             return Ok(());
         }
@@ -156,6 +168,166 @@ pub fn emotion_weights(
     Ok(weights)
 }
 
+/// What one of VRM's preset expressions is made of.
+#[derive(Clone, Copy, Debug)]
+pub enum VrmRecipe {
+    /// An EMFACS emotion ([`EMOTIONS`]) at full intensity.
+    Emotion(&'static str),
+    /// Shapes (ICT-FaceKit spelling; found in any spelling) and weights.
+    Shapes(&'static [(&'static str, f32)]),
+}
+
+/// VRM 1.0's preset expressions (VRM 0.x's preset name beside it, `None`
+/// where 0.x has none) and what movemap binds each to. Emotions are the
+/// EMFACS prototypes `--emotion` uses; `relaxed` (content) is a soft smile
+/// with the lids a quarter down; the visemes follow the mouth shapes of each
+/// vowel: `aa` the jaw well open, `ih` a little open and stretched wide,
+/// `ou` puckered, `ee` stretched with a slight smile, `oh` funnelled and
+/// half open; `lookLeft` is the avatar's own left (its left eye out, its
+/// right eye in); `neutral` binds nothing.
+pub const VRM_PRESETS: [(&str, Option<&str>, VrmRecipe); 18] = [
+    ("happy", Some("joy"), VrmRecipe::Emotion("happiness")),
+    ("angry", Some("angry"), VrmRecipe::Emotion("anger")),
+    ("sad", Some("sorrow"), VrmRecipe::Emotion("sadness")),
+    ("surprised", None, VrmRecipe::Emotion("surprise")),
+    (
+        "relaxed",
+        Some("fun"),
+        VrmRecipe::Shapes(&[
+            ("mouthSmile_L", 0.4),
+            ("mouthSmile_R", 0.4),
+            ("eyeBlink_L", 0.25),
+            ("eyeBlink_R", 0.25),
+        ]),
+    ),
+    ("aa", Some("a"), VrmRecipe::Shapes(&[("jawOpen", 0.8)])),
+    (
+        "ih",
+        Some("i"),
+        VrmRecipe::Shapes(&[
+            ("jawOpen", 0.25),
+            ("mouthStretch_L", 0.5),
+            ("mouthStretch_R", 0.5),
+        ]),
+    ),
+    (
+        "ou",
+        Some("u"),
+        VrmRecipe::Shapes(&[("mouthPucker", 0.9), ("jawOpen", 0.2)]),
+    ),
+    (
+        "ee",
+        Some("e"),
+        VrmRecipe::Shapes(&[
+            ("jawOpen", 0.15),
+            ("mouthStretch_L", 0.7),
+            ("mouthStretch_R", 0.7),
+            ("mouthSmile_L", 0.2),
+            ("mouthSmile_R", 0.2),
+        ]),
+    ),
+    (
+        "oh",
+        Some("o"),
+        VrmRecipe::Shapes(&[("mouthFunnel", 0.8), ("jawOpen", 0.4)]),
+    ),
+    (
+        "blink",
+        Some("blink"),
+        VrmRecipe::Shapes(&[("eyeBlink_L", 1.0), ("eyeBlink_R", 1.0)]),
+    ),
+    (
+        "blinkLeft",
+        Some("blink_l"),
+        VrmRecipe::Shapes(&[("eyeBlink_L", 1.0)]),
+    ),
+    (
+        "blinkRight",
+        Some("blink_r"),
+        VrmRecipe::Shapes(&[("eyeBlink_R", 1.0)]),
+    ),
+    (
+        "lookUp",
+        Some("lookup"),
+        VrmRecipe::Shapes(&[("eyeLookUp_L", 1.0), ("eyeLookUp_R", 1.0)]),
+    ),
+    (
+        "lookDown",
+        Some("lookdown"),
+        VrmRecipe::Shapes(&[("eyeLookDown_L", 1.0), ("eyeLookDown_R", 1.0)]),
+    ),
+    (
+        "lookLeft",
+        Some("lookleft"),
+        VrmRecipe::Shapes(&[("eyeLookOut_L", 1.0), ("eyeLookIn_R", 1.0)]),
+    ),
+    (
+        "lookRight",
+        Some("lookright"),
+        VrmRecipe::Shapes(&[("eyeLookIn_L", 1.0), ("eyeLookOut_R", 1.0)]),
+    ),
+    ("neutral", Some("neutral"), VrmRecipe::Shapes(&[])),
+];
+
+/// One VRM preset as weights of a rig's channels.
+pub struct VrmPreset {
+    /// VRM 1.0's name (`happy`).
+    pub name: &'static str,
+    /// VRM 0.x's preset name (`joy`), where it has one.
+    pub name_0x: Option<&'static str>,
+    /// (channel index, weight 0..1), weights above zero; or the channel missing.
+    pub binds: Result<Vec<(usize, f32)>, UnknownChannel>,
+}
+
+/// Each VRM preset ([`VRM_PRESETS`]) as weights of `channels`.
+pub fn vrm_presets(channels: &[String]) -> Vec<VrmPreset> {
+    VRM_PRESETS
+        .iter()
+        .map(|&(name, name_0x, recipe)| {
+            let weights = match recipe {
+                VrmRecipe::Emotion(name) => {
+                    let preset = emotion(name).expect("a listed emotion");
+                    emotion_weights(channels, preset, 1.0)
+                }
+                VrmRecipe::Shapes(shapes) => {
+                    let mut weights = vec![0.0; channels.len()];
+                    shapes
+                        .iter()
+                        .try_for_each(|(s, w)| add_channel_weight(channels, s, *w, &mut weights))
+                        .map(|()| weights)
+                }
+            };
+            let binds = weights.map(|w| {
+                w.into_iter()
+                    .enumerate()
+                    .filter(|(_, w)| *w > 0.0)
+                    .map(|(k, w)| (k, w.min(1.0)))
+                    .collect()
+            });
+            VrmPreset {
+                name,
+                name_0x,
+                binds,
+            }
+        })
+        .collect()
+}
+
+/// The perfect-sync name of a channel: ARKit's shape in Unity's UpperCamel
+/// spelling (`EyeBlinkLeft`), for a channel that is one of ARKit's 52.
+pub fn perfect_sync_name(channel: &str) -> Option<String> {
+    let Some(crate::arkit::ShapeName::Shape(key)) = crate::arkit::parse_shape_name(channel) else {
+        return None;
+    };
+    if !crate::arkit::ARKIT_SHAPES.contains(&key) {
+        return None;
+    }
+    let name = key.arkit_name();
+    let mut chars = name.chars();
+    let first = chars.next()?;
+    Some(first.to_ascii_uppercase().to_string() + chars.as_str())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -168,6 +340,52 @@ mod tests {
         names.sort();
         names.dedup();
         names
+    }
+
+    #[test]
+    fn vrm_presets_bind_an_arkit_rig() {
+        let channels: Vec<String> = crate::arkit::ARKIT_SHAPES
+            .iter()
+            .map(|k| k.arkit_name())
+            .collect();
+        let presets = vrm_presets(&channels);
+        assert_eq!(presets.len(), 18);
+        for preset in &presets {
+            let binds = preset
+                .binds
+                .as_ref()
+                .unwrap_or_else(|e| panic!("{}: {e}", preset.name));
+            assert_eq!(
+                binds.is_empty(),
+                preset.name == "neutral",
+                "{}",
+                preset.name
+            );
+        }
+        // Sadness's AU1 reaches ARKit's one browInnerUp, half from each ICT side.
+        let sad = presets.iter().find(|p| p.name == "sad").expect("sad");
+        let brow = channels
+            .iter()
+            .position(|c| c == "browInnerUp")
+            .expect("brow");
+        let w = sad
+            .binds
+            .as_ref()
+            .expect("binds")
+            .iter()
+            .find(|(k, _)| *k == brow)
+            .map(|(_, w)| *w);
+        assert_eq!(w, Some(1.0));
+        assert_eq!(
+            perfect_sync_name("eyeBlink_L").as_deref(),
+            Some("EyeBlinkLeft")
+        );
+        assert_eq!(perfect_sync_name("jawOpen").as_deref(), Some("JawOpen"));
+        assert_eq!(
+            perfect_sync_name("browInnerUp_L"),
+            None,
+            "not one of ARKit's 52"
+        );
     }
 
     #[test]

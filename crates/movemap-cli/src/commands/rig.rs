@@ -453,11 +453,12 @@ pub fn run(args: &Args) -> Result<()> {
     drop(reference);
     let finish_started = Instant::now();
     let mut part_summary = Vec::new();
+    let mut vrm_summary = None;
     match streamed {
         Some(writer) => writer.finish()?,
         None if asset.is_some() => {
             let asset = asset.as_ref().expect("checked");
-            part_summary = super::rig_asset::write(
+            (part_summary, vrm_summary) = super::rig_asset::write(
                 asset,
                 &mesh,
                 &triangles,
@@ -521,6 +522,9 @@ pub fn run(args: &Args) -> Result<()> {
         write_ms,
         total_ms
     );
+    if let Some(line) = &vrm_summary {
+        eprintln!("  {line}");
+    }
     for part in &part_summary {
         eprintln!(
             "  {}: {} ({} vertices{})",

@@ -475,7 +475,7 @@ pub fn write(
     names: &[String],
     skin_deltas: Vec<VertexDeltas>,
     out: &Path,
-) -> Result<Vec<PartSummary>> {
+) -> Result<(Vec<PartSummary>, Option<String>)> {
     let asset = &target.asset;
     let motions: Vec<ChannelMotion> = names.iter().map(|n| channel_motion(n)).collect();
     let motion = SkinMotion {
@@ -584,6 +584,35 @@ pub fn write(
             });
         }
     }
-    movemap_io::gltf::write_gltf_asset(asset, names, &added, out)?;
-    Ok(summary)
+    let vrm = movemap_io::gltf::write_gltf_asset(asset, names, &added, out)?;
+    Ok((summary, vrm.map(|v| vrm_line(&v))))
+}
+
+/// One line on the VRM expressions bound.
+fn vrm_line(vrm: &movemap_io::gltf::VrmExpressions) -> String {
+    let mut line = format!(
+        "VRM {} expressions: {} presets bound ({})",
+        vrm.version,
+        vrm.presets_added.len(),
+        vrm.presets_added.join(", ")
+    );
+    if !vrm.presets_kept.is_empty() {
+        line.push_str(&format!(
+            "; kept as the avatar had them: {}",
+            vrm.presets_kept.join(", ")
+        ));
+    }
+    if !vrm.presets_missing.is_empty() {
+        let missing: Vec<String> = vrm
+            .presets_missing
+            .iter()
+            .map(|(p, c)| format!("{p} (no {c})"))
+            .collect();
+        line.push_str(&format!("; left out: {}", missing.join(", ")));
+    }
+    line.push_str(&format!(
+        "; {} perfect-sync expressions (Unity's ARKit names)",
+        vrm.custom_added
+    ));
+    line
 }

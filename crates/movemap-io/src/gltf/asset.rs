@@ -502,7 +502,8 @@ pub(super) fn bind_pose(
 
 /// Writes `asset` as one GLB with `names` added as morph targets: `added`
 /// gives each rigged part its deltas (scene space, one per name); every
-/// other primitive of a mesh that gets targets gets still ones.
+/// other primitive of a mesh that gets targets gets still ones. A VRM gets
+/// its expressions bound to them (what was bound is returned).
 ///
 /// # Errors
 /// A mesh whose primitives disagree on their target count, extras that are
@@ -512,7 +513,7 @@ pub fn write_gltf_asset(
     names: &[String],
     added: &[PartTargets],
     out_path: &Path,
-) -> FormatResult<()> {
+) -> FormatResult<Option<super::vrm::VrmExpressions>> {
     let path = &asset.path;
     let mut doc = asset.document.clone();
     // 1. Every buffer into one BIN chunk, 8-byte aligned each.
@@ -583,6 +584,7 @@ pub fn write_gltf_asset(
         .collect();
     let mut grown: Vec<(usize, usize, usize)> = Vec::new(); // (mesh, targets before, appended)
     let mut zero_views: Option<(usize, usize)> = None;
+    let mut target_index: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
     for (&m, rigged) in &meshes {
         let item = format!("meshes[{m}]");
         let primitive_count = doc["meshes"][m]["primitives"]
@@ -613,6 +615,18 @@ pub fn write_gltf_asset(
             .map(|n| old_names.iter().position(|o| o == n))
             .collect();
         let appended = slot.iter().filter(|s| s.is_none()).count();
+        let mut next = old;
+        target_index.insert(
+            m,
+            slot.iter()
+                .map(|s| {
+                    s.unwrap_or_else(|| {
+                        next += 1;
+                        next - 1
+                    })
+                })
+                .collect(),
+        );
         if before.iter().any(|&b| b != old) {
             return Err(FormatError::item(
                 path,
@@ -776,6 +790,8 @@ pub fn write_gltf_asset(
                 json!(accessor);
         }
     }
+    // VRM: expressions bound to the new targets.
+    let vrm = super::vrm::add_expressions(&mut doc, names, &target_index);
     // 4. One buffer, the BIN chunk.
     let mut views = doc["bufferViews"].as_array().cloned().unwrap_or_default();
     views.append(&mut builder.views);
@@ -799,7 +815,8 @@ pub fn write_gltf_asset(
     builder
         .write_to(out)
         .map_err(|e| FormatError::io(out_path, e))?;
-    file.commit()
+    file.commit()?;
+    Ok(vrm)
 }
 
 /// The vertex count of a primitive, from its POSITION accessor.

@@ -31,11 +31,13 @@ mod extras;
 mod read;
 #[cfg(test)]
 mod tests;
+mod vrm;
 mod write;
 
 pub use animation::MorphAnimation;
 pub use asset::{read_gltf_asset, write_gltf_asset, AssetPart, GltfAsset, PartTargets};
 pub use read::read_gltf;
+pub use vrm::VrmExpressions;
 pub use write::{
     write_glb, write_glb_animated, write_glb_animated_file, write_glb_with, write_gltf_embedded,
     GlbOptions, GlbTargetWriter,
