@@ -87,6 +87,8 @@ fn bad_flags_and_files_are_refused_before_any_work() {
     )
     .expect("warped");
     write("grid.obj", &grid_obj());
+    let grid = movemap_io::read_mesh(&d.join("grid.obj")).expect("grid");
+    movemap_io::write_mesh(&d.join("grid.glb"), &grid, &Default::default()).expect("grid.glb");
     write(
         "nounit.obj",
         grid_obj().trim_start_matches("# movemap: unit=cm\n"),
@@ -252,6 +254,53 @@ fn bad_flags_and_files_are_refused_before_any_work() {
                 &["--target-anchors", "anchors.json", "-o", "head.vrm"],
             ),
             expect: "a VRM needs a humanoid skeleton",
+        },
+        Case {
+            what: "`rig -o x.vrm` from a GLB that is not a VRM",
+            args: vec![
+                "rig",
+                "--maps",
+                "maps.exr",
+                "--reference-anchors",
+                "anchors.json",
+                "--target",
+                "grid.glb",
+                "--target-anchors",
+                "anchors.json",
+                "-o",
+                "x.vrm",
+            ],
+            expect: "is not a VRM",
+        },
+        Case {
+            what: "`rig --part` on a mesh that is not a glTF character",
+            args: with(
+                &rig,
+                &[
+                    "--target-anchors",
+                    "anchors.json",
+                    "-o",
+                    "r.glb",
+                    "--part",
+                    "Eyes=eye",
+                ],
+            ),
+            expect: "--part names parts of a glTF/VRM character",
+        },
+        Case {
+            what: "`rig --part` with a role that does not exist",
+            args: with(
+                &rig,
+                &[
+                    "--target-anchors",
+                    "anchors.json",
+                    "-o",
+                    "r.glb",
+                    "--part",
+                    "Eyes=wink",
+                ],
+            ),
+            expect: "is not a role",
         },
         Case {
             what: "`rig --names arkit` on maps with no ARKit shape",

@@ -134,7 +134,7 @@ pub struct Args {
     /// For a glTF/VRM character: what a part does, NAME=ROLE (a node, mesh or
     /// material name; ROLE: skin, follow, jaw, skull, eye, still); parts not
     /// named are found from the anchors, their names and their shape.
-    #[arg(long = "part", value_parser = super::rig_asset::parse_part_flag, value_delimiter = ',')]
+    #[arg(long = "part", value_name = "NAME=ROLE", value_parser = super::rig_asset::parse_part_flag, value_delimiter = ',')]
     pub parts: Vec<super::rig_asset::PartFlag>,
 }
 
