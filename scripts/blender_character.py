@@ -28,7 +28,10 @@ def main():
         bpy.ops.import_scene.gltf(filepath=glb)
     objects = bpy.context.scene.objects
     armatures = [o for o in objects if o.type == "ARMATURE"]
-    meshes = [o for o in objects if o.type == "MESH"]
+    # The importer adds a bone-shape mesh (an icosphere) of its own: only the
+    # file's meshes, the skinned ones and those with shape keys, are looked at.
+    meshes = [o for o in objects if o.type == "MESH"
+              and (o.data.shape_keys or any(m.type == "ARMATURE" for m in o.modifiers))]
     print(f"{os.path.basename(path)}: Blender {bpy.app.version_string}")
     for a in armatures:
         print(f"  armature {a.name}: {len(a.data.bones)} bones")
@@ -54,8 +57,9 @@ def main():
               f"skinned {skinned}, {smooth} of {len(mesh.polygons)} faces smooth"
               + (f", images {', '.join(images)}" if images else "") + offset)
     print(f"  animations: {', '.join(sorted(a.name for a in bpy.data.actions)) or 'none'}")
-    print(f"  height {hi[1] - lo[1]:.3f} m (y up in glTF is z up in Blender: "
-          f"size {hi[0] - lo[0]:.3f} × {hi[1] - lo[1]:.3f} × {hi[2] - lo[2]:.3f} m)")
+    # glTF's y up is Blender's z up.
+    print(f"  standing {hi[2] - lo[2]:.3f} m tall, feet at z = {lo[2]:.3f} m "
+          f"(size {hi[0] - lo[0]:.3f} × {hi[1] - lo[1]:.3f} × {hi[2] - lo[2]:.3f} m)")
 
 
 if __name__ == "__main__":
