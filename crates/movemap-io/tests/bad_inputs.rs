@@ -367,13 +367,27 @@ fn cases() -> Vec<Case> {
             "attributes.POSITION: 99 is not an accessor index",
         ),
         gltf(
-            "Meshopt-compressed geometry (what gltfpack and gltf-transform write)",
+            "a Meshopt-compressed view whose stream is not Meshopt's",
             mutated(|d| {
-                d["extensionsUsed"] = json!(["EXT_meshopt_compression", "KHR_mesh_quantization"]);
-                d["extensionsRequired"] =
-                    json!(["EXT_meshopt_compression", "KHR_mesh_quantization"]);
+                d["extensionsUsed"] = json!(["EXT_meshopt_compression"]);
+                d["extensionsRequired"] = json!(["EXT_meshopt_compression"]);
+                d["bufferViews"][0]["extensions"] = json!({"EXT_meshopt_compression": {
+                    "buffer": 0, "byteOffset": 0, "byteLength": 24, "byteStride": 12,
+                    "count": 2, "mode": "ATTRIBUTES",
+                }});
             }),
-            "gltf-transform/cli dequantize",
+            "is not a valid meshopt vertex stream",
+        ),
+        gltf(
+            "a Meshopt-compressed view with a stride the extension does not allow",
+            mutated(|d| {
+                d["extensionsUsed"] = json!(["EXT_meshopt_compression"]);
+                d["extensionsRequired"] = json!(["EXT_meshopt_compression"]);
+                d["bufferViews"][0]["extensions"] = json!({"EXT_meshopt_compression": {
+                    "buffer": 0, "byteLength": 24, "byteStride": 6, "count": 2, "mode": "ATTRIBUTES",
+                }});
+            }),
+            "byteStride must be a multiple of 4",
         ),
         gltf(
             "Draco-compressed geometry",

@@ -187,20 +187,10 @@ pub fn read_gltf_asset(path: &Path) -> FormatResult<GltfAsset> {
             p
         }
     });
-    let checked = check_container(&bytes, path)?;
+    let (checked, document) = check_container(&bytes, path)?;
     let gltf = ::gltf::Gltf::from_slice(&checked)
         .map_err(|e| FormatError::item(path, "document", e.to_string()))?;
-    let buffers = load_buffers(&gltf.document, gltf.blob.clone(), path, base_dir)?;
-    // The document as the file has it (the checked copy may lack an extension
-    // read here).
-    let document: Value = if bytes.starts_with(b"glTF") {
-        let glb = ::gltf::binary::Glb::from_slice(&bytes)
-            .map_err(|e| FormatError::item(path, "GLB", e.to_string()))?;
-        serde_json::from_slice(&glb.json)
-    } else {
-        serde_json::from_slice(&bytes)
-    }
-    .map_err(|e| FormatError::item(path, "document", e.to_string()))?;
+    let buffers = load_buffers(&gltf.document, &document, gltf.blob.clone(), path, base_dir)?;
     let mut images = Vec::new();
     for image in gltf.document.images() {
         let item = format!("images[{}]", image.index());
@@ -534,6 +524,35 @@ pub fn write_gltf_asset(
             let offset = view.get("byteOffset").and_then(Value::as_u64).unwrap_or(0);
             view["buffer"] = json!(0);
             view["byteOffset"] = json!(base.get(b).copied().unwrap_or(0) as u64 + offset);
+        }
+    }
+    // Meshopt-compressed views were decoded into their fallback buffers,
+    // which are now part of the BIN chunk: the views are written plain.
+    if let Some(views) = doc.get_mut("bufferViews").and_then(Value::as_array_mut) {
+        for view in views {
+            if let Some(extensions) = view.get_mut("extensions").and_then(Value::as_object_mut) {
+                extensions.remove(super::meshopt::EXT_MESHOPT);
+                let emptied = extensions.is_empty();
+                if emptied {
+                    if let Some(object) = view.as_object_mut() {
+                        object.remove("extensions");
+                    }
+                }
+            }
+        }
+    }
+    for list in ["extensionsUsed", "extensionsRequired"] {
+        let emptied = doc
+            .get_mut(list)
+            .and_then(Value::as_array_mut)
+            .is_some_and(|names| {
+                names.retain(|n| n.as_str() != Some(super::meshopt::EXT_MESHOPT));
+                names.is_empty()
+            });
+        if emptied {
+            if let Some(object) = doc.as_object_mut() {
+                object.remove(list);
+            }
         }
     }
     // 2. Images named by URI, embedded.

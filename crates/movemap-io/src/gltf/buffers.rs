@@ -75,6 +75,7 @@ pub(super) fn load_external(
 
 pub(super) fn load_buffers(
     document: &::gltf::Document,
+    raw: &serde_json::Value,
     blob: Option<Vec<u8>>,
     path: &Path,
     base_dir: Option<&Path>,
@@ -83,6 +84,11 @@ pub(super) fn load_buffers(
     let mut out = Vec::new();
     for buffer in document.buffers() {
         let item = format!("buffers[{}]", buffer.index());
+        if super::meshopt::is_fallback(raw, buffer.index()) {
+            // Filled below from the compressed views.
+            out.push(super::meshopt::fallback_buffer(raw, buffer.index(), path)?);
+            continue;
+        }
         let data = match buffer.source() {
             ::gltf::buffer::Source::Bin => blob.take().ok_or_else(|| {
                 FormatError::item(path, &item, "refers to a GLB BIN chunk that is missing")
@@ -104,5 +110,6 @@ pub(super) fn load_buffers(
         }
         out.push(data);
     }
+    super::meshopt::decode_views(raw, &mut out, path)?;
     Ok(Buffers(out))
 }

@@ -10,11 +10,11 @@ use crate::{FormatError, FormatResult};
 /// bytes that are neither GLB nor JSON and for a GLB whose chunks do not fit
 /// its length; then the required extensions and the accessor indices of
 /// mesh primitives. Returns the bytes to hand the `gltf` crate (see
-/// [`for_the_gltf_crate`]).
+/// [`for_the_gltf_crate`]) and the document as the file has it.
 pub(super) fn check_container<'b>(
     bytes: &'b [u8],
     path: &Path,
-) -> FormatResult<std::borrow::Cow<'b, [u8]>> {
+) -> FormatResult<(std::borrow::Cow<'b, [u8]>, Value)> {
     use ::gltf::binary::Error as GlbError;
     if bytes.starts_with(b"glTF") {
         // gltf 1.4.1 subtracts the 12-byte header from the declared length
@@ -46,7 +46,8 @@ pub(super) fn check_container<'b>(
             )
         })?;
         let doc = check_primitive_accessors(&glb.json, path)?;
-        return for_the_gltf_crate(bytes, doc, glb.bin.as_deref(), path);
+        let checked = for_the_gltf_crate(bytes, doc.clone(), glb.bin.as_deref(), path)?;
+        return Ok((checked, doc));
     }
     let first = bytes.iter().find(|b| !b.is_ascii_whitespace());
     if first != Some(&b'{') && !bytes.starts_with(b"\xEF\xBB\xBF{") {
@@ -57,20 +58,20 @@ pub(super) fn check_container<'b>(
         ));
     }
     let doc = check_primitive_accessors(bytes, path)?;
-    for_the_gltf_crate(bytes, doc, None, path)
+    let checked = for_the_gltf_crate(bytes, doc.clone(), None, path)?;
+    Ok((checked, doc))
 }
 
 /// Geometry compressions movemap does not decode, with what they are.
-const COMPRESSIONS: [(&str, &str); 2] = [
-    ("EXT_meshopt_compression", "Meshopt-compressed buffers"),
-    ("KHR_draco_mesh_compression", "Draco-compressed meshes"),
-];
+const COMPRESSIONS: [(&str, &str); 1] = [("KHR_draco_mesh_compression", "Draco-compressed meshes")];
 
 /// Extensions movemap reads although the `gltf` crate does not know them:
 /// `KHR_mesh_quantization` only allows integer (normalised or not) vertex
 /// attributes, which movemap's accessor reader takes as it takes any
-/// accessor, the dequantisation being the node transforms it applies.
-const READ_HERE: [&str; 1] = ["KHR_mesh_quantization"];
+/// accessor, the dequantisation being the node transforms it applies;
+/// `EXT_meshopt_compression` is decoded into its fallback buffers
+/// (`meshopt.rs`) before anything reads them.
+const READ_HERE: [&str; 2] = ["KHR_mesh_quantization", super::meshopt::EXT_MESHOPT];
 
 /// Extensions the file says it cannot be read without: unsupported is said
 /// as such (the `gltf` crate calls it invalid glTF), and compressed
@@ -96,7 +97,7 @@ fn check_required_extensions(doc: &Value, path: &Path) -> FormatResult<()> {
         return Err(FormatError::unusable(
             path,
             format!(
-                "uses {}, a compression movemap does not decode yet; write the file uncompressed first, e.g. `npx @gltf-transform/cli dequantize IN.glb OUT.glb` (it decodes Meshopt, Draco and quantization; `gltf-transform copy` keeps them)",
+                "uses {}, a compression movemap does not decode yet; write the file uncompressed first, e.g. `npx @gltf-transform/cli dequantize IN.glb OUT.glb` (it decodes Draco; `gltf-transform copy` keeps it)",
                 compressed.join(" and ")
             ),
         ));

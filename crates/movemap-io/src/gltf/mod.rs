@@ -28,6 +28,7 @@ mod asset;
 mod buffers;
 mod container;
 mod extras;
+mod meshopt;
 mod read;
 #[cfg(test)]
 mod tests;

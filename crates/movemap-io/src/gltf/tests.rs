@@ -364,18 +364,19 @@ fn quantized_geometry_reads_through_its_node_transform() {
         .values
         .iter()
         .all(|n| (*n - Vec3::Z).length() < 1e-6));
-    // The same document with Meshopt beside it is refused, naming it.
-    let mut meshopt = doc.clone();
-    meshopt["extensionsRequired"] = json!(["KHR_mesh_quantization", "EXT_meshopt_compression"]);
+    // The same document with Draco beside it is refused, naming it.
+    let mut draco = doc.clone();
+    draco["extensionsRequired"] = json!(["KHR_mesh_quantization", "KHR_draco_mesh_compression"]);
     let error = read_gltf(
-        &serde_json::to_vec(&meshopt).expect("json"),
+        &serde_json::to_vec(&draco).expect("json"),
         Path::new("m.gltf"),
         None,
     )
-    .expect_err("meshopt");
+    .expect_err("draco");
     let message = error.to_string();
     assert!(
-        message.contains("EXT_meshopt_compression") && !message.contains("KHR_mesh_quantization"),
+        message.contains("KHR_draco_mesh_compression")
+            && !message.contains("KHR_mesh_quantization"),
         "{message}"
     );
 }
