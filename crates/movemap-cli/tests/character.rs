@@ -401,6 +401,29 @@ fn a_character_comes_back_whole_with_every_head_part_moving() {
         text(&out.stderr)
     );
     assert!(!dir.path().join("nope.vrm").exists());
+    // NORMAL targets on every primitive with normals, valid glTF.
+    let out = rig(
+        &["--normal-targets"],
+        "assets/character/character.glb",
+        &p("normals.glb"),
+    );
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let (normals, _) = glb_chunks(&dir.path().join("normals.glb"));
+    for mesh in normals["meshes"].as_array().expect("meshes") {
+        for primitive in mesh["primitives"].as_array().expect("primitives") {
+            let targets = primitive["targets"].as_array().expect("targets");
+            assert!(
+                targets.iter().all(|t| t.get("NORMAL").is_some()),
+                "{}",
+                mesh["name"]
+            );
+        }
+    }
+    if let Some(report) = node_tool("validate.mjs", &[&p("normals.glb")]) {
+        let report: Value = serde_json::from_str(report.trim()).expect("report");
+        assert_eq!(report["numErrors"].as_u64(), Some(0), "{report}");
+        assert_eq!(report["numWarnings"].as_u64(), Some(0), "{report}");
+    }
     // Parts named on the command line win; a name the file lacks is refused.
     let out = rig(
         &["--part", "Eyelashes=still"],

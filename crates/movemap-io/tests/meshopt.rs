@@ -84,6 +84,7 @@ fn a_meshopt_asset_is_written_back_plain() {
             part: 0,
             deltas: vec![deltas],
         }],
+        &Default::default(),
         &out,
     )
     .expect("write");

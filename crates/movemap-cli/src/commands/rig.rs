@@ -212,9 +212,6 @@ pub fn run(args: &Args) -> Result<()> {
         };
         crate::outputs::expect_extension(&args.out, allowed, "a rig (or use --format obj-dir)")?;
     }
-    if asset_mode && args.normal_targets {
-        bail!("--normal-targets is not written for a glTF/VRM character yet (its normals are the asset's own; three.js and Blender recompute them as the shapes play)");
-    }
     if let Some(report) = &args.report {
         crate::outputs::expect_extension(report, &["json"], "the report (JSON)")?;
     }
@@ -464,6 +461,7 @@ pub fn run(args: &Args) -> Result<()> {
                 &triangles,
                 &channel_names,
                 std::mem::take(&mut kept),
+                args.normal_targets,
                 &args.out,
             )?;
         }

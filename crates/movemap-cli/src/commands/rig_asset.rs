@@ -474,6 +474,7 @@ pub fn write(
     skin_triangles: &[[u32; 3]],
     names: &[String],
     skin_deltas: Vec<VertexDeltas>,
+    normal_targets: bool,
     out: &Path,
 ) -> Result<(Vec<PartSummary>, Option<String>)> {
     let asset = &target.asset;
@@ -584,7 +585,8 @@ pub fn write(
             });
         }
     }
-    let vrm = movemap_io::gltf::write_gltf_asset(asset, names, &added, out)?;
+    let options = movemap_io::gltf::AssetOptions { normal_targets };
+    let vrm = movemap_io::gltf::write_gltf_asset(asset, names, &added, &options, out)?;
     Ok((summary, vrm.map(|v| vrm_line(&v))))
 }
 

@@ -66,6 +66,10 @@ pub struct AssetPart {
     /// Morph targets it has already.
     pub existing_targets: usize,
     local_from_scene: LocalFrame,
+    /// Positions in its own vertex space (what its morph targets move).
+    local_positions: Vec<Vec3>,
+    /// Whether it has a NORMAL attribute (NORMAL targets need one).
+    has_normals: bool,
 }
 
 impl AssetPart {
@@ -162,6 +166,14 @@ impl GltfAsset {
             None
         }
     }
+}
+
+/// How [`write_gltf_asset`] writes the targets.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct AssetOptions {
+    /// Give each new target of a part with normals its NORMAL changes too
+    /// (the smooth normals of the part's own triangles, before and after).
+    pub normal_targets: bool,
 }
 
 /// The morph targets a rig adds to one part, in scene space.
@@ -319,6 +331,7 @@ fn scene_parts(
             let piece =
                 super::read::read_primitive(&mesh, &primitive, Mat4::IDENTITY, buffers, path)?;
             let n_vertices = piece.positions.len();
+            let triangles = piece.triangles.clone();
             let (positions, local_from_scene) = match &joint_matrices {
                 None => {
                     let local = Mat3::from_mat4(node_world).inverse();
@@ -370,9 +383,11 @@ fn scene_parts(
                 node_name: node.name().map(str::to_owned),
                 material_name: primitive.material().name().map(str::to_owned),
                 positions,
-                triangles: piece.triangles,
+                triangles,
                 existing_targets: piece.targets.len(),
                 local_from_scene,
+                local_positions: piece.positions,
+                has_normals: piece.normals.is_some(),
             });
         }
     }
@@ -502,6 +517,7 @@ pub fn write_gltf_asset(
     asset: &GltfAsset,
     names: &[String],
     added: &[PartTargets],
+    options: &AssetOptions,
     out_path: &Path,
 ) -> FormatResult<Option<super::vrm::VrmExpressions>> {
     let path = &asset.path;
@@ -662,8 +678,18 @@ pub fn write_gltf_asset(
                         .iter()
                         .position(|t| std::ptr::eq(t, *targets))
                         .expect("from added");
+                    let part = &asset.parts[targets.part];
+                    let normals = (options.normal_targets && part.has_normals).then(|| {
+                        movemap_core::MorphNormals::new(&part.local_positions, &part.triangles)
+                    });
                     for deltas in &local[k] {
-                        new_targets.push(json!({"POSITION": builder.deltas_copied(deltas)}));
+                        let mut target = json!({"POSITION": builder.deltas_copied(deltas)});
+                        if let Some(normals) = &normals {
+                            let changes =
+                                normals.deltas(deltas, super::write::NORMAL_DELTA_KEEP_ABOVE);
+                            target["NORMAL"] = json!(builder.deltas_copied(&changes));
+                        }
+                        new_targets.push(target);
                     }
                 }
                 None => {
@@ -692,7 +718,16 @@ pub fn write_gltf_asset(
                             "values": {"bufferView": value_view},
                         },
                     }));
-                    new_targets.extend((0..names.len()).map(|_| json!({"POSITION": still})));
+                    // NORMAL too where the mesh's other targets carry it.
+                    let has_normal = doc["meshes"][m]["primitives"][p]["attributes"]
+                        .get("NORMAL")
+                        .is_some();
+                    let target = if options.normal_targets && has_normal {
+                        json!({"POSITION": still, "NORMAL": still})
+                    } else {
+                        json!({"POSITION": still})
+                    };
+                    new_targets.extend((0..names.len()).map(|_| target.clone()));
                 }
             }
             let primitive = &mut doc["meshes"][m]["primitives"][p];
@@ -939,6 +974,7 @@ mod tests {
                 part: 0,
                 deltas: vec![deltas],
             }],
+            &AssetOptions::default(),
             &out,
         )
         .expect("write");
@@ -1035,6 +1071,7 @@ mod tests {
                 part: 0,
                 deltas: vec![VertexDeltas::still(3)],
             }],
+            &AssetOptions::default(),
             &out,
         )
         .expect_err("refused");

@@ -36,7 +36,9 @@ mod vrm;
 mod write;
 
 pub use animation::MorphAnimation;
-pub use asset::{read_gltf_asset, write_gltf_asset, AssetPart, GltfAsset, PartTargets};
+pub use asset::{
+    read_gltf_asset, write_gltf_asset, AssetOptions, AssetPart, GltfAsset, PartTargets,
+};
 pub use read::read_gltf;
 pub use vrm::VrmExpressions;
 pub use write::{

@@ -30,7 +30,7 @@ pub struct GlbOptions {
 
 /// Changes of a normal shorter than this are not stored (a unit vector's
 /// change; 1e-4 is 0.006°).
-const NORMAL_DELTA_KEEP_ABOVE: f32 = 1e-4;
+pub(super) const NORMAL_DELTA_KEEP_ABOVE: f32 = 1e-4;
 
 /// The factor that takes `unit` to metres, glTF's unit: 1 where the unit
 /// is not known (the data is written as it is, and said to be of unknown
