@@ -436,6 +436,20 @@ fn a_character_comes_back_whole_with_every_head_part_moving() {
         "{}",
         text(&out.stderr)
     );
+    // Two skin parts are rigged as one surface and split back.
+    let out = rig(
+        &["--part", "Eyelashes=skin"],
+        "assets/character/character.glb",
+        &p("two.glb"),
+    );
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("on 14767 vertices"),
+        "{}",
+        text(&out.stderr)
+    );
+    let two = movemap_io::read_mesh(&dir.path().join("two.glb")).expect("two skins");
+    assert_eq!(two.vertex_count(), rigged.vertex_count());
     let out = rig(
         &["--part", "Hat=follow"],
         "assets/character/character.glb",
