@@ -13,6 +13,7 @@ pub mod arkit_weights;
 mod atomic;
 pub mod au_csv;
 pub mod bundled;
+pub mod character;
 mod error;
 mod exr_parts;
 pub mod frame_json;

@@ -134,8 +134,8 @@ pub struct Args {
     /// For a glTF/VRM character: what a part does, NAME=ROLE (a node, mesh or
     /// material name; ROLE: skin, follow, jaw, skull, eye, still); parts not
     /// named are found from the anchors, their names and their shape.
-    #[arg(long = "part", value_name = "NAME=ROLE", value_parser = super::rig_asset::parse_part_flag, value_delimiter = ',')]
-    pub parts: Vec<super::rig_asset::PartFlag>,
+    #[arg(long = "part", value_name = "NAME=ROLE", value_parser = movemap_io::character::parse_part_flag, value_delimiter = ',')]
+    pub parts: Vec<movemap_io::character::PartFlag>,
 }
 
 /// The default target frame: the one `movemap render` fits.
@@ -177,7 +177,7 @@ pub fn run(args: &Args) -> Result<()> {
         && args
             .target
             .as_deref()
-            .is_some_and(super::rig_asset::is_asset);
+            .is_some_and(movemap_io::character::is_asset);
     // A photo's frame, or a character's head frame, is written beside the rig.
     let photo_frame = (args.image.is_some() || asset_mode).then(|| super::sidecar_path(&args.out));
     let files: Vec<&Path> = (args.format == RigFormat::Glb)
@@ -252,12 +252,12 @@ pub fn run(args: &Args) -> Result<()> {
         };
         Ok((maps, reference, started.elapsed().as_secs_f64() * 1e3))
     };
-    let read_target = || -> Result<(LoadedTarget, PathBuf, f64, Option<super::rig_asset::AssetTarget>)> {
+    let read_target = || -> Result<(LoadedTarget, PathBuf, f64, Option<movemap_io::character::Character>)> {
         let started = Instant::now();
         if asset_mode {
             let path = args.target.as_ref().expect("asset mode has a target");
             let loaded =
-                super::rig_asset::load(path, &args.target_anchors, &args.parts, args.size)?;
+                movemap_io::character::load(path, &args.target_anchors, &args.parts, args.size)?;
             if vrm_out && loaded.as_ref().is_none_or(|(a, _)| a.asset.vrm_version().is_none()) {
                 bail!(
                     "{}: {} is not a VRM (no VRMC_vrm or VRM extension), so the rig cannot be one; write it as .glb",
@@ -455,7 +455,7 @@ pub fn run(args: &Args) -> Result<()> {
         Some(writer) => writer.finish()?,
         None if asset.is_some() => {
             let asset = asset.as_ref().expect("checked");
-            (part_summary, vrm_summary) = super::rig_asset::write(
+            (part_summary, vrm_summary) = movemap_io::character::write(
                 asset,
                 &mesh,
                 &triangles,
@@ -520,8 +520,8 @@ pub fn run(args: &Args) -> Result<()> {
         write_ms,
         total_ms
     );
-    if let Some(line) = &vrm_summary {
-        eprintln!("  {line}");
+    if let Some(vrm) = &vrm_summary {
+        eprintln!("  {}", super::rig_asset::vrm_line(vrm));
     }
     for part in &part_summary {
         eprintln!(

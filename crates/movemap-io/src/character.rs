@@ -1,0 +1,595 @@
+//! A whole glTF/VRM character as a rig's target (issue 16): its parts told
+//! apart (the face's skin is what lies in front under the target anchors;
+//! eyes, teeth, tongue and lashes by name and shape), the skin handed to the
+//! rig as one target mesh, and the rig's channels written back onto every
+//! part (`movemap_core::rig::parts`) in the asset, whole
+//! ([`crate::gltf::write_gltf_asset`]). `movemap rig` and the library use it
+//! alike.
+
+use std::path::Path;
+
+use crate::gltf::{AssetPart, GltfAsset, PartTargets, VrmExpressions};
+use crate::target::LoadedTarget;
+use crate::{FormatError, FormatResult};
+use movemap_core::arkit::Side;
+use movemap_core::glam::{DVec2, Vec3};
+use movemap_core::rig::parts::{
+    channel_motion, chin_vertices, eye_centre, jaw_motion, part_deltas, ChannelMotion, Followers,
+    PartRole, SkinMotion,
+};
+use movemap_core::{LengthUnit, Mesh, VertexDeltas};
+
+/// Fewest target anchors a part must lie under to be taken for skin.
+const SKIN_MIN_ANCHORS: usize = 8;
+
+/// The head box is the anchors' box grown by this share of its size on each side.
+const HEAD_MARGIN: f64 = 0.25;
+
+/// A skin taller than this many head boxes (a body) gets its frame fitted
+/// to the head alone.
+const BODY_HEIGHT_RATIO: f32 = 2.5;
+
+/// Whether `path` names a glTF document (`.gltf`, `.glb`, `.vrm`).
+pub fn is_asset(path: &Path) -> bool {
+    path.extension().and_then(|e| e.to_str()).is_some_and(|e| {
+        ["gltf", "glb", "vrm"]
+            .iter()
+            .any(|x| x.eq_ignore_ascii_case(e))
+    })
+}
+
+/// A part named on the command line with the role it gets.
+#[derive(Clone, Debug)]
+pub struct PartFlag {
+    /// A node, mesh or material name.
+    pub name: String,
+    /// What it does.
+    pub role: PartRole,
+}
+
+/// Parses `NAME=ROLE`.
+pub fn parse_part_flag(s: &str) -> Result<PartFlag, String> {
+    let (name, role) = s.rsplit_once('=').ok_or_else(|| {
+        format!("{s:?}: give NAME=ROLE (ROLE: skin, follow, jaw, skull, eye, still)")
+    })?;
+    let role = PartRole::from_name(role)
+        .ok_or_else(|| format!("{role:?} is not a role: skin, follow, jaw, skull, eye or still"))?;
+    if name.trim().is_empty() {
+        return Err(format!("{s:?}: the part's name is empty"));
+    }
+    Ok(PartFlag {
+        name: name.trim().to_owned(),
+        role,
+    })
+}
+
+/// The anchors that place the head: their model-space points (metres).
+struct HeadAnchors {
+    points: std::collections::BTreeMap<String, DVec2>,
+    lo: DVec2,
+    hi: DVec2,
+}
+
+impl HeadAnchors {
+    fn read(path: &Path) -> FormatResult<HeadAnchors> {
+        let set = crate::anchors_json::read_anchors(path)?;
+        if !matches!(set.space, movemap_core::align::anchors::AnchorSpace::Model) {
+            return Err(FormatError::unusable(
+                path,
+                "the anchors of a glTF character must be in model space (the scene's metres), not image pixels",
+            ));
+        }
+        let scale = match set.unit {
+            LengthUnit::Unknown => 1.0,
+            unit => unit.metres_per_unit().unwrap_or(1.0),
+        };
+        let points: std::collections::BTreeMap<String, DVec2> = set
+            .points
+            .into_iter()
+            .map(|(k, p)| (k, p * scale))
+            .collect();
+        let (lo, hi) = points.values().fold(
+            (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)),
+            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+        );
+        if !(lo.is_finite() && hi.is_finite()) || (hi - lo).min_element() <= 0.0 {
+            return Err(FormatError::unusable(path, "the anchors span no area"));
+        }
+        Ok(HeadAnchors { points, lo, hi })
+    }
+
+    fn group<'a>(&'a self, prefix: &'a str) -> impl Iterator<Item = DVec2> + 'a {
+        self.points
+            .iter()
+            .filter(move |(k, _)| k.starts_with(prefix))
+            .map(|(_, p)| *p)
+    }
+
+    fn head_box(&self) -> (DVec2, DVec2) {
+        let grow = (self.hi - self.lo) * HEAD_MARGIN;
+        (self.lo - grow, self.hi + grow)
+    }
+
+    fn in_head(&self, p: Vec3) -> bool {
+        let (lo, hi) = self.head_box();
+        let (x, y) = (f64::from(p.x), f64::from(p.y));
+        x >= lo.x && x <= hi.x && y >= lo.y && y <= hi.y
+    }
+
+    /// The group's box grown by `grow` of its size.
+    fn group_box(&self, prefix: &str, grow: f64) -> Option<(DVec2, DVec2)> {
+        let (lo, hi) = self.group(prefix).fold(
+            (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)),
+            |(lo, hi), p| (lo.min(p), hi.max(p)),
+        );
+        lo.is_finite().then(|| {
+            let g = (hi - lo) * grow;
+            (lo - g, hi + g)
+        })
+    }
+
+    fn width(&self) -> f64 {
+        self.hi.x - self.lo.x
+    }
+
+    /// The face's middle (x), from the nose anchors or the whole set.
+    fn centre_x(&self) -> f64 {
+        let nose: Vec<DVec2> = self.group("nose.").collect();
+        if nose.is_empty() {
+            (self.lo.x + self.hi.x) / 2.0
+        } else {
+            nose.iter().map(|p| p.x).sum::<f64>() / nose.len() as f64
+        }
+    }
+}
+
+/// The frontmost `z` of `part` under the frontal point `q`, if any of its
+/// triangles covers it.
+fn front_z(part: &AssetPart, q: DVec2) -> Option<f32> {
+    let q = movemap_core::glam::Vec2::new(q.x as f32, q.y as f32);
+    let mut best: Option<f32> = None;
+    for t in &part.triangles {
+        let [a, b, c] = t.map(|v| part.positions[v as usize]);
+        let (a2, b2, c2) = (a.truncate(), b.truncate(), c.truncate());
+        let area = (b2 - a2).perp_dot(c2 - a2);
+        if area.abs() < f32::EPSILON * 1e-3 {
+            continue;
+        }
+        let w1 = (q - a2).perp_dot(c2 - a2) / -area;
+        let w2 = (b2 - a2).perp_dot(q - a2) / area;
+        let w0 = 1.0 - w1 - w2;
+        if w0 < 0.0 || w1 < 0.0 || w2 < 0.0 {
+            continue;
+        }
+        let z = a.z * w0 + b.z * w1 + c.z * w2;
+        if best.is_none_or(|b| z > b) {
+            best = Some(z);
+        }
+    }
+    best
+}
+
+fn has_any(names: &[String], words: &[&str]) -> bool {
+    names.iter().any(|n| words.iter().any(|w| n.contains(w)))
+}
+
+/// Each part's role: the flags' where given, else found from the anchors
+/// (the skin lies in front under them), names and geometry.
+fn part_roles(
+    asset: &GltfAsset,
+    anchors: &HeadAnchors,
+    flags: &[PartFlag],
+) -> FormatResult<Vec<PartRole>> {
+    for flag in flags {
+        if !asset
+            .parts
+            .iter()
+            .any(|p| p.names().any(|n| n.eq_ignore_ascii_case(&flag.name)))
+        {
+            let names: std::collections::BTreeSet<&str> =
+                asset.parts.iter().flat_map(AssetPart::names).collect();
+            return Err(FormatError::unusable(
+                asset.path(),
+                format!(
+                    "--part {}: no node, mesh or material is called so (it has: {})",
+                    flag.name,
+                    names.into_iter().collect::<Vec<_>>().join(", ")
+                ),
+            ));
+        }
+    }
+    let flagged = |part: &AssetPart| {
+        flags
+            .iter()
+            .rev()
+            .find(|f| part.names().any(|n| n.eq_ignore_ascii_case(&f.name)))
+            .map(|f| f.role)
+    };
+    let in_head: Vec<bool> = asset
+        .parts
+        .iter()
+        .map(|p| p.positions.iter().any(|&q| anchors.in_head(q)))
+        .collect();
+    // The skin: the part in front under the anchors.
+    let mut votes = vec![0usize; asset.parts.len()];
+    for q in anchors.points.values() {
+        let front = asset
+            .parts
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| in_head[*k])
+            .filter_map(|(k, p)| Some((k, front_z(p, *q)?)))
+            .max_by(|a, b| a.1.total_cmp(&b.1));
+        if let Some((k, _)) = front {
+            votes[k] += 1;
+        }
+    }
+    let lower_names =
+        |part: &AssetPart| -> Vec<String> { part.names().map(str::to_ascii_lowercase).collect() };
+    let mouth_y = {
+        let corners: Vec<f64> = ["lips.00", "lips.02"]
+            .iter()
+            .filter_map(|k| anchors.points.get(*k).map(|p| p.y))
+            .collect();
+        if corners.is_empty() {
+            anchors.group("lips.").map(|p| p.y).sum::<f64>() / 16.0
+        } else {
+            corners.iter().sum::<f64>() / corners.len() as f64
+        }
+    };
+    let eye_boxes: Vec<(DVec2, DVec2)> = ["eye_l.", "eye_r."]
+        .iter()
+        .filter_map(|g| anchors.group_box(g, 0.5))
+        .collect();
+    let mouth_box = anchors.group_box("lips.", 0.6);
+    let inside = |b: &(DVec2, DVec2), c: Vec3| {
+        let c = DVec2::new(f64::from(c.x), f64::from(c.y));
+        c.x >= b.0.x && c.x <= b.1.x && c.y >= b.0.y && c.y <= b.1.y
+    };
+    let roles: Vec<PartRole> = asset
+        .parts
+        .iter()
+        .enumerate()
+        .map(|(k, part)| {
+            if let Some(role) = flagged(part) {
+                return role;
+            }
+            if !in_head[k] {
+                return PartRole::Still;
+            }
+            let names = lower_names(part);
+            let centre = eye_centre(&part.positions);
+            let below_mouth = f64::from(centre.y) < mouth_y;
+            let named_teeth = has_any(&names, &["teeth", "tooth", "dent", "gum"]);
+            if has_any(
+                &names,
+                &["lash", "brow", "hair", "beard", "mustache", "moustache"],
+            ) {
+                return PartRole::Follow;
+            }
+            if has_any(&names, &["tongue"]) {
+                return PartRole::Jaw;
+            }
+            if named_teeth {
+                return if below_mouth {
+                    PartRole::Jaw
+                } else {
+                    PartRole::Skull
+                };
+            }
+            if votes[k] >= SKIN_MIN_ANCHORS {
+                return PartRole::Skin;
+            }
+            let (lo, hi) = part.positions.iter().fold(
+                (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+                |(lo, hi), &p| (lo.min(p), hi.max(p)),
+            );
+            let extent = hi - lo;
+            let round = extent.min_element() > 0.6 * extent.max_element();
+            if has_any(&names, &["eye", "iris", "pupil", "cornea", "sclera"])
+                || (round && eye_boxes.iter().any(|b| inside(b, centre)))
+            {
+                return PartRole::Eye;
+            }
+            if mouth_box.is_some_and(|b| inside(&b, centre)) {
+                return if below_mouth {
+                    PartRole::Jaw
+                } else {
+                    PartRole::Skull
+                };
+            }
+            PartRole::Follow
+        })
+        .collect();
+    if !roles.contains(&PartRole::Skin) {
+        return Err(FormatError::unusable(
+            asset.path(),
+            "no part of the scene lies in front under the target anchors, so the face's skin was not found; check that the anchors are in the scene's frame (metres, where the scene shows the character), or name the skin (--part NAME=skin)",
+        ));
+    }
+    Ok(roles)
+}
+
+/// A character read for rigging: the skin as one target mesh, and what the
+/// other parts need.
+pub struct Character {
+    /// The asset as read.
+    pub asset: GltfAsset,
+    /// Each part's role.
+    pub roles: Vec<PartRole>,
+    /// The skin parts, and where each starts in the merged skin.
+    skin: Vec<(usize, u32)>,
+    /// The chin's skin vertices (merged skin ids).
+    chin: Vec<u32>,
+    /// A point on the jaw's hinge axis (metres).
+    hinge: Vec3,
+    /// The face's middle (x, metres), for telling the eyes apart.
+    centre_x: f32,
+    /// The skin's frontal width under the anchors (metres), for followers' reach.
+    face_width: f32,
+}
+
+/// Reads a glTF/VRM character and makes its skin the rig's target; `None`
+/// for a mesh movemap wrote (a head rigged or converted before), which is
+/// rigged as a mesh.
+pub fn load(
+    path: &Path,
+    anchors_path: &Path,
+    flags: &[PartFlag],
+    size_px: u32,
+) -> FormatResult<Option<(Character, LoadedTarget)>> {
+    let asset = crate::gltf::read_gltf_asset(path)?;
+    if asset.written_by_movemap() {
+        return Ok(None);
+    }
+    let anchors = HeadAnchors::read(anchors_path)?;
+    let roles = part_roles(&asset, &anchors, flags)?;
+    let mut positions: Vec<Vec3> = Vec::new();
+    let mut triangles: Vec<[u32; 3]> = Vec::new();
+    let mut skin = Vec::new();
+    for (k, part) in asset.parts.iter().enumerate() {
+        if roles[k] != PartRole::Skin {
+            continue;
+        }
+        let start = positions.len() as u32;
+        skin.push((k, start));
+        positions.extend_from_slice(&part.positions);
+        triangles.extend(part.triangles.iter().map(|t| t.map(|v| v + start)));
+    }
+    let mut mesh =
+        Mesh::from_triangles(positions, &triangles).map_err(|e| FormatError::mesh(path, e))?;
+    mesh.set_unit(LengthUnit::Metre);
+    // A body's frame covers its head alone.
+    let (lo, hi) = anchors.head_box();
+    let head_height = (hi.y - lo.y) as f32;
+    let (y_lo, y_hi) = mesh
+        .positions()
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.y), b.max(p.y))
+        });
+    let frame_triangles: Vec<[u32; 3]> = if y_hi - y_lo > BODY_HEIGHT_RATIO * head_height {
+        triangles
+            .iter()
+            .copied()
+            .filter(|t| {
+                t.iter()
+                    .all(|&v| anchors.in_head(mesh.positions()[v as usize]))
+            })
+            .collect()
+    } else {
+        triangles.clone()
+    };
+    let frame = crate::target::fitted_frame(&mesh, &frame_triangles, size_px)
+        .ok_or_else(|| FormatError::unusable(path, "the skin has no faces in the head"))?;
+    let get = |k: &str| anchors.points.get(k).copied();
+    let chin = match (get("lips.00"), get("lips.02"), get("lips.01")) {
+        (Some(l), Some(r), Some(bottom)) => {
+            let chin_y = anchors
+                .group("face.")
+                .map(|p| p.y)
+                .fold(f64::INFINITY, f64::min);
+            chin_vertices(
+                mesh.positions(),
+                bottom.y as f32,
+                chin_y as f32,
+                (l.x as f32, r.x as f32),
+            )
+        }
+        _ => Vec::new(),
+    };
+    let hinge = jaw_hinge(&anchors, mesh.positions(), &chin);
+    let target = LoadedTarget {
+        mesh,
+        triangles,
+        frame,
+    };
+    Ok(Some((
+        Character {
+            asset,
+            roles,
+            skin,
+            chin,
+            hinge,
+            centre_x: anchors.centre_x() as f32,
+            face_width: anchors.width() as f32,
+        },
+        target,
+    )))
+}
+
+/// Behind the chin, how far the jaw's joints lie, in face widths (the face
+/// contour's x extent): about 8 cm on a face 11 cm wide.
+const HINGE_DEPTH_FACE_WIDTHS: f64 = 0.75;
+
+/// Where the jaw turns: the joints in front of the ears, on an axis parallel
+/// to x, at the height of the nose's wings (the alae anchors), and
+/// [`HINGE_DEPTH_FACE_WIDTHS`] behind the front of the chin.
+fn jaw_hinge(anchors: &HeadAnchors, skin: &[Vec3], chin: &[u32]) -> Vec3 {
+    let alae: Vec<f64> = ["nose.01", "nose.03"]
+        .iter()
+        .filter_map(|k| anchors.points.get(*k).map(|p| p.y))
+        .collect();
+    let y = if alae.is_empty() {
+        (anchors.lo.y + anchors.hi.y) / 2.0
+    } else {
+        alae.iter().sum::<f64>() / alae.len() as f64
+    };
+    let front = chin
+        .iter()
+        .map(|&v| skin[v as usize].z)
+        .fold(f32::NEG_INFINITY, f32::max);
+    let front = if front.is_finite() {
+        f64::from(front)
+    } else {
+        skin.iter()
+            .map(|p| f64::from(p.z))
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    let (lo, hi) = anchors
+        .group_box("face.", 0.0)
+        .unwrap_or((anchors.lo, anchors.hi));
+    let width = hi.x - lo.x;
+    Vec3::new(
+        anchors.centre_x() as f32,
+        y as f32,
+        (front - HINGE_DEPTH_FACE_WIDTHS * width) as f32,
+    )
+}
+
+/// What happened to each part, for the summary and the report.
+pub struct PartSummary {
+    /// The part's label.
+    pub label: String,
+    /// Its role.
+    pub role: PartRole,
+    /// Its vertex count.
+    pub vertices: usize,
+    /// For followers: vertices that found the skin; for the jaw: the RMS
+    /// residual of the chin's rigid fit at the first jaw channel (metres).
+    pub detail: Option<String>,
+}
+
+/// Writes the asset with the rig's channels (`skin_deltas`, over the merged
+/// skin) on the skin and the head's other parts.
+pub fn write(
+    target: &Character,
+    skin_mesh: &Mesh,
+    skin_triangles: &[[u32; 3]],
+    names: &[String],
+    skin_deltas: Vec<VertexDeltas>,
+    normal_targets: bool,
+    out: &Path,
+) -> FormatResult<(Vec<PartSummary>, Option<VrmExpressions>)> {
+    let asset = &target.asset;
+    let motions: Vec<ChannelMotion> = names.iter().map(|n| channel_motion(n)).collect();
+    let motion = SkinMotion {
+        positions: skin_mesh.positions(),
+        triangles: skin_triangles,
+        chin: &target.chin,
+        hinge: target.hinge,
+        deltas: &skin_deltas,
+        motions: &motions,
+    };
+    let mut added = Vec::new();
+    let mut summary = Vec::new();
+    for (k, part) in asset.parts.iter().enumerate() {
+        let role = target.roles[k];
+        let mut detail = None;
+        let deltas = match role {
+            // Split off below, once the other parts have used the skin's movement.
+            PartRole::Skin => None,
+            PartRole::Follow => {
+                let reach = 0.1 * target.face_width;
+                let followers = Followers::new(&motion, &part.positions, reach);
+                detail = Some(format!(
+                    "{} of {} vertices on the skin",
+                    followers.attached(),
+                    part.positions.len()
+                ));
+                Some(part_deltas(
+                    role,
+                    &part.positions,
+                    &motion,
+                    None,
+                    Some(&followers),
+                ))
+            }
+            PartRole::Jaw => {
+                // Reported at jawOpen where there is one, else the first jaw channel.
+                let first_jaw = names
+                    .iter()
+                    .position(|n| {
+                        channel_motion(n) == ChannelMotion::Jaw && (n == "jawOpen" || n == "AU27")
+                    })
+                    .or_else(|| motions.iter().position(|m| *m == ChannelMotion::Jaw));
+                detail = Some(
+                    match first_jaw.and_then(|c| {
+                        jaw_motion(
+                            motion.positions,
+                            &target.chin,
+                            &skin_deltas[c],
+                            target.hinge,
+                        )
+                    }) {
+                        Some((_, rms)) => format!(
+                            "chin fit on {} vertices, RMS {:.2} mm at {}",
+                            target.chin.len(),
+                            rms * 1e3,
+                            names[first_jaw.unwrap_or(0)]
+                        ),
+                        None if first_jaw.is_none() => "no jaw channel".to_owned(),
+                        None => format!(
+                            "the chin ({} vertices) gave no rigid fit: still",
+                            target.chin.len()
+                        ),
+                    },
+                );
+                Some(part_deltas(role, &part.positions, &motion, None, None))
+            }
+            PartRole::Eye => {
+                let side = if eye_centre(&part.positions).x >= target.centre_x {
+                    Side::Left
+                } else {
+                    Side::Right
+                };
+                detail = Some(format!("{side:?} eye"));
+                Some(part_deltas(
+                    role,
+                    &part.positions,
+                    &motion,
+                    Some(side),
+                    None,
+                ))
+            }
+            PartRole::Skull | PartRole::Still => None,
+        };
+        if let Some(deltas) = deltas {
+            added.push(PartTargets { part: k, deltas });
+        }
+        summary.push(PartSummary {
+            label: part.label(),
+            role,
+            vertices: part.positions.len(),
+            detail,
+        });
+    }
+    // The skin's channels, split into its parts (one part takes them whole).
+    if let [(k, _)] = target.skin[..] {
+        added.push(PartTargets {
+            part: k,
+            deltas: skin_deltas,
+        });
+    } else {
+        for &(k, start) in &target.skin {
+            let ids: Vec<u32> = (start..start + asset.parts[k].positions.len() as u32).collect();
+            added.push(PartTargets {
+                part: k,
+                deltas: skin_deltas.iter().map(|d| d.select(&ids)).collect(),
+            });
+        }
+    }
+    let options = crate::gltf::AssetOptions { normal_targets };
+    let vrm = crate::gltf::write_gltf_asset(asset, names, &added, &options, out)?;
+    Ok((summary, vrm))
+}
