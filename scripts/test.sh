@@ -15,3 +15,7 @@ cargo test --workspace --locked
 # (with the workspace's features: `cargo run -p movemap-io` would build the
 # crates again, 3 minutes of CI).
 "${CARGO_TARGET_DIR:-target}/debug/examples/rig_a_mesh"
+# And a whole character, written where nothing else is.
+character_out=$(mktemp -d)
+"${CARGO_TARGET_DIR:-target}/debug/examples/rig_a_character" "$character_out/character.rig.glb"
+rm -rf "$character_out"
