@@ -38,7 +38,7 @@ pub fn is_asset(path: &Path) -> bool {
     })
 }
 
-/// A part named on the command line with the role it gets.
+/// A part named by the user (`--part NAME=ROLE`) with the role it gets.
 #[derive(Clone, Debug)]
 pub struct PartFlag {
     /// A node, mesh or material name.
