@@ -85,8 +85,7 @@ fn a_character_comes_back_whole_with_every_head_part_moving() {
             input,
             "--target-anchors",
             "assets/character/anchors.json",
-            "--names",
-            "arkit",
+            // No --names: a character's default is ARKit's.
             "-o",
             output,
         ]

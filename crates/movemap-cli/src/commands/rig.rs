@@ -96,10 +96,11 @@ pub struct Args {
     #[arg(long, value_enum, default_value = "glb")]
     pub format: RigFormat,
     /// Which channels, named how: the maps' own, ARKit's shapes, ICT's shapes, the AUs, or
-    /// ARKit's and the AUs.
-    #[arg(long, value_enum, default_value = "maps")]
-    pub names: Names,
-    /// Only these channels (comma-separated names, as --names names them), in this order.
+    /// ARKit's and the AUs. Default: `arkit` for a glTF/VRM character (what ARKit and VRM
+    /// users drive), `maps` for a mesh.
+    #[arg(long, value_enum)]
+    pub names: Option<Names>,
+    /// Only these channels (comma-separated names; shapes in any spelling), in this order.
     #[arg(long, value_delimiter = ',')]
     pub channels: Option<Vec<String>>,
     /// How each vertex finds its movement (surface: see docs/rig-accuracy.md).
@@ -228,8 +229,9 @@ pub fn run(args: &Args) -> Result<()> {
         // both come from one decoding of the file.
         let (maps, reference) = match args.lookup {
             // Channels picked by the maps' own names: only those are decoded.
-            Lookup::Map => match (&args.channels, args.names) {
-                (Some(only), Names::Maps) => (
+            // (A character's default is ARKit's names, known once it is read.)
+            Lookup::Map => match (&args.channels, args.names.or((!asset_mode).then_some(Names::Maps))) {
+                (Some(only), Some(Names::Maps)) => (
                     movemap_io::maps_exr::read_reference_maps_exr_channels(&args.maps, only)?.0,
                     None,
                 ),
@@ -338,7 +340,12 @@ pub fn run(args: &Args) -> Result<()> {
     let mut maps = maps;
     movemap_core::rig::keep_line_pixels(&mut maps, &RigOptions::default());
     let lines_ms = lines_started.elapsed().as_secs_f64() * 1e3;
-    let (maps, reference) = name_channels(maps, reference, args.names, &args.maps)?;
+    let names = args.names.unwrap_or(if asset.is_some() {
+        Names::Arkit
+    } else {
+        Names::Maps
+    });
+    let (maps, reference) = name_channels(maps, reference, names, &args.maps)?;
     let maps = select_channels(maps, args.channels.as_deref(), &args.maps)?;
     let settings = RigSettings {
         lookup: args.lookup.core(),
@@ -722,8 +729,23 @@ pub fn select_channels(
         return Ok(maps);
     };
     let mut picked = Vec::with_capacity(names.len());
+    // A shape is found in any spelling (`eyeBlink_L` in ARKit's names).
+    let shape_of = |name: &str| match movemap_core::arkit::parse_shape_name(name) {
+        Some(movemap_core::arkit::ShapeName::Shape(key)) => Some(key),
+        _ => None,
+    };
     for name in names {
-        let Some(k) = maps.channels.iter().position(|c| &c.name == name) else {
+        let found = maps
+            .channels
+            .iter()
+            .position(|c| &c.name == name)
+            .or_else(|| {
+                let key = shape_of(name)?;
+                maps.channels
+                    .iter()
+                    .position(|c| shape_of(&c.name) == Some(key))
+            });
+        let Some(k) = found else {
             let known: Vec<&str> = maps.channels.iter().map(|c| c.name.as_str()).collect();
             bail!(
                 "{}: no channel {name:?} (it has {})",
