@@ -19,7 +19,7 @@ use movemap_core::rig::parts::{
 };
 use movemap_core::{LengthUnit, Mesh, VertexDeltas};
 
-/// Fewest target anchors a part must lie under to be taken for skin.
+/// Fewest target anchors (the eyes' aside) a part must lie under to be taken for skin.
 const SKIN_MIN_ANCHORS: usize = 8;
 
 /// The head box is the anchors' box grown by this share of its size on each side.
@@ -155,7 +155,7 @@ fn front_z(part: &AssetPart, q: DVec2) -> Option<f32> {
         if area.abs() < f32::EPSILON * 1e-3 {
             continue;
         }
-        let w1 = (q - a2).perp_dot(c2 - a2) / -area;
+        let w1 = (q - a2).perp_dot(c2 - a2) / area;
         let w2 = (b2 - a2).perp_dot(q - a2) / area;
         let w0 = 1.0 - w1 - w2;
         if w0 < 0.0 || w1 < 0.0 || w2 < 0.0 {
@@ -210,9 +210,15 @@ fn part_roles(
         .iter()
         .map(|p| p.positions.iter().any(|&q| anchors.in_head(q)))
         .collect();
-    // The skin: the part in front under the anchors.
+    // The skin: the part in front under the anchors (the eyes' own anchors
+    // outline openings where an eyeball may be in front).
     let mut votes = vec![0usize; asset.parts.len()];
-    for q in anchors.points.values() {
+    let not_eyes = anchors
+        .points
+        .iter()
+        .filter(|(name, _)| !name.starts_with("eye_"))
+        .map(|(_, q)| q);
+    for q in not_eyes {
         let front = asset
             .parts
             .iter()
@@ -277,9 +283,6 @@ fn part_roles(
                     PartRole::Skull
                 };
             }
-            if votes[k] >= SKIN_MIN_ANCHORS {
-                return PartRole::Skin;
-            }
             let (lo, hi) = part.positions.iter().fold(
                 (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
                 |(lo, hi), &p| (lo.min(p), hi.max(p)),
@@ -290,6 +293,9 @@ fn part_roles(
                 || (round && eye_boxes.iter().any(|b| inside(b, centre)))
             {
                 return PartRole::Eye;
+            }
+            if votes[k] >= SKIN_MIN_ANCHORS {
+                return PartRole::Skin;
             }
             if mouth_box.is_some_and(|b| inside(&b, centre)) {
                 return if below_mouth {
@@ -592,4 +598,43 @@ pub fn write(
     let options = crate::gltf::AssetOptions { normal_targets };
     let vrm = crate::gltf::write_gltf_asset(asset, names, &added, &options, out)?;
     Ok((summary, vrm))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_front_of_a_part_is_found_inside_its_triangles_only() {
+        // One triangle tilted in depth, either winding; a point inside, on
+        // its mirror image across a corner, and outside.
+        let corners = [
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 1.0),
+            Vec3::new(0.0, 1.0, 2.0),
+        ];
+        for triangle in [[0, 1, 2], [0, 2, 1]] {
+            let part = AssetPart::for_tests(corners.to_vec(), vec![triangle]);
+            let z = front_z(&part, DVec2::new(0.25, 0.25)).expect("inside");
+            assert!((z - 0.75).abs() < 1e-6, "{z}");
+            assert_eq!(
+                front_z(&part, DVec2::new(-0.25, 0.25)),
+                None,
+                "mirrored across a"
+            );
+            assert_eq!(front_z(&part, DVec2::new(0.8, 0.8)), None, "outside");
+        }
+    }
+
+    #[test]
+    fn part_flags_name_a_part_and_a_role() {
+        let flag = parse_part_flag("Eyelashes = follow").expect("flag");
+        assert_eq!(
+            (flag.name.as_str(), flag.role),
+            ("Eyelashes", PartRole::Follow)
+        );
+        assert!(parse_part_flag("Eyelashes").is_err());
+        assert!(parse_part_flag("=eye").is_err());
+        assert!(parse_part_flag("Eyes=wink").is_err());
+    }
 }

@@ -73,6 +73,25 @@ pub struct AssetPart {
 }
 
 impl AssetPart {
+    /// A part of nothing but positions and triangles (for tests elsewhere in the crate).
+    #[cfg(test)]
+    pub(crate) fn for_tests(positions: Vec<Vec3>, triangles: Vec<[u32; 3]>) -> AssetPart {
+        AssetPart {
+            mesh: 0,
+            primitive: 0,
+            node: 0,
+            mesh_name: None,
+            node_name: None,
+            material_name: None,
+            local_positions: positions.clone(),
+            positions,
+            triangles,
+            existing_targets: 0,
+            local_from_scene: LocalFrame::One(Mat3::IDENTITY),
+            has_normals: false,
+        }
+    }
+
     /// A name for messages: `meshes[M].primitives[P]` with the mesh's,
     /// node's and material's names where the file gives them.
     pub fn label(&self) -> String {
