@@ -203,78 +203,51 @@ pub(super) fn collect_pieces(
     path: &Path,
 ) -> FormatResult<Vec<Piece>> {
     let mut pieces = Vec::new();
-    let scene = document
-        .default_scene()
-        .or_else(|| document.scenes().next());
-    match scene {
-        Some(scene) => {
-            let mut stack: Vec<(::gltf::Node, Mat4, usize)> =
-                scene.nodes().map(|n| (n, Mat4::IDENTITY, 0)).collect();
-            stack.reverse();
-            let mut visited = 0usize;
-            let mut world_all: Option<Vec<Option<Mat4>>> = None;
-            while let Some((node, parent, depth)) = stack.pop() {
-                visited += 1;
-                if depth > 64 || visited > 100_000 {
-                    return Err(FormatError::item(
-                        path,
-                        format!("nodes[{}]", node.index()),
-                        "node hierarchy is too deep or has a cycle",
-                    ));
-                }
-                let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
-                if let Some(mesh) = node.mesh() {
-                    for primitive in mesh.primitives() {
-                        match node.skin() {
-                            // A skinned mesh stands where its bind pose puts it
-                            // (its node's transform is ignored, glTF §3.7.3).
-                            Some(skin) => {
-                                if world_all.is_none() {
-                                    world_all =
-                                        Some(super::asset::world_matrices(document, path)?.0);
-                                }
-                                let all = world_all.as_deref().unwrap_or_default();
-                                let joints =
-                                    super::asset::skin_matrices(&skin, all, buffers, path)?;
-                                let mut piece = read_primitive(
-                                    &mesh,
-                                    &primitive,
-                                    Mat4::IDENTITY,
-                                    buffers,
-                                    path,
-                                )?;
-                                let per_vertex = super::asset::bind_pose(
-                                    &primitive,
-                                    &joints,
-                                    piece.positions.len(),
-                                    buffers,
-                                    path,
-                                )?;
-                                apply_per_vertex(&mut piece, &per_vertex);
-                                pieces.push(piece);
-                            }
-                            None => pieces
-                                .push(read_primitive(&mesh, &primitive, world, buffers, path)?),
-                        }
-                    }
-                }
-                let children: Vec<_> = node.children().collect();
-                for child in children.into_iter().rev() {
-                    stack.push((child, world, depth + 1));
-                }
+    if document.scenes().next().is_none() {
+        for mesh in document.meshes() {
+            for primitive in mesh.primitives() {
+                pieces.push(read_primitive(
+                    &mesh,
+                    &primitive,
+                    Mat4::IDENTITY,
+                    buffers,
+                    path,
+                )?);
             }
         }
-        None => {
-            for mesh in document.meshes() {
-                for primitive in mesh.primitives() {
-                    pieces.push(read_primitive(
-                        &mesh,
+    }
+    // The scene's mesh nodes, where the scene puts them (one traversal for
+    // this reader and the asset's).
+    let (world, mesh_nodes) = super::asset::world_matrices(document, path)?;
+    let nodes: Vec<::gltf::Node> = document.nodes().collect();
+    for n in mesh_nodes {
+        let node = &nodes[n];
+        let Some(mesh) = node.mesh() else { continue };
+        // A skinned mesh stands where its bind pose puts it (its node's
+        // transform is ignored, glTF §3.7.3).
+        let joints = match node.skin() {
+            Some(skin) => Some(super::asset::skin_matrices(&skin, &world, buffers, path)?),
+            None => None,
+        };
+        let node_world = world[n].unwrap_or(Mat4::IDENTITY);
+        for primitive in mesh.primitives() {
+            match &joints {
+                Some(joints) => {
+                    let mut piece =
+                        read_primitive(&mesh, &primitive, Mat4::IDENTITY, buffers, path)?;
+                    let per_vertex = super::asset::bind_pose(
                         &primitive,
-                        Mat4::IDENTITY,
+                        joints,
+                        piece.positions.len(),
                         buffers,
                         path,
-                    )?);
+                    )?;
+                    apply_per_vertex(&mut piece, &per_vertex);
+                    pieces.push(piece);
                 }
+                None => pieces.push(read_primitive(
+                    &mesh, &primitive, node_world, buffers, path,
+                )?),
             }
         }
     }
