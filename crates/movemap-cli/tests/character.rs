@@ -2,40 +2,26 @@
 //! (`assets/character/`, a skinned, textured, animated GLB and VRM 1.0)
 //! rigged with `movemap rig` comes back whole, with every head part moving.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Command;
 
 use movemap_core::glam::Vec3;
 use movemap_io::gltf::read_gltf_asset;
 use serde_json::Value;
 
-fn movemap(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_movemap"))
-        .args(args)
-        .current_dir(repo_root())
-        .output()
-        .expect("run movemap")
-}
-
-fn repo_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8_lossy(bytes).into_owned()
-}
+#[path = "support/run.rs"]
+mod run;
+use run::{movemap, repo_root, text};
+#[path = "../../movemap-io/tests/support/glb.rs"]
+mod glb;
 
 fn under_ci() -> bool {
     std::env::var("CI").is_ok_and(|v| v == "true")
 }
 
-/// The JSON and BIN chunks of a GLB.
+/// The JSON and BIN chunks of a GLB file.
 fn glb_chunks(path: &Path) -> (Value, Vec<u8>) {
-    let bytes = std::fs::read(path).expect("read glb");
-    let json_len = u32::from_le_bytes(bytes[12..16].try_into().expect("4 bytes")) as usize;
-    let json = serde_json::from_slice(&bytes[20..20 + json_len]).expect("json");
-    let bin = bytes[20 + json_len + 8..].to_vec();
-    (json, bin)
+    glb::glb_chunks(&std::fs::read(path).expect("read glb"))
 }
 
 /// The bytes of a buffer view of a one-buffer GLB.

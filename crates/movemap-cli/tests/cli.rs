@@ -4,21 +4,12 @@ use movemap_core::glam::Vec3;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-fn movemap(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_movemap"))
-        .args(args)
-        .current_dir(repo_root())
-        .output()
-        .expect("run movemap")
-}
-
-fn repo_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8_lossy(bytes).into_owned()
-}
+#[path = "support/run.rs"]
+mod run;
+use run::{movemap, repo_root, text};
+#[path = "../../movemap-io/tests/support/glb.rs"]
+mod glb;
+use glb::edit_glb_json;
 
 #[test]
 fn info_on_the_bundled_reference() {
@@ -1182,26 +1173,6 @@ fn rig_names_arkit_ict_and_au_channels() {
 }
 
 /// A GLB's JSON chunk edited by `edit`, the BIN chunk kept.
-fn edit_glb_json(bytes: &[u8], edit: impl FnOnce(&mut serde_json::Value)) -> Vec<u8> {
-    let json_len = u32::from_le_bytes(bytes[12..16].try_into().expect("4 bytes")) as usize;
-    let mut document: serde_json::Value =
-        serde_json::from_slice(&bytes[20..20 + json_len]).expect("JSON chunk");
-    edit(&mut document);
-    let mut json = serde_json::to_vec(&document).expect("json");
-    while !json.len().is_multiple_of(4) {
-        json.push(b' ');
-    }
-    let bin = &bytes[20 + json_len..];
-    let mut out = Vec::new();
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&((12 + 8 + json.len() + bin.len()) as u32).to_le_bytes());
-    out.extend_from_slice(&(json.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&json);
-    out.extend_from_slice(bin);
-    out
-}
 
 #[test]
 fn a_glb_split_at_its_seams_rigs_as_the_mesh_it_came_from() {

@@ -5,6 +5,9 @@ use std::path::{Path, PathBuf};
 
 use movemap_core::glam::Vec3;
 
+#[path = "support/glb.rs"]
+mod glb;
+
 fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
@@ -40,24 +43,10 @@ fn a_meshopt_compressed_glb_reads_as_its_source() {
     // The same file with its compressed stream cut short is refused, naming the view.
     let bytes = std::fs::read(&compressed).expect("read");
     let dir = tempfile::tempdir().expect("tempdir");
-    let json_len = u32::from_le_bytes(bytes[12..16].try_into().expect("4")) as usize;
-    let mut doc: serde_json::Value =
-        serde_json::from_slice(&bytes[20..20 + json_len]).expect("json");
-    doc["bufferViews"][0]["extensions"]["EXT_meshopt_compression"]["byteLength"] =
-        serde_json::json!(8);
-    let mut json = serde_json::to_vec(&doc).expect("json");
-    while !json.len().is_multiple_of(4) {
-        json.push(b' ');
-    }
-    let bin = &bytes[20 + json_len..];
-    let mut glb = Vec::new();
-    glb.extend_from_slice(b"glTF");
-    glb.extend_from_slice(&2u32.to_le_bytes());
-    glb.extend_from_slice(&((12 + 8 + json.len() + bin.len()) as u32).to_le_bytes());
-    glb.extend_from_slice(&(json.len() as u32).to_le_bytes());
-    glb.extend_from_slice(b"JSON");
-    glb.extend_from_slice(&json);
-    glb.extend_from_slice(bin);
+    let glb = glb::edit_glb_json(&bytes, |doc| {
+        doc["bufferViews"][0]["extensions"]["EXT_meshopt_compression"]["byteLength"] =
+            serde_json::json!(8);
+    });
     let cut = dir.path().join("cut.glb");
     std::fs::write(&cut, glb).expect("write");
     let message = movemap_io::read_mesh(&cut)
@@ -88,9 +77,8 @@ fn a_meshopt_asset_is_written_back_plain() {
         &out,
     )
     .expect("write");
-    let bytes = std::fs::read(&out).expect("read");
-    let json_len = u32::from_le_bytes(bytes[12..16].try_into().expect("4")) as usize;
-    let text = String::from_utf8_lossy(&bytes[20..20 + json_len]).into_owned();
+    let (document, _) = glb::glb_chunks(&std::fs::read(&out).expect("read"));
+    let text = document.to_string();
     assert!(
         !text.contains("EXT_meshopt_compression"),
         "written without Meshopt"
