@@ -9,11 +9,13 @@
 //! [`warp`] (backward warp of maps and images, vector transport, blend) and
 //! [`mouth`] (the mouth line added to the anchors of the surface lookup) and
 //! [`fold`] (whether a warp folds or mirrors inside the anchors) and [`pose`]
-//! (how far the target's head is turned from the reference's).
+//! (how far the target's head is turned from the reference's), with the
+//! 68 iBUG landmarks' facts in [`ibug68`].
 
 pub mod anchors;
 pub mod fold;
 pub mod guides;
+pub mod ibug68;
 pub mod mouth;
 pub mod placement;
 pub mod pose;
