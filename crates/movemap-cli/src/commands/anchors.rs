@@ -16,6 +16,10 @@ pub enum Command {
     /// Place the 110 anchors by the paper's rule from a mesh's 68 landmarks
     /// (given by a template) and the silhouettes of its face and neck.
     Place(PlaceArgs),
+    /// Find the face on a mesh's frontal render or on a photo (MediaPipe's
+    /// detector and face mesh, in-process) and place the 110 anchors by the
+    /// rule: no template, no clicks.
+    Detect(DetectArgs),
     /// Draw the placement rule's guides of a group over a frontal image, and
     /// optionally snap the group's 12 contour anchors to the image's silhouette.
     Guides(GuidesArgs),
@@ -57,6 +61,27 @@ pub struct PlaceArgs {
     #[arg(long, short)]
     pub out: PathBuf,
     /// Also draw the anchors over a frontal render of the mesh into this PNG.
+    #[arg(long)]
+    pub draw: Option<PathBuf>,
+    /// Unit of the mesh coordinates when the file does not record one.
+    #[arg(long)]
+    pub unit: Option<LengthUnit>,
+}
+
+/// Arguments of `movemap anchors detect`.
+#[derive(clap::Args)]
+pub struct DetectArgs {
+    /// The mesh (facing +z, y up): anchors in its model space.
+    #[arg(long, required_unless_present = "image", conflicts_with = "image")]
+    pub mesh: Option<PathBuf>,
+    /// A frontal photo: anchors in its image space.
+    #[arg(long)]
+    pub image: Option<PathBuf>,
+    /// Output anchors.
+    #[arg(long, short)]
+    pub out: PathBuf,
+    /// Also draw the landmarks (blue) and anchors over the picture they were
+    /// found on into this PNG.
     #[arg(long)]
     pub draw: Option<PathBuf>,
     /// Unit of the mesh coordinates when the file does not record one.
@@ -117,6 +142,23 @@ pub fn run(command: &Command) -> Result<()> {
             }
             crate::outputs::check(&[&args.mesh, &args.landmarks], &outputs, &[])?
         }
+        Command::Detect(args) => {
+            let outputs: Vec<&std::path::Path> = std::iter::once(&args.out)
+                .chain(&args.draw)
+                .map(|p| p.as_path())
+                .collect();
+            crate::outputs::expect_extension(&args.out, &["json"], "an anchor file (JSON)")?;
+            if let Some(draw) = &args.draw {
+                crate::outputs::expect_extension(draw, &["png", "bmp"], "the drawing (an image)")?;
+            }
+            let inputs: Vec<&std::path::Path> = args
+                .mesh
+                .iter()
+                .chain(&args.image)
+                .map(|p| p.as_path())
+                .collect();
+            crate::outputs::check(&inputs, &outputs, &[])?
+        }
         Command::Guides(args) => {
             let inputs: Vec<&std::path::Path> = [&args.image, &args.anchors]
                 .into_iter()
@@ -138,6 +180,7 @@ pub fn run(command: &Command) -> Result<()> {
         }
         Command::Guides(args) => guides(args),
         Command::Place(args) => place(args),
+        Command::Detect(args) => detect(args),
     }
 }
 
@@ -152,7 +195,7 @@ fn draw_line(image: &mut movemap_core::render::RgbImage, a: DVec2, b: DVec2, col
     }
 }
 
-fn draw_dot(image: &mut movemap_core::render::RgbImage, p: DVec2, colour: [u8; 3]) {
+pub(crate) fn draw_dot(image: &mut movemap_core::render::RgbImage, p: DVec2, colour: [u8; 3]) {
     for dy in -2..=2 {
         for dx in -2..=2 {
             draw_line(
@@ -287,4 +330,21 @@ fn place(args: &PlaceArgs) -> Result<()> {
         eprintln!("wrote {}", path.display());
     }
     Ok(())
+}
+
+fn detect(args: &DetectArgs) -> Result<()> {
+    let detected = match (&args.mesh, &args.image) {
+        (Some(path), _) => {
+            let mesh = movemap_io::read_mesh_with_unit(path, args.unit)?;
+            super::detect::on_mesh(&mesh, path)?
+        }
+        (None, Some(path)) => super::detect::on_photo(&super::load_rgb(path)?, path)?,
+        (None, None) => bail!("give --mesh MESH or --image PHOTO"),
+    };
+    detected.report();
+    if let Some(path) = &args.draw {
+        super::save_rgb(path, &detected.drawing())?;
+        eprintln!("wrote {}", path.display());
+    }
+    write_and_report(&args.out, &detected.set)
 }

@@ -6,6 +6,7 @@ pub mod animate;
 pub mod build_maps;
 pub mod convert;
 pub mod demo;
+pub mod detect;
 pub mod gui;
 pub mod info;
 pub mod pack_reference;

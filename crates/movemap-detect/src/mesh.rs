@@ -1,0 +1,171 @@
+//! A face found on a mesh: rendered from the front, found on the render,
+//! rendered again around the face, and its landmarks carried back into
+//! model space.
+
+use glam::{DVec2, Vec2};
+use movemap_core::align::ibug68;
+use movemap_core::render::{render_frontal, RgbImage};
+use movemap_core::{MapFrame, Mesh};
+
+use crate::{DetectError, FaceFinder, FaceLandmarks};
+
+/// The face box's share of the second render's side: the detector and the
+/// face-landmark model see the face large, whatever the mesh around it (a
+/// bust, a body).
+const FACE_SHARE: f64 = 0.45;
+
+/// A face found on a mesh.
+#[derive(Clone, Debug)]
+pub struct MeshFace {
+    /// The frame of the render the landmarks were found on (model x, y to
+    /// pixels).
+    pub frame: MapFrame,
+    /// That render (smooth grey shading, looking along −z).
+    pub render: RgbImage,
+    /// The landmarks, in the render's pixels.
+    pub landmarks: FaceLandmarks,
+    /// The 68 iBUG landmarks in model space (x, y).
+    pub ibug68_model: [DVec2; ibug68::COUNT],
+}
+
+/// Why no face was found on a mesh.
+#[derive(Debug, thiserror::Error)]
+pub enum MeshFaceError {
+    /// The mesh has no triangle with a frontal extent.
+    #[error("the mesh has no faces that can be seen from the front (+z)")]
+    Empty,
+    /// Nothing on the render looks like a face.
+    #[error(
+        "no face on the frontal render (best detector score {best_score:.2}, {min:.2} needed)"
+    )]
+    NotFound {
+        /// The best score of anything on the render (0 if nothing at all).
+        best_score: f32,
+        /// The score needed.
+        min: f32,
+        /// The render looked at.
+        render: RgbImage,
+    },
+    /// The models failed.
+    #[error(transparent)]
+    Detect(#[from] DetectError),
+}
+
+fn render(mesh: &Mesh, triangles: &[[u32; 3]], frame: &MapFrame) -> RgbImage {
+    render_frontal(mesh, None, frame, triangles, None)
+}
+
+/// Finds the face of `mesh` (facing +z, y up): a `size_px`² frontal render
+/// of the whole mesh for the detector, then a second render of the square
+/// around the face it found, on which the landmarks are taken.
+pub fn find_on_mesh(
+    finder: &FaceFinder,
+    mesh: &Mesh,
+    size_px: u32,
+) -> Result<MeshFace, MeshFaceError> {
+    let triangles = mesh.triangulate().corners;
+    let corners = mesh.corner_positions();
+    let vertex_triangles: Vec<[u32; 3]> = triangles
+        .iter()
+        .map(|t| t.map(|c| corners[c as usize]))
+        .collect();
+    let first_frame = MapFrame::fit_to_triangles(
+        mesh.positions(),
+        &vertex_triangles,
+        size_px,
+        0.05,
+        mesh.unit(),
+    )
+    .ok_or(MeshFaceError::Empty)?;
+    // The whole mesh first; then, for a body, squares at the top of its
+    // bounds, each half the last (a face of 12 % of a body's height is 60 px
+    // of a 512 px render: too small for the detector's 128 px input).
+    let (lo, hi) = vertex_triangles
+        .iter()
+        .flatten()
+        .map(|&v| mesh.positions()[v as usize].truncate())
+        .fold((Vec2::INFINITY, Vec2::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(p), hi.max(p))
+        });
+    let height = hi.y - lo.y;
+    let mut windows = vec![first_frame];
+    if height > 0.0 {
+        let mut side = (hi - lo).max_element() / 2.0;
+        while side >= height / 10.0 {
+            let top = Vec2::new((lo.x + hi.x) * 0.5, hi.y);
+            windows.push(MapFrame::fit_frontal(
+                top - Vec2::new(side * 0.5, side),
+                top + Vec2::new(side * 0.5, 0.0),
+                size_px,
+                0.05,
+                mesh.unit(),
+            ));
+            side /= 2.0;
+        }
+    }
+    let mut found = None;
+    let mut best_score = 0.0f32;
+    let mut first = None;
+    for window in windows {
+        let image = render(mesh, &triangles, &window);
+        let (score, detections) =
+            finder.detect_with_best_score(&image, crate::MIN_DETECTION_SCORE)?;
+        let best = detections.first().copied();
+        best_score = best_score.max(score);
+        if first.is_none() {
+            first = Some(image);
+        }
+        if let Some(d) = best.filter(|d| d.score >= crate::MIN_DETECTION_SCORE) {
+            found = Some((d, window));
+            break;
+        }
+    }
+    let Some((detection, first_frame)) = found else {
+        return Err(MeshFaceError::NotFound {
+            best_score,
+            min: crate::MIN_DETECTION_SCORE,
+            render: first.unwrap_or(RgbImage {
+                size_px: [0, 0],
+                pixels: Vec::new(),
+            }),
+        });
+    };
+    // The square around the face, in model units.
+    let centre_px = (detection.box_px[0] + detection.box_px[1]) * 0.5;
+    let side_px = (detection.box_px[1] - detection.box_px[0]).max_element();
+    let to_model = |p: DVec2| {
+        first_frame
+            .model_from_pixel_point(p.as_vec2())
+            .unwrap_or(Vec2::ZERO)
+    };
+    let centre = to_model(centre_px);
+    let half = (side_px / FACE_SHARE * 0.5 / first_frame.px_per_unit()) as f32;
+    let frame = MapFrame::fit_frontal(
+        centre - Vec2::splat(half),
+        centre + Vec2::splat(half),
+        size_px,
+        0.0,
+        mesh.unit(),
+    );
+    let image = render(mesh, &triangles, &frame);
+    let Some(landmarks) = finder.find(&image)? else {
+        let best_score = finder.detect_with_best_score(&image, 1.0)?.0;
+        return Err(MeshFaceError::NotFound {
+            best_score,
+            min: crate::MIN_DETECTION_SCORE,
+            render: image,
+        });
+    };
+    let ibug68_model = landmarks.ibug68().map(|p| {
+        frame
+            .model_from_pixel_point(p.as_vec2())
+            .unwrap_or(Vec2::ZERO)
+            .as_dvec2()
+    });
+    Ok(MeshFace {
+        frame,
+        render: image,
+        landmarks,
+        ibug68_model,
+    })
+}
