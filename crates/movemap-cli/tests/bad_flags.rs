@@ -248,6 +248,37 @@ fn bad_flags_and_files_are_refused_before_any_work() {
             expect: "is not finite",
         },
         Case {
+            what: "`anchors detect` on a mesh that is not a face",
+            args: vec![
+                "anchors",
+                "detect",
+                "--mesh",
+                "grid.obj",
+                "-o",
+                "found.json",
+            ],
+            expect: "no face found on its frontal render",
+        },
+        Case {
+            what: "`rig` without `--target-anchors` on a mesh that is not a face",
+            args: with(&rig, &["-o", "plate.glb"]),
+            expect: "no face found on its frontal render",
+        },
+        Case {
+            what: "`anchors detect` given both a mesh and a photo",
+            args: vec![
+                "anchors",
+                "detect",
+                "--mesh",
+                "grid.obj",
+                "--image",
+                "grid.obj",
+                "-o",
+                "found.json",
+            ],
+            expect: "cannot be used with",
+        },
+        Case {
             what: "`rig -o head.vrm` (a head is not a humanoid)",
             args: with(
                 &rig,

@@ -1,6 +1,7 @@
 //! The `movemap` binary end to end: exit codes, messages, outputs.
 
 use movemap_core::glam::Vec3;
+use movemap_core::LengthUnit;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -1787,4 +1788,164 @@ fn animate_arkit_refuses_what_it_cannot_read() {
         &p("never.glb"),
     ]);
     assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+}
+
+#[test]
+fn a_head_is_rigged_with_no_clicks_and_a_plate_is_refused() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
+    // Anchors found on MakeHuman's head: the features' anchors lie close to
+    // the committed ones placed from its 68-landmark template.
+    let out = movemap(&[
+        "anchors",
+        "detect",
+        "--mesh",
+        "assets/makehuman/head.obj",
+        "-o",
+        &p("found.json"),
+        "--draw",
+        &p("found.png"),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("found a face on"),
+        "{}",
+        text(&out.stderr)
+    );
+    let found = movemap_io::anchors_json::read_anchors(Path::new(&p("found.json"))).expect("found");
+    let committed =
+        movemap_io::anchors_json::read_anchors(&repo_root().join("assets/makehuman/anchors.json"))
+            .expect("committed");
+    assert_eq!(found.unit, LengthUnit::Decimetre);
+    assert_eq!(found.points.len(), 100, "no neck anchors");
+    assert!(found
+        .points
+        .keys()
+        .all(|k| committed.points.contains_key(k)));
+    let eyes = (committed.points["eye_l.00"] - committed.points["eye_r.02"]).length();
+    for group in ["eye_l", "eye_r", "lips", "nose"] {
+        let errors: Vec<f64> = found
+            .points
+            .iter()
+            .filter(|(k, _)| k.starts_with(group))
+            .map(|(k, p)| (*p - committed.points[k]).length() / eyes * 100.0)
+            .collect();
+        let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+        // Measured: eyes 3–4 %, lips 2.7 %, nose 6.4 % (the templates'
+        // conventions differ from MediaPipe's; see docs/landmark-accuracy.md).
+        assert!(mean < 8.0, "{group}: {mean:.1} % of the eye distance");
+    }
+    assert!(Path::new(&p("found.png")).exists());
+    // `rig` without --target-anchors finds them itself and writes them beside the rig.
+    for args in [
+        vec![
+            "build-maps",
+            "--channels",
+            "shapes",
+            "--size",
+            "256",
+            "-o",
+            p("maps.exr").leak(),
+        ],
+        vec![
+            "rig",
+            "--maps",
+            p("maps.exr").leak(),
+            "--reference-anchors",
+            "assets/ict/anchors.json",
+            "--target",
+            "assets/makehuman/head.obj",
+            "-o",
+            p("head.glb").leak(),
+        ],
+    ] {
+        let out = movemap(&args);
+        assert!(out.status.success(), "{args:?}: {}", text(&out.stderr));
+        if args[0] == "rig" {
+            assert!(text(&out.stderr).contains("no --target-anchors: wrote the 100 anchors"));
+        }
+    }
+    let again = movemap_io::anchors_json::read_anchors(Path::new(&p("head.glb.anchors.json")))
+        .expect("anchors beside the rig");
+    assert_eq!(again, found, "the same anchors as `anchors detect`");
+    // The channels move as far as the reference's, scaled by the faces'
+    // sizes (MakeHuman's face is about ICT's): the largest movement of each
+    // within 20 % of the maps' largest times the ratio of the eye distances.
+    let (maps, _) =
+        movemap_io::maps_exr::read_reference_maps_exr(Path::new(&p("maps.exr"))).expect("maps");
+    let reference =
+        movemap_io::anchors_json::read_anchors(&repo_root().join("assets/ict/anchors.json"))
+            .expect("reference anchors");
+    let eye_distance = |a: &movemap_core::align::anchors::AnchorSet| {
+        (a.points["eye_l.00"] - a.points["eye_r.02"]).length() as f32
+            * a.unit.metres_per_unit().expect("unit") as f32
+    };
+    let ratio = eye_distance(&found) / eye_distance(&reference);
+    let rig = movemap_io::read_mesh(Path::new(&p("head.glb"))).expect("rig");
+    assert_eq!(rig.positions().len(), 4286);
+    for name in ["jawOpen", "mouthSmile_L", "browInnerUp_L"] {
+        let channel = maps
+            .channels
+            .iter()
+            .position(|c| c.name == name)
+            .expect("channel");
+        let expected = maps.max_length(channel)
+            * maps.frame.unit.metres_per_unit().expect("unit") as f32
+            * ratio;
+        let found = rig
+            .morph_targets()
+            .iter()
+            .find(|t| t.name == name)
+            .expect("channel")
+            .position_deltas
+            .iter()
+            .map(|d| d.length())
+            .fold(0.0f32, f32::max)
+            * rig.unit().metres_per_unit().expect("unit") as f32;
+        assert!(
+            (found - expected).abs() <= 0.2 * expected,
+            "{name}: {found} m, expected about {expected} m"
+        );
+    }
+    // A plate has no face: refused, no anchors written, the render looked at
+    // drawn where --draw asked.
+    std::fs::write(p("plate.obj"), {
+        let mut obj = String::from("# movemap: unit=cm\n");
+        for j in 0..=8 {
+            for i in 0..=8 {
+                obj += &format!("v {} {} 0\n", i - 4, j - 4);
+            }
+        }
+        for j in 0..8 {
+            for i in 0..8 {
+                let a = j * 9 + i + 1;
+                obj += &format!("f {a} {} {} {}\n", a + 1, a + 10, a + 9);
+            }
+        }
+        obj
+    })
+    .expect("plate");
+    let out = movemap(&[
+        "anchors",
+        "detect",
+        "--mesh",
+        &p("plate.obj"),
+        "-o",
+        &p("plate.json"),
+        "--draw",
+        &p("plate.png"),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        text(&out.stderr).contains("no face found on its frontal render"),
+        "{}",
+        text(&out.stderr)
+    );
+    assert!(!Path::new(&p("plate.json")).exists());
+    assert!(
+        text(&out.stderr).contains("plate.png"),
+        "{}",
+        text(&out.stderr)
+    );
+    assert!(Path::new(&p("plate.png")).exists());
 }

@@ -27,8 +27,9 @@ fn template_vertices(path: &str) -> Vec<u32> {
 fn mediapipe_landmarks_are_mirror_images_of_their_partners() {
     let vertices = template_vertices("assets/mediapipe/landmarks68.template.json");
     assert_eq!(vertices, FROM_MEDIAPIPE468.to_vec(), "template and table");
-    let mesh = movemap_io::read_mesh(&repo_root().join("assets/mediapipe/canonical_face_model.obj"))
-        .expect("canonical face");
+    let mesh =
+        movemap_io::read_mesh(&repo_root().join("assets/mediapipe/canonical_face_model.obj"))
+            .expect("canonical face");
     let p = |k: usize| mesh.positions()[vertices[k] as usize];
     for k in 0..68 {
         let (a, b) = (p(k), p(MIRROR[k]));

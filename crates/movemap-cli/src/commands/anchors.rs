@@ -336,7 +336,7 @@ fn detect(args: &DetectArgs) -> Result<()> {
     let detected = match (&args.mesh, &args.image) {
         (Some(path), _) => {
             let mesh = movemap_io::read_mesh_with_unit(path, args.unit)?;
-            super::detect::on_mesh(&mesh, path)?
+            super::detect::on_mesh(&mesh, path, args.draw.as_deref())?
         }
         (None, Some(path)) => super::detect::on_photo(&super::load_rgb(path)?, path)?,
         (None, None) => bail!("give --mesh MESH or --image PHOTO"),

@@ -55,20 +55,12 @@ fn finder() -> Result<&'static FaceFinder> {
     FaceFinder::shared().map_err(|e| anyhow!("{e}"))
 }
 
-/// Where a render that showed no face is kept for the user to look at.
-fn keep_render(input: &Path, render: &RgbImage) -> Option<PathBuf> {
-    if render.pixels.is_empty() {
-        return None;
-    }
-    let stem = input.file_stem()?.to_string_lossy().into_owned();
-    let path = std::env::temp_dir().join(format!("movemap-no-face-{stem}.png"));
-    super::save_rgb(&path, render).ok().map(|_| path)
-}
-
 const BY_HAND: &str = "place anchors by hand (the GUI's Align view, or `movemap anchors place` with a 68-landmark template of the mesh's topology) and pass --target-anchors";
 
-/// The anchors of `mesh` (read from `path`), facing +z with y up.
-pub fn on_mesh(mesh: &Mesh, path: &Path) -> Result<Detected> {
+/// The anchors of `mesh` (read from `path`), facing +z with y up. When no
+/// face is found, the render looked at is written to `draw` if given (else
+/// the error says how to see it).
+pub fn on_mesh(mesh: &Mesh, path: &Path, draw: Option<&Path>) -> Result<Detected> {
     let face = match movemap_detect::find_on_mesh(finder()?, mesh, 512) {
         Ok(face) => face,
         Err(MeshFaceError::NotFound {
@@ -76,8 +68,16 @@ pub fn on_mesh(mesh: &Mesh, path: &Path) -> Result<Detected> {
             min,
             render,
         }) => {
-            let kept = keep_render(path, &render)
-                .map_or(String::new(), |p| format!(" (the render: {})", p.display()));
+            let kept = match draw {
+                Some(draw) if !render.pixels.is_empty() => {
+                    super::save_rgb(draw, &render)?;
+                    format!(" (the render: {})", draw.display())
+                }
+                _ => format!(
+                    " (to see it: movemap anchors detect --mesh {} -o anchors.json --draw render.png)",
+                    path.display()
+                ),
+            };
             return Err(anyhow!(
                 "{}: no face found on its frontal render{kept}: best detector score {best_score:.2}, {min:.2} needed. The mesh must be a face or head facing +z with y up; or {BY_HAND}",
                 path.display()
@@ -86,7 +86,7 @@ pub fn on_mesh(mesh: &Mesh, path: &Path) -> Result<Detected> {
         Err(e) => return Err(anyhow!("{}: {e}", path.display())),
     };
     let lm = face.ibug68_model;
-    let points = movemap_detect::anchors::place_on_mesh(mesh, &lm).map_err(|e| {
+    let points = movemap_detect::anchors::place_on_mesh(mesh, &face).map_err(|e| {
         anyhow!(
             "{}: the face found on its render does not make anchors: {e}; {BY_HAND}",
             path.display()

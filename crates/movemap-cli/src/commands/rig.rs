@@ -83,8 +83,11 @@ pub struct Args {
     #[arg(long, default_value_t = 68)]
     pub grid: u32,
     /// Anchors on the target (model space, or image space of --target-frame).
+    /// Without it, the face is found on the target (its frontal render, or the
+    /// photo), the anchors are placed by the rule and written to
+    /// `<out>.anchors.json`, to edit and pass back here.
     #[arg(long)]
-    pub target_anchors: PathBuf,
+    pub target_anchors: Option<PathBuf>,
     /// The target's frame (`movemap render`'s `.json`); default: the frame
     /// `movemap render` fits to the mesh at --size.
     #[arg(long)]
@@ -163,10 +166,18 @@ const FOLD_WARNING_SHARE: f64 = 0.005;
 /// Above this share of vertices outside the maps, `rig` warns.
 const OUTSIDE_WARNING_SHARE: f64 = 0.05;
 
+/// Where `rig` writes the anchors it found when none were given.
+pub fn detected_anchors_path(out: &Path) -> PathBuf {
+    let mut name = out.as_os_str().to_owned();
+    name.push(".anchors.json");
+    PathBuf::from(name)
+}
+
 /// Runs `movemap rig`.
 pub fn run(args: &Args) -> Result<()> {
-    let inputs: Vec<&Path> = [&args.maps, &args.reference_anchors, &args.target_anchors]
+    let inputs: Vec<&Path> = [&args.maps, &args.reference_anchors]
         .into_iter()
+        .chain(&args.target_anchors)
         .chain(&args.target)
         .chain(&args.image)
         .chain(&args.target_frame)
@@ -181,11 +192,17 @@ pub fn run(args: &Args) -> Result<()> {
             .is_some_and(movemap_io::character::is_asset);
     // A photo's frame, or a character's head frame, is written beside the rig.
     let photo_frame = (args.image.is_some() || asset_mode).then(|| super::sidecar_path(&args.out));
+    // Anchors found on the target are written beside the rig.
+    let detected_anchors = args
+        .target_anchors
+        .is_none()
+        .then(|| detected_anchors_path(&args.out));
     let files: Vec<&Path> = (args.format == RigFormat::Glb)
         .then_some(args.out.as_path())
         .into_iter()
         .chain(args.report.as_deref())
         .chain(photo_frame.as_deref())
+        .chain(detected_anchors.as_deref())
         .collect();
     let folders: Vec<&Path> = (args.format == RigFormat::ObjDir)
         .then_some(args.out.as_path())
@@ -254,12 +271,34 @@ pub fn run(args: &Args) -> Result<()> {
         };
         Ok((maps, reference, started.elapsed().as_secs_f64() * 1e3))
     };
-    let read_target = || -> Result<(LoadedTarget, PathBuf, f64, Option<movemap_io::character::Character>)> {
+    let read_target = || -> Result<(LoadedTarget, PathBuf, f64, Option<movemap_io::character::Character>, PathBuf)> {
         let started = Instant::now();
+        let target_anchors = match (&args.target_anchors, &detected_anchors) {
+            (Some(path), _) => path.clone(),
+            (None, Some(out)) => {
+                let detected = match (&args.image, &args.target) {
+                    (Some(photo), _) => super::detect::on_photo(&super::load_rgb(photo)?, photo)?,
+                    (None, Some(path)) => {
+                        let mesh = movemap_io::read_mesh_with_unit(path, args.unit)?;
+                        super::detect::on_mesh(&mesh, path, None)?
+                    }
+                    (None, None) => bail!("give --target MESH or --image PHOTO"),
+                };
+                detected.report();
+                movemap_io::anchors_json::write_anchors(out, &detected.set)?;
+                eprintln!(
+                    "no --target-anchors: wrote the {} anchors found to {} (edit them and pass --target-anchors to adjust)",
+                    detected.set.points.len(),
+                    out.display()
+                );
+                out.clone()
+            }
+            (None, None) => unreachable!("a path for detected anchors when none are given"),
+        };
         if asset_mode {
             let path = args.target.as_ref().expect("asset mode has a target");
             let loaded =
-                movemap_io::character::load(path, &args.target_anchors, &args.parts, args.size)?;
+                movemap_io::character::load(path, &target_anchors, &args.parts, args.size)?;
             if vrm_out && loaded.as_ref().is_none_or(|(a, _)| a.asset.vrm_version().is_none()) {
                 bail!(
                     "{}: {} is not a VRM (no VRMC_vrm or VRM extension), so the rig cannot be one; write it as .glb",
@@ -269,7 +308,7 @@ pub fn run(args: &Args) -> Result<()> {
             }
             match loaded {
                 Some((asset, target)) => {
-                    return Ok((target, path.clone(), started.elapsed().as_secs_f64() * 1e3, Some(asset)));
+                    return Ok((target, path.clone(), started.elapsed().as_secs_f64() * 1e3, Some(asset), target_anchors));
                 }
                 // A head movemap wrote: rigged as the mesh it holds.
                 None if !args.parts.is_empty() => bail!(
@@ -281,7 +320,7 @@ pub fn run(args: &Args) -> Result<()> {
         }
         let (target, name) = match (&args.target, &args.image) {
             (_, Some(photo)) => {
-                let (mesh, frame) = photo_target(photo, &args.target_anchors, args.grid)?;
+                let (mesh, frame) = photo_target(photo, &target_anchors, args.grid)?;
                 let triangles = mesh.triangles();
                 let target = LoadedTarget {
                     mesh,
@@ -299,17 +338,17 @@ pub fn run(args: &Args) -> Result<()> {
             }
             (None, None) => bail!("give --target MESH or --image PHOTO"),
         };
-        Ok((target, name, started.elapsed().as_secs_f64() * 1e3, None))
+        Ok((target, name, started.elapsed().as_secs_f64() * 1e3, None, target_anchors))
     };
     let (maps_read, target_read) = rayon::join(read_maps, read_target);
     // The maps' error first, as when they were read first.
     let (maps, reference, maps_ms) = maps_read?;
-    let (target, target_name, target_ms, asset) = target_read?;
+    let (target, target_name, target_ms, asset, target_anchors) = target_read?;
     let warp = AnchorWarp::pairs(
         &maps.frame,
         &target.frame,
         &args.reference_anchors,
-        &args.target_anchors,
+        &target_anchors,
         &args.warp,
     )?;
     if matches!(args.vectors, Vectors::Units) && target.mesh.unit() == LengthUnit::Unknown {
