@@ -31,13 +31,12 @@ fn mediapipe_landmarks_are_mirror_images_of_their_partners() {
         movemap_io::read_mesh(&repo_root().join("assets/mediapipe/canonical_face_model.obj"))
             .expect("canonical face");
     let p = |k: usize| mesh.positions()[vertices[k] as usize];
-    for k in 0..68 {
-        let (a, b) = (p(k), p(MIRROR[k]));
+    for (k, &partner) in MIRROR.iter().enumerate() {
+        let (a, b) = (p(k), p(partner));
         let mirrored = glam::Vec3::new(-b.x, b.y, b.z);
         assert!(
             (a - mirrored).length() < 0.05,
-            "lm.{k:02} at {a} and its partner lm.{:02} at {b} (cm)",
-            MIRROR[k]
+            "lm.{k:02} at {a} and its partner lm.{partner:02} at {b} (cm)"
         );
     }
     // The jaw runs monotonically from the right ear (−x) to the left (+x),
