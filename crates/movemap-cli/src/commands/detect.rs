@@ -2,7 +2,7 @@
 //! a photo (`movemap-detect`), then the placement rule. Used by
 //! `movemap anchors detect` and by `rig` when no target anchors are given.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{anyhow, Result};
 use glam::DVec2;
