@@ -265,6 +265,21 @@ fn bad_flags_and_files_are_refused_before_any_work() {
             expect: "no face found on its frontal render",
         },
         Case {
+            what: "`rig --target-anchors` without `--reference-anchors`",
+            args: vec![
+                "rig",
+                "--maps",
+                "maps.exr",
+                "--target",
+                "grid.obj",
+                "--target-anchors",
+                "anchors.json",
+                "-o",
+                "r.glb",
+            ],
+            expect: "--target-anchors needs --reference-anchors",
+        },
+        Case {
             what: "`anchors detect` given both a mesh and a photo",
             args: vec![
                 "anchors",

@@ -1836,7 +1836,8 @@ fn a_head_is_rigged_with_no_clicks_and_a_plate_is_refused() {
         assert!(mean < 8.0, "{group}: {mean:.1} % of the eye distance");
     }
     assert!(Path::new(&p("found.png")).exists());
-    // `rig` without --target-anchors finds them itself and writes them beside the rig.
+    // `rig` without anchors finds the target's itself, takes the reference's
+    // found when the maps were built, and writes both beside the rig.
     for args in [
         vec![
             "build-maps",
@@ -1851,12 +1852,18 @@ fn a_head_is_rigged_with_no_clicks_and_a_plate_is_refused() {
             "rig",
             "--maps",
             p("maps.exr").leak(),
-            "--reference-anchors",
-            "assets/ict/anchors.json",
             "--target",
             "assets/makehuman/head.obj",
             "-o",
             p("head.glb").leak(),
+        ],
+        vec![
+            "anchors",
+            "detect",
+            "--mesh",
+            "assets/ict/reference.glb",
+            "-o",
+            p("reference.json").leak(),
         ],
     ] {
         let out = movemap(&args);
@@ -1868,14 +1875,21 @@ fn a_head_is_rigged_with_no_clicks_and_a_plate_is_refused() {
     let again = movemap_io::anchors_json::read_anchors(Path::new(&p("head.glb.anchors.json")))
         .expect("anchors beside the rig");
     assert_eq!(again, found, "the same anchors as `anchors detect`");
+    let stored =
+        movemap_io::anchors_json::read_anchors(Path::new(&p("head.glb.reference-anchors.json")))
+            .expect("the reference's anchors beside the rig");
+    let on_reference =
+        movemap_io::anchors_json::read_anchors(Path::new(&p("reference.json"))).expect("found");
+    assert_eq!(stored.points.len(), on_reference.points.len());
+    for (k, p) in &stored.points {
+        assert!((*p - on_reference.points[k]).length() < 1e-9, "{k}");
+    }
     // The channels move as far as the reference's, scaled by the faces'
     // sizes (MakeHuman's face is about ICT's): the largest movement of each
     // within 20 % of the maps' largest times the ratio of the eye distances.
     let (maps, _) =
         movemap_io::maps_exr::read_reference_maps_exr(Path::new(&p("maps.exr"))).expect("maps");
-    let reference =
-        movemap_io::anchors_json::read_anchors(&repo_root().join("assets/ict/anchors.json"))
-            .expect("reference anchors");
+    let reference = stored;
     let eye_distance = |a: &movemap_core::align::anchors::AnchorSet| {
         (a.points["eye_l.00"] - a.points["eye_r.02"]).length() as f32
             * a.unit.metres_per_unit().expect("unit") as f32

@@ -80,6 +80,11 @@ struct Setup {
     /// The 110 anchor pairs (what `movemap rig` fits, with the mouth line
     /// for the surface lookup).
     pairs110: AnchorPairs,
+    /// The pairs with the anchors `movemap anchors detect` finds on the
+    /// target's render (no template, no clicks).
+    pairs_found: AnchorPairs,
+    /// The pairs of anchors found on both faces' renders.
+    pairs_found_both: AnchorPairs,
     w68: RbfTransform,
     w178: RbfTransform,
     w_both: RbfTransform,
@@ -249,6 +254,54 @@ fn setup() -> Setup {
         RbfTransform::fit(&pairs.target, &pairs.reference, Kernel::ThinPlate, 0.0).expect("fit")
     };
     let w110 = fit(&ref_px, &to_px(&target_model, &frame));
+    let found = {
+        let mut mesh = Mesh::from_triangles(positions.clone(), &remesh.triangles).expect("mesh");
+        mesh.set_unit(LengthUnit::Millimetre);
+        let finder = movemap_detect::FaceFinder::shared().expect("models");
+        let face = movemap_detect::find_on_mesh(finder, &mesh, 512).expect("a face on the target");
+        movemap_detect::anchors::place_on_mesh(&mesh, &face).expect("anchors")
+    };
+    let pairs_found = shared_pairs(&ref_px, &to_px(&found, &frame)).expect("pairs");
+    let reference_found = {
+        let finder = movemap_detect::FaceFinder::shared().expect("models");
+        let face =
+            movemap_detect::find_on_mesh(finder, &reference, 512).expect("a face on the reference");
+        movemap_detect::anchors::place_on_mesh(&reference, &face).expect("anchors")
+    };
+    let pairs_found_both = shared_pairs(
+        &to_px(&reference_found, &maps.frame),
+        &to_px(&found, &frame),
+    )
+    .expect("pairs");
+    let reference_found = {
+        let finder = movemap_detect::FaceFinder::shared().expect("models");
+        let face =
+            movemap_detect::find_on_mesh(finder, &reference, 512).expect("a face on the reference");
+        movemap_detect::anchors::place_on_mesh(&reference, &face).expect("anchors")
+    };
+    let pairs_found_both = shared_pairs(
+        &to_px(&reference_found, &maps.frame),
+        &to_px(&found, &frame),
+    )
+    .expect("pairs");
+    if std::env::var_os("MOVEMAP_DEBUG_FOUND").is_some() {
+        let fp = to_px(&found, &frame);
+        let hp = to_px(&target_model, &frame);
+        for (k, p) in &fp {
+            eprintln!(
+                "{k} found {p} hand {} diff {:.1}px",
+                hp[k],
+                (*p - hp[k]).length()
+            );
+        }
+        let wf = fit(&ref_px, &fp);
+        eprintln!(
+            "affine found {:?} hand {:?}",
+            wf.affine_part().0,
+            w110.affine_part().0
+        );
+        eprintln!("px per mm {}", frame.px_per_unit());
+    }
     let pairs110 = shared_pairs(&ref_px, &to_px(&target_model, &frame)).expect("pairs");
     {
         let pairs = &pairs110;
@@ -357,6 +410,8 @@ fn setup() -> Setup {
         scored,
         w110,
         pairs110,
+        pairs_found,
+        pairs_found_both,
         w68,
         w178,
         w_both,
@@ -389,11 +444,16 @@ impl Setup {
 
     /// The rig `movemap rig` makes with `settings` on the 110 anchors.
     fn rig(&self, settings: &RigSettings) -> RigResult {
+        self.rig_on(&self.pairs110, settings)
+    }
+
+    /// The rig `movemap rig` makes with `settings` on anchor `pairs`.
+    fn rig_on(&self, pairs: &AnchorPairs, settings: &RigSettings) -> RigResult {
         let rigged = rig_target(
             &self.maps,
             Some(&self.reference_mesh),
             &self.target(),
-            &self.pairs110,
+            pairs,
             settings,
         )
         .expect("rig");
@@ -486,6 +546,34 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
         (
             "surface lookup, 110 anchors + landmarks",
             surface(&s.w_both),
+        ),
+        (
+            "anchors found on the target, placed by hand on the reference",
+            s.rig_on(&s.pairs_found, &RigSettings::default()),
+        ),
+        (
+            "anchors found on both faces (no clicks)",
+            s.rig_on(&s.pairs_found_both, &RigSettings::default()),
+        ),
+        (
+            "surface lookup, anchors found on both faces",
+            s.rig_on(
+                &s.pairs_found_both,
+                &RigSettings {
+                    lookup: Lookup::Surface,
+                    ..RigSettings::default()
+                },
+            ),
+        ),
+        (
+            "surface lookup, anchors found on the target, placed by hand on the reference",
+            s.rig_on(
+                &s.pairs_found,
+                &RigSettings {
+                    lookup: Lookup::Surface,
+                    ..RigSettings::default()
+                },
+            ),
         ),
     ];
     let variants: Vec<Variant> = cases
@@ -608,7 +696,16 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
          meet on each face, found in its frontal depth image (the deepest point between the lips, \
          or the middle of the gap of an open mouth) at sixths of the way between the lip corners: \
          the paper's anchors follow only the outer lip contour, and between the lips, where the \
-         movements of the two lips part, a warp of those alone slides by a millimetre.\n\nPer channel (visible / hidden / all face), %:\n"
+         movements of the two lips part, a warp of those alone slides by a millimetre. \
+         *Anchors found* (`movemap anchors detect`, issue 15): MediaPipe's face detector and face \
+         mesh on a grey frontal render of each face, the 68 landmarks they give, then the same \
+         placement rule, the face contour on the render's silhouette between the ears and no neck \
+         (100 anchors); no template, no clicks. *On both faces* is what `movemap rig` does when \
+         given no anchors (the reference's are found when the maps are built and stored in \
+         them); *on the target, placed by hand on the reference* pairs two conventions (ICT's \
+         face region against the head's silhouette, the templates' brows against MediaPipe's), \
+         which is why `rig` pairs like with like. None of the detector's settings was tuned on \
+         this subject.\n\nPer channel (visible / hidden / all face), %:\n"
     )
     .ok();
     write!(doc, "| channel |").ok();

@@ -329,6 +329,21 @@ pub fn run(args: &Args) -> Result<()> {
     }
 
     let max_residual = built.residuals.iter().map(|(_, r)| *r).fold(0.0, f64::max);
+    // The reference's anchors as `anchors detect` finds them: what a rig
+    // whose target anchors are found pairs them with (like with like).
+    let found_anchors =
+        match super::detect::on_mesh(&inputs.neutral, Path::new("the reference"), None) {
+            Ok(found) => serde_json::from_str::<serde_json::Value>(
+                &movemap_io::anchors_json::anchors_to_json(&found.set),
+            )
+            .ok(),
+            Err(e) => {
+                eprintln!(
+                "warning: {e:#}: `rig` will need --reference-anchors for targets without anchors"
+            );
+                None
+            }
+        };
     let source = json!({
         "generator": concat!("movemap ", env!("CARGO_PKG_VERSION")),
         "inputs": inputs.files,
@@ -341,6 +356,7 @@ pub fn run(args: &Args) -> Result<()> {
         "groups": groups,
         "scans": scan_notes,
         "missing_action_units": built.missing_action_units,
+        "found_anchors": found_anchors,
     });
     bar.set_message(format!("writing {}", args.out.display()));
     let write_started = Instant::now();

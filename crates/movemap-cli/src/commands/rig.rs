@@ -68,9 +68,12 @@ pub struct Args {
     /// Reference movement maps (from `build-maps`).
     #[arg(long)]
     pub maps: PathBuf,
-    /// Anchors on the reference.
+    /// Anchors on the reference. Required with --target-anchors; without
+    /// both, the target's are found on it and the reference's are those
+    /// found on the reference when the maps were built (stored in them), so
+    /// like is paired with like; both are written beside the rig.
     #[arg(long)]
-    pub reference_anchors: PathBuf,
+    pub reference_anchors: Option<PathBuf>,
     /// The target mesh (.obj, .ply, .gltf, .glb).
     #[arg(long, required_unless_present = "image", conflicts_with = "image")]
     pub target: Option<PathBuf>,
@@ -166,17 +169,18 @@ const FOLD_WARNING_SHARE: f64 = 0.005;
 /// Above this share of vertices outside the maps, `rig` warns.
 const OUTSIDE_WARNING_SHARE: f64 = 0.05;
 
-/// Where `rig` writes the anchors it found when none were given.
-pub fn detected_anchors_path(out: &Path) -> PathBuf {
+/// Where `rig` writes the anchors it found when none were given
+/// (`<out>.anchors.json`, `<out>.reference-anchors.json`).
+pub fn detected_anchors_path(out: &Path, what: &str) -> PathBuf {
     let mut name = out.as_os_str().to_owned();
-    name.push(".anchors.json");
+    name.push(format!(".{what}.json"));
     PathBuf::from(name)
 }
 
 /// Runs `movemap rig`.
 pub fn run(args: &Args) -> Result<()> {
-    let inputs: Vec<&Path> = [&args.maps, &args.reference_anchors]
-        .into_iter()
+    let inputs: Vec<&Path> = std::iter::once(&args.maps)
+        .chain(&args.reference_anchors)
         .chain(&args.target_anchors)
         .chain(&args.target)
         .chain(&args.image)
@@ -196,13 +200,21 @@ pub fn run(args: &Args) -> Result<()> {
     let detected_anchors = args
         .target_anchors
         .is_none()
-        .then(|| detected_anchors_path(&args.out));
+        .then(|| detected_anchors_path(&args.out, "anchors"));
+    if args.target_anchors.is_some() && args.reference_anchors.is_none() {
+        bail!("--target-anchors needs --reference-anchors (placed the same way on the reference); or give neither, and both are found");
+    }
+    let stored_reference_anchors = args
+        .reference_anchors
+        .is_none()
+        .then(|| detected_anchors_path(&args.out, "reference-anchors"));
     let files: Vec<&Path> = (args.format == RigFormat::Glb)
         .then_some(args.out.as_path())
         .into_iter()
         .chain(args.report.as_deref())
         .chain(photo_frame.as_deref())
         .chain(detected_anchors.as_deref())
+        .chain(stored_reference_anchors.as_deref())
         .collect();
     let folders: Vec<&Path> = (args.format == RigFormat::ObjDir)
         .then_some(args.out.as_path())
@@ -240,25 +252,27 @@ pub fn run(args: &Args) -> Result<()> {
         movemap_core::MovementMaps,
         Option<movemap_core::rig::ReferenceMesh>,
         f64,
+        serde_json::Value,
     )> {
         let started = Instant::now();
         // The surface lookup needs the reference mesh stored beside the maps:
         // both come from one decoding of the file.
-        let (maps, reference) = match args.lookup {
+        let (maps, reference, found) = match args.lookup {
             // Channels picked by the maps' own names: only those are decoded.
             // (A character's default is ARKit's names, known once it is read.)
             Lookup::Map => match (&args.channels, args.names.or((!asset_mode).then_some(Names::Maps))) {
-                (Some(only), Some(Names::Maps)) => (
-                    movemap_io::maps_exr::read_reference_maps_exr_channels(&args.maps, only)?.0,
-                    None,
-                ),
-                _ => (
-                    movemap_io::maps_exr::read_reference_maps_exr(&args.maps)?.0,
-                    None,
-                ),
+                (Some(only), Some(Names::Maps)) => {
+                    let (maps, header) =
+                        movemap_io::maps_exr::read_reference_maps_exr_channels(&args.maps, only)?;
+                    (maps, None, header.source["found_anchors"].clone())
+                }
+                _ => {
+                    let (maps, header) = movemap_io::maps_exr::read_reference_maps_exr(&args.maps)?;
+                    (maps, None, header.source["found_anchors"].clone())
+                }
             },
             Lookup::Surface => {
-                let (maps, _, mesh) =
+                let (maps, header, mesh) =
                     movemap_io::maps_exr::read_reference_maps_exr_with_mesh(&args.maps)?;
                 let Some(mesh) = mesh else {
                     bail!(
@@ -266,10 +280,10 @@ pub fn run(args: &Args) -> Result<()> {
                         args.maps.display()
                     );
                 };
-                (maps, Some(mesh))
+                (maps, Some(mesh), header.source["found_anchors"].clone())
             }
         };
-        Ok((maps, reference, started.elapsed().as_secs_f64() * 1e3))
+        Ok((maps, reference, started.elapsed().as_secs_f64() * 1e3, found))
     };
     let read_target = || -> Result<(LoadedTarget, PathBuf, f64, Option<movemap_io::character::Character>, PathBuf)> {
         let started = Instant::now();
@@ -286,8 +300,11 @@ pub fn run(args: &Args) -> Result<()> {
                 };
                 detected.report();
                 movemap_io::anchors_json::write_anchors(out, &detected.set)?;
+                let with = stored_reference_anchors.as_ref().map_or(String::new(), |r| {
+                    format!(", with --reference-anchors {}", r.display())
+                });
                 eprintln!(
-                    "no --target-anchors: wrote the {} anchors found to {} (edit them and pass --target-anchors to adjust)",
+                    "no --target-anchors: wrote the {} anchors found to {} (to adjust: edit them and pass --target-anchors{with})",
                     detected.set.points.len(),
                     out.display()
                 );
@@ -342,12 +359,34 @@ pub fn run(args: &Args) -> Result<()> {
     };
     let (maps_read, target_read) = rayon::join(read_maps, read_target);
     // The maps' error first, as when they were read first.
-    let (maps, reference, maps_ms) = maps_read?;
+    let (maps, reference, maps_ms, found_reference) = maps_read?;
+    let reference_anchors = match (&args.reference_anchors, &stored_reference_anchors) {
+        (Some(path), _) => path.clone(),
+        (None, Some(out)) => {
+            if found_reference.is_null() {
+                bail!(
+                    "{}: holds no anchors found on its reference (made by an older movemap, or its reference showed no face): rebuild it with `movemap build-maps`, or give --reference-anchors and --target-anchors",
+                    args.maps.display()
+                );
+            }
+            let bytes = serde_json::to_vec(&found_reference)?;
+            let set = movemap_io::anchors_json::parse_anchors(&bytes, &args.maps)?;
+            movemap_io::anchors_json::write_anchors(out, &set)?;
+            eprintln!(
+                "no --reference-anchors: wrote the {} anchors found on the reference when {} was built to {}",
+                set.points.len(),
+                args.maps.display(),
+                out.display()
+            );
+            out.clone()
+        }
+        (None, None) => unreachable!("a path for the stored reference anchors when none are given"),
+    };
     let (target, target_name, target_ms, asset, target_anchors) = target_read?;
     let warp = AnchorWarp::pairs(
         &maps.frame,
         &target.frame,
-        &args.reference_anchors,
+        &reference_anchors,
         &target_anchors,
         &args.warp,
     )?;
