@@ -273,35 +273,6 @@ fn setup() -> Setup {
         &to_px(&found, &frame),
     )
     .expect("pairs");
-    let reference_found = {
-        let finder = movemap_detect::FaceFinder::shared().expect("models");
-        let face =
-            movemap_detect::find_on_mesh(finder, &reference, 512).expect("a face on the reference");
-        movemap_detect::anchors::place_on_mesh(&reference, &face).expect("anchors")
-    };
-    let pairs_found_both = shared_pairs(
-        &to_px(&reference_found, &maps.frame),
-        &to_px(&found, &frame),
-    )
-    .expect("pairs");
-    if std::env::var_os("MOVEMAP_DEBUG_FOUND").is_some() {
-        let fp = to_px(&found, &frame);
-        let hp = to_px(&target_model, &frame);
-        for (k, p) in &fp {
-            eprintln!(
-                "{k} found {p} hand {} diff {:.1}px",
-                hp[k],
-                (*p - hp[k]).length()
-            );
-        }
-        let wf = fit(&ref_px, &fp);
-        eprintln!(
-            "affine found {:?} hand {:?}",
-            wf.affine_part().0,
-            w110.affine_part().0
-        );
-        eprintln!("px per mm {}", frame.px_per_unit());
-    }
     let pairs110 = shared_pairs(&ref_px, &to_px(&target_model, &frame)).expect("pairs");
     {
         let pairs = &pairs110;
