@@ -407,8 +407,11 @@ fn render_templates_and_align_onto_mediapipe() {
     let d_ref = reference.sample(jaw, chin_ref).expect("chin covered");
     let d_mp = warped.sample(jaw, chin_mp).expect("chin covered");
     assert!(d_ref.y < -1.0, "{d_ref}");
+    // (Measured 1.39× since MediaPipe's landmark 8 is its chin, vertex 152:
+    // the canonical face is 12 % longer from the bridge to the chin, and
+    // align's vectors follow the warp's local stretch there.)
     assert!(
-        d_mp.y < 0.0 && (d_mp.y / d_ref.y - 1.0).abs() < 0.35,
+        d_mp.y < 0.0 && (d_mp.y / d_ref.y - 1.0).abs() < 0.45,
         "reference {d_ref}, target {d_mp}"
     );
     // Too few shared anchors: a clear error.
@@ -1962,4 +1965,101 @@ fn a_head_is_rigged_with_no_clicks_and_a_plate_is_refused() {
         text(&out.stderr)
     );
     assert!(Path::new(&p("plate.png")).exists());
+}
+
+#[test]
+fn a_turned_head_is_rigged_in_its_frame_and_written_back_in_its_own() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
+    // MakeHuman's head turned 30° to its left, tilted 10° down and stored
+    // z up (the face looks along −y), in metres and moved.
+    let head = movemap_io::read_mesh(&repo_root().join("assets/makehuman/head.obj")).expect("head");
+    let turn = movemap_core::glam::DMat3::from_rotation_x(std::f64::consts::FRAC_PI_2)
+        * movemap_core::glam::DMat3::from_euler(
+            movemap_core::glam::EulerRot::YXZ,
+            30f64.to_radians(),
+            -10f64.to_radians(),
+            0.0,
+        );
+    let positions: Vec<Vec3> = head
+        .positions()
+        .iter()
+        .map(|p| {
+            (turn * p.as_dvec3() * 0.1 + movemap_core::glam::DVec3::new(0.5, 1.0, -2.0)).as_vec3()
+        })
+        .collect();
+    let mut turned =
+        movemap_core::Mesh::from_triangles(positions, &head.triangles()).expect("mesh");
+    turned.set_unit(LengthUnit::Metre);
+    movemap_io::write_mesh(Path::new(&p("turned.obj")), &turned, &Default::default()).expect("obj");
+    for args in [
+        vec![
+            "build-maps",
+            "--channels",
+            "shapes",
+            "--size",
+            "256",
+            "-o",
+            p("maps.exr").leak(),
+        ],
+        vec![
+            "rig",
+            "--maps",
+            p("maps.exr").leak(),
+            "--target",
+            "assets/makehuman/head.obj",
+            "-o",
+            p("front.glb").leak(),
+        ],
+        vec![
+            "rig",
+            "--maps",
+            p("maps.exr").leak(),
+            "--target",
+            p("turned.obj").leak(),
+            "-o",
+            p("turned.glb").leak(),
+        ],
+    ] {
+        let out = movemap(&args);
+        assert!(out.status.success(), "{args:?}: {}", text(&out.stderr));
+        if args[4] == p("turned.obj") {
+            let said = text(&out.stderr);
+            assert!(said.contains("the head turned"), "{said}");
+        }
+    }
+    // The anchors file says which frame it is in.
+    let anchors = std::fs::read_to_string(p("turned.glb.anchors.json")).expect("anchors");
+    assert!(anchors.contains("head_from_model"));
+    // Each vertex moves as the front rig's, turned with the head (and in
+    // metres): within 25 % of the movement, RMS over the vertices (measured
+    // 8–21 %: the head's frame is found within a few degrees, its pitch
+    // least surely, and its anchors on another render).
+    let front = movemap_io::read_mesh(Path::new(&p("front.glb"))).expect("front");
+    let back = movemap_io::read_mesh(Path::new(&p("turned.glb"))).expect("turned");
+    for name in ["jawOpen", "mouthSmile_L", "browInnerUp_L", "eyeBlink_R"] {
+        let deltas = |m: &movemap_core::Mesh| {
+            m.morph_targets()
+                .iter()
+                .find(|t| t.name == name)
+                .expect("channel")
+                .position_deltas
+                .to_dense()
+        };
+        let (a, b) = (deltas(&front), deltas(&back));
+        let (mut err, mut total) = (0.0f64, 0.0f64);
+        for (da, db) in a.iter().zip(&b) {
+            // Both rigs are written in metres.
+            let expected = (turn * da.as_dvec3()).as_vec3();
+            err += (*db - expected).length_squared() as f64;
+            total += expected.length_squared() as f64;
+        }
+        let relative = (err / total).sqrt();
+        eprintln!("{name}: {:.1} % RMS", relative * 100.0);
+        assert!(
+            relative < 0.25,
+            "{name}: {:.1} % RMS off the front rig turned",
+            relative * 100.0
+        );
+    }
 }

@@ -35,6 +35,16 @@ pub fn place_on_mesh(
     mesh: &Mesh,
     face: &MeshFace,
 ) -> Result<BTreeMap<String, DVec2>, PlacementError> {
+    place_on_mesh_at(mesh, mesh.positions(), face)
+}
+
+/// [`place_on_mesh`] with the mesh's vertices at `positions` (the positions
+/// the face was found at, e.g. the mesh turned into its head's frame).
+pub fn place_on_mesh_at(
+    mesh: &Mesh,
+    positions: &[glam::Vec3],
+    face: &MeshFace,
+) -> Result<BTreeMap<String, DVec2>, PlacementError> {
     let lm = &face.ibug68_model;
     let oval_x: Vec<f64> = FACE_OVAL
         .iter()
@@ -57,7 +67,7 @@ pub fn place_on_mesh(
         .iter()
         .map(|t| t.map(|c| corners[c as usize]))
         .collect();
-    let silhouette = filled_silhouette(mesh.positions(), &triangles, mesh.unit())
+    let silhouette = filled_silhouette(positions, &triangles, mesh.unit())
         .ok_or_else(|| PlacementError::Silhouette("the mesh has no faces".into()))?;
     let between_ears =
         |p: DVec2| (oval_x.is_empty() || (left_x..=right_x).contains(&p.x)) && silhouette(p);

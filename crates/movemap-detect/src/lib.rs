@@ -16,6 +16,7 @@ pub mod anchors;
 mod blazeface;
 mod face_mesh;
 mod mesh;
+pub mod orient;
 mod resample;
 mod similarity2d;
 
@@ -29,7 +30,8 @@ use rten_tensor::prelude::*;
 use rten_tensor::{NdTensor, Tensor};
 
 pub use blazeface::Detection;
-pub use mesh::{find_on_mesh, MeshFace, MeshFaceError};
+pub use mesh::{find_on_mesh, find_on_mesh_at, MeshFace, MeshFaceError, Timings};
+pub use orient::{find_oriented, HeadFrame, OrientedFace};
 
 /// The face-detector model (BlazeFace short range, ONNX).
 const DETECTOR_ONNX: &[u8] =

@@ -2,7 +2,9 @@
 //! rendered again around the face, and its landmarks carried back into
 //! model space.
 
-use glam::{DVec2, Vec2};
+use std::time::Instant;
+
+use glam::{DVec2, Vec2, Vec3};
 use movemap_core::align::ibug68;
 use movemap_core::render::{render_frontal, RgbImage};
 use movemap_core::{MapFrame, Mesh};
@@ -26,6 +28,19 @@ pub struct MeshFace {
     pub landmarks: FaceLandmarks,
     /// The 68 iBUG landmarks in model space (x, y).
     pub ibug68_model: [DVec2; ibug68::COUNT],
+    /// Where the time went.
+    pub timings: Timings,
+}
+
+/// Time spent finding a face on a mesh, milliseconds.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Timings {
+    /// Rendering (every window searched, and the render around the face).
+    pub render_ms: f64,
+    /// The detector and the face-landmark model.
+    pub models_ms: f64,
+    /// Renders made.
+    pub renders: usize,
 }
 
 /// Why no face was found on a mesh.
@@ -51,8 +66,8 @@ pub enum MeshFaceError {
     Detect(#[from] DetectError),
 }
 
-fn render(mesh: &Mesh, triangles: &[[u32; 3]], frame: &MapFrame) -> RgbImage {
-    render_frontal(mesh, None, frame, triangles, None)
+fn render(mesh: &Mesh, positions: &[Vec3], triangles: &[[u32; 3]], frame: &MapFrame) -> RgbImage {
+    render_frontal(mesh, Some(positions), frame, triangles, None)
 }
 
 /// Finds the face of `mesh` (facing +z, y up): a `size_px`² frontal render
@@ -63,27 +78,36 @@ pub fn find_on_mesh(
     mesh: &Mesh,
     size_px: u32,
 ) -> Result<MeshFace, MeshFaceError> {
+    find_on_mesh_at(finder, mesh, mesh.positions(), size_px)
+}
+
+/// [`find_on_mesh`] with the mesh's vertices at `positions` (one per
+/// vertex; e.g. the mesh turned into its head's frame).
+pub fn find_on_mesh_at(
+    finder: &FaceFinder,
+    mesh: &Mesh,
+    positions: &[Vec3],
+    size_px: u32,
+) -> Result<MeshFace, MeshFaceError> {
+    if positions.len() != mesh.positions().len() {
+        return Err(MeshFaceError::Empty);
+    }
     let triangles = mesh.triangulate().corners;
     let corners = mesh.corner_positions();
     let vertex_triangles: Vec<[u32; 3]> = triangles
         .iter()
         .map(|t| t.map(|c| corners[c as usize]))
         .collect();
-    let first_frame = MapFrame::fit_to_triangles(
-        mesh.positions(),
-        &vertex_triangles,
-        size_px,
-        0.05,
-        mesh.unit(),
-    )
-    .ok_or(MeshFaceError::Empty)?;
+    let first_frame =
+        MapFrame::fit_to_triangles(positions, &vertex_triangles, size_px, 0.05, mesh.unit())
+            .ok_or(MeshFaceError::Empty)?;
     // The whole mesh first; then, for a body, squares at the top of its
     // bounds, each half the last (a face of 12 % of a body's height is 60 px
     // of a 512 px render: too small for the detector's 128 px input).
     let (lo, hi) = vertex_triangles
         .iter()
         .flatten()
-        .map(|&v| mesh.positions()[v as usize].truncate())
+        .map(|&v| positions[v as usize].truncate())
         .fold((Vec2::INFINITY, Vec2::NEG_INFINITY), |(lo, hi), p| {
             (lo.min(p), hi.max(p))
         });
@@ -103,13 +127,19 @@ pub fn find_on_mesh(
             side /= 2.0;
         }
     }
+    let mut timings = Timings::default();
     let mut found = None;
     let mut best_score = 0.0f32;
     let mut first = None;
     for window in windows {
-        let image = render(mesh, &triangles, &window);
+        let started = Instant::now();
+        let image = render(mesh, positions, &triangles, &window);
+        timings.render_ms += started.elapsed().as_secs_f64() * 1e3;
+        timings.renders += 1;
+        let started = Instant::now();
         let (score, detections) =
             finder.detect_with_best_score(&image, crate::MIN_DETECTION_SCORE)?;
+        timings.models_ms += started.elapsed().as_secs_f64() * 1e3;
         let best = detections.first().copied();
         best_score = best_score.max(score);
         if first.is_none() {
@@ -147,8 +177,14 @@ pub fn find_on_mesh(
         0.0,
         mesh.unit(),
     );
-    let image = render(mesh, &triangles, &frame);
-    let Some(landmarks) = finder.find(&image)? else {
+    let started = Instant::now();
+    let image = render(mesh, positions, &triangles, &frame);
+    timings.render_ms += started.elapsed().as_secs_f64() * 1e3;
+    timings.renders += 1;
+    let started = Instant::now();
+    let landmarks = finder.find(&image)?;
+    timings.models_ms += started.elapsed().as_secs_f64() * 1e3;
+    let Some(landmarks) = landmarks else {
         let best_score = finder.detect_with_best_score(&image, 1.0)?.0;
         return Err(MeshFaceError::NotFound {
             best_score,
@@ -167,5 +203,6 @@ pub fn find_on_mesh(
         render: image,
         landmarks,
         ibug68_model,
+        timings,
     })
 }

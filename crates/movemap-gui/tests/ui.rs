@@ -376,6 +376,49 @@ fn a_template_fills_all_target_anchors_of_a_known_topology() {
     assert!(app.session().expect("session").alignment.warp.is_some());
 }
 
+#[test]
+fn detect_finds_the_anchors_of_both_faces_in_one_undo_step() {
+    let config = tempfile::tempdir().expect("tempdir");
+    let mut harness = harness(&demo_project(), config.path());
+    let before = harness.state().anchor_state();
+    harness.get_by_label("Align").click();
+    harness.run();
+    harness.get_by_label("Detect anchors on both faces").click();
+    harness.step();
+    harness.state_mut().wait_for_jobs();
+    let app = harness.state();
+    assert!(app.errors().is_empty(), "{:?}", app.errors());
+    let alignment = &app.session().expect("session").alignment;
+    // 100 on each side (no neck), the eyes close to the committed ones
+    // (placed from the templates): within 2 % of the target frame.
+    assert_eq!(alignment.reference_px.len(), 100);
+    assert_eq!(alignment.target_px.len(), 100);
+    assert!(alignment.warp.is_some(), "{:?}", alignment.warp_error);
+    let size = app
+        .session()
+        .expect("session")
+        .target
+        .as_ref()
+        .expect("target")
+        .frame
+        .size_px[0] as f64;
+    for (name, p) in &alignment.target_px {
+        if name.starts_with("eye_") {
+            let q = before.target_px[name];
+            assert!(
+                (*p - q).length() < 0.02 * size,
+                "{name}: found {p}, committed {q}"
+            );
+        }
+    }
+    // One undo brings both sides back.
+    harness.state_mut().undo();
+    harness.run();
+    let after = harness.state().anchor_state();
+    assert_eq!(after.reference_px, before.reference_px);
+    assert_eq!(after.target_px, before.target_px);
+}
+
 /// The demo project's rig, then `option` chosen in the align view's combo
 /// box `combo` and the re-rig waited for.
 fn rig_then_choose(

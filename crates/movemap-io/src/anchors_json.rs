@@ -51,6 +51,55 @@ struct AnchorFile {
     points: OrderedPoints,
 }
 
+/// The frame model-space anchors were placed in when the head was turned
+/// (`"head_from_model"` in the file): `head = rotation · (model − centre) +
+/// centre`, where the head faces +z with y up. Files without it are in the
+/// model's own frame.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, Deserialize)]
+pub struct HeadFromModel {
+    /// Rows of a proper rotation.
+    pub rotation: [[f64; 3]; 3],
+    /// The point turned about, model units.
+    pub centre: [f64; 3],
+}
+
+#[derive(Deserialize)]
+struct HeadField {
+    #[serde(default)]
+    head_from_model: Option<HeadFromModel>,
+}
+
+/// The head frame of an anchor file's bytes, if it records one; errors name
+/// the file when it is not a proper rotation with finite numbers.
+pub fn parse_head_from_model(bytes: &[u8], path: &Path) -> FormatResult<Option<HeadFromModel>> {
+    let field: HeadField = serde_json::from_slice(bytes)
+        .map_err(|e| FormatError::line(path, e.line(), e.to_string()))?;
+    let Some(head) = field.head_from_model else {
+        return Ok(None);
+    };
+    let r = head.rotation;
+    let finite = r
+        .iter()
+        .flatten()
+        .chain(&head.centre)
+        .all(|v| v.is_finite());
+    // Rows orthonormal and right-handed, to a thousandth.
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let orthonormal = (0..3)
+        .all(|i| (0..3).all(|j| (dot(r[i], r[j]) - if i == j { 1.0 } else { 0.0 }).abs() < 1e-3));
+    let det = r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1])
+        - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
+        + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]);
+    if !finite || !orthonormal || det < 0.0 {
+        return Err(FormatError::item(
+            path,
+            "head_from_model",
+            "not a rotation (rows orthonormal, determinant +1, finite numbers)",
+        ));
+    }
+    Ok(Some(head))
+}
+
 /// Parses an anchor file's bytes; errors name the line or the anchor.
 pub fn parse_anchors(bytes: &[u8], path: &Path) -> FormatResult<AnchorSet> {
     let file: AnchorFile = serde_json::from_slice(bytes)
@@ -161,12 +210,62 @@ pub fn write_anchors(path: &Path, set: &AnchorSet) -> FormatResult<()> {
     crate::write_bytes_atomic(path, anchors_to_json(set).as_bytes())
 }
 
+/// Writes an anchor file atomically, with the head frame its model-space
+/// anchors were placed in (none: the model's own).
+pub fn write_anchors_in_head(
+    path: &Path,
+    set: &AnchorSet,
+    head: Option<&HeadFromModel>,
+) -> FormatResult<()> {
+    let Some(head) = head else {
+        return write_anchors(path, set);
+    };
+    let mut value: Value = serde_json::from_str(&anchors_to_json(set))
+        .map_err(|e| FormatError::item(path, "anchors", e.to_string()))?;
+    value["head_from_model"] = json!(head);
+    let text = serde_json::to_string_pretty(&value).unwrap_or_default() + "\n";
+    crate::write_bytes_atomic(path, text.as_bytes())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn parse(text: &str) -> FormatResult<AnchorSet> {
         parse_anchors(text.as_bytes(), Path::new("a.json"))
+    }
+
+    #[test]
+    fn a_head_frame_round_trips_and_a_forged_one_is_refused() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("a.json");
+        let set = AnchorSet {
+            space: AnchorSpace::Model,
+            unit: crate::LengthUnit::Centimetre,
+            points: [("nose.00".to_string(), glam::DVec2::new(1.0, 2.0))].into(),
+        };
+        let (c, s) = (0.6f64, 0.8f64);
+        let head = HeadFromModel {
+            rotation: [[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]],
+            centre: [1.0, 2.0, 3.0],
+        };
+        write_anchors_in_head(&path, &set, Some(&head)).expect("write");
+        let bytes = std::fs::read(&path).expect("read");
+        assert_eq!(parse_anchors(&bytes, &path).expect("anchors"), set);
+        assert_eq!(
+            parse_head_from_model(&bytes, &path).expect("head"),
+            Some(head)
+        );
+        let plain = anchors_to_json(&set);
+        assert_eq!(
+            parse_head_from_model(plain.as_bytes(), &path).expect("none"),
+            None
+        );
+        let text = String::from_utf8(bytes).expect("utf8");
+        for forged in [text.replace("0.6", "0.7"), text.replace("-0.8", "0.8")] {
+            let e = parse_head_from_model(forged.as_bytes(), &path).expect_err("not a rotation");
+            assert!(e.to_string().contains("head_from_model"), "{e}");
+        }
     }
 
     #[test]

@@ -346,5 +346,17 @@ fn detect(args: &DetectArgs) -> Result<()> {
         super::save_rgb(path, &detected.drawing())?;
         eprintln!("wrote {}", path.display());
     }
-    write_and_report(&args.out, &detected.set)
+    detected.write(&args.out)?;
+    eprintln!(
+        "wrote {} ({} anchors, {}, {})",
+        args.out.display(),
+        detected.set.points.len(),
+        if detected.head.is_some() {
+            "the head's frame"
+        } else {
+            "model space"
+        },
+        detected.set.unit
+    );
+    Ok(())
 }

@@ -192,18 +192,14 @@ pub fn run(args: &Args) -> Result<()> {
         &s(&take),
     ])?;
 
-    step("a whole character (the MakeHuman test character, GLB): rigged with ARKit's shapes (a character's default), every part back");
+    step("a whole character (the MakeHuman test character, GLB), no clicks: its face found on a render, rigged with ARKit's shapes (a character's default), every part back");
     let character = out.join("character.rig.glb");
     run_words(&[
         "rig",
         "--maps",
         &s(&maps),
-        "--reference-anchors",
-        &s(&assets.join("ict/anchors.json")),
         "--target",
         &s(&assets.join("character/character.glb")),
-        "--target-anchors",
-        &s(&assets.join("character/anchors.json")),
         "-o",
         &s(&character),
     ])?;
@@ -238,7 +234,7 @@ pub fn run(args: &Args) -> Result<()> {
     let summary = out.join("summary.png");
     write_summary(&summary, &rows)?;
     eprintln!(
-        "\ndemo done in {:.1} s; everything is in {}:\n  maps.exr, reference.png                   the reference's movement maps and frontal image\n  <target>.front.png, <target>.blend.png     frontal images and 50:50 blend checks\n  <target>.rig.glb                           rigs (one morph target per channel)\n  <target>.<emotion>.png                     {} at intensity 0.8\n  makehuman.take.glb                         the MakeHuman rig animated by an ARKit take (weights and head turn)\n  character.rig.glb, .json                   the test character back whole, ARKit's shapes on skin, eyes, teeth, tongue, lashes; its head's frame\n  character.<emotion>.png                    the character's face posed\n  summary.png                                rows: reference, MediaPipe, MakeHuman, the character; columns: neutral, blend check, emotions",
+        "\ndemo done in {:.1} s; everything is in {}:\n  maps.exr, reference.png                   the reference's movement maps and frontal image\n  <target>.front.png, <target>.blend.png     frontal images and 50:50 blend checks\n  <target>.rig.glb                           rigs (one morph target per channel)\n  <target>.<emotion>.png                     {} at intensity 0.8\n  makehuman.take.glb                         the MakeHuman rig animated by an ARKit take (weights and head turn)\n  character.rig.glb, .json                   the test character back whole, ARKit's shapes on skin, eyes, teeth, tongue, lashes; its head's frame\n  character.rig.glb.anchors.json             the anchors found on its face (no clicks), and the reference's they pair with\n  character.<emotion>.png                    the character's face posed\n  summary.png                                rows: reference, MediaPipe, MakeHuman, the character; columns: neutral, blend check, emotions",
         started.elapsed().as_secs_f64(),
         out.display(),
         DEMO_EMOTIONS.join(", ")

@@ -21,6 +21,9 @@ pub const ASYMMETRY_WARNING_PERCENT: f64 = 8.0;
 pub struct Detected {
     /// The standard anchors (model space for a mesh, image space for a photo).
     pub set: AnchorSet,
+    /// The head's frame the model-space anchors are in, when the head was
+    /// turned from facing +z.
+    pub head: Option<movemap_io::anchors_json::HeadFromModel>,
     /// The picture the landmarks were found on, for `--draw`, and the frame
     /// it was rendered in (none for a photo).
     pub picture: RgbImage,
@@ -61,8 +64,8 @@ const BY_HAND: &str = "place anchors by hand (the GUI's Align view, or `movemap 
 /// face is found, the render looked at is written to `draw` if given (else
 /// the error says how to see it).
 pub fn on_mesh(mesh: &Mesh, path: &Path, draw: Option<&Path>) -> Result<Detected> {
-    let face = match movemap_detect::find_on_mesh(finder()?, mesh, 512) {
-        Ok(face) => face,
+    let oriented = match movemap_detect::find_oriented(finder()?, mesh, 512) {
+        Ok(found) => found,
         Err(MeshFaceError::NotFound {
             best_score,
             min,
@@ -79,34 +82,62 @@ pub fn on_mesh(mesh: &Mesh, path: &Path, draw: Option<&Path>) -> Result<Detected
                 ),
             };
             return Err(anyhow!(
-                "{}: no face found on its frontal render{kept}: best detector score {best_score:.2}, {min:.2} needed. The mesh must be a face or head facing +z with y up; or {BY_HAND}",
+                "{}: no face found on its frontal render{kept} nor from any of the 24 axis-aligned views: best detector score {best_score:.2}, {min:.2} needed. The mesh must be a face or a head; or {BY_HAND}",
                 path.display()
             ));
         }
         Err(e) => return Err(anyhow!("{}: {e}", path.display())),
     };
+    let face = oriented.face;
+    let head = oriented.frame;
+    let turned: Vec<movemap_core::glam::Vec3> = mesh
+        .positions()
+        .iter()
+        .map(|p| head.head_from_model(*p))
+        .collect();
     let lm = face.ibug68_model;
-    let points = movemap_detect::anchors::place_on_mesh(mesh, &face).map_err(|e| {
+    let points = movemap_detect::anchors::place_on_mesh_at(mesh, &turned, &face).map_err(|e| {
         anyhow!(
             "{}: the face found on its render does not make anchors: {e}; {BY_HAND}",
             path.display()
         )
     })?;
     let asymmetry = asymmetry_percent(&lm);
+    let t = face.timings;
+    let turn = if head == movemap_detect::HeadFrame::IDENTITY {
+        String::from("facing +z")
+    } else {
+        let [yaw, pitch, roll] = head.yaw_pitch_roll_deg();
+        format!(
+            "the head turned yaw {yaw:.1}°, pitch {pitch:.1}°, roll {roll:.1}° from facing +z (found after {} other views), anchors in its frame",
+            oriented.views_searched
+        )
+    };
     let summary = format!(
-        "found a face on {}'s frontal render (detector {:.2}, landmarks {:.2}, asymmetry {:.1} % of the eye distance): {} anchors",
+        "found a face on {}'s render, {turn} (detector {:.2}, landmarks {:.2}, asymmetry {:.1} % of the eye distance): {} anchors; last search {} renders {:.0} ms, models {:.0} ms",
         path.display(),
         face.landmarks.detection.score,
         face.landmarks.landmark_score,
         asymmetry,
-        points.len()
+        points.len(),
+        t.renders,
+        t.render_ms,
+        t.models_ms
     );
+    let head = (head != movemap_detect::HeadFrame::IDENTITY).then(|| {
+        let r = head.rotation.transpose().to_cols_array_2d();
+        movemap_io::anchors_json::HeadFromModel {
+            rotation: r,
+            centre: head.centre.to_array(),
+        }
+    });
     Ok(Detected {
         set: AnchorSet {
             space: AnchorSpace::Model,
             unit: mesh.unit(),
             points,
         },
+        head,
         picture: face.render,
         frame: Some(face.frame),
         landmarks: lm,
@@ -150,6 +181,7 @@ pub fn on_photo(image: &RgbImage, path: &Path) -> Result<Detected> {
             unit: movemap_core::LengthUnit::Unknown,
             points,
         },
+        head: None,
         picture: image.clone(),
         frame: None,
         landmarks: lm,
@@ -159,6 +191,12 @@ pub fn on_photo(image: &RgbImage, path: &Path) -> Result<Detected> {
 }
 
 impl Detected {
+    /// Writes the anchors (with their head frame) atomically.
+    pub fn write(&self, path: &Path) -> Result<()> {
+        movemap_io::anchors_json::write_anchors_in_head(path, &self.set, self.head.as_ref())?;
+        Ok(())
+    }
+
     /// Prints the summary, and a warning when the face looks turned.
     pub fn report(&self) {
         eprintln!("{}", self.summary);

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use movemap_core::glam::{DVec2, Vec2, Vec3};
+use movemap_core::glam::{DMat3, DVec2, DVec3, Vec2, Vec3};
 use movemap_core::rig::{
     rig_target_each, HiddenFill, MouthLineFit, RigOptions, RigSettings, RigTarget,
 };
@@ -285,7 +285,15 @@ pub fn run(args: &Args) -> Result<()> {
         };
         Ok((maps, reference, started.elapsed().as_secs_f64() * 1e3, found))
     };
-    let read_target = || -> Result<(LoadedTarget, PathBuf, f64, Option<movemap_io::character::Character>, PathBuf)> {
+    #[allow(clippy::type_complexity)]
+    let read_target = || -> Result<(
+        LoadedTarget,
+        PathBuf,
+        f64,
+        Option<movemap_io::character::Character>,
+        PathBuf,
+        Option<movemap_io::anchors_json::HeadFromModel>,
+    )> {
         let started = Instant::now();
         let target_anchors = match (&args.target_anchors, &detected_anchors) {
             (Some(path), _) => path.clone(),
@@ -299,7 +307,7 @@ pub fn run(args: &Args) -> Result<()> {
                     (None, None) => bail!("give --target MESH or --image PHOTO"),
                 };
                 detected.report();
-                movemap_io::anchors_json::write_anchors(out, &detected.set)?;
+                detected.write(out)?;
                 let with = stored_reference_anchors.as_ref().map_or(String::new(), |r| {
                     format!(", with --reference-anchors {}", r.display())
                 });
@@ -312,6 +320,22 @@ pub fn run(args: &Args) -> Result<()> {
             }
             (None, None) => unreachable!("a path for detected anchors when none are given"),
         };
+        // Anchors placed in a turned head's frame say so: the target is
+        // rigged in that frame and its movements turned back.
+        let bytes = std::fs::read(&target_anchors)
+            .with_context(|| format!("cannot read {}", target_anchors.display()))?;
+        let head = movemap_io::anchors_json::parse_head_from_model(&bytes, &target_anchors)?;
+        if head.is_some() && (asset_mode || args.image.is_some() || args.target_frame.is_some()) {
+            bail!(
+                "{}: the anchors are in a turned head's frame (head_from_model), which only a mesh target rigged in its fitted frame takes; {}",
+                target_anchors.display(),
+                if asset_mode {
+                    "stand the character facing +z with y up"
+                } else {
+                    "leave out --target-frame"
+                }
+            );
+        }
         if asset_mode {
             let path = args.target.as_ref().expect("asset mode has a target");
             let loaded =
@@ -325,7 +349,7 @@ pub fn run(args: &Args) -> Result<()> {
             }
             match loaded {
                 Some((asset, target)) => {
-                    return Ok((target, path.clone(), started.elapsed().as_secs_f64() * 1e3, Some(asset), target_anchors));
+                    return Ok((target, path.clone(), started.elapsed().as_secs_f64() * 1e3, Some(asset), target_anchors, None));
                 }
                 // A head movemap wrote: rigged as the mesh it holds.
                 None if !args.parts.is_empty() => bail!(
@@ -355,7 +379,7 @@ pub fn run(args: &Args) -> Result<()> {
             }
             (None, None) => bail!("give --target MESH or --image PHOTO"),
         };
-        Ok((target, name, started.elapsed().as_secs_f64() * 1e3, None, target_anchors))
+        Ok((target, name, started.elapsed().as_secs_f64() * 1e3, None, target_anchors, head))
     };
     let (maps_read, target_read) = rayon::join(read_maps, read_target);
     // The maps' error first, as when they were read first.
@@ -382,7 +406,34 @@ pub fn run(args: &Args) -> Result<()> {
         }
         (None, None) => unreachable!("a path for the stored reference anchors when none are given"),
     };
-    let (target, target_name, target_ms, asset, target_anchors) = target_read?;
+    let (target, target_name, target_ms, asset, target_anchors, head) = target_read?;
+    // A turned head: its frame fitted to it turned (the anchors' frame), the
+    // positions the rig sees turned, the movements turned back at the end.
+    let head = head.map(|h| {
+        let rotation = DMat3::from_cols_array_2d(&h.rotation).transpose();
+        let centre = DVec3::from_array(h.centre);
+        let turned: Vec<Vec3> = target
+            .mesh
+            .positions()
+            .iter()
+            .map(|p| (rotation * (p.as_dvec3() - centre) + centre).as_vec3())
+            .collect();
+        (rotation, turned)
+    });
+    let target = match &head {
+        Some((_, turned)) => {
+            let frame = MapFrame::fit_to_triangles(
+                turned,
+                &target.triangles,
+                args.size,
+                movemap_io::target::TARGET_FRAME_MARGIN,
+                target.mesh.unit(),
+            )
+            .with_context(|| format!("{}: no faces with extent", target_name.display()))?;
+            LoadedTarget { frame, ..target }
+        }
+        None => target,
+    };
     let warp = AnchorWarp::pairs(
         &maps.frame,
         &target.frame,
@@ -503,24 +554,31 @@ pub fn run(args: &Args) -> Result<()> {
         &maps,
         reference.as_ref(),
         &RigTarget {
-            positions: mesh.positions(),
+            positions: head.as_ref().map_or(mesh.positions(), |(_, turned)| turned),
             triangles: &triangles,
             frame: &target_frame,
         },
         &warp.pairs,
         &settings,
-        &mut |c, deltas| match &mut streamed {
-            Some(writer) if write_error.is_none() => {
-                let t = Instant::now();
-                // Channels come in order: the c-th is the c-th name.
-                debug_assert!(c < channel_names.len());
-                if let Err(e) = writer.push(&deltas) {
-                    write_error = Some(e);
-                }
-                write_s += t.elapsed().as_secs_f64();
+        &mut |c, mut deltas| {
+            if let Some((rotation, _)) = &head {
+                // Back into the model's frame.
+                let back = rotation.transpose();
+                deltas.map_stored(|v| (back * v.as_dvec3()).as_vec3());
             }
-            Some(_) => {}
-            None => kept.push(deltas),
+            match &mut streamed {
+                Some(writer) if write_error.is_none() => {
+                    let t = Instant::now();
+                    // Channels come in order: the c-th is the c-th name.
+                    debug_assert!(c < channel_names.len());
+                    if let Err(e) = writer.push(&deltas) {
+                        write_error = Some(e);
+                    }
+                    write_s += t.elapsed().as_secs_f64();
+                }
+                Some(_) => {}
+                None => kept.push(deltas),
+            }
         },
     )
     .with_context(|| format!("rigging {}", target_name.display()))?;

@@ -302,6 +302,7 @@ fn show(
 ) {
     let mut events = Vec::new();
     let mut template_clicked = false;
+    let mut detect_clicked = false;
     let mut start_assistant = false;
     let (mut undo, mut redo) = (false, false);
     let mut settings_edit = session.project.settings.clone();
@@ -401,6 +402,10 @@ fn show(
                 .add_enabled(session.target.is_some(), egui::Button::new("Fill target anchors from a template"))
                 .on_hover_text("for the bundled topologies: MakeHuman head, MediaPipe face, ICT")
                 .clicked();
+            detect_clicked = ui
+                .add_enabled(session.target.is_some(), egui::Button::new("Detect anchors on both faces"))
+                .on_hover_text("find each face on its frontal render (MediaPipe's face detector and face mesh) and place the anchors by the rule; drag them after")
+                .clicked();
         });
         egui::CentralPanel::default_margins().show(ui, |ui| {
             let images: [(Side, Option<&RgbImage>, &str); 3] = [
@@ -482,6 +487,9 @@ fn show(
     }
     if template_clicked {
         fill_from_template(view, session, actions);
+    }
+    if detect_clicked {
+        fill_by_detection(view, session, actions);
     }
     if edit.keys_free {
         nudge(view, session, ui.ctx(), actions);
@@ -613,6 +621,68 @@ fn nudge(
     actions.push(Action::RecordAnchors(before));
     session.refit();
     changed(view, actions, true);
+}
+
+/// The anchors of `mesh` found on its frontal render, in `frame`'s pixels,
+/// and the detector's score.
+fn found_anchors(
+    mesh: &movemap_core::Mesh,
+    frame: &movemap_core::MapFrame,
+    what: &str,
+) -> Result<(BTreeMap<String, DVec2>, f32), String> {
+    let finder = movemap_detect::FaceFinder::shared().map_err(|e| e.to_string())?;
+    let face =
+        movemap_detect::find_on_mesh(finder, mesh, 512).map_err(|e| format!("{what}: {e}"))?;
+    let points = movemap_detect::anchors::place_on_mesh(mesh, &face)
+        .map_err(|e| format!("{what}: the face found does not make anchors: {e}"))?;
+    let set = movemap_core::align::anchors::AnchorSet {
+        space: movemap_core::align::anchors::AnchorSpace::Model,
+        unit: mesh.unit(),
+        points,
+    };
+    let px = set.in_pixels(frame).map_err(|e| format!("{what}: {e}"))?;
+    Ok((px, face.landmarks.detection.score))
+}
+
+/// Replaces both faces' anchors by those found on their frontal renders
+/// (the same detector and rule on both, so like is paired with like; one
+/// undo step).
+pub fn fill_by_detection(view: &mut AlignView, session: &mut Session, actions: &mut Vec<Action>) {
+    let Some(target) = session.target.clone() else {
+        return;
+    };
+    let reference = match movemap_io::read_mesh(&session.reference.path) {
+        Ok(mesh) => mesh,
+        Err(e) => {
+            actions.push(Action::Error(e.to_string()));
+            return;
+        }
+    };
+    let found =
+        found_anchors(&reference, &session.reference.maps.frame, "the reference").and_then(|r| {
+            found_anchors(
+                &target.mesh,
+                &target.frame,
+                &target.path.display().to_string(),
+            )
+            .map(|t| (r, t))
+        });
+    match found {
+        Ok(((reference_px, reference_score), (target_px, target_score))) => {
+            actions.push(Action::RecordAnchors(anchor_state(session)));
+            let count = target_px.len();
+            session.alignment.reference_px = reference_px;
+            session.alignment.target_px = target_px;
+            session.refit();
+            changed(view, actions, true);
+            actions.push(Action::Notice(format!(
+                "{count} anchors found on both faces (detector {reference_score:.2} on the reference, {target_score:.2} on the target)"
+            )));
+        }
+        Err(e) => actions.push(Action::Error(format!(
+            "{e}: place the anchors by hand (the assistant) or from a template"
+        ))),
+    }
 }
 
 /// Fills all target anchors of `session` from the bundled template whose

@@ -1,0 +1,383 @@
+//! Which way a head looks, found without clicks: the face found on renders
+//! from the 24 axis-aligned views when the front (+z, y up) shows none,
+//! then the rotation refined from its landmarks lifted onto the surface (the
+//! left–right axis from the mirror pairs, up from the eyes and the mouth).
+
+use glam::{DMat3, DQuat, DVec2, DVec3, EulerRot, Vec3};
+use movemap_core::align::ibug68;
+use movemap_core::maps::project;
+use movemap_core::maps::raster::{rasterize, NO_TRIANGLE};
+use movemap_core::Mesh;
+
+use crate::mesh::{find_on_mesh_at, MeshFace, MeshFaceError};
+use crate::FaceFinder;
+
+/// Facing the camera, the line from a face's mouth corners up to its outer
+/// eye corners leans back by about this angle (its top further from the
+/// viewer): the mean of the frontal heads bundled (landmarks found and
+/// lifted onto the surface, both eyes' corners over the mouth corners):
+/// ICT-FaceKit 11.9°, MakeHuman 7.5°, MediaPipe's canonical face 8.5°. A
+/// turned head is turned until its line leans so; people differ by a few
+/// degrees, so pitch is the least certain angle found (a test checks the
+/// three against [`FRONTAL_PITCH_DEG`]).
+pub const EYES_OVER_MOUTH_LEAN_DEG: f64 = 9.3;
+
+/// Within this yaw and roll (degrees), a head faces the camera.
+pub const FRONTAL_YAW_ROLL_DEG: f64 = 2.0;
+
+/// Within this pitch (degrees), a head faces the camera: the spread of the
+/// lean between people (above) and a margin.
+pub const FRONTAL_PITCH_DEG: f64 = 5.0;
+
+/// The mirror pairs the left–right axis is taken from: eye corners,
+/// nostril wings and mouth corners, which lie on the front of every face
+/// (the jaw's and the brows' ends lift onto a steep or hidden surface).
+const ACROSS_PAIRS: [(usize, usize); 6] =
+    [(36, 45), (39, 42), (31, 35), (32, 34), (48, 54), (21, 22)];
+
+/// The lean of the eyes-over-mouth line of landmarks lifted onto a head
+/// (degrees, positive: its top further from the viewer), in the frame they
+/// were lifted in: what [`EYES_OVER_MOUTH_LEAN_DEG`] was measured with.
+pub fn eyes_over_mouth_lean_deg(lm3: &[Option<DVec3>; ibug68::COUNT]) -> Option<f64> {
+    let mean = |ids: &[usize]| {
+        ids.iter()
+            .map(|&i| lm3[i])
+            .sum::<Option<DVec3>>()
+            .map(|s| s / ids.len() as f64)
+    };
+    let up = mean(&[36, 39, 42, 45])? - mean(&[48, 54])?;
+    Some((-up.z).atan2(up.y).to_degrees())
+}
+
+/// Refinements at most.
+const MAX_REFINEMENTS: usize = 6;
+
+/// How far from a landmark's pixel its surface point is looked for (pixels
+/// of the 512² render around the face).
+const LIFT_REACH_PX: i64 = 12;
+
+/// A head's frame: `head = rotation · (model − centre) + centre` faces +z
+/// with y up.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HeadFrame {
+    /// A proper rotation, head from model.
+    pub rotation: DMat3,
+    /// The point turned about (model units): the centre of the mesh's bounds.
+    pub centre: DVec3,
+}
+
+impl HeadFrame {
+    /// No rotation.
+    pub const IDENTITY: HeadFrame = HeadFrame {
+        rotation: DMat3::IDENTITY,
+        centre: DVec3::ZERO,
+    };
+
+    /// A point of the model in the head's frame.
+    pub fn head_from_model(&self, p: Vec3) -> Vec3 {
+        (self.rotation * (p.as_dvec3() - self.centre) + self.centre).as_vec3()
+    }
+
+    /// A vector of the head's frame (a movement) in the model's.
+    pub fn model_from_head_vector(&self, v: Vec3) -> Vec3 {
+        (self.rotation.transpose() * v.as_dvec3()).as_vec3()
+    }
+
+    /// The angle of the rotation, degrees.
+    pub fn angle_deg(&self) -> f64 {
+        DQuat::from_mat3(&self.rotation)
+            .to_axis_angle()
+            .1
+            .to_degrees()
+    }
+
+    /// How the model's head is turned from facing +z: yaw (about y), pitch
+    /// (about x), roll (about z), degrees, applied in that order.
+    pub fn yaw_pitch_roll_deg(&self) -> [f64; 3] {
+        let (yaw, pitch, roll) =
+            DQuat::from_mat3(&self.rotation.transpose()).to_euler(EulerRot::YXZ);
+        [yaw, pitch, roll].map(f64::to_degrees)
+    }
+
+    /// Whether the head already faces the camera (yaw and roll within
+    /// [`FRONTAL_YAW_ROLL_DEG`], pitch within [`FRONTAL_PITCH_DEG`]).
+    pub fn is_frontal(&self) -> bool {
+        let [yaw, pitch, roll] = self.yaw_pitch_roll_deg();
+        yaw.abs() <= FRONTAL_YAW_ROLL_DEG
+            && roll.abs() <= FRONTAL_YAW_ROLL_DEG
+            && pitch.abs() <= FRONTAL_PITCH_DEG
+    }
+}
+
+/// A face found on a mesh in any orientation.
+#[derive(Clone, Debug)]
+pub struct OrientedFace {
+    /// The head's frame.
+    pub frame: HeadFrame,
+    /// The face found on the mesh turned into that frame.
+    pub face: MeshFace,
+    /// Orientations tried before a face was found (0: the front showed one).
+    pub views_searched: usize,
+}
+
+/// The 24 rotations taking an axis direction (where the face may look) to
+/// +z and a perpendicular axis (the head's up) to +y.
+fn axis_rotations() -> Vec<DMat3> {
+    let axes = [
+        DVec3::X,
+        DVec3::NEG_X,
+        DVec3::Y,
+        DVec3::NEG_Y,
+        DVec3::Z,
+        DVec3::NEG_Z,
+    ];
+    let mut out = Vec::new();
+    for forward in axes {
+        for up in axes {
+            if forward.dot(up).abs() > 0.5 {
+                continue;
+            }
+            let right = up.cross(forward);
+            // Rows: right → +x, up → +y, forward → +z.
+            out.push(DMat3::from_cols(right, up, forward).transpose());
+        }
+    }
+    out
+}
+
+fn turned(positions: &[Vec3], frame: &HeadFrame) -> Vec<Vec3> {
+    positions
+        .iter()
+        .map(|p| frame.head_from_model(*p))
+        .collect()
+}
+
+/// The 68 landmarks of `face` (found on `positions`) lifted onto the
+/// surface: the front triangle under each landmark's pixel (or the nearest
+/// covered pixel within [`LIFT_REACH_PX`]: an eye corner over an empty eye
+/// socket). `None` for a landmark off the mesh.
+pub fn lifted(mesh: &Mesh, positions: &[Vec3], face: &MeshFace) -> [Option<DVec3>; ibug68::COUNT] {
+    let corners = mesh.corner_positions();
+    let triangles: Vec<[u32; 3]> = mesh
+        .triangulate()
+        .corners
+        .iter()
+        .map(|t| t.map(|c| corners[c as usize]))
+        .collect();
+    let [w, h] = face.frame.size_px;
+    let raster = rasterize(
+        &project(&face.frame, positions),
+        &triangles,
+        face.frame.size_px,
+    );
+    let lm = face.landmarks.ibug68();
+    std::array::from_fn(|k| {
+        let p = lm[k];
+        let mut best: Option<(f64, usize)> = None;
+        for dy in -LIFT_REACH_PX..=LIFT_REACH_PX {
+            for dx in -LIFT_REACH_PX..=LIFT_REACH_PX {
+                let (x, y) = (p.x.floor() as i64 + dx, p.y.floor() as i64 + dy);
+                if x < 0 || y < 0 || x >= w as i64 || y >= h as i64 {
+                    continue;
+                }
+                let at = (y as usize) * w as usize + x as usize;
+                if raster.triangle[at] == NO_TRIANGLE {
+                    continue;
+                }
+                let d = (DVec2::new(x as f64 + 0.5, y as f64 + 0.5) - p).length_squared();
+                if best.is_none_or(|(b, _)| d < b) {
+                    best = Some((d, at));
+                }
+            }
+        }
+        best.map(|(_, at)| {
+            let t = triangles[raster.triangle[at] as usize];
+            let wts = raster.weights[at];
+            (0..3)
+                .map(|i| positions[t[i] as usize].as_dvec3() * wts[i] as f64)
+                .sum::<DVec3>()
+        })
+    })
+}
+
+/// The rotation that turns the head whose landmarks (lifted, in the frame
+/// they were found in) are `lm3` to face +z with y up, the eyes-over-mouth
+/// line leaning back by [`EYES_OVER_MOUTH_LEAN_DEG`]. `image_x`: the
+/// landmarks' x on the render, which tells the subject's left (+x) from
+/// the right.
+pub fn correction_from_landmarks(
+    lm3: &[Option<DVec3>; ibug68::COUNT],
+    image_x: &[f64; ibug68::COUNT],
+) -> Option<DMat3> {
+    let mut across = DVec3::ZERO;
+    for (k, m) in ACROSS_PAIRS {
+        let (Some(a), Some(b)) = (lm3[k], lm3[m]) else {
+            continue;
+        };
+        let sign = (image_x[m] - image_x[k]).signum();
+        across += (b - a) * sign;
+    }
+    let x = across.try_normalize()?;
+    let mean = |ids: &[usize]| {
+        let found: Vec<DVec3> = ids.iter().filter_map(|&i| lm3[i]).collect();
+        (!found.is_empty()).then(|| found.iter().copied().sum::<DVec3>() / found.len() as f64)
+    };
+    // Both eyes' corners over both mouth corners (what is found of them).
+    let up = mean(&[36, 39, 42, 45])? - mean(&[48, 54])?;
+    let y = (up - x * up.dot(x)).try_normalize()?;
+    let z = x.cross(y);
+    // Measured: the columns of the head's frame; frontal: the lean about x.
+    let measured = DMat3::from_cols(x, y, z);
+    let lean = EYES_OVER_MOUTH_LEAN_DEG.to_radians();
+    let frontal = DMat3::from_cols(
+        DVec3::X,
+        DVec3::new(0.0, lean.cos(), -lean.sin()),
+        DVec3::new(0.0, lean.sin(), lean.cos()),
+    );
+    Some(frontal * measured.transpose())
+}
+
+/// Finds the face of `mesh` whichever way its head looks: the front first,
+/// else the best of the 24 axis-aligned views; then the rotation refined
+/// from the landmarks until it changes by less than a degree. A head that
+/// faces +z already ([`HeadFrame::is_frontal`]) is left as it is (the
+/// identity).
+pub fn find_oriented(
+    finder: &FaceFinder,
+    mesh: &Mesh,
+    size_px: u32,
+) -> Result<OrientedFace, MeshFaceError> {
+    let positions = mesh.positions();
+    let (lo, hi) = positions.iter().fold(
+        (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+        |(lo, hi), p| (lo.min(p.as_dvec3()), hi.max(p.as_dvec3())),
+    );
+    if !(lo.is_finite() && hi.is_finite()) {
+        return Err(MeshFaceError::Empty);
+    }
+    let centre = (lo + hi) * 0.5;
+    let mut views_searched = 0;
+    let (mut frame, mut face) = match find_on_mesh_at(finder, mesh, positions, size_px) {
+        Ok(face) => (HeadFrame::IDENTITY, face),
+        Err(MeshFaceError::NotFound {
+            best_score,
+            min,
+            render,
+        }) => {
+            let mut best: Option<(f32, HeadFrame, MeshFace)> = None;
+            let mut best_score = best_score;
+            for rotation in axis_rotations() {
+                if rotation == DMat3::IDENTITY {
+                    continue;
+                }
+                views_searched += 1;
+                let candidate = HeadFrame { rotation, centre };
+                match find_on_mesh_at(finder, mesh, &turned(positions, &candidate), size_px) {
+                    Ok(face) => {
+                        let score = face.landmarks.detection.score;
+                        if best.as_ref().is_none_or(|(s, _, _)| score > *s) {
+                            best = Some((score, candidate, face));
+                        }
+                    }
+                    Err(MeshFaceError::NotFound { best_score: s, .. }) => {
+                        best_score = best_score.max(s);
+                    }
+                    Err(e) => return Err(e),
+                }
+            }
+            match best {
+                Some((_, frame, face)) => (frame, face),
+                None => {
+                    return Err(MeshFaceError::NotFound {
+                        best_score,
+                        min,
+                        render,
+                    })
+                }
+            }
+        }
+        Err(e) => return Err(e),
+    };
+    for _ in 0..MAX_REFINEMENTS {
+        let here = turned(positions, &frame);
+        let lm3 = lifted(mesh, &here, &face);
+        let image_x = face.landmarks.ibug68().map(|p| p.x);
+        let Some(correction) = correction_from_landmarks(&lm3, &image_x) else {
+            break;
+        };
+        let step = HeadFrame {
+            rotation: correction,
+            centre,
+        };
+        let next = HeadFrame {
+            rotation: correction * frame.rotation,
+            centre,
+        };
+        // A head facing the camera is left exactly as it is.
+        if frame == HeadFrame::IDENTITY && step.is_frontal() {
+            break;
+        }
+        let turned_next = turned(positions, &next);
+        let Ok(next_face) = find_on_mesh_at(finder, mesh, &turned_next, size_px) else {
+            break;
+        };
+        frame = next;
+        face = next_face;
+        if step.angle_deg() < 1.0 {
+            break;
+        }
+    }
+    if frame != HeadFrame::IDENTITY && frame.is_frontal() {
+        // Refined back to (nearly) the front: the input as it is.
+        if let Ok(front) = find_on_mesh_at(finder, mesh, positions, size_px) {
+            frame = HeadFrame::IDENTITY;
+            face = front;
+        }
+    }
+    Ok(OrientedFace {
+        frame: HeadFrame {
+            centre: if frame == HeadFrame::IDENTITY {
+                DVec3::ZERO
+            } else {
+                centre
+            },
+            ..frame
+        },
+        face,
+        views_searched,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_24_views_are_distinct_proper_rotations() {
+        let r = axis_rotations();
+        assert_eq!(r.len(), 24);
+        for (i, a) in r.iter().enumerate() {
+            assert!((a.determinant() - 1.0).abs() < 1e-12);
+            assert!(r[..i]
+                .iter()
+                .all(|b| !(*a - *b).abs_diff_eq(DMat3::ZERO, 1e-9)));
+        }
+        assert!(r.contains(&DMat3::IDENTITY));
+    }
+
+    #[test]
+    fn yaw_pitch_roll_of_a_known_turn() {
+        let turn = DMat3::from_euler(EulerRot::YXZ, 0.5, -0.2, 0.3);
+        let frame = HeadFrame {
+            rotation: turn.transpose(),
+            centre: DVec3::ZERO,
+        };
+        let [y, p, r] = frame.yaw_pitch_roll_deg();
+        assert!((y - 0.5f64.to_degrees()).abs() < 1e-9);
+        assert!((p + 0.2f64.to_degrees()).abs() < 1e-9);
+        assert!((r - 0.3f64.to_degrees()).abs() < 1e-9);
+        let v = Vec3::new(0.1, 0.2, 0.3);
+        let back = frame.model_from_head_vector((frame.rotation * v.as_dvec3()).as_vec3());
+        assert!((back - v).length() < 1e-6);
+    }
+}
