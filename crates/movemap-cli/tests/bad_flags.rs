@@ -257,12 +257,12 @@ fn bad_flags_and_files_are_refused_before_any_work() {
                 "-o",
                 "found.json",
             ],
-            expect: "no face found on its frontal render",
+            expect: "no face found on its renders",
         },
         Case {
             what: "`rig` without `--target-anchors` on a mesh that is not a face",
             args: with(&rig, &["-o", "plate.glb"]),
-            expect: "no face found on its frontal render",
+            expect: "no face found on its renders",
         },
         Case {
             what: "`rig --target-anchors` without `--reference-anchors`",

@@ -1954,7 +1954,7 @@ fn a_head_is_rigged_with_no_clicks_and_a_plate_is_refused() {
     ]);
     assert_eq!(out.status.code(), Some(1));
     assert!(
-        text(&out.stderr).contains("no face found on its frontal render"),
+        text(&out.stderr).contains("no face found on its renders"),
         "{}",
         text(&out.stderr)
     );

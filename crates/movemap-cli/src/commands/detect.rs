@@ -74,15 +74,15 @@ pub fn on_mesh(mesh: &Mesh, path: &Path, draw: Option<&Path>) -> Result<Detected
             let kept = match draw {
                 Some(draw) if !render.pixels.is_empty() => {
                     super::save_rgb(draw, &render)?;
-                    format!(" (the render: {})", draw.display())
+                    format!(" (the front: {})", draw.display())
                 }
                 _ => format!(
-                    " (to see it: movemap anchors detect --mesh {} -o anchors.json --draw render.png)",
+                    " (to see the front: movemap anchors detect --mesh {} -o anchors.json --draw render.png)",
                     path.display()
                 ),
             };
             return Err(anyhow!(
-                "{}: no face found on its frontal render{kept} nor from any of the 24 axis-aligned views: best detector score {best_score:.2}, {min:.2} needed. The mesh must be a face or a head; or {BY_HAND}",
+                "{}: no face found on its renders, from the front nor from the 24 axis-aligned views{kept}: best detector score {best_score:.2}, {min:.2} needed. The mesh must be a face or a head; or {BY_HAND}",
                 path.display()
             ));
         }
