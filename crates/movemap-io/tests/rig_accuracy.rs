@@ -756,7 +756,10 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
              with the 5 points of the mouth line of each face added to the anchors): {sv} visible \
              / {sh} hidden / {sa} all face, inner lips {si}, eyelids {se}; with `--vectors units` \
              **{uv} visible / {uh} hidden / {ua} all face, inner lips {ui}, eyelids {ue}**. \
-             These figures are tuned and reported on the same subject.",
+             These figures are tuned and reported on the same subject. With the anchors found \
+             on both faces by the face detector (`movemap rig` given no anchors: no template, no \
+             clicks, nothing tuned on this subject): {fv} visible, {fa} all face; with the surface \
+             lookup {fsv} / {fsa}.",
             channels = s.scored.len(),
             dv = pct(d, 0),
             dh = pct(d, 1),
@@ -776,6 +779,10 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
             ua = pct(u, 2),
             ui = pct(u, 3),
             ue = pct(u, 4),
+            fv = pct("anchors found on both faces (no clicks)", 0),
+            fa = pct("anchors found on both faces (no clicks)", 2),
+            fsv = pct("surface lookup, anchors found on both faces", 0),
+            fsa = pct("surface lookup, anchors found on both faces", 2),
         ),
     );
     let _ = Mesh::from_triangles(s.positions, &s.triangles).expect("a valid mesh");
