@@ -13,11 +13,15 @@ static PENDING: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 /// calls before the process ends (SIGINT, SIGTERM), so that an interrupted
 /// write leaves neither a half-written target nor its temporary file.
 pub fn remove_pending_temp_files() {
+    remove_pending_where(|_| true);
+}
+
+fn remove_pending_where(keep_out: impl Fn(&Path) -> bool) {
     let pending = match PENDING.lock() {
         Ok(p) => p.clone(),
         Err(poisoned) => poisoned.into_inner().clone(),
     };
-    for path in pending {
+    for path in pending.iter().filter(|p| keep_out(p)) {
         let _ = std::fs::remove_file(path);
     }
 }
@@ -150,8 +154,9 @@ mod tests {
         let dir = tempfile::tempdir().expect("tempdir");
         let target = dir.path().join("out.txt");
         let result = write_atomic(&target, |_| {
-            // Mid-write, as a signal handler would: the temporary file goes.
-            remove_pending_temp_files();
+            // Mid-write, as a signal handler would: the temporary file goes
+            // (only this test's: other tests write at the same time).
+            remove_pending_where(|p| p.starts_with(dir.path()));
             Ok(())
         });
         assert!(result.is_err(), "the temporary file was removed under it");
