@@ -204,6 +204,15 @@ pub fn run(args: &Args) -> Result<()> {
     if args.target_anchors.is_some() && args.reference_anchors.is_none() {
         bail!("--target-anchors needs --reference-anchors (placed the same way on the reference); or give neither, and both are found");
     }
+    if let (None, Some(reference)) = (&args.target_anchors, &args.reference_anchors) {
+        // Measured on the evaluation subject: anchors found on the target
+        // against hand-placed ones on the reference, 25 % error; found on
+        // both, 9 % (docs/rig-accuracy.md).
+        eprintln!(
+            "warning: the target's anchors will be found by the face detector, but the reference's are given ({}): unless they were found the same way, the two conventions differ and the rig suffers; leave out --reference-anchors to use those found on the reference when the maps were built",
+            reference.display()
+        );
+    }
     let stored_reference_anchors = args
         .reference_anchors
         .is_none()
