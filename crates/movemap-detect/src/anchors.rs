@@ -60,13 +60,7 @@ pub fn place_on_mesh_at(
         });
     let margin = (hi - lo) * EAR_MARGIN;
     let (left_x, right_x) = (lo - margin, hi + margin);
-    let corners = mesh.corner_positions();
-    let triangles: Vec<[u32; 3]> = mesh
-        .triangulate()
-        .corners
-        .iter()
-        .map(|t| t.map(|c| corners[c as usize]))
-        .collect();
+    let triangles = mesh.triangles();
     let silhouette = filled_silhouette(positions, &triangles, mesh.unit())
         .ok_or_else(|| PlacementError::Silhouette("the mesh has no faces".into()))?;
     let between_ears =

@@ -157,13 +157,7 @@ fn turned(positions: &[Vec3], frame: &HeadFrame) -> Vec<Vec3> {
 /// covered pixel within [`LIFT_REACH_PX`]: an eye corner over an empty eye
 /// socket). `None` for a landmark off the mesh.
 pub fn lifted(mesh: &Mesh, positions: &[Vec3], face: &MeshFace) -> [Option<DVec3>; ibug68::COUNT] {
-    let corners = mesh.corner_positions();
-    let triangles: Vec<[u32; 3]> = mesh
-        .triangulate()
-        .corners
-        .iter()
-        .map(|t| t.map(|c| corners[c as usize]))
-        .collect();
+    let triangles = mesh.triangles();
     let [w, h] = face.frame.size_px;
     let raster = rasterize(
         &project(&face.frame, positions),

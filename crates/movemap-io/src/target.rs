@@ -66,7 +66,14 @@ pub fn load_target(
     unit: Option<LengthUnit>,
     frame: TargetFrame,
 ) -> FormatResult<LoadedTarget> {
-    let mesh = crate::read_mesh_with_unit(path, unit)?;
+    target_from_mesh(crate::read_mesh_with_unit(path, unit)?, path, frame)
+}
+
+/// [`load_target`] of a mesh already read from `path`.
+///
+/// # Errors
+/// As [`load_target`]'s, less the reader's.
+pub fn target_from_mesh(mesh: Mesh, path: &Path, frame: TargetFrame) -> FormatResult<LoadedTarget> {
     if mesh.vertex_count() == 0 || mesh.face_count() == 0 {
         return Err(FormatError::unusable(path, "the mesh is empty"));
     }

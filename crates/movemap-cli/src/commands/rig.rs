@@ -304,6 +304,8 @@ pub fn run(args: &Args) -> Result<()> {
         Option<movemap_io::anchors_json::HeadFromModel>,
     )> {
         let started = Instant::now();
+        // A mesh target read for its face is not read again.
+        let mut read_once: Option<Mesh> = None;
         let target_anchors = match (&args.target_anchors, &detected_anchors) {
             (Some(path), _) => path.clone(),
             (None, Some(out)) => {
@@ -311,7 +313,9 @@ pub fn run(args: &Args) -> Result<()> {
                     (Some(photo), _) => super::detect::on_photo(&super::load_rgb(photo)?, photo)?,
                     (None, Some(path)) => {
                         let mesh = movemap_io::read_mesh_with_unit(path, args.unit)?;
-                        super::detect::on_mesh(&mesh, path, None)?
+                        let detected = super::detect::on_mesh(&mesh, path, None)?;
+                        read_once = Some(mesh);
+                        detected
                     }
                     (None, None) => bail!("give --target MESH or --image PHOTO"),
                 };
@@ -384,7 +388,11 @@ pub fn run(args: &Args) -> Result<()> {
                     Some(frame_path) => TargetFrame::File(frame_path),
                     None => TargetFrame::Fit { size_px: args.size },
                 };
-                (load_target(path, args.unit, frame)?, path.clone())
+                let target = match read_once.take() {
+                    Some(mesh) => movemap_io::target::target_from_mesh(mesh, path, frame)?,
+                    None => load_target(path, args.unit, frame)?,
+                };
+                (target, path.clone())
             }
             (None, None) => bail!("give --target MESH or --image PHOTO"),
         };
