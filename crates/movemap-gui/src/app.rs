@@ -413,6 +413,12 @@ impl MovemapApp {
                         self.errors
                             .push(format!("surface lookup: the anchors alone: {why}"));
                     }
+                    if let Some(share) = report.neck_left_out {
+                        self.errors.push(format!(
+                            "the neck's anchors were left out: with them the warp folded {:.1} % of the face",
+                            100.0 * share
+                        ));
+                    }
                     session.rig = Some(rig);
                     session.rig_report = Some(report);
                     session.pose();

@@ -694,6 +694,13 @@ pub fn run(args: &Args) -> Result<()> {
                 .map_or(String::new(), |d| format!("; {d}"))
         );
     }
+    if let Some(share) = report.neck_left_out {
+        eprintln!(
+            "warning: {}: the neck's anchors were left out: with them the warp folded {:.1} % of the face (the neck's silhouette is far from where the reference's is); the face's anchors alone do not fold. Check the neck in the blend image (`movemap align`).",
+            target_name.display(),
+            100.0 * share
+        );
+    }
     if report.flipped_winding {
         eprintln!(
             "note: {}: its triangles face away from the viewer in the frontal view (flipped winding); the rig took them the other way round",
@@ -757,6 +764,7 @@ pub fn run(args: &Args) -> Result<()> {
             "mouth_line_fallback": report.mouth_line.as_ref().and_then(|m| m.fallback.clone()),
             "max_anchor_residual_px": report.max_anchor_residual_px,
             "folded_share": report.folded_share,
+            "neck_left_out_folded_share": report.neck_left_out,
             "head_rotation_deg": report.head_rotation.map(|t| json!({"angle": t.angle_deg, "yaw": t.yaw_deg, "pitch": t.pitch_deg, "roll": t.roll_deg, "anchors": t.anchors})),
             "flipped_winding": report.flipped_winding,
             "parts": part_summary.iter().map(|p| json!({"part": p.label, "role": p.role.name(), "vertices": p.vertices, "detail": p.detail})).collect::<Vec<_>>(),

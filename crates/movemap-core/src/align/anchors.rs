@@ -187,6 +187,21 @@ pub struct AnchorPairs {
     pub target: Vec<DVec2>,
 }
 
+impl AnchorPairs {
+    /// The pairs without those of `group` (names `group.NN`).
+    pub fn without_group(&self, group: &str) -> AnchorPairs {
+        let prefix = format!("{group}.");
+        let keep: Vec<usize> = (0..self.names.len())
+            .filter(|&k| !self.names[k].starts_with(&prefix))
+            .collect();
+        AnchorPairs {
+            names: keep.iter().map(|&k| self.names[k].clone()).collect(),
+            reference: keep.iter().map(|&k| self.reference[k]).collect(),
+            target: keep.iter().map(|&k| self.target[k]).collect(),
+        }
+    }
+}
+
 /// Pairs of points with the same name in `reference` and `target` (both in
 /// their own pixel spaces); at least [`MIN_SHARED_ANCHORS`], neither set
 /// degenerate.

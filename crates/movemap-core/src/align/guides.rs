@@ -15,7 +15,8 @@ use glam::DVec2;
 pub struct Guides {
     /// The extreme points P1…P4 (image or model space, as given).
     pub extremes: [DVec2; 4],
-    /// Where l = P1P3 and m = P2P4 cross.
+    /// Where l = P1P3 and m = P2P4 cross (or the centre given to
+    /// [`Guides::about`]).
     pub crossing: DVec2,
     /// Unit directions of the twelve rays from the crossing, in order: the
     /// three between P1 and P2 (from P1's side), then P2–P3, P3–P4, P4–P1.
@@ -48,9 +49,25 @@ impl Guides {
         if !(0.0..=1.0).contains(&t) || !(0.0..=1.0).contains(&s) {
             return None;
         }
-        let o = a + b * t;
+        Guides::about(p, a + b * t)
+    }
+
+    /// The guides of the extremes `p` with the rays drawn from `o` instead of
+    /// the crossing of l and m: for a feature whose extremes do not make two
+    /// crossing segments (a mouth whose corners droop below the middle of the
+    /// lower lip, or rise above the upper lip's, puts l outside m). `None`
+    /// unless each extreme follows the one before it counterclockwise or each
+    /// clockwise about `o`, less than half a turn apart (`o` sees the four
+    /// in order around it), or when a point coincides with `o`.
+    pub fn about(p: [DVec2; 4], o: DVec2) -> Option<Guides> {
         let dirs: Vec<DVec2> = p.iter().map(|q| (*q - o).normalize_or_zero()).collect();
         if dirs.contains(&DVec2::ZERO) {
+            return None;
+        }
+        let turns: Vec<f64> = (0..4)
+            .map(|k| dirs[k].perp_dot(dirs[(k + 1) % 4]))
+            .collect();
+        if !(turns.iter().all(|&t| t > 0.0) || turns.iter().all(|&t| t < 0.0)) {
             return None;
         }
         let mut rays = [DVec2::ZERO; 12];
@@ -118,6 +135,33 @@ impl Guides {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_mouth_with_drooping_corners_has_guides_about_its_centre() {
+        // Right corner, lower lip middle, left corner, upper lip middle: the
+        // corners 1 below the lower lip's middle, so l = P1P3 passes under m.
+        let p = [
+            DVec2::new(5.0, -2.0),
+            DVec2::new(0.0, -1.0),
+            DVec2::new(-5.0, -2.0),
+            DVec2::new(0.0, 2.0),
+        ];
+        assert!(Guides::new(p).is_none(), "l and m do not cross");
+        let g = Guides::about(p, DVec2::new(0.0, 0.0)).expect("guides about the centre");
+        // Every ray lies strictly between the two extremes it splits.
+        for k in 0..4 {
+            let (from, to) = (p[k].normalize(), p[(k + 1) % 4].normalize());
+            let span = from.perp_dot(to).atan2(from.dot(to));
+            for q in 0..3 {
+                let ray = g.rays[3 * k + q];
+                let a = from.perp_dot(ray).atan2(from.dot(ray));
+                assert!(a * span > 0.0 && a.abs() < span.abs(), "ray {}", 3 * k + q);
+            }
+        }
+        // A centre that does not see the four in order (below the corners'
+        // line, the lower lip's middle is on the wrong side) is refused.
+        assert!(Guides::about(p, DVec2::new(0.0, -3.0)).is_none());
+    }
 
     #[test]
     fn opposite_rays_make_six_lines() {

@@ -85,15 +85,21 @@ pub enum PlacementError {
     Silhouette(String),
 }
 
+/// Places one group's 16 anchors: its `extremes`, then where the guide
+/// `rays` leave the region `inside`. The rays start where l and m cross, or
+/// at `centre` where they do not cross and a centre is given.
 fn place_group(
     group: &str,
     extremes: [DVec2; 4],
     inside: &dyn Fn(DVec2) -> bool,
     rays: &[usize],
     reach: f64,
+    centre: Option<DVec2>,
     out: &mut BTreeMap<String, DVec2>,
 ) -> Result<(), PlacementError> {
-    let guides = Guides::new(extremes).ok_or_else(|| PlacementError::NoCrossing(group.into()))?;
+    let guides = Guides::new(extremes)
+        .or_else(|| centre.and_then(|o| Guides::about(extremes, o)))
+        .ok_or_else(|| PlacementError::NoCrossing(group.into()))?;
     let step = reach / 400.0;
     let crossings = guides.contour_crossings(inside, step, reach, step * 1e-3);
     for (k, p) in extremes.iter().enumerate() {
@@ -157,6 +163,7 @@ pub fn place_anchors(
             &|p| inside_polygon(&curve, p),
             &all,
             reach,
+            None,
             &mut out,
         )?;
     }
@@ -185,6 +192,7 @@ pub fn place_anchors(
             &inside,
             &all,
             reach,
+            None,
             &mut out,
         )?;
     }
@@ -201,6 +209,10 @@ pub fn place_anchors(
         &|p| inside_polygon(&curve, p),
         &all,
         reach,
+        // Corners that droop below the lower lip's middle (or rise above the
+        // upper lip's) leave l outside m: the rays are then drawn from the
+        // lips' centre.
+        Some(ring.iter().copied().sum::<DVec2>() / ring.len() as f64),
         &mut out,
     )?;
     // Face: the silhouette above the jaw line (landmarks 0–16): in a frontal
@@ -237,6 +249,7 @@ pub fn place_anchors(
         face,
         &all,
         reach,
+        None,
         &mut out,
     )?;
     // Neck: the sides of its silhouette just under the chin and at its bottom.
@@ -269,6 +282,7 @@ pub fn place_anchors(
             neck,
             &[0, 1, 2, 6, 7, 8],
             reach,
+            None,
             &mut out,
         )?;
     }

@@ -45,6 +45,13 @@ pub enum Lookup {
     Surface,
 }
 
+/// A warp, its mouth line and the share where it folds.
+type ChosenWarp = (RbfTransform, Option<MouthLineFit>, f64);
+
+const NO_MOUTH_LINE: &str = "no mouth line found (lip corner anchors lips.00/lips.02 missing on a face, or no surface between the lips)";
+const MOUTH_LINE_FOLDS: &str =
+    "the warp with the mouth line folds (the mouth line disagrees with the lip anchors)";
+
 /// The target as the rig sees it.
 #[derive(Clone, Copy, Debug)]
 pub struct RigTarget<'a> {
@@ -150,6 +157,9 @@ pub struct RigReport {
     /// or mirrors (its Jacobian determinant is not positive); above
     /// [`MAX_FOLDED_SHARE`] the rig is refused.
     pub folded_share: f64,
+    /// The share the warp folded with the neck's anchors, where they were
+    /// left out because the face's anchors alone did not fold.
+    pub neck_left_out: Option<f64>,
     /// How far the target's head is turned from the reference's frontal
     /// pose, from the feature anchors lifted onto both faces' depth (`None`
     /// where too few anchors have depth on both).
@@ -283,56 +293,73 @@ pub fn rig_target_each(
     };
     // Each warp's fold share is computed once: it decides the mouth line's
     // fallback and the refusal below.
-    let share_of =
-        |w: &RbfTransform| crate::align::fold::folded_share(w, &pairs.target, FOLD_GRID_STEPS);
-    let anchors_alone = |why: String| -> Result<_, RigError> {
+    let share_of = |w: &RbfTransform, pairs: &AnchorPairs| {
+        crate::align::fold::folded_share(w, &pairs.target, FOLD_GRID_STEPS)
+    };
+    let anchors_alone = |pairs: &AnchorPairs, why: String| -> Result<_, RigError> {
         let warp = fit(pairs)?;
-        let share = share_of(&warp);
+        let share = share_of(&warp, pairs);
         let line = MouthLineFit {
             target_px: Vec::new(),
             fallback: Some(why),
         };
         Ok((warp, Some(line), share))
     };
-    let (warp, mouth_line, folded_share) = if surface.is_some() && settings.mouth_line {
+    // The warp of `pairs`: with the mouth line where the lookup wants it
+    // and it does not fold, and its fold share.
+    let choose = |pairs: &AnchorPairs| -> Result<ChosenWarp, RigError> {
+        if surface.is_none() || !settings.mouth_line {
+            let warp = fit(pairs)?;
+            let share = share_of(&warp, pairs);
+            return Ok((warp, None, share));
+        }
         let with_line = with_mouth_line(pairs, maps, target.frame, &target_depth);
         let added = with_line.target[pairs.target.len()..].to_vec();
-        match (added.is_empty(), fit(&with_line)) {
-            (true, _) => anchors_alone(
-                "no mouth line found (lip corner anchors lips.00/lips.02 missing on a face, or no surface between the lips)"
-                    .into(),
-            )?,
-            (false, Err(e)) => {
-                anchors_alone(format!("the warp with the mouth line cannot be fitted ({e})"))?
-            }
-            (false, Ok(warp)) => {
-                let share = share_of(&warp);
-                let line = Some(MouthLineFit {
-                    target_px: added,
-                    fallback: None,
-                });
-                if share <= MAX_FOLDED_SHARE {
-                    (warp, line, share)
-                } else {
-                    // The mouth line disagrees with the lip anchors so much
-                    // that the warp folds: the anchors alone, where they do not.
-                    let alone = anchors_alone(
-                        "the warp with the mouth line folds (the mouth line disagrees with the lip anchors)"
-                            .into(),
-                    )?;
-                    if alone.2 <= MAX_FOLDED_SHARE {
-                        alone
-                    } else {
-                        (warp, line, share)
-                    }
-                }
-            }
+        if added.is_empty() {
+            return anchors_alone(pairs, NO_MOUTH_LINE.into());
         }
-    } else {
-        let warp = fit(pairs)?;
-        let share = share_of(&warp);
-        (warp, None, share)
+        let warp = match fit(&with_line) {
+            Ok(warp) => warp,
+            Err(e) => {
+                return anchors_alone(
+                    pairs,
+                    format!("the warp with the mouth line cannot be fitted ({e})"),
+                )
+            }
+        };
+        let share = share_of(&warp, pairs);
+        let line = Some(MouthLineFit {
+            target_px: added,
+            fallback: None,
+        });
+        if share <= MAX_FOLDED_SHARE {
+            return Ok((warp, line, share));
+        }
+        // The mouth line disagrees with the lip anchors so much that the
+        // warp folds: the anchors alone, where they do not.
+        let alone = anchors_alone(pairs, MOUTH_LINE_FOLDS.into())?;
+        Ok(if alone.2 <= MAX_FOLDED_SHARE {
+            alone
+        } else {
+            (warp, line, share)
+        })
     };
+    let (mut warp, mut mouth_line, mut folded_share) = choose(pairs)?;
+    // A neck that the target's silhouette puts far from where the
+    // reference's is (a heavy jaw over the neck's top, a bust cut short) can
+    // fold the warp under the jaw: the face's anchors alone, where they do not.
+    let mut neck_left_out = None;
+    let without_neck;
+    let mut pairs = pairs;
+    if folded_share > MAX_FOLDED_SHARE && pairs.names.iter().any(|n| n.starts_with("neck.")) {
+        without_neck = pairs.without_group("neck");
+        let (w, m, share) = choose(&without_neck)?;
+        if share <= MAX_FOLDED_SHARE {
+            neck_left_out = Some(folded_share);
+            (warp, mouth_line, folded_share) = (w, m, share);
+            pairs = &without_neck;
+        }
+    }
     let head_rotation = crate::align::pose::head_rotation(maps, pairs, target.frame, &target_depth);
     if folded_share > MAX_FOLDED_SHARE {
         return Err(RigError::Folded {
@@ -373,6 +400,7 @@ pub fn rig_target_each(
         mouth_line,
         max_anchor_residual_px,
         folded_share,
+        neck_left_out,
         head_rotation,
         flipped_winding,
         warp_ms,

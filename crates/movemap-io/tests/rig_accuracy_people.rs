@@ -1,0 +1,576 @@
+//! Accuracy of the rig on twelve people it was never tuned on (issue 17),
+//! written to docs/rig-accuracy-people.md (regenerate with
+//! `MOVEMAP_UPDATE_DOCS=1`).
+//!
+//! The people are random mixes of 89 of ICT-FaceKit's identity modes
+//! (`assets/eval/people.*`, `scripts/make_eval_people.py`, fixed seed), each
+//! re-tessellated its own way (`support/people.rs`), some scaled, rotated a
+//! few degrees, offset, noisy, in mm, cm or m, with exact truth. They come in
+//! pairs made by the same recipe: one of each pair is the *dev* half (what a
+//! threshold may be tuned on), the other the *test* half (never tuned on).
+//! The target's anchors are placed by the rule on its exact landmarks (ICT's
+//! 68 landmark vertices of the person) and its own silhouettes, as with the
+//! first evaluation subject; the rig is `movemap rig`'s (`rig_target`).
+
+#[path = "support/people.rs"]
+mod people;
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use movemap_core::align::anchors::shared_pairs;
+use movemap_core::align::placement::{filled_silhouette, inside_polygon, place_anchors};
+use movemap_core::align::warp::VectorMode;
+use movemap_core::glam::{DVec2, Vec3};
+use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelection};
+use movemap_core::rig::{
+    rig_target, visible_vertices, Lookup, ReferenceMesh, RigOptions, RigSettings, RigTarget,
+};
+use movemap_core::{LengthUnit, MapFrame, MovementMaps};
+use people::{noise, read_people, rotation, tessellate, Tessellate};
+
+fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// ICT vertices [0, FACE) are the face region; [0, SKIN) the skin.
+const FACE: u32 = 9409;
+const SKIN: usize = 11248;
+/// ICT's nose tip (the reference's feature point).
+const NOSE_TIP: usize = 4841;
+
+/// The error sets, in the tables' order.
+const SETS: [&str; 6] = [
+    "visible",
+    "hidden",
+    "all face",
+    "inner lips",
+    "eyelids",
+    "under-eye cheek",
+];
+
+/// The rigs compared.
+const RIGS: [&str; 4] = [
+    "map lookup (default)",
+    "map lookup, unit vectors",
+    "surface lookup",
+    "surface lookup, unit vectors",
+];
+
+fn settings(rig: usize) -> RigSettings {
+    let units = RigOptions {
+        vectors: VectorMode::Units,
+        ..RigOptions::default()
+    };
+    let (lookup, options) = match rig {
+        0 => (Lookup::Map, RigOptions::default()),
+        1 => (Lookup::Map, units),
+        2 => (Lookup::Surface, RigOptions::default()),
+        _ => (Lookup::Surface, units),
+    };
+    RigSettings {
+        lookup,
+        options,
+        ..RigSettings::default()
+    }
+}
+
+struct Reference {
+    maps: MovementMaps,
+    mesh: ReferenceMesh,
+    names: Vec<String>,
+    /// Per channel, ICT's delta per skin vertex (cm).
+    deltas: Vec<Vec<Vec3>>,
+    neutral: Vec<Vec3>,
+    skin_triangles: Vec<[u32; 3]>,
+    landmark_ids: Vec<u32>,
+    anchors_px: BTreeMap<String, DVec2>,
+}
+
+fn reference() -> Reference {
+    let root = repo_root();
+    let reference =
+        movemap_io::read_mesh(&root.join("assets/ict/reference.glb")).expect("reference");
+    let skin = movemap_io::read_mesh(&root.join("assets/eval/identity_skin.obj")).expect("skin");
+    let info: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(root.join("assets/ict/reference.json")).expect("reference.json"),
+    )
+    .expect("json");
+    let landmark_ids: Vec<u32> = info["landmarks68"]
+        .as_array()
+        .expect("landmarks68")
+        .iter()
+        .map(|v| v.as_u64().expect("id") as u32)
+        .collect();
+    let shapes = reference.morph_target_shapes();
+    let options = BuildOptions {
+        channels: ChannelSelection::Shapes,
+        groups: info["map_groups"].as_array().map(|g| {
+            g.iter()
+                .filter_map(|n| n.as_str().map(str::to_string))
+                .collect()
+        }),
+        ..BuildOptions::default()
+    };
+    let mut built = build_reference_maps(&reference, &shapes, &options).expect("maps");
+    let mesh = built
+        .take_reference_mesh(reference.positions())
+        .expect("reference mesh");
+    let maps = built.maps;
+    let names: Vec<String> = maps.channels.iter().map(|c| c.name.clone()).collect();
+    let neutral: Vec<Vec3> = reference.positions()[..SKIN].to_vec();
+    let deltas = names
+        .iter()
+        .map(|name| {
+            let (_, shape) = shapes.iter().find(|(n, _)| n == name).expect("shape");
+            (0..SKIN).map(|v| shape[v] - neutral[v]).collect()
+        })
+        .collect();
+    let anchors = movemap_io::anchors_json::read_anchors(&root.join("assets/ict/anchors.json"))
+        .expect("anchors");
+    let anchors_px = anchors.in_pixels(&maps.frame).expect("pixels");
+    assert_eq!(skin.vertex_count(), SKIN);
+    Reference {
+        maps,
+        mesh,
+        names,
+        deltas,
+        neutral,
+        skin_triangles: skin.triangles(),
+        landmark_ids,
+        anchors_px,
+    }
+}
+
+/// One person made ready for the rig.
+struct Subject {
+    name: String,
+    half: String,
+    describe: String,
+    unit: LengthUnit,
+    positions: Vec<Vec3>,
+    triangles: Vec<[u32; 3]>,
+    /// Per channel, per vertex, the true movement (the target's units).
+    truth: Vec<Vec<Vec3>>,
+    /// Per set of [`SETS`], its vertices.
+    sets: [Vec<u32>; 6],
+    anchors: BTreeMap<String, DVec2>,
+}
+
+fn subject(r: &Reference, p: &people::Person) -> Subject {
+    // The person in ICT's frame (cm), scaled about the nose tip.
+    let tip = r.neutral[NOSE_TIP] + p.deltas_cm[NOSE_TIP];
+    let person: Vec<Vec3> = (0..SKIN)
+        .map(|v| tip + (r.neutral[v] + p.deltas_cm[v] - tip) * p.scale)
+        .collect();
+    let mesh = tessellate(&p.tessellation, &person, &r.skin_triangles, 0.1);
+    let unit_per_cm = LengthUnit::Centimetre
+        .scale_to(p.unit)
+        .expect("a known unit") as f32;
+    let turn = rotation(p.rotation_deg);
+    let offset = Vec3::from(p.offset_mm) * unit_per_cm / 10.0;
+    let place = |q: Vec3| (tip + turn * (q - tip)) * unit_per_cm + offset;
+    let clean: Vec<Vec3> = mesh
+        .at(&r.skin_triangles, &person)
+        .into_iter()
+        .map(place)
+        .collect();
+    let jitter = noise(p.noise_seed, clean.len(), p.noise_mm * unit_per_cm / 10.0);
+    let positions: Vec<Vec3> = clean.iter().zip(&jitter).map(|(a, b)| *a + *b).collect();
+    let truth: Vec<Vec<Vec3>> = r
+        .deltas
+        .iter()
+        .map(|d| {
+            mesh.at(&r.skin_triangles, d)
+                .into_iter()
+                .map(|m| turn * m * (p.scale * unit_per_cm))
+                .collect()
+        })
+        .collect();
+
+    // Sets: face vertices (on ICT's face region), visible or hidden in the
+    // frontal view; inner lips, eyelids and the cheek under the eyes by the
+    // person's landmarks.
+    let is_face = |v: usize| {
+        let (t, _) = mesh.points[v];
+        r.skin_triangles[t as usize].iter().all(|&c| c < FACE)
+    };
+    let face: Vec<u32> = (0..positions.len() as u32)
+        .filter(|&v| is_face(v as usize))
+        .collect();
+    let frame =
+        MapFrame::fit_to_triangles(&positions, &mesh.triangles, 512, 0.05, p.unit).expect("frame");
+    let visible = visible_vertices(
+        &frame,
+        &positions,
+        &mesh.triangles,
+        RigOptions::default().depth_tolerance_px,
+    );
+    let lm: [DVec2; 68] = std::array::from_fn(|k| {
+        place(person[r.landmark_ids[k] as usize])
+            .truncate()
+            .as_dvec2()
+    });
+    let at = |v: u32| positions[v as usize].truncate().as_dvec2();
+    let (face_visible, face_hidden): (Vec<u32>, Vec<u32>) =
+        face.iter().partition(|&&v| visible[v as usize]);
+    let outer_lips = lm[48..60].to_vec();
+    let inner_lips: Vec<u32> = face_hidden
+        .iter()
+        .copied()
+        .filter(|&v| inside_polygon(&outer_lips, at(v)))
+        .collect();
+    let lid_region = |ring: &[DVec2]| -> Vec<DVec2> {
+        let centre = ring.iter().copied().sum::<DVec2>() / ring.len() as f64;
+        ring.iter()
+            .map(|p| centre + (*p - centre) * DVec2::new(1.3, 2.5))
+            .collect()
+    };
+    let lids = [lid_region(&lm[36..42]), lid_region(&lm[42..48])];
+    let eyelids: Vec<u32> = face
+        .iter()
+        .copied()
+        .filter(|&v| lids.iter().any(|l| inside_polygon(l, at(v))))
+        .collect();
+    // Under each eye: between its corners, from below the eyelid region
+    // down to halfway to the bottom of the nose.
+    let cheek_box = |ring: &[DVec2]| {
+        let (lo_x, hi_x) = (ring[0].x.min(ring[3].x), ring[0].x.max(ring[3].x));
+        let upper = (ring[1].y + ring[2].y) / 2.0;
+        let lower = (ring[4].y + ring[5].y) / 2.0;
+        let height = (upper - lower).abs();
+        let centre = (upper + lower) / 2.0;
+        let top = centre - 1.25 * height;
+        let bottom = (lower + lm[33].y) / 2.0;
+        (lo_x, hi_x, bottom.min(top), top)
+    };
+    let cheeks = [cheek_box(&lm[36..42]), cheek_box(&lm[42..48])];
+    let under_eye: Vec<u32> = face_visible
+        .iter()
+        .copied()
+        .filter(|&v| {
+            let q = at(v);
+            cheeks
+                .iter()
+                .any(|&(x0, x1, y0, y1)| q.x >= x0 && q.x <= x1 && q.y >= y0 && q.y <= y1)
+        })
+        .collect();
+
+    // Anchors by the rule on the exact landmarks and the mesh's silhouettes.
+    let face_triangles: Vec<[u32; 3]> = mesh
+        .triangles
+        .iter()
+        .filter(|t| t.iter().all(|&v| is_face(v as usize)))
+        .copied()
+        .collect();
+    let face_outline =
+        filled_silhouette(&positions, &face_triangles, p.unit).expect("face outline");
+    let neck_outline =
+        filled_silhouette(&positions, &mesh.triangles, p.unit).expect("neck outline");
+    let model = place_anchors(&lm, &face_outline, Some(&neck_outline))
+        .unwrap_or_else(|e| panic!("{}: anchors: {e}", p.name));
+    let anchors = model
+        .iter()
+        .map(|(n, q)| {
+            (
+                n.clone(),
+                frame.pixel_from_model_point(q.as_vec2()).as_dvec2(),
+            )
+        })
+        .collect();
+    Subject {
+        name: p.name.clone(),
+        half: p.half.clone(),
+        describe: format!(
+            "{}{}, {}, {} vertices, {}{}{}{}",
+            p.kind,
+            if p.scale != 1.0 {
+                format!(" ×{}", p.scale)
+            } else {
+                String::new()
+            },
+            p.tessellation.describe(),
+            positions.len(),
+            p.unit.symbol(),
+            if p.rotation_deg != [0.0; 3] {
+                format!(
+                    ", turned {}°/{}°/{}°",
+                    p.rotation_deg[0], p.rotation_deg[1], p.rotation_deg[2]
+                )
+            } else {
+                String::new()
+            },
+            if p.offset_mm != [0.0; 3] {
+                ", offset"
+            } else {
+                ""
+            },
+            if p.noise_mm > 0.0 {
+                format!(", noise {} mm", p.noise_mm)
+            } else {
+                String::new()
+            },
+        ),
+        unit: p.unit,
+        positions,
+        triangles: mesh.triangles,
+        truth,
+        sets: [
+            face_visible,
+            face_hidden,
+            face,
+            inner_lips,
+            eyelids,
+            under_eye,
+        ],
+        anchors,
+    }
+}
+
+fn relative_rms(predicted: &[Vec3], truth: &[Vec3], set: &[u32]) -> f64 {
+    let (mut e, mut t) = (0.0f64, 0.0f64);
+    for &v in set {
+        e += (predicted[v as usize] - truth[v as usize]).length_squared() as f64;
+        t += truth[v as usize].length_squared() as f64;
+    }
+    (e / t.max(1e-30)).sqrt()
+}
+
+/// A rig's errors on one person: per channel, per set, `None` where the
+/// channel moves no vertex of the set by 0.5 mm.
+struct Scores {
+    per_channel: Vec<[Option<f64>; 6]>,
+}
+
+impl Scores {
+    /// The mean over the channels counted for `set`.
+    fn mean(&self, set: usize) -> f64 {
+        let v: Vec<f64> = self.per_channel.iter().filter_map(|c| c[set]).collect();
+        v.iter().sum::<f64>() / v.len().max(1) as f64
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
+}
+
+fn pct(x: f64) -> String {
+    format!("{:.1} %", 100.0 * x)
+}
+
+#[test]
+fn rig_accuracy_on_people_it_was_not_tuned_on() {
+    let r = reference();
+    let people = read_people(&repo_root());
+    assert!(people.len() >= 12, "at least 12 people");
+    let subjects: Vec<Subject> = people.iter().map(|p| subject(&r, p)).collect();
+
+    // The tessellations hold what they promise: vertices of their own
+    // (decimated and clustered meshes share no vertex with ICT's but on the
+    // borders kept), counts in the range asked.
+    for (s, p) in subjects.iter().zip(&people) {
+        let n = s.positions.len();
+        assert!((2_500..=110_000).contains(&n), "{}: {n} vertices", s.name);
+        if matches!(
+            p.tessellation,
+            Tessellate::Decimate(_) | Tessellate::Cluster(_)
+        ) {
+            assert!(s.sets[0].len() > 500, "{}: visible face", s.name);
+        }
+    }
+
+    // Per person, per rig: the scores.
+    let mut scores: Vec<Vec<Scores>> = Vec::new();
+    for s in &subjects {
+        let frame = MapFrame::fit_to_triangles(&s.positions, &s.triangles, 512, 0.05, s.unit)
+            .expect("frame");
+        let target = RigTarget {
+            positions: &s.positions,
+            triangles: &s.triangles,
+            frame: &frame,
+        };
+        let pairs = shared_pairs(&r.anchors_px, &s.anchors).expect("pairs");
+        let unit_per_mm = LengthUnit::Millimetre.scale_to(s.unit).expect("unit") as f32;
+        let per_rig = (0..RIGS.len())
+            .map(|k| {
+                let rigged = rig_target(&r.maps, Some(&r.mesh), &target, &pairs, &settings(k))
+                    .unwrap_or_else(|e| panic!("{}: {e}", s.name));
+                let per_channel = (0..r.names.len())
+                    .map(|c| {
+                        let predicted = rigged.result.deltas[c].to_dense();
+                        std::array::from_fn(|set| {
+                            let moves = s.sets[set]
+                                .iter()
+                                .any(|&v| s.truth[c][v as usize].length() >= 0.5 * unit_per_mm);
+                            let scored_face = s.sets[2]
+                                .iter()
+                                .any(|&v| s.truth[c][v as usize].length() >= 0.5 * unit_per_mm);
+                            (scored_face && (set < 3 || moves))
+                                .then(|| relative_rms(&predicted, &s.truth[c], &s.sets[set]))
+                        })
+                    })
+                    .collect();
+                Scores { per_channel }
+            })
+            .collect();
+        scores.push(per_rig);
+    }
+
+    let in_half = |half: &str| -> Vec<usize> {
+        (0..subjects.len())
+            .filter(|&i| subjects[i].half == half)
+            .collect()
+    };
+    let (dev, test) = (in_half("dev"), in_half("test"));
+    let med = |rig: usize, set: usize, who: &[usize]| {
+        median(who.iter().map(|&i| scores[i][rig].mean(set)).collect())
+    };
+    let worst = |rig: usize, set: usize, who: &[usize]| -> (f64, &str) {
+        who.iter()
+            .map(|&i| (scores[i][rig].mean(set), subjects[i].name.as_str()))
+            .fold((f64::MIN, ""), |a, b| if b.0 > a.0 { b } else { a })
+    };
+
+    let mut doc = String::new();
+    writeln!(
+        doc,
+        "# Rig accuracy on people it was not tuned on\n\n\
+         Generated by `crates/movemap-io/tests/rig_accuracy_people.rs` (`MOVEMAP_UPDATE_DOCS=1 \
+         cargo test -p movemap-io --test rig_accuracy_people`); the test fails when this file is \
+         stale.\n\n\
+         **People**: {n} random mixes of 89 of ICT-FaceKit's 100 identity modes \
+         (`assets/eval/people.bin`, made with a fixed seed by `scripts/make_eval_people.py`; the \
+         other 11 modes are kept out of the project), *realistic* (every coefficient from N(0, 1)) \
+         or *extreme* (the ten largest modes at 2.5–3 standard deviations), some scaled about the \
+         nose tip by 0.9 or 1.1 with their expressions, each re-tessellated its own way, some \
+         turned a few degrees (yaw/pitch/roll), offset, with 0.1 mm of noise on the positions, in \
+         mm, cm or m. **Truth**: every vertex is a point of the person's surface in ICT's \
+         topology (a triangle and barycentric weights), so its movement is ICT's there, exactly \
+         (ICT's expressions are additive deltas). **Halves**: the people come in pairs made by \
+         the same recipe; one of each pair is *dev* (what thresholds may be tuned on), the other \
+         *test* (never tuned on). No threshold of the rig was tuned on any of them; the rig's \
+         settings were chosen on the first subject (docs/rig-accuracy.md). **Anchors**: the \
+         placement rule on the person's exact landmarks (ICT's 68 landmark vertices of the \
+         person) and its mesh's silhouettes. **Rig**: `movemap rig` (`rig_target`) from the \
+         bundled reference's maps of its 57 shapes.\n\n\
+         **Error**: per channel, relative RMS ‖predicted − true‖ / ‖true‖ over a set of the \
+         person's vertices, averaged over the channels that move the face by ≥ 0.5 mm (for inner \
+         lips, eyelids and cheek: the channels that move that set so); then the median over the \
+         people of a half. **Sets**: face vertices (on ICT's face region) visible in the \
+         frontal view, hidden, all; *inner lips*: hidden face vertices inside the outer lip \
+         contour (landmarks 48–59); *eyelids*: face vertices inside each eye's ring (36–41, \
+         42–47) widened 1.3× and heightened 2.5×; *under-eye cheek*: visible face vertices \
+         between each eye's corners, from below that region down to halfway to the bottom of the \
+         nose (landmark 33).\n",
+        n = subjects.len()
+    )
+    .ok();
+    writeln!(doc, "| person | half | made as |\n|---|---|---|").ok();
+    for s in &subjects {
+        writeln!(doc, "| {} | {} | {} |", s.name, s.half, s.describe).ok();
+    }
+    writeln!(
+        doc,
+        "\n## Medians over each half\n\n\
+         | rig | half | visible | hidden | all face | inner lips | eyelids | under-eye cheek | \
+         worst person (visible) | worst / median |\n|---|---|---|---|---|---|---|---|---|---|"
+    )
+    .ok();
+    for (k, rig) in RIGS.iter().enumerate() {
+        for (half, who) in [("dev", &dev), ("test", &test)] {
+            let (w, name) = worst(k, 0, who);
+            write!(doc, "| {rig} | {half} |").ok();
+            for set in 0..SETS.len() {
+                write!(doc, " {} |", pct(med(k, set, who))).ok();
+            }
+            writeln!(doc, " {} ({name}) | {:.2} |", pct(w), w / med(k, 0, who)).ok();
+        }
+    }
+    writeln!(
+        doc,
+        "\n*Unit vectors* (`--vectors units`) carry each movement by the change of units alone, \
+         keeping its physical length; the default scales it by the warp's overall scale (the \
+         ratio of the two faces' sizes).\n\n## Each person (visible / all face)\n"
+    )
+    .ok();
+    write!(doc, "| person | half |").ok();
+    for rig in RIGS {
+        write!(doc, " {rig} |").ok();
+    }
+    writeln!(doc, "\n|---|---|{}", "---|".repeat(RIGS.len())).ok();
+    for (i, s) in subjects.iter().enumerate() {
+        write!(doc, "| {} | {} |", s.name, s.half).ok();
+        for k in 0..RIGS.len() {
+            write!(
+                doc,
+                " {} / {} |",
+                pct(scores[i][k].mean(0)),
+                pct(scores[i][k].mean(2))
+            )
+            .ok();
+        }
+        writeln!(doc).ok();
+    }
+    writeln!(
+        doc,
+        "\n## Each channel, test half (median visible / all face)\n"
+    )
+    .ok();
+    write!(doc, "| channel |").ok();
+    for rig in RIGS {
+        write!(doc, " {rig} |").ok();
+    }
+    writeln!(doc, "\n|---|{}", "---|".repeat(RIGS.len())).ok();
+    for (c, name) in r.names.iter().enumerate() {
+        let of = |k: usize, set: usize| {
+            let v: Vec<f64> = test
+                .iter()
+                .filter_map(|&i| scores[i][k].per_channel[c][set])
+                .collect();
+            (!v.is_empty()).then(|| median(v))
+        };
+        if of(0, 0).is_none() {
+            continue;
+        }
+        write!(doc, "| {name} |").ok();
+        for k in 0..RIGS.len() {
+            let f = |x: Option<f64>| x.map_or("–".into(), pct);
+            write!(doc, " {} / {} |", f(of(k, 0)), f(of(k, 2))).ok();
+        }
+        writeln!(doc).ok();
+    }
+
+    let path = repo_root().join("docs/rig-accuracy-people.md");
+    if std::env::var("MOVEMAP_UPDATE_DOCS").is_ok_and(|v| v == "1") {
+        std::fs::write(&path, &doc).expect("write doc");
+    }
+    let committed = std::fs::read_to_string(&path).unwrap_or_default();
+    assert_eq!(
+        committed, doc,
+        "docs/rig-accuracy-people.md is stale: run with MOVEMAP_UPDATE_DOCS=1"
+    );
+    // Regression bounds on the test half: what this evaluation measured, with
+    // about a point of margin.
+    let map_test = med(0, 0, &test);
+    assert!(
+        map_test <= 0.215,
+        "map lookup, test half, visible: {map_test}"
+    );
+    let best_test = (0..RIGS.len())
+        .map(|k| med(k, 0, &test))
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        best_test <= 0.155,
+        "best lookup, test half, visible: {best_test}"
+    );
+}
