@@ -35,7 +35,7 @@ for channels in both shapes; do
 done
 
 for target in t11k t100k; do
-  for lookup in map surface; do
+  for lookup in map surface registered; do
     # 57 channels (the shapes), as issue 18's goals count them.
     for _ in 1 2 3; do
       /usr/bin/time -f "%M" -o "$work/rss" "$movemap" rig --maps "$work/maps-shapes.exr" \

@@ -1341,7 +1341,7 @@ fn jaw_open_separates_the_makehuman_lips_in_both_lookups() {
         upper.len(),
         upper.len()
     );
-    for lookup in ["surface", "map"] {
+    for lookup in ["surface", "registered", "map"] {
         let rigged = rig(lookup, &format!("{lookup}.glb"));
         let jaw = &rigged.morph_targets()[0].position_deltas;
         let mut drops: Vec<f32> = lower.iter().map(|&v| jaw[v].y).collect();

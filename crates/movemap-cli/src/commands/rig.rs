@@ -35,6 +35,9 @@ pub enum Lookup {
     /// compatible normal (the reference mesh stored in the maps file); the
     /// warp adds the mouth line of both faces to the anchors.
     Surface,
+    /// The surface lookup on the reference's surface fitted to the target
+    /// first by non-rigid ICP (dense registration).
+    Registered,
 }
 
 /// Which channels a rig gets, and how they are named.
@@ -157,6 +160,7 @@ impl Lookup {
         match self {
             Lookup::Map => movemap_core::rig::Lookup::Map,
             Lookup::Surface => movemap_core::rig::Lookup::Surface,
+            Lookup::Registered => movemap_core::rig::Lookup::Registered,
         }
     }
 }
@@ -280,12 +284,12 @@ pub fn run(args: &Args) -> Result<()> {
                     (maps, None, header.source["found_anchors"].clone())
                 }
             },
-            Lookup::Surface => {
+            Lookup::Surface | Lookup::Registered => {
                 let (maps, header, mesh) =
                     movemap_io::maps_exr::read_reference_maps_exr_with_mesh(&args.maps)?;
                 let Some(mesh) = mesh else {
                     bail!(
-                        "{}: holds no reference mesh for --lookup surface (rebuild it with `movemap build-maps`)",
+                        "{}: holds no reference mesh for --lookup surface or registered (rebuild it with `movemap build-maps`)",
                         args.maps.display()
                     );
                 };

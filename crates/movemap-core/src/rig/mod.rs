@@ -32,6 +32,7 @@ mod options;
 pub mod parts;
 mod pipeline;
 mod reference;
+pub mod register;
 mod storage;
 pub mod surface;
 mod surface_lookup;

@@ -43,6 +43,9 @@ pub enum Lookup {
     /// 3D correspondence with the reference's own mesh (issue 7); its warp
     /// adds the mouth line of both faces to the anchors.
     Surface,
+    /// The surface lookup on the reference's surface fitted to the target
+    /// first by non-rigid ICP (issue 17, [`super::register`]).
+    Registered,
 }
 
 /// A warp, its mouth line and the share where it folds.
@@ -282,10 +285,18 @@ pub fn rig_target_each(
     };
     let surface = match (settings.lookup, reference) {
         (Lookup::Map, _) => None,
-        (Lookup::Surface, None) => return Err(RigError::NoReferenceMesh),
+        (Lookup::Surface | Lookup::Registered, None) => return Err(RigError::NoReferenceMesh),
         (Lookup::Surface, Some(mesh)) => {
             let names: Vec<&str> = maps.channels.iter().map(|c| c.name.as_str()).collect();
             Some(mesh.surface_for(&names, settings.surface)?)
+        }
+        (Lookup::Registered, Some(mesh)) => {
+            let names: Vec<&str> = maps.channels.iter().map(|c| c.name.as_str()).collect();
+            let options = SurfaceOptions {
+                register: Some(settings.surface.register.unwrap_or_default()),
+                ..settings.surface
+            };
+            Some(mesh.surface_for(&names, options)?)
         }
     };
     let fit = |p: &AnchorPairs| {

@@ -24,6 +24,10 @@ pub struct SurfaceOptions {
     /// Least dot product between the target vertex's normal and the
     /// reference triangle's.
     pub min_normal_dot: f32,
+    /// Fit the reference's surface to the target first (dense registration,
+    /// [`super::register`]; `movemap rig --lookup registered`), then match
+    /// on the fitted surface.
+    pub register: Option<super::register::RegisterOptions>,
 }
 
 impl Default for SurfaceOptions {
@@ -31,6 +35,7 @@ impl Default for SurfaceOptions {
         SurfaceOptions {
             max_distance_px: 6.0,
             min_normal_dot: 0.3,
+            register: None,
         }
     }
 }
@@ -185,8 +190,21 @@ pub(super) fn rig_vertices_surface_each(
     };
     let normals = crate::vertex_normals(positions, triangles);
     let lookup_cell = (surface.max_distance_px / maps.frame.px_per_unit()) as f32;
+    // With the registration, the reference's surface as fitted to the
+    // target: the same triangles and movements, where the target lies.
+    let fitted = surface.register.map(|register| {
+        super::register::register(
+            reference.positions,
+            reference.triangles,
+            &points,
+            triangles,
+            maps.frame.px_per_unit(),
+            &register,
+        )
+        .positions
+    });
     let lookup = crate::rig::surface::SurfaceLookup::new(
-        reference.positions,
+        fitted.as_deref().unwrap_or(reference.positions),
         reference.triangles,
         lookup_cell,
     );

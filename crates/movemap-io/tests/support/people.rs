@@ -347,13 +347,22 @@ fn relax(mesh: &mut Tessellation, positions: &[Vec3], triangles: &[[u32; 3]], st
     }
 }
 
-#[derive(PartialEq, PartialOrd)]
+/// A vertex queued at a distance from a region's seed (smallest first).
 struct Queued(f32, u32, u32);
+impl PartialEq for Queued {
+    fn eq(&self, other: &Self) -> bool {
+        self.0 == other.0
+    }
+}
 impl Eq for Queued {}
+impl PartialOrd for Queued {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
 impl Ord for Queued {
     fn cmp(&self, other: &Self) -> std::cmp::Ordering {
-        // Smallest distance first.
-        other.partial_cmp(self).unwrap_or(std::cmp::Ordering::Equal)
+        other.0.total_cmp(&self.0)
     }
 }
 

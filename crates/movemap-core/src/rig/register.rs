@@ -1,0 +1,312 @@
+//! Dense registration (issue 17, beyond the paper): the reference's surface
+//! fitted to the target by non-rigid ICP, so that each target vertex takes
+//! its movement from the point of the reference that lies where it lies.
+//!
+//! The anchor warp registers the two faces at the anchors and interpolates
+//! between them in 2D. Here the target is first carried into the reference's
+//! space by that warp (x, y) and a registered depth (z), as for the surface
+//! lookup; then every reference vertex v gets a displacement d, found by
+//! minimising
+//!
+//! E(d) = Σᵢ wᵢ |vᵢ + dᵢ − uᵢ|² + α Σ₍ᵢ,ⱼ₎ |dᵢ − dⱼ|² + ε Σᵢ |dᵢ|²
+//!
+//! where uᵢ is the closest point of the carried target to vᵢ + dᵢ whose
+//! normal agrees with the reference's there (wᵢ = 1; 0 where there is none
+//! within reach, or where it lies on the target's border), the second sum
+//! runs over the reference's edges (a membrane on the displacements: the
+//! reference keeps its own shape details while it slides), and α, the
+//! stiffness, is annealed from stiff to supple, as in optimal-step NICP
+//! (Amberg, Romdhani and Vetter, 2007), with displacements in place of its
+//! per-vertex affine maps. Each pass is one sparse symmetric positive
+//! definite solve (faer's sparse Cholesky, its ordering and symbolic
+//! factorisation computed once). Lips and eyelids stay apart by the normal
+//! test: the upper lip's underside faces down, the lower lip's top up.
+
+use std::collections::HashMap;
+
+use faer::linalg::solvers::Solve;
+use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::sparse::{SparseColMat, Triplet};
+use faer::{Mat, Side};
+use glam::Vec3;
+use rayon::prelude::*;
+
+use super::surface::SurfaceLookup;
+
+/// Settings of [`register`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RegisterOptions {
+    /// Stiffness α of the first step, against a matched vertex's weight 1.
+    pub stiffness_start: f64,
+    /// Stiffness α of the last step.
+    pub stiffness_end: f64,
+    /// Steps from the first stiffness to the last (geometric).
+    pub steps: usize,
+    /// Closest-point passes (each one solve) per step.
+    pub passes: usize,
+    /// Farthest match, in reference pixels (as a length).
+    pub max_distance_px: f64,
+    /// Least dot product between the reference's normal and the target
+    /// triangle's.
+    pub min_normal_dot: f32,
+}
+
+impl Default for RegisterOptions {
+    fn default() -> Self {
+        RegisterOptions {
+            stiffness_start: 200.0,
+            stiffness_end: 5.0,
+            steps: 5,
+            passes: 2,
+            max_distance_px: 12.0,
+            min_normal_dot: 0.5,
+        }
+    }
+}
+
+/// Weight ε of the pull of every displacement towards zero (keeps parts of
+/// the reference with no target near them where the membrane puts them).
+const EPSILON: f64 = 1e-3;
+
+/// What [`register`] did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Registration {
+    /// The reference's positions, fitted (reference model units).
+    pub positions: Vec<Vec3>,
+    /// Reference vertices matched on the target at the last pass.
+    pub matched: usize,
+    /// Mean distance of those matches at the last pass (reference units).
+    pub mean_distance: f32,
+}
+
+/// Fits the reference surface (`positions`, `triangles`) to the target
+/// surface (`target`, `target_triangles`, already in the reference's model
+/// space; triangles with a non-finite corner are left out), with
+/// `px_per_unit` reference pixels per model unit. Returns the reference's
+/// positions unchanged when no vertex finds a match, or when the solver
+/// fails (a matrix that is not positive definite cannot arise: the
+/// diagonal dominates by ε).
+pub fn register(
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+    target: &[Vec3],
+    target_triangles: &[[u32; 3]],
+    px_per_unit: f64,
+    options: &RegisterOptions,
+) -> Registration {
+    let n = positions.len();
+    let unchanged = Registration {
+        positions: positions.to_vec(),
+        matched: 0,
+        mean_distance: 0.0,
+    };
+    let valid: Vec<[u32; 3]> = target_triangles
+        .iter()
+        .filter(|t| t.iter().all(|&v| target[v as usize].is_finite()))
+        .copied()
+        .collect();
+    if valid.is_empty() || n == 0 {
+        return unchanged;
+    }
+    let reach = (options.max_distance_px / px_per_unit) as f32;
+    let lookup = SurfaceLookup::new(target, &valid, reach);
+    // Target edges used by one triangle: a match there is the target's end,
+    // not a point of it.
+    let mut edge_uses: HashMap<[u32; 2], u32> = HashMap::new();
+    for &[a, b, c] in &valid {
+        for (p, q) in [(a, b), (b, c), (c, a)] {
+            *edge_uses.entry([p.min(q), p.max(q)]).or_default() += 1;
+        }
+    }
+    let on_border = |t: u32, w: [f32; 3]| {
+        let tri = valid[t as usize];
+        (0..3).any(|k| {
+            let (p, q) = (tri[(k + 1) % 3], tri[(k + 2) % 3]);
+            w[k] < 1e-4 && edge_uses.get(&[p.min(q), p.max(q)]) == Some(&1)
+        })
+    };
+
+    // The reference's edges and the matrix pattern: diagonal and edges.
+    let mut edges: Vec<[u32; 2]> = triangles
+        .iter()
+        .flat_map(|&[a, b, c]| [[a, b], [b, c], [c, a]])
+        .map(|[p, q]| [p.min(q), p.max(q)])
+        .collect();
+    edges.sort_unstable();
+    edges.dedup();
+    let mut degree = vec![0.0f64; n];
+    for &[a, b] in &edges {
+        degree[a as usize] += 1.0;
+        degree[b as usize] += 1.0;
+    }
+    let matrix = |weights: &[f64], alpha: f64| {
+        let mut entries: Vec<Triplet<usize, usize, f64>> = Vec::with_capacity(n + 2 * edges.len());
+        for i in 0..n {
+            entries.push(Triplet::new(i, i, weights[i] + alpha * degree[i] + EPSILON));
+        }
+        for &[a, b] in &edges {
+            entries.push(Triplet::new(a as usize, b as usize, -alpha));
+            entries.push(Triplet::new(b as usize, a as usize, -alpha));
+        }
+        SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &entries)
+    };
+    let Ok(first) = matrix(&vec![1.0; n], options.stiffness_start) else {
+        return unchanged;
+    };
+    let Ok(symbolic) = SymbolicLlt::try_new(first.symbolic(), Side::Lower) else {
+        return unchanged;
+    };
+
+    let steps = options.steps.max(1);
+    let mut fitted = positions.to_vec();
+    let mut result = unchanged.clone();
+    for step in 0..steps {
+        let t = if steps == 1 {
+            1.0
+        } else {
+            step as f64 / (steps - 1) as f64
+        };
+        let alpha =
+            options.stiffness_start * (options.stiffness_end / options.stiffness_start).powf(t);
+        for _ in 0..options.passes.max(1) {
+            let normals = crate::vertex_normals(&fitted, triangles);
+            let matches: Vec<Option<(Vec3, f32)>> = fitted
+                .par_iter()
+                .zip(&normals)
+                .map(|(p, normal)| {
+                    if *normal == Vec3::ZERO {
+                        return None;
+                    }
+                    let m = lookup.closest(*p, *normal, reach, options.min_normal_dot)?;
+                    if on_border(m.triangle, m.weights) {
+                        return None;
+                    }
+                    let [a, b, c] = valid[m.triangle as usize].map(|v| target[v as usize]);
+                    Some((
+                        a * m.weights[0] + b * m.weights[1] + c * m.weights[2],
+                        m.distance,
+                    ))
+                })
+                .collect();
+            let matched = matches.iter().flatten().count();
+            if matched == 0 {
+                return result;
+            }
+            let weights: Vec<f64> = matches
+                .iter()
+                .map(|m| if m.is_some() { 1.0 } else { 0.0 })
+                .collect();
+            let Ok(a) = matrix(&weights, alpha) else {
+                return result;
+            };
+            let Ok(llt) = Llt::try_new_with_symbolic(symbolic.clone(), a.as_ref(), Side::Lower)
+            else {
+                return result;
+            };
+            let mut rhs = Mat::<f64>::from_fn(n, 3, |i, axis| match matches[i] {
+                Some((u, _)) => (u - positions[i])[axis] as f64,
+                None => 0.0,
+            });
+            llt.solve_in_place(rhs.as_mut());
+            let next: Vec<Vec3> = (0..n)
+                .map(|i| {
+                    positions[i]
+                        + Vec3::new(rhs[(i, 0)] as f32, rhs[(i, 1)] as f32, rhs[(i, 2)] as f32)
+                })
+                .collect();
+            if next.iter().any(|p| !p.is_finite()) {
+                return result;
+            }
+            fitted = next;
+            let mean_distance = matches.iter().flatten().map(|m| m.1).sum::<f32>() / matched as f32;
+            result = Registration {
+                positions: fitted.clone(),
+                matched,
+                mean_distance,
+            };
+        }
+    }
+    result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A grid of `k`² vertices over [0, 1]², z = f(x, y), facing +z.
+    fn sheet(k: u32, f: impl Fn(f32, f32) -> f32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+        let mut p = Vec::new();
+        for j in 0..k {
+            for i in 0..k {
+                let (x, y) = (i as f32 / (k - 1) as f32, j as f32 / (k - 1) as f32);
+                p.push(Vec3::new(x, y, f(x, y)));
+            }
+        }
+        let mut t = Vec::new();
+        for j in 0..k - 1 {
+            for i in 0..k - 1 {
+                let v = j * k + i;
+                t.push([v, v + 1, v + k]);
+                t.push([v + 1, v + k + 1, v + k]);
+            }
+        }
+        (p, t)
+    }
+
+    #[test]
+    fn a_flat_sheet_takes_the_shape_of_a_bump_below_it() {
+        // The reference flat; the target a bump of height 0.05 over it.
+        let (reference, triangles) = sheet(21, |_, _| 0.0);
+        let bump = |x: f32, y: f32| 0.05 * (-((x - 0.5).powi(2) + (y - 0.5).powi(2)) / 0.05).exp();
+        let (target, target_triangles) = sheet(41, bump);
+        let supple = RegisterOptions {
+            stiffness_end: 0.5,
+            passes: 4,
+            ..RegisterOptions::default()
+        };
+        let fit = register(
+            &reference,
+            &triangles,
+            &target,
+            &target_triangles,
+            100.0,
+            &supple,
+        );
+        assert!(fit.matched > 300, "{}", fit.matched);
+        // Inside the border, the fitted vertices lie on the bump (mean
+        // distance within 5 % of its height, the worst within 20 %: the
+        // membrane rounds its foot) and each stays above its own (x, y)
+        // (within 0.02).
+        let (mut sum, mut count, mut worst) = (0.0f32, 0, 0.0f32);
+        for (p, q) in reference.iter().zip(&fit.positions) {
+            if p.x < 0.1 || p.x > 0.9 || p.y < 0.1 || p.y > 0.9 {
+                continue;
+            }
+            let off = (q.z - bump(q.x, q.y)).abs();
+            (sum, count, worst) = (sum + off, count + 1, worst.max(off));
+            assert!((q.truncate() - p.truncate()).length() < 0.02, "{p} → {q}");
+        }
+        let mean = sum / count as f32;
+        assert!(mean < 0.0025 && worst < 0.01, "mean {mean}, worst {worst}");
+    }
+
+    #[test]
+    fn a_sheet_facing_away_is_not_matched() {
+        let (reference, triangles) = sheet(11, |_, _| 0.0);
+        let (target, target_triangles) = sheet(11, |_, _| 0.01);
+        let flipped: Vec<[u32; 3]> = target_triangles
+            .iter()
+            .map(|&[a, b, c]| [a, c, b])
+            .collect();
+        let fit = register(
+            &reference,
+            &triangles,
+            &target,
+            &flipped,
+            100.0,
+            &RegisterOptions::default(),
+        );
+        assert_eq!(fit.matched, 0);
+        assert_eq!(fit.positions, reference);
+    }
+}
