@@ -356,13 +356,19 @@ pub fn rig_target_each(
         })
     };
     let (mut warp, mut mouth_line, mut folded_share) = choose(pairs)?;
+    let head_rotation = crate::align::pose::head_rotation(maps, pairs, target.frame, &target_depth);
     // A neck that the target's silhouette puts far from where the
     // reference's is (a heavy jaw over the neck's top, a bust cut short) can
-    // fold the warp under the jaw: the face's anchors alone, where they do not.
+    // fold the warp under the jaw: the face's anchors alone, where they do
+    // not. Not for a turned head: its fold is the turn's, not the neck's.
     let mut neck_left_out = None;
     let without_neck;
     let mut pairs = pairs;
-    if folded_share > MAX_FOLDED_SHARE && pairs.names.iter().any(|n| n.starts_with("neck.")) {
+    let turned = head_rotation.is_some_and(|t| t.is_turned());
+    if folded_share > MAX_FOLDED_SHARE
+        && !turned
+        && pairs.names.iter().any(|n| n.starts_with("neck."))
+    {
         without_neck = pairs.without_group("neck");
         let (w, m, share) = choose(&without_neck)?;
         if share <= MAX_FOLDED_SHARE {
@@ -371,7 +377,6 @@ pub fn rig_target_each(
             pairs = &without_neck;
         }
     }
-    let head_rotation = crate::align::pose::head_rotation(maps, pairs, target.frame, &target_depth);
     if folded_share > MAX_FOLDED_SHARE {
         return Err(RigError::Folded {
             percent: 100.0 * folded_share,
