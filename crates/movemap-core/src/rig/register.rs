@@ -22,8 +22,6 @@
 //! factorisation computed once). Lips and eyelids stay apart by the normal
 //! test: the upper lip's underside faces down, the lower lip's top up.
 
-use std::collections::HashMap;
-
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
 use faer::sparse::{SparseColMat, Triplet};
@@ -109,20 +107,31 @@ pub fn register(
         return unchanged;
     }
     let reach = (options.max_distance_px / px_per_unit) as f32;
-    let lookup = SurfaceLookup::new(target, &valid, reach);
+    // Cells a quarter of the reach: the search stops at the first shell
+    // nearer than its best match, and the fitted surface is soon within a
+    // cell of the target (cells of the whole reach held a few hundred of a
+    // dense target's triangles each: two thirds of a 100k-vertex rig).
+    let lookup = SurfaceLookup::new(target, &valid, reach / 4.0);
     // Target edges used by one triangle: a match there is the target's end,
     // not a point of it.
-    let mut edge_uses: HashMap<[u32; 2], u32> = HashMap::new();
-    for &[a, b, c] in &valid {
-        for (p, q) in [(a, b), (b, c), (c, a)] {
-            *edge_uses.entry([p.min(q), p.max(q)]).or_default() += 1;
-        }
-    }
+    let edge_key = |p: u32, q: u32| (p.min(q) as u64) << 32 | p.max(q) as u64;
+    let mut target_edges: Vec<u64> = valid
+        .par_iter()
+        .flat_map_iter(|&[a, b, c]| [edge_key(a, b), edge_key(b, c), edge_key(c, a)])
+        .collect();
+    target_edges.par_sort_unstable();
+    let border: Vec<u64> = target_edges
+        .chunk_by(|a, b| a == b)
+        .filter(|run| run.len() == 1)
+        .map(|run| run[0])
+        .collect();
     let on_border = |t: u32, w: [f32; 3]| {
         let tri = valid[t as usize];
         (0..3).any(|k| {
-            let (p, q) = (tri[(k + 1) % 3], tri[(k + 2) % 3]);
-            w[k] < 1e-4 && edge_uses.get(&[p.min(q), p.max(q)]) == Some(&1)
+            w[k] < 1e-4
+                && border
+                    .binary_search(&edge_key(tri[(k + 1) % 3], tri[(k + 2) % 3]))
+                    .is_ok()
         })
     };
 

@@ -5,7 +5,7 @@
 //! and takes the reference's displacement there exactly (barycentric on the
 //! reference triangle, no resampling).
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 
 use glam::Vec3;
 use rayon::prelude::*;
@@ -22,7 +22,7 @@ pub struct SurfaceLookup {
     /// Per triangle: centre and radius of a sphere around it.
     spheres: Vec<(Vec3, f32)>,
     cell: f32,
-    grid: HashMap<[i32; 3], Vec<u32>>,
+    grid: FxHashMap<[i32; 3], Vec<u32>>,
 }
 
 /// A point found on the reference surface.
@@ -102,7 +102,7 @@ impl SurfaceLookup {
             cell *= 2.0;
         }
         let key = |p: Vec3| (p / cell).floor().as_ivec3().to_array();
-        let mut grid: HashMap<[i32; 3], Vec<u32>> = HashMap::new();
+        let mut grid: FxHashMap<[i32; 3], Vec<u32>> = FxHashMap::default();
         let mut normals = Vec::with_capacity(triangles.len());
         let spheres = triangles
             .iter()
