@@ -8,7 +8,7 @@
 //! the triangle's corners, exactly (ICT's expressions are additive deltas, so
 //! a person's movement at a surface point is ICT's movement there).
 
-use std::collections::{BinaryHeap, HashMap, HashSet};
+use std::collections::{BTreeSet, BinaryHeap, HashMap, HashSet};
 use std::path::Path;
 
 use movemap_core::glam::Vec3;
@@ -310,7 +310,8 @@ fn relax(mesh: &mut Tessellation, positions: &[Vec3], triangles: &[[u32; 3]], st
     let size = (extent.1 - extent.0).max_element();
     let lookup = SurfaceLookup::new(positions, triangles, size / 200.0);
     let n = mesh.points.len();
-    let mut neighbours: Vec<HashSet<u32>> = vec![HashSet::new(); n];
+    // Ordered sets: the mean below sums in the same order in every run.
+    let mut neighbours: Vec<BTreeSet<u32>> = vec![BTreeSet::new(); n];
     let mut edge_uses: HashMap<[u32; 2], u32> = HashMap::new();
     for &[a, b, c] in &mesh.triangles {
         for (p, q) in [(a, b), (b, c), (c, a)] {
