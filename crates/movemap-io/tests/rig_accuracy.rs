@@ -10,6 +10,8 @@
 //! its edge's two ICT deltas, exactly. The rig is built the way `movemap rig`
 //! builds it, from the bundled reference's maps.
 
+#[path = "support/bundled_reference.rs"]
+mod bundled;
 #[path = "support/readme.rs"]
 mod readme;
 
@@ -23,7 +25,6 @@ use movemap_core::align::placement::{filled_silhouette, inside_polygon, place_an
 use movemap_core::align::rbf::{Kernel, RbfTransform};
 use movemap_core::align::warp::VectorMode;
 use movemap_core::glam::{DVec2, Vec3};
-use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelection};
 use movemap_core::rig::{
     rig_target, rig_with_warp, visible_vertices, Lookup, ReferenceMesh, RigOptions, RigResult,
     RigSettings, RigTarget, SurfaceOptions,
@@ -94,39 +95,15 @@ struct Setup {
 
 fn setup() -> Setup {
     let root = repo_root();
-    let reference =
-        movemap_io::read_mesh(&root.join("assets/ict/reference.glb")).expect("reference");
+    let bundled::BundledReference {
+        mesh: reference,
+        landmark_ids,
+        shapes,
+        maps,
+        reference_mesh,
+    } = bundled::bundled_reference(&root);
     let subject =
         movemap_io::read_mesh(&root.join("assets/eval/identity_skin.obj")).expect("subject");
-    let info: serde_json::Value = serde_json::from_slice(
-        &std::fs::read(root.join("assets/ict/reference.json")).expect("reference.json"),
-    )
-    .expect("json");
-    let landmark_ids: Vec<u32> = info["landmarks68"]
-        .as_array()
-        .expect("landmarks68")
-        .iter()
-        .map(|v| v.as_u64().expect("id") as u32)
-        .collect();
-    assert_eq!(landmark_ids.len(), 68);
-
-    // The reference maps, as `movemap build-maps` makes them (shapes only,
-    // the groups reference.json names: the skin).
-    let shapes = reference.morph_target_shapes();
-    let options = BuildOptions {
-        channels: ChannelSelection::Shapes,
-        groups: info["map_groups"].as_array().map(|g| {
-            g.iter()
-                .filter_map(|n| n.as_str().map(str::to_string))
-                .collect()
-        }),
-        ..BuildOptions::default()
-    };
-    let mut built = build_reference_maps(&reference, &shapes, &options).expect("maps");
-    let reference_mesh = built
-        .take_reference_mesh(reference.positions())
-        .expect("reference mesh");
-    let maps = built.maps;
     let names: Vec<String> = maps.channels.iter().map(|c| c.name.clone()).collect();
 
     // The target: midpoints of the subject's ICT edges, in mm.

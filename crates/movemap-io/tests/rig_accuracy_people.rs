@@ -12,6 +12,8 @@
 //! 68 landmark vertices of the person) and its own silhouettes, as with the
 //! first evaluation subject; the rig is `movemap rig`'s (`rig_target`).
 
+#[path = "support/bundled_reference.rs"]
+mod bundled;
 #[path = "support/people.rs"]
 mod people;
 #[path = "support/readme.rs"]
@@ -25,7 +27,6 @@ use movemap_core::align::anchors::shared_pairs;
 use movemap_core::align::placement::{filled_silhouette, inside_polygon, place_anchors};
 use movemap_core::align::warp::VectorMode;
 use movemap_core::glam::{DVec2, Vec3};
-use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelection};
 use movemap_core::rig::{
     rig_target, visible_vertices, Lookup, ReferenceMesh, RigOptions, RigSettings, RigTarget,
 };
@@ -96,34 +97,14 @@ struct Reference {
 
 fn reference() -> Reference {
     let root = repo_root();
-    let reference =
-        movemap_io::read_mesh(&root.join("assets/ict/reference.glb")).expect("reference");
+    let bundled::BundledReference {
+        mesh: reference,
+        landmark_ids,
+        shapes,
+        maps,
+        reference_mesh: mesh,
+    } = bundled::bundled_reference(&root);
     let skin = movemap_io::read_mesh(&root.join("assets/eval/identity_skin.obj")).expect("skin");
-    let info: serde_json::Value = serde_json::from_slice(
-        &std::fs::read(root.join("assets/ict/reference.json")).expect("reference.json"),
-    )
-    .expect("json");
-    let landmark_ids: Vec<u32> = info["landmarks68"]
-        .as_array()
-        .expect("landmarks68")
-        .iter()
-        .map(|v| v.as_u64().expect("id") as u32)
-        .collect();
-    let shapes = reference.morph_target_shapes();
-    let options = BuildOptions {
-        channels: ChannelSelection::Shapes,
-        groups: info["map_groups"].as_array().map(|g| {
-            g.iter()
-                .filter_map(|n| n.as_str().map(str::to_string))
-                .collect()
-        }),
-        ..BuildOptions::default()
-    };
-    let mut built = build_reference_maps(&reference, &shapes, &options).expect("maps");
-    let mesh = built
-        .take_reference_mesh(reference.positions())
-        .expect("reference mesh");
-    let maps = built.maps;
     let names: Vec<String> = maps.channels.iter().map(|c| c.name.clone()).collect();
     let neutral: Vec<Vec3> = reference.positions()[..SKIN].to_vec();
     let deltas = names
