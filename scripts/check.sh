@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
-# Exactly what CI runs (.ci/run): formatting, lints on every target, the fuzz
-# targets' build, then the README's test command (scripts/test.sh: installs
-# what the tests need, runs the whole suite and the library example). Each
-# step's start and the whole run's end are stamped, so CI logs show where
-# the time goes.
+# Exactly what CI runs (.ci/run): formatting, clippy's lints on every target
+# (in the tests' build), the fuzz targets' type-check, then the README's test
+# command (scripts/test.sh: installs what the tests need, runs the whole
+# suite and the library example). Each step's start and the whole run's end
+# are stamped, so CI logs show where the time goes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 started=$(date +%s)
@@ -16,12 +16,21 @@ fi
 disk() { df -h --output=avail . | tail -1 | tr -d ' '; }
 step "cargo fmt (disk free: $(disk))"
 cargo fmt --all -- --check
-step "cargo clippy"
-cargo clippy --workspace --all-targets --locked -- -D warnings
-step "fuzz targets build"
-cargo build --manifest-path fuzz/Cargo.toml --locked
-# The fuzz build is a workspace of its own, with its own target folder; CI
-# only needs to know it builds (a shared CARGO_TARGET_DIR is left alone).
+# Clippy lints the workspace's crates while the tests' build compiles them:
+# clippy-driver as the workspace's rustc wrapper, as `cargo clippy` runs it
+# (same lints, every target, warnings denied), but in a build, so the
+# dependencies are compiled once for the tests instead of once more checked
+# for clippy (8 of CI's minutes). scripts/test.sh inherits the wrapper, so
+# its `cargo test` reuses this build.
+step "cargo clippy's lints in the build of every target"
+export RUSTC_WORKSPACE_WRAPPER
+RUSTC_WORKSPACE_WRAPPER=$(command -v clippy-driver)
+export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
+cargo test --workspace --all-targets --locked --no-run
+step "fuzz targets type-check"
+# The fuzz targets are a workspace of their own (`cargo fuzz run` builds
+# them its own way): CI checks that they compile against today's API.
+(unset RUSTC_WORKSPACE_WRAPPER CLIPPY_ARGS; cargo check --manifest-path fuzz/Cargo.toml --locked)
 if [ -n "${CI:-}" ] && [ -z "${CARGO_TARGET_DIR:-}" ]; then
   cargo clean --manifest-path fuzz/Cargo.toml
 fi

@@ -14,6 +14,10 @@ What it writes (metres, y up, facing +z, feet on the ground):
   neck; a camera; extras on the root node.
 - character.vrm: the same as VRM 1.0 (`VRMC_vrm` with meta and the humanoid bones).
 - anchors.json: the 110 anchors of assets/makehuman/anchors.json carried into this frame.
+- character-vrm0.vrm: the character as VRM 0.x exports it: facing -z (the data turned 180
+  degrees about y, as UniVRM 0.x writes it), the `VRM` extension with its meta, humanoid bone
+  list, first person, an empty `neutral` blend shape group and glTF-shader material
+  properties. No anchors: the rig finds its face and its turn.
 
 Usage: python3 scripts/make_character.py [../shared/data/makehuman/base.obj]
 """
@@ -230,8 +234,13 @@ class Bin:
         return len(self.accessors) - 1
 
 
-def build(base_obj):
+def build(base_obj, facing_minus_z=False):
+    """The glTF document, the VRM 1.0 one, the buffer and the anchors; with
+    `facing_minus_z`, the character turned 180 degrees about y (VRM 0.x's
+    convention) and a VRM 0.x document in place of the 1.0 one (no anchors)."""
     positions, uvs, groups = read_obj(base_obj)
+    if facing_minus_z:
+        positions = positions * np.array([-1.0, 1.0, -1.0])
     joints_dm = joint_positions(positions, groups)
     joints_m = {k: v * DM for k, v in joints_dm.items()}
     ground = joints_m["ground"]
@@ -308,10 +317,15 @@ def build(base_obj):
         nodes.append({"name": mesh_name, "mesh": len(meshes) - 1, "skin": 0})
 
     camera_node = len(nodes)
-    nodes.append({"name": "Camera", "camera": 0, "translation": [0.0, 1.55, 1.2]})
-    # A nod of the head: the neck turns 10 degrees about x and back.
+    if facing_minus_z:
+        # In front of the face, turned to look at it (180 degrees about y).
+        nodes.append({"name": "Camera", "camera": 0, "translation": [0.0, 1.55, -1.2],
+                      "rotation": [0.0, 1.0, 0.0, 0.0]})
+    else:
+        nodes.append({"name": "Camera", "camera": 0, "translation": [0.0, 1.55, 1.2]})
+    # A nod of the head: the neck turns 10 degrees about x (the face's own x) and back.
     times = np.array([0.0, 0.5, 1.0], dtype=np.float32)
-    half = np.radians(10.0) / 2.0
+    half = np.radians(-10.0 if facing_minus_z else 10.0) / 2.0
     rotations = np.array([[0, 0, 0, 1], [np.sin(half), 0, 0, np.cos(half)], [0, 0, 0, 1]],
                          dtype=np.float32)
     t_acc = bin_.accessor(times, 5126, "SCALAR", bounds=True)
@@ -357,6 +371,9 @@ def build(base_obj):
         "humanoid": {"humanBones": {bone: {"node": bone_node[bone]} for bone, _, _ in BONES}},
     }}
 
+    if facing_minus_z:
+        return doc, vrm0(doc, bone_node, materials), bytes(bin_.data), None
+
     # The anchors, carried from MakeHuman's head (dm, its origin) into this frame (m, standing).
     with open(os.path.join(ROOT, "assets", "makehuman", "anchors.json")) as f:
         anchors = json.load(f)
@@ -365,6 +382,43 @@ def build(base_obj):
                          for k, v in anchors["points"].items()}
     anchors["unit"] = "m"
     return doc, vrm, bytes(bin_.data), anchors
+
+
+def vrm0(doc, bone_node, materials):
+    """`doc` as a VRM 0.x avatar: the `VRM` extension as UniVRM 0.x writes it."""
+    vrm = json.loads(json.dumps(doc))
+    vrm["extensionsUsed"] = ["VRM"]
+    vrm["extensions"] = {"VRM": {
+        "exporterVersion": "movemap scripts/make_character.py",
+        "specVersion": "0.0",
+        "meta": {"title": "movemap test character (VRM 0.x)", "version": "1",
+                 "author": "MakeHuman (CC0)", "contactInformation": "", "reference": "",
+                 "texture": -1, "allowedUserName": "Everyone", "violentUssageName": "Allow",
+                 "sexualUssageName": "Disallow", "commercialUssageName": "Allow",
+                 "otherPermissionUrl": "", "licenseName": "CC0", "otherLicenseUrl": ""},
+        "humanoid": {"humanBones": [{"bone": bone, "node": bone_node[bone], "useDefaultValues": True}
+                                    for bone, _, _ in BONES],
+                     "armStretch": 0.05, "legStretch": 0.05, "upperArmTwist": 0.5,
+                     "lowerArmTwist": 0.5, "upperLegTwist": 0.5, "lowerLegTwist": 0.5,
+                     "feetSpacing": 0, "hasTranslationDoF": False},
+        "firstPerson": {"firstPersonBone": bone_node["head"],
+                        "firstPersonBoneOffset": {"x": 0, "y": 0.06, "z": 0},
+                        "meshAnnotations": [], "lookAtTypeName": "Bone",
+                        **{f"lookAt{k}": {"curve": [0, 0, 0, 1, 1, 1, 1, 0], "xRange": 90,
+                                          "yRange": 10}
+                           for k in ("HorizontalInner", "HorizontalOuter", "VerticalDown",
+                                     "VerticalUp")}},
+        # What the avatar binds already is kept by a rig.
+        "blendShapeMaster": {"blendShapeGroups": [
+            {"name": "Neutral", "presetName": "neutral", "binds": [], "materialValues": [],
+             "isBinary": False}]},
+        "secondaryAnimation": {"boneGroups": [], "colliderGroups": []},
+        "materialProperties": [{"name": m["name"], "shader": "VRM_USE_GLTFSHADER",
+                                "renderQueue": -1, "floatProperties": {}, "vectorProperties": {},
+                                "textureProperties": {}, "keywordMap": {}, "tagMap": {}}
+                               for m in materials],
+    }}
+    return vrm
 
 
 def glb(doc, data):
@@ -377,8 +431,10 @@ def glb(doc, data):
 def main():
     base_obj = sys.argv[1] if len(sys.argv) > 1 else os.path.join(ROOT, "..", "shared", "data", "makehuman", "base.obj")
     doc, vrm, data, anchors = build(base_obj)
+    _, vrm_turned, data_turned, _ = build(base_obj, facing_minus_z=True)
     os.makedirs(OUT, exist_ok=True)
     for name, content in (("character.glb", glb(doc, data)), ("character.vrm", glb(vrm, data)),
+                          ("character-vrm0.vrm", glb(vrm_turned, data_turned)),
                           ("anchors.json", (json.dumps(anchors, indent=2) + "\n").encode())):
         tmp = os.path.join(OUT, name + ".tmp")
         with open(tmp, "wb") as f:

@@ -447,3 +447,152 @@ fn a_character_comes_back_whole_with_every_head_part_moving() {
         "{message}"
     );
 }
+
+/// The largest per-pixel difference share of two RGB PNGs: the mean
+/// absolute difference over all channels, 0–1.
+fn mean_png_difference(a: &Path, b: &Path) -> f64 {
+    let a = image::open(a).expect("png").to_rgb8();
+    let b = image::open(b).expect("png").to_rgb8();
+    assert_eq!(a.dimensions(), b.dimensions());
+    let sum: u64 = a
+        .as_raw()
+        .iter()
+        .zip(b.as_raw())
+        .map(|(x, y)| u64::from(x.abs_diff(*y)))
+        .sum();
+    sum as f64 / (255.0 * a.as_raw().len() as f64)
+}
+
+#[test]
+fn a_vrm0_avatar_facing_away_is_rigged_in_its_head_frame_with_no_clicks() {
+    // VRM 0.x avatars face −z. The bundled one is the test character turned
+    // 180° about y: its face and turn are found, it is rigged in its head's
+    // frame, and its movements come back turned, the same as the frontal
+    // VRM 1.0's (both with found anchors, so like is compared with like).
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = |name: &str| dir.path().join(name).display().to_string();
+    let out = movemap(&["build-maps", "--size", "256", "-o", &p("maps.exr")]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let rig = |input: &str, output: &str| {
+        let out = movemap(&[
+            "rig",
+            "--maps",
+            &p("maps.exr"),
+            "--target",
+            input,
+            "-o",
+            output,
+        ]);
+        let stderr = text(&out.stderr);
+        assert!(out.status.success(), "{input}: {stderr}");
+        eprintln!("{stderr}");
+        stderr
+    };
+    let turned_log = rig("assets/character/character-vrm0.vrm", &p("turned.vrm"));
+    rig("assets/character/character.vrm", &p("front.vrm"));
+    assert!(
+        turned_log.contains("turned"),
+        "the turn found is reported: {turned_log}"
+    );
+    assert!(!turned_log.contains("warning"), "{turned_log}");
+    let anchors = std::fs::read(dir.path().join("turned.vrm.anchors.json")).expect("anchors");
+    let head = movemap_io::anchors_json::parse_head_from_model(&anchors, Path::new("a.json"))
+        .expect("parse")
+        .expect("a turned head's frame");
+    // 180° about y, exactly: the export's quarter turns are kept as they are.
+    assert_eq!(
+        head.rotation,
+        [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]],
+        "{head:?}"
+    );
+
+    // The same movements, turned: the body's vertices come in the same order.
+    let turned = movemap_io::read_mesh(&dir.path().join("turned.vrm")).expect("read");
+    let front = movemap_io::read_mesh(&dir.path().join("front.vrm")).expect("read");
+    assert_eq!(turned.vertex_count(), front.vertex_count());
+    assert_eq!(turned.morph_targets().len(), 51);
+    let mut worst = 0.0f32;
+    let mut longest = 0.0f32;
+    for (a, b) in turned.morph_targets().iter().zip(front.morph_targets()) {
+        assert_eq!(a.name, b.name);
+        for v in 0..turned.vertex_count() {
+            let (d, e) = (a.position_deltas.get(v), b.position_deltas.get(v));
+            worst = worst.max((d - Vec3::new(-e.x, e.y, -e.z)).length());
+            longest = longest.max(e.length());
+        }
+    }
+    eprintln!(
+        "turned vs frontal rig: worst {:.4} mm apart (largest move {:.1} mm)",
+        worst * 1e3,
+        longest * 1e3
+    );
+    assert!(longest > 0.01, "the frontal rig moves: {longest}");
+    assert!(worst < 1e-6, "{worst} m apart");
+
+    // Posed in the frame written beside it, the turned rig shows its face
+    // as the frontal one does.
+    for (rig, png) in [("turned.vrm", "turned.png"), ("front.vrm", "front.png")] {
+        let frame = format!("{}.json", p(rig));
+        let out = movemap(&[
+            "pose",
+            "--rig",
+            &p(rig),
+            "--emotion",
+            "happiness",
+            "--frame",
+            &frame,
+            "-o",
+            &p(png),
+        ]);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+    }
+    let difference = mean_png_difference(
+        &dir.path().join("turned.png"),
+        &dir.path().join("front.png"),
+    );
+    assert!(difference < 0.01, "posed renders differ by {difference}");
+
+    // Still a VRM 0.x, its expressions in blendShapeMaster; what it bound kept.
+    let (before, _) = glb_chunks(&repo_root().join("assets/character/character-vrm0.vrm"));
+    let (after, _) = glb_chunks(&dir.path().join("turned.vrm"));
+    for key in ["specVersion", "meta", "humanoid", "firstPerson"] {
+        assert_eq!(
+            before["extensions"]["VRM"][key], after["extensions"]["VRM"][key],
+            "VRM.{key}"
+        );
+    }
+    let groups = after["extensions"]["VRM"]["blendShapeMaster"]["blendShapeGroups"]
+        .as_array()
+        .expect("groups");
+    let neutral: Vec<&Value> = groups
+        .iter()
+        .filter(|g| g["presetName"] == "neutral")
+        .collect();
+    assert_eq!(
+        neutral.len(),
+        1,
+        "the avatar's own neutral kept, not doubled"
+    );
+    assert!(
+        groups.iter().any(|g| g["presetName"] == "joy"),
+        "{groups:?}"
+    );
+    if let Some(report) = node_tool("validate.mjs", &[&p("turned.vrm")]) {
+        let report: Value = serde_json::from_str(report.trim()).expect("report");
+        // The one warning every VRM 0.x has: `VRM` has no vendor prefix.
+        assert_eq!(
+            (report["numErrors"].as_u64(), report["numWarnings"].as_u64()),
+            (Some(0), Some(1)),
+            "{report}"
+        );
+    }
+    if let Some(seen) = node_tool("three_vrm.mjs", &[&p("turned.vrm"), "happy", "aa", "blink"]) {
+        let seen: Value = serde_json::from_str(seen.trim()).expect("three-vrm");
+        assert_eq!(seen["version"], "0", "{seen}");
+        assert_eq!(seen["humanoid"], 25);
+        for expression in ["happy", "aa", "blink"] {
+            let body = seen["reached"][expression]["Body"].as_f64().unwrap_or(0.0);
+            assert!(body > 0.5, "{expression} reaches the body: {seen}");
+        }
+    }
+}

@@ -122,6 +122,16 @@ pub struct OrientedFace {
 
 /// The 24 rotations taking an axis direction (where the face may look) to
 /// +z and a perpendicular axis (the head's up) to +y.
+/// A found face scoring at least this ends the search of the views (the
+/// bundled heads' fronts score 0.94–0.96; a view that shows a face sideways
+/// or upside down scores far less, and the refinement that follows corrects
+/// a few degrees).
+const CONFIDENT_VIEW_SCORE: f32 = 0.9;
+
+/// The 24 axis-aligned rotations (each takes a model direction to +z and
+/// another to +y), the usual exports first: facing −z with y up (VRM 0.x,
+/// Unity), then z up facing −y or +y (Blender, 3D scanners), then facing
+/// sideways, then the rest.
 fn axis_rotations() -> Vec<DMat3> {
     let axes = [
         DVec3::X,
@@ -131,18 +141,31 @@ fn axis_rotations() -> Vec<DMat3> {
         DVec3::Z,
         DVec3::NEG_Z,
     ];
-    let mut out = Vec::new();
+    let usual = [
+        (DVec3::Z, DVec3::Y),
+        (DVec3::NEG_Z, DVec3::Y),
+        (DVec3::NEG_Y, DVec3::Z),
+        (DVec3::Y, DVec3::Z),
+        (DVec3::X, DVec3::Y),
+        (DVec3::NEG_X, DVec3::Y),
+    ];
+    let mut out: Vec<(usize, DMat3)> = Vec::new();
     for forward in axes {
         for up in axes {
             if forward.dot(up).abs() > 0.5 {
                 continue;
             }
             let right = up.cross(forward);
+            let rank = usual
+                .iter()
+                .position(|&u| u == (forward, up))
+                .unwrap_or(usual.len());
             // Rows: right → +x, up → +y, forward → +z.
-            out.push(DMat3::from_cols(right, up, forward).transpose());
+            out.push((rank, DMat3::from_cols(right, up, forward).transpose()));
         }
     }
-    out
+    out.sort_by_key(|(rank, _)| *rank);
+    out.into_iter().map(|(_, r)| r).collect()
 }
 
 fn turned(positions: &[Vec3], frame: &HeadFrame) -> Vec<Vec3> {
@@ -272,6 +295,9 @@ pub fn find_oriented(
                         if best.as_ref().is_none_or(|(s, _, _)| score > *s) {
                             best = Some((score, candidate, face));
                         }
+                        if score >= CONFIDENT_VIEW_SCORE {
+                            break;
+                        }
                     }
                     Err(MeshFaceError::NotFound { best_score: s, .. }) => {
                         best_score = best_score.max(s);
@@ -292,6 +318,9 @@ pub fn find_oriented(
         }
         Err(e) => return Err(e),
     };
+    // The view the face was found in: a head within the frontal tolerance of
+    // it is left exactly so (an export turned by quarter turns is exactly so).
+    let view = frame;
     for _ in 0..MAX_REFINEMENTS {
         let here = turned(positions, &frame);
         let lm3 = lifted(mesh, &here, &face);
@@ -307,8 +336,8 @@ pub fn find_oriented(
             rotation: correction * frame.rotation,
             centre,
         };
-        // A head facing the camera is left exactly as it is.
-        if frame == HeadFrame::IDENTITY && step.is_frontal() {
+        // A head facing the camera in its view is left exactly so.
+        if frame == view && step.is_frontal() {
             break;
         }
         let turned_next = turned(positions, &next);
@@ -321,11 +350,27 @@ pub fn find_oriented(
             break;
         }
     }
-    if frame != HeadFrame::IDENTITY && frame.is_frontal() {
-        // Refined back to (nearly) the front: the input as it is.
-        if let Ok(front) = find_on_mesh_at(finder, mesh, positions, size_px) {
-            frame = HeadFrame::IDENTITY;
-            face = front;
+    // Refined back to (nearly) a quarter-turn view: exactly that view (the
+    // front: the input as it is).
+    let nearest_view = axis_rotations().into_iter().find(|&axis| {
+        HeadFrame {
+            rotation: frame.rotation * axis.transpose(),
+            centre,
+        }
+        .is_frontal()
+    });
+    if let Some(axis) = nearest_view.filter(|&axis| axis != frame.rotation) {
+        let snapped = if axis == DMat3::IDENTITY {
+            HeadFrame::IDENTITY
+        } else {
+            HeadFrame {
+                rotation: axis,
+                centre,
+            }
+        };
+        if let Ok(found) = find_on_mesh_at(finder, mesh, &turned(positions, &snapped), size_px) {
+            frame = snapped;
+            face = found;
         }
     }
     Ok(OrientedFace {

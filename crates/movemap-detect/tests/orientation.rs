@@ -65,8 +65,8 @@ fn turned_heads_come_back_to_the_front() {
             (0.0, -20.0, 0.0, 1.0),
             (0.0, 0.0, 20.0, 1.0),
             (25.0, -15.0, 10.0, 1.0),
-            // z up: the face looks along −y.
-            (0.0, -90.0, 0.0, 1.0),
+            // z up: the face looks along −y (Blender's own axes).
+            (0.0, 90.0, 0.0, 1.0),
         ] {
             let turn = DMat3::from_euler(
                 EulerRot::YXZ,
@@ -134,7 +134,7 @@ fn turned_heads_come_back_to_the_front() {
          when this file is stale or a bound is passed (rotation left 7°, anchors 2.5 % on average \
          and 4 % at worst on the features).\n\n\
          Each bundled head, facing +z, is turned (yaw about y, then pitch about x, then roll about \
-         z; pitch −90° is a z-up export, its face looking along −y), scaled and moved by (3, −2, 5) \
+         z; pitch 90° is a z-up export, its face looking along −y), scaled and moved by (3, −2, 5) \
          units; `find_oriented` finds its frame from nothing else. *Views*: axis-aligned views \
          tried after the front showed no face. *Found*: the turn found, as yaw, pitch, roll. \
          *Left*: the angle of the rotation between the turn found and the true one. *Anchors*: \

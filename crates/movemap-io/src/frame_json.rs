@@ -5,18 +5,34 @@ use std::path::Path;
 use movemap_core::{LengthUnit, MapFrame};
 use serde_json::{json, Value};
 
+use crate::anchors_json::HeadFromModel;
 use crate::{FormatError, FormatResult};
 
 /// Writes the frame of a frontal image beside it, in the form of the maps'
 /// header: `{"version":1,"pixel_from_model":[[a,b,c],[d,e,f]],"unit":"cm","size_px":[w,h],"source":…}`.
 pub fn write_frame_json(path: &Path, frame: &MapFrame, source: Value) -> FormatResult<()> {
-    let value = json!({
+    write_frame_json_in_head(path, frame, None, source)
+}
+
+/// [`write_frame_json`] of a frame over a turned head's frame: the file also
+/// records `head_from_model` (as anchor files do), so that a render in this
+/// frame turns the model first.
+pub fn write_frame_json_in_head(
+    path: &Path,
+    frame: &MapFrame,
+    head: Option<&HeadFromModel>,
+    source: Value,
+) -> FormatResult<()> {
+    let mut value = json!({
         "version": 1,
         "pixel_from_model": frame.pixel_from_model,
         "unit": frame.unit.symbol(),
         "size_px": frame.size_px,
         "source": source,
     });
+    if let Some(head) = head {
+        value["head_from_model"] = json!(head);
+    }
     crate::write_json_atomic(path, &value)
 }
 
@@ -57,6 +73,12 @@ fn frame_from_value(value: &Value, path: &Path) -> FormatResult<MapFrame> {
 
 /// Reads a frame from a sidecar JSON, or from the header of a maps `.exr`.
 pub fn read_frame(path: &Path) -> FormatResult<MapFrame> {
+    read_frame_in_head(path).map(|(frame, _)| frame)
+}
+
+/// [`read_frame`], with the turned head's frame the file records, if any
+/// (checked as a rotation).
+pub fn read_frame_in_head(path: &Path) -> FormatResult<(MapFrame, Option<HeadFromModel>)> {
     let is_exr = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
@@ -89,5 +111,13 @@ pub fn read_frame(path: &Path) -> FormatResult<MapFrame> {
         let text = std::fs::read_to_string(path).map_err(|e| FormatError::io(path, e))?;
         serde_json::from_str(&text).map_err(|e| FormatError::line(path, e.line(), e.to_string()))?
     };
-    frame_from_value(&value, path)
+    let head = match value.get("head_from_model") {
+        Some(head) => {
+            let bytes = serde_json::to_vec(&json!({ "head_from_model": head }))
+                .map_err(|e| FormatError::item(path, "head_from_model", e.to_string()))?;
+            crate::anchors_json::parse_head_from_model(&bytes, path)?
+        }
+        None => None,
+    };
+    Ok((frame_from_value(&value, path)?, head))
 }

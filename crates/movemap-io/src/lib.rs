@@ -93,13 +93,23 @@ pub fn read_mesh_bytes(bytes: &[u8], format: MeshFormat, path: &Path) -> FormatR
     }
 }
 
-/// Reads a mesh file, choosing the format by extension.
+/// Reads a mesh file, choosing the format by extension (`.vrm` is read as
+/// the GLB it is).
 ///
 /// The unit comes from the file where it records one (movemap's own OBJ/PLY
 /// comments and glTF extras; glTF is metres otherwise), else it is
 /// [`LengthUnit::Unknown`].
 pub fn read_mesh(path: &Path) -> FormatResult<Mesh> {
-    let format = MeshFormat::from_path(path)?;
+    // A VRM (0.x or 1.0) is a GLB: read as one (written only by `rig`, which
+    // keeps its extension).
+    let vrm = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("vrm"));
+    let format = if vrm {
+        MeshFormat::Glb
+    } else {
+        MeshFormat::from_path(path)?
+    };
     let bytes = std::fs::read(path).map_err(|e| FormatError::io(path, e))?;
     read_mesh_bytes(&bytes, format, path)
 }

@@ -6,6 +6,7 @@ use anyhow::{bail, Context, Result};
 use movemap_core::expressions::{
     add_channel_weight, emotion, emotion_weights, intensity_of_letter, EMOTIONS,
 };
+use movemap_core::glam::{DMat3, DVec3, Vec3};
 use movemap_core::render::{render_frontal, Texture};
 use movemap_core::rig::{Rig, RigChannel, RELATIVE_EPSILON};
 use movemap_core::{MapFrame, Mesh};
@@ -120,13 +121,29 @@ pub fn run(args: &Args) -> Result<()> {
         .and_then(|e| e.to_str())
         .is_some_and(|e| e.eq_ignore_ascii_case("png"));
     if is_png {
-        let frame = match &args.frame {
-            Some(path) => movemap_io::frame_json::read_frame(path)?,
-            None => super::rig::default_frame(&neutral, args.size)?,
+        let (frame, head) = match &args.frame {
+            Some(path) => movemap_io::frame_json::read_frame_in_head(path)?,
+            None => (super::rig::default_frame(&neutral, args.size)?, None),
+        };
+        // A turned character's frame is over its head turned to face +z.
+        let turned = head.map(|head| {
+            let rotation = DMat3::from_cols_array_2d(&head.rotation).transpose();
+            let centre = DVec3::from_array(head.centre);
+            let turn = |p: &Vec3| (rotation * (p.as_dvec3() - centre) + centre).as_vec3();
+            let mut mesh = neutral.clone();
+            for p in mesh.positions_mut() {
+                *p = turn(p);
+            }
+            let posed: Vec<Vec3> = posed.iter().map(turn).collect();
+            (mesh, posed)
+        });
+        let (neutral, posed) = match &turned {
+            Some((mesh, posed)) => (mesh, posed.as_slice()),
+            None => (&neutral, posed.as_slice()),
         };
         let image = match &args.photo {
-            Some(photo) => render_over_photo(&neutral, &posed, &frame, photo)?,
-            None => render_posed(&neutral, &posed, &frame, args.texture.as_deref(), true)?,
+            Some(photo) => render_over_photo(neutral, posed, &frame, photo)?,
+            None => render_posed(neutral, posed, &frame, args.texture.as_deref(), true)?,
         };
         super::save_rgb(&args.out, &image)?;
     } else {

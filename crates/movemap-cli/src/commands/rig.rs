@@ -342,15 +342,10 @@ pub fn run(args: &Args) -> Result<()> {
         let bytes = std::fs::read(&target_anchors)
             .with_context(|| format!("cannot read {}", target_anchors.display()))?;
         let head = movemap_io::anchors_json::parse_head_from_model(&bytes, &target_anchors)?;
-        if head.is_some() && (asset_mode || args.image.is_some() || args.target_frame.is_some()) {
+        if head.is_some() && (args.image.is_some() || args.target_frame.is_some()) {
             bail!(
-                "{}: the anchors are in a turned head's frame (head_from_model), which only a mesh target rigged in its fitted frame takes; {}",
+                "{}: the anchors are in a turned head's frame (head_from_model), which only a mesh or a character rigged in its fitted frame takes; leave out --target-frame",
                 target_anchors.display(),
-                if asset_mode {
-                    "stand the character facing +z with y up"
-                } else {
-                    "leave out --target-frame"
-                }
             );
         }
         if asset_mode {
@@ -647,11 +642,13 @@ pub fn run(args: &Args) -> Result<()> {
             &target_frame,
             json!({"photo": photo.display().to_string(), "generator": concat!("movemap ", env!("CARGO_PKG_VERSION"))}),
         )?;
-    } else if asset.is_some() {
-        // The head's frame, for `pose --frame` (a close-up of the face).
-        movemap_io::frame_json::write_frame_json(
+    } else if let Some(character) = &asset {
+        // The head's frame, for `pose --frame` (a close-up of the face; a
+        // turned character's turn with it).
+        movemap_io::frame_json::write_frame_json_in_head(
             &super::sidecar_path(&args.out),
             &target_frame,
+            character.head_turn.map(|t| t.to_record()).as_ref(),
             json!({"character": target_name.display().to_string(), "generator": concat!("movemap ", env!("CARGO_PKG_VERSION"))}),
         )?;
     }
