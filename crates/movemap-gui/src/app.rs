@@ -243,6 +243,10 @@ impl MovemapApp {
                 Action::Notice(text) => self.notice = Some(text),
                 Action::Error(text) => self.errors.push(text),
                 Action::AskPath(purpose) => self.ask_path(purpose),
+                Action::Reload(project) => {
+                    self.start_loading(*project);
+                    self.dirty = true;
+                }
             }
         }
     }

@@ -12,7 +12,7 @@ use anyhow::{bail, Context, Result};
 use movemap_core::align::anchors::{shared_pairs, AnchorPairs, AnchorSet, AnchorSpace};
 use movemap_core::align::rbf::{Kernel, RbfTransform};
 use movemap_core::align::warp::{blend_half, warp_field, warp_image_rgb, VectorMode};
-use movemap_core::glam::{DVec2, Vec3};
+use movemap_core::glam::{DMat3, DVec2, DVec3, Vec3};
 use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelection};
 use movemap_core::maps::normalise::Normalisation;
 use movemap_core::render::{render_frontal, RgbImage};
@@ -57,6 +57,47 @@ pub struct Target {
     pub frame: MapFrame,
     /// Its frontal image.
     pub image: RgbImage,
+    /// A turned target's head frame and its file's own positions: `mesh`
+    /// stands in the head frame, exports are turned back.
+    pub turn: Option<TargetTurn>,
+}
+
+/// How a turned target stands in its head frame.
+pub struct TargetTurn {
+    /// The head frame (as anchor and project files record it).
+    pub head_from_model: movemap_io::anchors_json::HeadFromModel,
+    /// The positions as the file has them.
+    pub model_positions: Vec<Vec3>,
+}
+
+impl TargetTurn {
+    fn rotation(&self) -> (DMat3, DVec3) {
+        (
+            DMat3::from_cols_array_2d(&self.head_from_model.rotation).transpose(),
+            DVec3::from_array(self.head_from_model.centre),
+        )
+    }
+
+    /// A point of the head frame in the file's frame.
+    pub fn model_from_head(&self, p: Vec3) -> Vec3 {
+        let (rotation, centre) = self.rotation();
+        (rotation.transpose() * (p.as_dvec3() - centre) + centre).as_vec3()
+    }
+
+    /// A movement in the head frame, in the file's frame.
+    pub fn model_from_head_vector(&self, v: Vec3) -> Vec3 {
+        (self.rotation().0.transpose() * v.as_dvec3()).as_vec3()
+    }
+}
+
+/// `mesh`'s positions in the head frame `head`.
+pub fn turned_positions(mesh: &Mesh, head: &movemap_io::anchors_json::HeadFromModel) -> Vec<Vec3> {
+    let rotation = DMat3::from_cols_array_2d(&head.rotation).transpose();
+    let centre = DVec3::from_array(head.centre);
+    mesh.positions()
+        .iter()
+        .map(|p| (rotation * (p.as_dvec3() - centre) + centre).as_vec3())
+        .collect()
 }
 
 /// Reads the reference and builds its maps (steps 0–0.4 of `progress`).
@@ -122,13 +163,24 @@ pub fn load_target(project: &Project, progress: &Progress) -> Result<Option<Targ
         return Ok(None);
     };
     progress.step(0.45, format!("reading {}", path.display()))?;
+    let mut mesh = movemap_io::read_mesh_with_unit(&path, project.target_unit)?;
+    // A turned head stands in its head frame.
+    let turn = project.target_head_from_model.map(|head| {
+        let turned = turned_positions(&mesh, &head);
+        let model_positions = mesh.positions().to_vec();
+        mesh.positions_mut().copy_from_slice(&turned);
+        TargetTurn {
+            head_from_model: head,
+            model_positions,
+        }
+    });
     let movemap_io::target::LoadedTarget {
         mesh,
         triangles,
         frame,
-    } = movemap_io::target::load_target(
+    } = movemap_io::target::target_from_mesh(
+        mesh,
         &path,
-        project.target_unit,
         movemap_io::target::TargetFrame::Fit {
             size_px: project.settings.frame_size_px,
         },
@@ -141,6 +193,7 @@ pub fn load_target(project: &Project, progress: &Progress) -> Result<Option<Targ
         triangles,
         frame,
         image,
+        turn,
     }))
 }
 
@@ -409,11 +462,21 @@ impl Session {
         };
         let mut parts = target.mesh.clone().into_parts();
         parts.morph_targets.clear();
+        // A turned target is written back in its file's own frame.
+        if let Some(turn) = &target.turn {
+            parts.positions.clone_from(&turn.model_positions);
+        }
         let mut mesh = Mesh::new(parts)?;
         for channel in &rig.channels {
+            let mut deltas = channel.to_dense(rig.vertex_count);
+            if let Some(turn) = &target.turn {
+                for d in &mut deltas {
+                    *d = turn.model_from_head_vector(*d);
+                }
+            }
             mesh.push_morph_target(movemap_core::MorphTarget {
                 name: channel.name.clone(),
-                position_deltas: channel.to_dense(rig.vertex_count).into(),
+                position_deltas: deltas.into(),
             })?;
         }
         Ok(mesh)
@@ -426,7 +489,14 @@ impl Session {
         };
         let mut parts = target.mesh.clone().into_parts();
         parts.morph_targets.clear();
-        parts.positions = self.posed.clone();
+        parts.positions = match &target.turn {
+            Some(turn) => self
+                .posed
+                .iter()
+                .map(|p| turn.model_from_head(*p))
+                .collect(),
+            None => self.posed.clone(),
+        };
         Ok(Mesh::new(parts)?)
     }
 }
@@ -438,6 +508,7 @@ pub fn rig_settings(settings: &Settings) -> RigSettings {
         lookup: match settings.lookup {
             Lookup::Map => movemap_core::rig::Lookup::Map,
             Lookup::Surface => movemap_core::rig::Lookup::Surface,
+            Lookup::Registered => movemap_core::rig::Lookup::Registered,
         },
         kernel: kernel_of(settings.kernel),
         smoothing: settings.smoothing,

@@ -466,6 +466,25 @@ fn choosing_the_surface_lookup_rerigs_the_target() {
 }
 
 #[test]
+fn choosing_the_registered_lookup_rerigs_the_target_as_the_cli_does() {
+    let config = tempfile::tempdir().expect("tempdir");
+    let mut harness = harness(&demo_project(), config.path());
+    let map_rig = rig_then_choose(&mut harness, "lookup", "registered (3D, fitted)");
+    let app = harness.state();
+    assert!(app.errors().is_empty(), "{:?}", app.errors());
+    let session = app.session().expect("session");
+    assert_eq!(
+        session.project.settings.lookup,
+        movemap_gui::project::Lookup::Registered
+    );
+    let registered = session.rig.as_ref().expect("rig");
+    assert_ne!(&map_rig, registered, "a new rig");
+    // The library's registered rig of the same target on the same anchors.
+    let expected = session.build_rig().expect("rig").expect("some");
+    assert_eq!(&expected, registered);
+}
+
+#[test]
 fn unit_vectors_rescale_every_movement_by_the_units_over_the_face_scale() {
     let config = tempfile::tempdir().expect("tempdir");
     let mut harness = harness(&demo_project(), config.path());
@@ -780,5 +799,120 @@ fn an_arkit_take_plays_on_the_timeline() {
     assert_eq!(
         session.weights,
         movemap_gui::views::synthesis::track_weights(&track, last, &session.channel_names)
+    );
+}
+
+/// A harness with `mesh` opened as a new project, Detect clicked in the
+/// align view and every job (the reload of a turned head, the rig) waited for.
+fn detected(mesh: &Path, config: &Path) -> Harness<'static, MovemapApp> {
+    let start = StartOptions {
+        config_dir: Some(config.to_path_buf()),
+        ..StartOptions::default()
+    };
+    let mut harness = Harness::builder()
+        .with_size(egui::vec2(1280.0, 800.0))
+        .wgpu()
+        .build_eframe(move |cc| MovemapApp::new(cc, start));
+    harness.state_mut().open(mesh);
+    harness.state_mut().wait_for_jobs();
+    harness.run();
+    harness.get_by_label("Detect anchors on both faces").click();
+    harness.step();
+    // The detection's reload, then the rig it starts.
+    for _ in 0..3 {
+        harness.state_mut().wait_for_jobs();
+        harness.step();
+    }
+    harness.state_mut().wait_for_jobs();
+    harness.run();
+    assert!(
+        harness.state().errors().is_empty(),
+        "{:?}",
+        harness.state().errors()
+    );
+    harness
+}
+
+#[test]
+fn detect_stands_a_turned_head_in_its_frame_and_exports_it_turned_back() {
+    // MakeHuman's head as a VRM 0.x or Unity export has it: facing −z,
+    // moved. Detect finds it turned, loads it standing facing the camera,
+    // rigs it there, and the export is in the file's own frame: the same
+    // rig as the frontal head's, turned.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let head = movemap_io::read_mesh(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/makehuman/head.obj"),
+    )
+    .expect("head");
+    let turn = |p: Vec3| Vec3::new(-p.x + 0.4, p.y - 0.2, -p.z + 1.0);
+    let mut turned = head.clone();
+    for p in turned.positions_mut() {
+        *p = turn(*p);
+    }
+    let (front_path, turned_path) = (dir.path().join("front.obj"), dir.path().join("turned.obj"));
+    movemap_io::write_mesh(&front_path, &head, &Default::default()).expect("write");
+    movemap_io::write_mesh(&turned_path, &turned, &Default::default()).expect("write");
+
+    let front = detected(&front_path, dir.path());
+    let front_session = front.state().session().expect("session");
+    assert!(front_session
+        .target
+        .as_ref()
+        .expect("target")
+        .turn
+        .is_none());
+    let front_rig = front_session.rigged_mesh().expect("rigged");
+
+    let turned_harness = detected(&turned_path, dir.path());
+    let app = turned_harness.state();
+    assert!(app.is_dirty(), "the turn is an unsaved change");
+    let session = app.session().expect("session");
+    let target = session.target.as_ref().expect("target");
+    let turn_found = target.turn.as_ref().expect("found turned");
+    assert_eq!(
+        turn_found.head_from_model.rotation,
+        [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]]
+    );
+    assert_eq!(session.alignment.target_px.len(), 100);
+    assert!(session.rig.is_some(), "rigged standing");
+    // Standing in its frame, the head faces the camera: its nose tip is
+    // its frontmost point, as the frontal head's is.
+    let frontmost = |positions: &[Vec3]| {
+        (0..positions.len())
+            .max_by(|a, b| positions[*a].z.total_cmp(&positions[*b].z))
+            .expect("vertices")
+    };
+    assert_eq!(
+        frontmost(target.mesh.positions()),
+        frontmost(head.positions())
+    );
+    let rig = session.rigged_mesh().expect("rigged");
+    assert_eq!(
+        rig.positions(),
+        turned.positions(),
+        "the file's own positions"
+    );
+    let mut worst = 0.0f32;
+    let mut longest = 0.0f32;
+    for (a, b) in rig.morph_targets().iter().zip(front_rig.morph_targets()) {
+        assert_eq!(a.name, b.name);
+        for v in 0..rig.vertex_count() {
+            let (d, e) = (a.position_deltas.get(v), b.position_deltas.get(v));
+            worst = worst.max((d - Vec3::new(-e.x, e.y, -e.z)).length());
+            longest = longest.max(e.length());
+        }
+    }
+    assert!(longest > 0.1, "the frontal rig moves ({longest} dm)");
+    // Not exactly: the file's positions were rounded when moved, so the
+    // renders and the anchors found on them differ by a little.
+    assert!(worst < 0.01 * longest, "{worst} dm apart of {longest}");
+    // Saved, the project keeps the turn; reopened, it stands again.
+    let saved = dir.path().join("turned.movemap.json");
+    let project = session.current_project();
+    project.save(&saved).expect("save");
+    let again = movemap_io::project_json::Project::read(&saved).expect("read");
+    assert_eq!(
+        again.target_head_from_model,
+        Some(turn_found.head_from_model)
     );
 }

@@ -1191,6 +1191,17 @@ fn maps_in(
                 lines[0].to_f32(xs);
                 lines[1].to_f32(ys);
                 lines[2].to_f32(zs);
+                // A run that does not move is left as allocated (+0.0): the
+                // pages of a channel that moves a small part of the face
+                // are never touched.
+                let still = |v: &[f32]| v[..n].iter().all(|v| v.to_bits() == 0);
+                if std::env::var_os("MOVEMAP_AB_OLD").is_none()
+                    && still(xs)
+                    && still(ys)
+                    && still(zs)
+                {
+                    return;
+                }
                 let start = at(x, y);
                 for (k, d) in displacement[start..start + n].iter_mut().enumerate() {
                     *d = Vec3::new(xs[k], ys[k], zs[k]);

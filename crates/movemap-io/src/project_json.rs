@@ -57,6 +57,9 @@ pub enum Lookup {
     Map,
     /// Closest point of the reference surface.
     Surface,
+    /// The surface lookup on the reference's surface fitted to the target
+    /// by non-rigid ICP first.
+    Registered,
 }
 
 /// How movements are carried into the target (see `movemap rig --vectors`).
@@ -125,6 +128,10 @@ pub struct Project {
     pub target_unit: Option<LengthUnit>,
     /// Anchors on the target; `None`: none placed yet.
     pub target_anchors: Option<AnchorSet>,
+    /// A turned target's head frame (found by detection): the target is
+    /// rigged standing in it, its anchors are in it, and what is exported
+    /// is turned back into the file's own frame.
+    pub target_head_from_model: Option<crate::anchors_json::HeadFromModel>,
     /// Settings.
     pub settings: Settings,
     /// Pose: weight per channel name (channels not named are 0).
@@ -138,6 +145,8 @@ struct FileSide {
     #[serde(default)]
     unit: Option<String>,
     anchors: Option<Value>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    head_from_model: Option<Value>,
 }
 
 #[derive(Serialize, Deserialize, Default)]
@@ -251,6 +260,20 @@ impl Project {
                     .map_err(|e| invalid(path, format!("target.unit: {e}")))?,
             ),
         };
+        if file.reference.head_from_model.is_some() {
+            return Err(invalid(
+                path,
+                "reference.head_from_model: the reference faces +z with y up as its maps do; only the target may be turned",
+            ));
+        }
+        let target_head_from_model = match &file.target.head_from_model {
+            None | Some(Value::Null) => None,
+            Some(head) => {
+                let bytes = serde_json::to_vec(&json!({ "head_from_model": head }))
+                    .map_err(|e| invalid(path, e.to_string()))?;
+                crate::anchors_json::parse_head_from_model(&bytes, path)?
+            }
+        };
         let s = &file.settings;
         for (name, size) in [
             ("map_size_px", s.map_size_px),
@@ -271,6 +294,7 @@ impl Project {
             target_mesh: resolve(&file.target.mesh),
             target_unit,
             target_anchors: anchors(&file.target.anchors)?,
+            target_head_from_model,
             settings: file.settings,
             weights: file.pose.weights,
         })
@@ -288,7 +312,7 @@ impl Project {
     /// The JSON text of the project as saved at `path` (anchors inline).
     pub fn to_json(&self, path: &Path) -> String {
         let folder = absolute(path.parent().unwrap_or(Path::new(".")));
-        let value = json!({
+        let mut value = json!({
             "format": "movemap-project",
             "version": PROJECT_VERSION,
             "reference": {
@@ -303,6 +327,9 @@ impl Project {
             "settings": self.settings,
             "pose": { "weights": self.weights.iter().filter(|(_, w)| **w != 0.0).collect::<BTreeMap<_, _>>() },
         });
+        if let Some(head) = &self.target_head_from_model {
+            value["target"]["head_from_model"] = json!(head);
+        }
         serde_json::to_string_pretty(&value).unwrap_or_default() + "\n"
     }
 
@@ -337,10 +364,18 @@ mod tests {
         let path = dir.path().join("copy.movemap.json");
         let mut edited = project.clone();
         edited.weights.insert("AU12".into(), 0.75);
-        edited.settings.lookup = Lookup::Surface;
+        edited.settings.lookup = Lookup::Registered;
+        // A turned target's head frame comes back as it was.
+        edited.target_head_from_model = Some(crate::anchors_json::HeadFromModel {
+            rotation: [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]],
+            centre: [0.5, 1.0, -2.0],
+        });
         edited.save(&path).expect("save");
         let back = Project::read(&path).expect("reopen");
         assert_eq!(back, edited);
+        // Without one, the file has no such item (older files read as they were).
+        edited.target_head_from_model = None;
+        assert!(!edited.to_json(&path).contains("head_from_model"));
     }
 
     #[test]
@@ -365,5 +400,15 @@ mod tests {
         ))
         .contains("target.unit"));
         assert!(Project::parse(format!("{base}}}").as_bytes(), path).is_ok());
+        let head = |side: &str, rows: &str| {
+            format!("{base}}}").replace(
+                &format!("\"{side}\":{{\"mesh\":null"),
+                &format!("\"{side}\":{{\"head_from_model\":{{\"rotation\":{rows},\"centre\":[0,0,0]}},\"mesh\":null"),
+            )
+        };
+        let turned = "[[-1,0,0],[0,1,0],[0,0,-1]]";
+        assert!(Project::parse(head("target", turned).as_bytes(), path).is_ok());
+        assert!(err(&head("target", "[[2,0,0],[0,1,0],[0,0,1]]")).contains("head_from_model"));
+        assert!(err(&head("reference", turned)).contains("reference.head_from_model"));
     }
 }

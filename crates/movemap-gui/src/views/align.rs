@@ -373,7 +373,11 @@ fn show(
                 ui,
                 "lookup",
                 &mut settings.lookup,
-                &[(Lookup::Map, "map (paper)"), (Lookup::Surface, "surface (3D)")],
+                &[
+                    (Lookup::Map, "map (paper)"),
+                    (Lookup::Surface, "surface (3D)"),
+                    (Lookup::Registered, "registered (3D, fitted)"),
+                ],
             );
             choice(
                 ui,
@@ -635,13 +639,57 @@ fn found_anchors(
         movemap_detect::find_on_mesh(finder, mesh, 512).map_err(|e| format!("{what}: {e}"))?;
     let points = movemap_detect::anchors::place_on_mesh(mesh, &face)
         .map_err(|e| format!("{what}: the face found does not make anchors: {e}"))?;
-    let set = movemap_core::align::anchors::AnchorSet {
+    let set = model_set(mesh, points);
+    let px = set.in_pixels(frame).map_err(|e| format!("{what}: {e}"))?;
+    Ok((px, face.landmarks.detection.score))
+}
+
+fn model_set(
+    mesh: &movemap_core::Mesh,
+    points: BTreeMap<String, DVec2>,
+) -> movemap_core::align::anchors::AnchorSet {
+    movemap_core::align::anchors::AnchorSet {
         space: movemap_core::align::anchors::AnchorSpace::Model,
         unit: mesh.unit(),
         points,
-    };
-    let px = set.in_pixels(frame).map_err(|e| format!("{what}: {e}"))?;
-    Ok((px, face.landmarks.detection.score))
+    }
+}
+
+/// The target's face found in any orientation: its head frame (`None`:
+/// facing +z), its anchors in that frame (model space) and the detector's
+/// score and the turn, for the notice.
+type FoundTarget = (
+    Option<movemap_io::anchors_json::HeadFromModel>,
+    movemap_core::align::anchors::AnchorSet,
+    f32,
+    [f64; 3],
+);
+
+/// The face of `mesh` (positions as its file has them) in any orientation.
+fn found_oriented(mesh: &movemap_core::Mesh, what: &str) -> Result<FoundTarget, String> {
+    let finder = movemap_detect::FaceFinder::shared().map_err(|e| e.to_string())?;
+    let found =
+        movemap_detect::find_oriented(finder, mesh, 512).map_err(|e| format!("{what}: {e}"))?;
+    let head = found.frame;
+    let turned: Vec<movemap_core::glam::Vec3> = mesh
+        .positions()
+        .iter()
+        .map(|p| head.head_from_model(*p))
+        .collect();
+    let points = movemap_detect::anchors::place_on_mesh_at(mesh, &turned, &found.face)
+        .map_err(|e| format!("{what}: the face found does not make anchors: {e}"))?;
+    let record = (head != movemap_detect::HeadFrame::IDENTITY).then(|| {
+        movemap_io::anchors_json::HeadFromModel {
+            rotation: head.rotation.transpose().to_cols_array_2d(),
+            centre: head.centre.to_array(),
+        }
+    });
+    Ok((
+        record,
+        model_set(mesh, points),
+        found.face.landmarks.detection.score,
+        head.yaw_pitch_roll_deg(),
+    ))
 }
 
 /// Replaces both faces' anchors by those found on their frontal renders
@@ -658,31 +706,78 @@ pub fn fill_by_detection(view: &mut AlignView, session: &mut Session, actions: &
             return;
         }
     };
+    // The target as its file has it: its face is looked for in any
+    // orientation, and a turned head stands in its own frame.
+    let model_mesh = match &target.turn {
+        Some(turn) => {
+            let mut mesh = target.mesh.clone();
+            mesh.positions_mut().copy_from_slice(&turn.model_positions);
+            std::borrow::Cow::Owned(mesh)
+        }
+        None => std::borrow::Cow::Borrowed(&target.mesh),
+    };
     let found =
         found_anchors(&reference, &session.reference.maps.frame, "the reference").and_then(|r| {
-            found_anchors(
-                &target.mesh,
-                &target.frame,
-                &target.path.display().to_string(),
-            )
-            .map(|t| (r, t))
+            found_oriented(&model_mesh, &target.path.display().to_string()).map(|t| (r, t))
         });
-    match found {
-        Ok(((reference_px, reference_score), (target_px, target_score))) => {
-            actions.push(Action::RecordAnchors(anchor_state(session)));
-            let count = target_px.len();
-            session.alignment.reference_px = reference_px;
-            session.alignment.target_px = target_px;
-            session.refit();
-            changed(view, actions, true);
-            actions.push(Action::Notice(format!(
-                "{count} anchors found on both faces (detector {reference_score:.2} on the reference, {target_score:.2} on the target)"
+    let ((reference_px, reference_score), (head, target_set, target_score, turn)) = match found {
+        Ok(found) => found,
+        Err(e) => {
+            actions.push(Action::Error(format!(
+                "{e}: place the anchors by hand (the assistant) or from a template"
             )));
+            return;
         }
-        Err(e) => actions.push(Action::Error(format!(
-            "{e}: place the anchors by hand (the assistant) or from a template"
-        ))),
+    };
+    let count = target_set.points.len();
+    let scores =
+        format!("detector {reference_score:.2} on the reference, {target_score:.2} on the target");
+    let current = target.turn.as_ref().map(|t| t.head_from_model);
+    if head != current {
+        // A new head frame: the target is loaded again standing in it,
+        // with both sets of anchors found.
+        let mut project = session.current_project();
+        project.reference_anchors = Some(movemap_core::align::anchors::AnchorSet {
+            points: movemap_core::align::anchors::AnchorSet {
+                space: movemap_core::align::anchors::AnchorSpace::Image {
+                    size_px: session.reference.maps.frame.size_px,
+                },
+                unit: session.reference.maps.frame.unit,
+                points: reference_px,
+            }
+            .in_model(&session.reference.maps.frame),
+            space: movemap_core::align::anchors::AnchorSpace::Model,
+            unit: session.reference.maps.frame.unit,
+        });
+        project.target_anchors = Some(target_set);
+        project.target_head_from_model = head;
+        let [yaw, pitch, roll] = turn;
+        actions.push(Action::Notice(match head {
+            Some(_) => format!(
+                "{count} anchors found on both faces ({scores}); the target's head is turned yaw {yaw:.0}°, pitch {pitch:.0}°, roll {roll:.0}°: it now stands facing the camera, and exports are turned back into its file's frame (the undo history starts again)"
+            ),
+            None => format!(
+                "{count} anchors found on both faces ({scores}); the target faces the camera as its file has it"
+            ),
+        }));
+        actions.push(Action::Reload(Box::new(project)));
+        return;
     }
+    let target_px = match target_set.in_pixels(&target.frame) {
+        Ok(px) => px,
+        Err(e) => {
+            actions.push(Action::Error(format!("{}: {e}", target.path.display())));
+            return;
+        }
+    };
+    actions.push(Action::RecordAnchors(anchor_state(session)));
+    session.alignment.reference_px = reference_px;
+    session.alignment.target_px = target_px;
+    session.refit();
+    changed(view, actions, true);
+    actions.push(Action::Notice(format!(
+        "{count} anchors found on both faces ({scores})"
+    )));
 }
 
 /// Fills all target anchors of `session` from the bundled template whose

@@ -42,6 +42,10 @@ pub enum Action {
     Error(String),
     /// Ask for a path.
     AskPath(PathPurpose),
+    /// Load this project in place of the current one, as an unsaved
+    /// change (a target found turned stands in its head frame: the undo
+    /// history starts again).
+    Reload(Box<crate::project::Project>),
 }
 
 /// A texture that is uploaded again when marked stale.
