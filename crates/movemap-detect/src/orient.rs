@@ -52,6 +52,10 @@ pub fn eyes_over_mouth_lean_deg(lm3: &[Option<DVec3>; ibug68::COUNT]) -> Option<
 /// Refinements at most.
 const MAX_REFINEMENTS: usize = 6;
 
+/// Turns (yaw, pitch, degrees) about the best axis-aligned view that are
+/// also tried when its face scores below [`CONFIDENT_VIEW_SCORE`].
+const NEAR_VIEW_TURNS_DEG: [(f64, f64); 4] = [(-30.0, 0.0), (30.0, 0.0), (0.0, -20.0), (0.0, 20.0)];
+
 /// How far from a landmark's pixel its surface point is looked for (pixels
 /// of the 512² render around the face).
 const LIFT_REACH_PX: i64 = 12;
@@ -306,7 +310,36 @@ pub fn find_oriented(
                 }
             }
             match best {
-                Some((_, frame, face)) => (frame, face),
+                // A face seen well: its view.
+                Some((score, frame, face)) if score >= CONFIDENT_VIEW_SCORE => (frame, face),
+                // Seen poorly (a head turned between the axes: its landmarks
+                // would mislead the refinement), also from a little to each
+                // side of its view, and the best taken.
+                Some((score, view, face)) => {
+                    let mut best = (score, view, face);
+                    for (yaw, pitch) in NEAR_VIEW_TURNS_DEG {
+                        let turn = DMat3::from_euler(
+                            EulerRot::YXZ,
+                            yaw.to_radians(),
+                            pitch.to_radians(),
+                            0.0,
+                        );
+                        let candidate = HeadFrame {
+                            rotation: turn * view.rotation,
+                            centre,
+                        };
+                        views_searched += 1;
+                        if let Ok(face) =
+                            find_on_mesh_at(finder, mesh, &turned(positions, &candidate), size_px)
+                        {
+                            let score = face.landmarks.detection.score;
+                            if score > best.0 {
+                                best = (score, candidate, face);
+                            }
+                        }
+                    }
+                    (best.1, best.2)
+                }
                 None => {
                     return Err(MeshFaceError::NotFound {
                         best_score,
@@ -328,20 +361,20 @@ pub fn find_oriented(
         let Some(correction) = correction_from_landmarks(&lm3, &image_x) else {
             break;
         };
+        // A head facing the camera in its view is left exactly so.
         let step = HeadFrame {
             rotation: correction,
             centre,
         };
+        if frame == view && step.is_frontal() {
+            break;
+        }
         let next = HeadFrame {
             rotation: correction * frame.rotation,
             centre,
         };
-        // A head facing the camera in its view is left exactly so.
-        if frame == view && step.is_frontal() {
-            break;
-        }
-        let turned_next = turned(positions, &next);
-        let Ok(next_face) = find_on_mesh_at(finder, mesh, &turned_next, size_px) else {
+        let Ok(next_face) = find_on_mesh_at(finder, mesh, &turned(positions, &next), size_px)
+        else {
             break;
         };
         frame = next;

@@ -1195,11 +1195,7 @@ fn maps_in(
                 // pages of a channel that moves a small part of the face
                 // are never touched.
                 let still = |v: &[f32]| v[..n].iter().all(|v| v.to_bits() == 0);
-                if std::env::var_os("MOVEMAP_AB_OLD").is_none()
-                    && still(xs)
-                    && still(ys)
-                    && still(zs)
-                {
+                if still(xs) && still(ys) && still(zs) {
                     return;
                 }
                 let start = at(x, y);

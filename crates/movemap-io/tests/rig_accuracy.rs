@@ -24,7 +24,7 @@ use movemap_core::align::mouth::{with_mouth_line, MOUTH_LINE_POINTS};
 use movemap_core::align::placement::{filled_silhouette, inside_polygon, place_anchors};
 use movemap_core::align::rbf::{Kernel, RbfTransform};
 use movemap_core::align::warp::VectorMode;
-use movemap_core::glam::{DVec2, Vec3};
+use movemap_core::glam::{DMat3, DVec2, DVec3, EulerRot, Vec3};
 use movemap_core::rig::{
     rig_target, rig_with_warp, visible_vertices, Lookup, ReferenceMesh, RigOptions, RigResult,
     RigSettings, RigTarget, SurfaceOptions,
@@ -43,8 +43,8 @@ const MM_PER_CM: f32 = 10.0;
 mod midpoint;
 use midpoint::midpoint_mesh;
 
-struct Variant {
-    name: &'static str,
+struct Variant<'a> {
+    name: &'a str,
     /// Per channel: relative RMS over visible, hidden and all face vertices,
     /// the inner lips and the eyelids.
     errors: Vec<[f64; 5]>,
@@ -86,6 +86,8 @@ struct Setup {
     pairs_found: AnchorPairs,
     /// The pairs of anchors found on both faces' renders.
     pairs_found_both: AnchorPairs,
+    /// The anchors found on the reference's render, in its maps' pixels.
+    reference_found_px: BTreeMap<String, DVec2>,
     w68: RbfTransform,
     w178: RbfTransform,
     w_both: RbfTransform,
@@ -245,11 +247,9 @@ fn setup() -> Setup {
             movemap_detect::find_on_mesh(finder, &reference, 512).expect("a face on the reference");
         movemap_detect::anchors::place_on_mesh(&reference, &face).expect("anchors")
     };
-    let pairs_found_both = shared_pairs(
-        &to_px(&reference_found, &maps.frame),
-        &to_px(&found, &frame),
-    )
-    .expect("pairs");
+    let reference_found_px = to_px(&reference_found, &maps.frame);
+    let pairs_found_both =
+        shared_pairs(&reference_found_px, &to_px(&found, &frame)).expect("pairs");
     let pairs110 = shared_pairs(&ref_px, &to_px(&target_model, &frame)).expect("pairs");
     {
         let pairs = &pairs110;
@@ -360,6 +360,7 @@ fn setup() -> Setup {
         pairs110,
         pairs_found,
         pairs_found_both,
+        reference_found_px,
         w68,
         w178,
         w_both,
@@ -393,6 +394,68 @@ impl Setup {
     /// The rig `movemap rig` makes with `settings` on the 110 anchors.
     fn rig(&self, settings: &RigSettings) -> RigResult {
         self.rig_on(&self.pairs110, settings)
+    }
+
+    /// The rig `movemap rig` makes of the subject turned by `turn` (and
+    /// moved), with no anchors given: its head frame found, the anchors
+    /// found in it on both faces, rigged standing, and the movements turned
+    /// back into the subject's frame (so that they compare with the truth);
+    /// with the angle (degrees) between the frame found and the true one.
+    fn rig_turned(&self, turn: DMat3, settings: &RigSettings) -> (RigResult, f64) {
+        let offset = DVec3::new(30.0, -20.0, 50.0);
+        let turned: Vec<Vec3> = self
+            .positions
+            .iter()
+            .map(|p| (turn * p.as_dvec3() + offset).as_vec3())
+            .collect();
+        let mut mesh = Mesh::from_triangles(turned, &self.triangles).expect("mesh");
+        mesh.set_unit(LengthUnit::Millimetre);
+        let finder = movemap_detect::FaceFinder::shared().expect("models");
+        let found = movemap_detect::find_oriented(finder, &mesh, 512).expect("a face");
+        let head: Vec<Vec3> = mesh
+            .positions()
+            .iter()
+            .map(|p| found.frame.head_from_model(*p))
+            .collect();
+        let points =
+            movemap_detect::anchors::place_on_mesh_at(&mesh, &head, &found.face).expect("anchors");
+        let frame =
+            MapFrame::fit_to_triangles(&head, &self.triangles, 512, 0.05, LengthUnit::Millimetre)
+                .expect("frame");
+        let target_px: BTreeMap<String, DVec2> = points
+            .iter()
+            .map(|(n, p)| {
+                (
+                    n.clone(),
+                    frame.pixel_from_model_point(p.as_vec2()).as_dvec2(),
+                )
+            })
+            .collect();
+        let pairs = shared_pairs(&self.reference_found_px, &target_px).expect("pairs");
+        let mut rigged = rig_target(
+            &self.maps,
+            Some(&self.reference_mesh),
+            &RigTarget {
+                positions: &head,
+                triangles: &self.triangles,
+                frame: &frame,
+            },
+            &pairs,
+            settings,
+        )
+        .expect("rig")
+        .result;
+        // head = F (turn · subject): back by (F · turn)ᵀ.
+        let left = found.frame.rotation * turn;
+        let back = left.transpose();
+        for deltas in &mut rigged.deltas {
+            deltas.map_stored(|v| (back * v.as_dvec3()).as_vec3());
+        }
+        let angle = ((left.x_axis.x + left.y_axis.y + left.z_axis.z - 1.0) / 2.0)
+            .clamp(-1.0, 1.0)
+            .acos()
+            .to_degrees();
+        (rigged, angle)
     }
 
     /// The rig `movemap rig` makes with `settings` on anchor `pairs`.
@@ -457,6 +520,14 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
     };
     let surface =
         |warp: &RbfTransform| rig_with_warp(&s.maps, Some(&reference), &target, warp, &default);
+    // Turned as a z-up export has it (the face looking along −y), then
+    // turned 30° to its left and tilted 10° down: found and rigged standing.
+    let turn = DMat3::from_rotation_x(std::f64::consts::FRAC_PI_2)
+        * DMat3::from_euler(EulerRot::YXZ, 30f64.to_radians(), -10f64.to_radians(), 0.0);
+    let (turned, turned_left) = s.rig_turned(turn, &RigSettings::default());
+    let turned_name = format!(
+        "anchors found on both faces, the subject turned (yaw 30°, pitch −10°, z up; frame found {turned_left:.1}° off)"
+    );
     let cases: Vec<(&str, RigResult)> = vec![
         ("110 anchors (default)", rig(Lookup::Map, default, true)),
         ("110 anchors, Jacobian vectors", map(&s.w110, &jacobian)),
@@ -507,6 +578,7 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
             "anchors found on both faces (no clicks)",
             s.rig_on(&s.pairs_found_both, &RigSettings::default()),
         ),
+        (&turned_name, turned),
         (
             "surface lookup, anchors found on both faces",
             s.rig_on(
