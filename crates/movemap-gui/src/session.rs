@@ -12,7 +12,7 @@ use anyhow::{bail, Context, Result};
 use movemap_core::align::anchors::{shared_pairs, AnchorPairs, AnchorSet, AnchorSpace};
 use movemap_core::align::rbf::{Kernel, RbfTransform};
 use movemap_core::align::warp::{blend_half, warp_field, warp_image_rgb, VectorMode};
-use movemap_core::glam::{DMat3, DVec2, DVec3, Vec3};
+use movemap_core::glam::{DVec2, Vec3};
 use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelection};
 use movemap_core::maps::normalise::Normalisation;
 use movemap_core::render::{render_frontal, RgbImage};
@@ -68,36 +68,6 @@ pub struct TargetTurn {
     pub head_from_model: movemap_io::anchors_json::HeadFromModel,
     /// The positions as the file has them.
     pub model_positions: Vec<Vec3>,
-}
-
-impl TargetTurn {
-    fn rotation(&self) -> (DMat3, DVec3) {
-        (
-            DMat3::from_cols_array_2d(&self.head_from_model.rotation).transpose(),
-            DVec3::from_array(self.head_from_model.centre),
-        )
-    }
-
-    /// A point of the head frame in the file's frame.
-    pub fn model_from_head(&self, p: Vec3) -> Vec3 {
-        let (rotation, centre) = self.rotation();
-        (rotation.transpose() * (p.as_dvec3() - centre) + centre).as_vec3()
-    }
-
-    /// A movement in the head frame, in the file's frame.
-    pub fn model_from_head_vector(&self, v: Vec3) -> Vec3 {
-        (self.rotation().0.transpose() * v.as_dvec3()).as_vec3()
-    }
-}
-
-/// `mesh`'s positions in the head frame `head`.
-pub fn turned_positions(mesh: &Mesh, head: &movemap_io::anchors_json::HeadFromModel) -> Vec<Vec3> {
-    let rotation = DMat3::from_cols_array_2d(&head.rotation).transpose();
-    let centre = DVec3::from_array(head.centre);
-    mesh.positions()
-        .iter()
-        .map(|p| (rotation * (p.as_dvec3() - centre) + centre).as_vec3())
-        .collect()
 }
 
 /// Reads the reference and builds its maps (steps 0–0.4 of `progress`).
@@ -166,9 +136,10 @@ pub fn load_target(project: &Project, progress: &Progress) -> Result<Option<Targ
     let mut mesh = movemap_io::read_mesh_with_unit(&path, project.target_unit)?;
     // A turned head stands in its head frame.
     let turn = project.target_head_from_model.map(|head| {
-        let turned = turned_positions(&mesh, &head);
         let model_positions = mesh.positions().to_vec();
-        mesh.positions_mut().copy_from_slice(&turned);
+        for p in mesh.positions_mut() {
+            *p = head.head_from_model_point(*p);
+        }
         TargetTurn {
             head_from_model: head,
             model_positions,
@@ -471,7 +442,7 @@ impl Session {
             let mut deltas = channel.to_dense(rig.vertex_count);
             if let Some(turn) = &target.turn {
                 for d in &mut deltas {
-                    *d = turn.model_from_head_vector(*d);
+                    *d = turn.head_from_model.model_from_head_vector(*d);
                 }
             }
             mesh.push_morph_target(movemap_core::MorphTarget {
@@ -493,7 +464,7 @@ impl Session {
             Some(turn) => self
                 .posed
                 .iter()
-                .map(|p| turn.model_from_head(*p))
+                .map(|p| turn.head_from_model.model_from_head_point(*p))
                 .collect(),
             None => self.posed.clone(),
         };

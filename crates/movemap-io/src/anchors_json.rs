@@ -8,7 +8,7 @@ use std::fmt;
 use std::path::Path;
 
 use movemap_core::align::anchors::{AnchorSet, AnchorSpace};
-use movemap_core::glam::DVec2;
+use movemap_core::glam::{DMat3, DVec2, DVec3, Vec3};
 use movemap_core::LengthUnit;
 use serde::de::{MapAccess, Visitor};
 use serde::{Deserialize, Deserializer};
@@ -61,6 +61,43 @@ pub struct HeadFromModel {
     pub rotation: [[f64; 3]; 3],
     /// The point turned about, model units.
     pub centre: [f64; 3],
+}
+
+impl HeadFromModel {
+    /// The rotation as a matrix.
+    pub fn rotation(&self) -> DMat3 {
+        DMat3::from_cols_array_2d(&self.rotation).transpose()
+    }
+
+    /// The point turned about.
+    pub fn centre(&self) -> DVec3 {
+        DVec3::from_array(self.centre)
+    }
+
+    /// A model point in the head's frame.
+    pub fn head_from_model_point(&self, p: Vec3) -> Vec3 {
+        let c = self.centre();
+        (self.rotation() * (p.as_dvec3() - c) + c).as_vec3()
+    }
+
+    /// A point of the head's frame in the model's.
+    pub fn model_from_head_point(&self, p: Vec3) -> Vec3 {
+        let c = self.centre();
+        (self.rotation().transpose() * (p.as_dvec3() - c) + c).as_vec3()
+    }
+
+    /// A movement in the head's frame, in the model's.
+    pub fn model_from_head_vector(&self, v: Vec3) -> Vec3 {
+        (self.rotation().transpose() * v.as_dvec3()).as_vec3()
+    }
+
+    /// The same turn for the model in other units (its centre × `scale`).
+    pub fn scaled(&self, scale: f64) -> HeadFromModel {
+        HeadFromModel {
+            centre: self.centre.map(|v| v * scale),
+            ..*self
+        }
+    }
 }
 
 #[derive(Deserialize)]
@@ -266,6 +303,30 @@ mod tests {
             let e = parse_head_from_model(forged.as_bytes(), &path).expect_err("not a rotation");
             assert!(e.to_string().contains("head_from_model"), "{e}");
         }
+    }
+
+    #[test]
+    fn a_head_frame_turns_points_there_and_back() {
+        // 180° about y about (1, 2, 3): a VRM 0.x avatar's turn.
+        let head = HeadFromModel {
+            rotation: [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]],
+            centre: [1.0, 2.0, 3.0],
+        };
+        let p = Vec3::new(1.5, 2.0, 2.0);
+        let there = head.head_from_model_point(p);
+        assert!(
+            (there - Vec3::new(0.5, 2.0, 4.0)).length() < 1e-6,
+            "{there}"
+        );
+        assert!((head.model_from_head_point(there) - p).length() < 1e-6);
+        assert_eq!(
+            head.model_from_head_vector(Vec3::new(1.0, 2.0, 3.0)),
+            Vec3::new(-1.0, 2.0, -3.0)
+        );
+        // In metres for anchors in centimetres: the centre scales, the turn not.
+        let metres = head.scaled(0.01);
+        assert_eq!(metres.rotation, head.rotation);
+        assert_eq!(metres.centre, [0.01, 0.02, 0.03]);
     }
 
     #[test]

@@ -8,11 +8,12 @@
 
 use std::path::Path;
 
+use crate::anchors_json::HeadFromModel;
 use crate::gltf::{AssetPart, GltfAsset, PartTargets, VrmExpressions};
 use crate::target::LoadedTarget;
 use crate::{FormatError, FormatResult};
 use movemap_core::arkit::Side;
-use movemap_core::glam::{DMat3, DVec2, DVec3, Vec3};
+use movemap_core::glam::{DVec2, Vec3};
 use movemap_core::rig::parts::{
     channel_motion, chin_vertices, eye_centre, jaw_motion, part_deltas, ChannelMotion, Followers,
     PartRole, SkinMotion,
@@ -70,39 +71,8 @@ struct HeadAnchors {
     hi: DVec2,
 }
 
-/// The turn that stands a turned character's head facing +z with y up (the
-/// anchors' `head_from_model`, found by `movemap anchors detect`), in metres.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct HeadTurn {
-    /// `head = rotation · (model − centre) + centre`.
-    pub rotation: DMat3,
-    /// The point turned about (metres, scene space).
-    pub centre: DVec3,
-}
-
-impl HeadTurn {
-    /// A scene point in the head's frame.
-    pub fn head_from_model(&self, p: Vec3) -> Vec3 {
-        (self.rotation * (p.as_dvec3() - self.centre) + self.centre).as_vec3()
-    }
-
-    /// A movement in the head's frame back in the scene's.
-    pub fn model_from_head_vector(&self, v: Vec3) -> Vec3 {
-        (self.rotation.transpose() * v.as_dvec3()).as_vec3()
-    }
-
-    /// As anchor and frame files record it (rows; metres).
-    pub fn to_record(&self) -> crate::anchors_json::HeadFromModel {
-        let rows = self.rotation.transpose().to_cols_array_2d();
-        crate::anchors_json::HeadFromModel {
-            rotation: rows,
-            centre: self.centre.to_array(),
-        }
-    }
-}
-
 impl HeadAnchors {
-    fn read(path: &Path) -> FormatResult<(HeadAnchors, Option<HeadTurn>)> {
+    fn read(path: &Path) -> FormatResult<(HeadAnchors, Option<HeadFromModel>)> {
         let bytes = std::fs::read(path).map_err(|e| FormatError::io(path, e))?;
         let set = crate::anchors_json::parse_anchors(&bytes, path)?;
         let head = crate::anchors_json::parse_head_from_model(&bytes, path)?;
@@ -128,12 +98,11 @@ impl HeadAnchors {
         if !(lo.is_finite() && hi.is_finite()) || (hi - lo).min_element() <= 0.0 {
             return Err(FormatError::unusable(path, "the anchors span no area"));
         }
-        // Rows of the rotation; its centre in the anchors' unit.
-        let turn = head.map(|h| HeadTurn {
-            rotation: DMat3::from_cols_array_2d(&h.rotation).transpose(),
-            centre: DVec3::from_array(h.centre) * scale,
-        });
-        Ok((HeadAnchors { points, lo, hi }, turn))
+        // Its centre in the anchors' unit, as their points.
+        Ok((
+            HeadAnchors { points, lo, hi },
+            head.map(|h| h.scaled(scale)),
+        ))
     }
 
     fn group<'a>(&'a self, prefix: &'a str) -> impl Iterator<Item = DVec2> + 'a {
@@ -361,10 +330,10 @@ pub struct Character {
     /// ([`Character::head_turn`]), its parts' positions are in the head's
     /// frame (facing +z, y up), as the rig sees them.
     pub asset: GltfAsset,
-    /// The turn into the head's frame, for a character that does not face
-    /// +z with y up (a VRM 0.x avatar faces −z): the rig works in that
-    /// frame and [`write`] turns every movement back into the scene's.
-    pub head_turn: Option<HeadTurn>,
+    /// The turn into the head's frame (metres), for a character that does
+    /// not face +z with y up (a VRM 0.x avatar faces −z): the rig works in
+    /// that frame and [`write`] turns every movement back into the scene's.
+    pub head_turn: Option<HeadFromModel>,
     /// Each part's role.
     pub roles: Vec<PartRole>,
     /// The skin parts, and where each starts in the merged skin.
@@ -397,7 +366,7 @@ pub fn load(
     if let Some(turn) = &head_turn {
         for part in &mut asset.parts {
             for p in &mut part.positions {
-                *p = turn.head_from_model(*p);
+                *p = turn.head_from_model_point(*p);
             }
         }
     }

@@ -6,7 +6,7 @@ use anyhow::{bail, Context, Result};
 use movemap_core::expressions::{
     add_channel_weight, emotion, emotion_weights, intensity_of_letter, EMOTIONS,
 };
-use movemap_core::glam::{DMat3, DVec3, Vec3};
+use movemap_core::glam::Vec3;
 use movemap_core::render::{render_frontal, Texture};
 use movemap_core::rig::{Rig, RigChannel, RELATIVE_EPSILON};
 use movemap_core::{MapFrame, Mesh};
@@ -127,14 +127,14 @@ pub fn run(args: &Args) -> Result<()> {
         };
         // A turned character's frame is over its head turned to face +z.
         let turned = head.map(|head| {
-            let rotation = DMat3::from_cols_array_2d(&head.rotation).transpose();
-            let centre = DVec3::from_array(head.centre);
-            let turn = |p: &Vec3| (rotation * (p.as_dvec3() - centre) + centre).as_vec3();
             let mut mesh = neutral.clone();
             for p in mesh.positions_mut() {
-                *p = turn(p);
+                *p = head.head_from_model_point(*p);
             }
-            let posed: Vec<Vec3> = posed.iter().map(turn).collect();
+            let posed: Vec<Vec3> = posed
+                .iter()
+                .map(|p| head.head_from_model_point(*p))
+                .collect();
             (mesh, posed)
         });
         let (neutral, posed) = match &turned {

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use movemap_core::glam::{DMat3, DVec2, DVec3, Vec2, Vec3};
+use movemap_core::glam::{DVec2, Vec2, Vec3};
 use movemap_core::rig::{
     rig_target_each, HiddenFill, MouthLineFit, RigOptions, RigSettings, RigTarget,
 };
@@ -426,15 +426,13 @@ pub fn run(args: &Args) -> Result<()> {
     // A turned head: its frame fitted to it turned (the anchors' frame), the
     // positions the rig sees turned, the movements turned back at the end.
     let head = head.map(|h| {
-        let rotation = DMat3::from_cols_array_2d(&h.rotation).transpose();
-        let centre = DVec3::from_array(h.centre);
         let turned: Vec<Vec3> = target
             .mesh
             .positions()
             .iter()
-            .map(|p| (rotation * (p.as_dvec3() - centre) + centre).as_vec3())
+            .map(|p| h.head_from_model_point(*p))
             .collect();
-        (rotation, turned)
+        (h, turned)
     });
     let target = match &head {
         Some((_, turned)) => {
@@ -577,10 +575,9 @@ pub fn run(args: &Args) -> Result<()> {
         &warp.pairs,
         &settings,
         &mut |c, mut deltas| {
-            if let Some((rotation, _)) = &head {
+            if let Some((h, _)) = &head {
                 // Back into the model's frame.
-                let back = rotation.transpose();
-                deltas.map_stored(|v| (back * v.as_dvec3()).as_vec3());
+                deltas.map_stored(|v| h.model_from_head_vector(v));
             }
             match &mut streamed {
                 Some(writer) if write_error.is_none() => {
@@ -648,7 +645,7 @@ pub fn run(args: &Args) -> Result<()> {
         movemap_io::frame_json::write_frame_json_in_head(
             &super::sidecar_path(&args.out),
             &target_frame,
-            character.head_turn.map(|t| t.to_record()).as_ref(),
+            character.head_turn.as_ref(),
             json!({"character": target_name.display().to_string(), "generator": concat!("movemap ", env!("CARGO_PKG_VERSION"))}),
         )?;
     }
