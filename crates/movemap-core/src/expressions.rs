@@ -92,8 +92,24 @@ pub const EMOTIONS: [EmotionPreset; 7] = [
     },
 ];
 
-/// The preset called `name` (case-insensitive).
+/// The names VRM gives the same emotions (its presets happy, angry, sad,
+/// surprised; VRM 0.x's joy and sorrow), and the preset each is.
+pub const EMOTION_ALIASES: [(&str, &str); 6] = [
+    ("happy", "happiness"),
+    ("joy", "happiness"),
+    ("angry", "anger"),
+    ("sad", "sadness"),
+    ("sorrow", "sadness"),
+    ("surprised", "surprise"),
+];
+
+/// The preset called `name` (case-insensitive), or named so by VRM
+/// ([`EMOTION_ALIASES`]: `happy` is happiness).
 pub fn emotion(name: &str) -> Option<&'static EmotionPreset> {
+    let name = EMOTION_ALIASES
+        .iter()
+        .find(|(alias, _)| alias.eq_ignore_ascii_case(name))
+        .map_or(name, |(_, preset)| preset);
     EMOTIONS.iter().find(|e| e.name.eq_ignore_ascii_case(name))
 }
 
@@ -340,6 +356,16 @@ mod tests {
         names.sort();
         names.dedup();
         names
+    }
+
+    #[test]
+    fn vrm_names_find_the_same_emotions() {
+        for (alias, preset) in EMOTION_ALIASES {
+            assert_eq!(emotion(alias).map(|e| e.name), Some(preset), "{alias}");
+            assert!(emotion(preset).is_some(), "{preset} is a preset");
+        }
+        assert_eq!(emotion("Happy").map(|e| e.name), Some("happiness"));
+        assert!(emotion("glad").is_none());
     }
 
     #[test]

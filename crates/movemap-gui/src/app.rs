@@ -282,7 +282,11 @@ impl MovemapApp {
 
     /// [`MovemapApp::open`], with the unit of a mesh whose file records none.
     pub fn open_with_unit(&mut self, path: &Path, unit: Option<movemap_core::LengthUnit>) {
-        let is_mesh = movemap_io::MeshFormat::from_path(path).is_ok();
+        // A VRM avatar is a mesh (a GLB) to rig, not a project.
+        let is_mesh = movemap_io::MeshFormat::from_path(path).is_ok()
+            || path
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("vrm"));
         let project = if is_mesh {
             let mut project = Project::for_target(path);
             project.target_unit = unit;

@@ -657,6 +657,35 @@ fn opening_a_mesh_starts_a_project_that_a_template_rigs() {
     assert!(session.rig.is_some(), "rigged after the template");
 }
 
+#[test]
+fn a_vrm_avatar_opens_as_a_new_project_for_its_meshes() {
+    let config = tempfile::tempdir().expect("tempdir");
+    let avatar =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/character/character-vrm0.vrm");
+    let start = StartOptions {
+        config_dir: Some(config.path().to_path_buf()),
+        ..StartOptions::default()
+    };
+    let mut harness = Harness::builder()
+        .with_size(egui::vec2(1280.0, 800.0))
+        .wgpu()
+        .build_eframe(move |cc| MovemapApp::new(cc, start));
+    harness.state_mut().open(&avatar);
+    harness.state_mut().wait_for_jobs();
+    harness.run();
+    let app = harness.state();
+    assert!(app.errors().is_empty(), "{:?}", app.errors());
+    assert!(app.project_path().is_none() && app.is_dirty());
+    let target = app
+        .session()
+        .expect("session")
+        .target
+        .as_ref()
+        .expect("target");
+    let asset = movemap_io::read_mesh(&avatar).expect("the avatar as a mesh");
+    assert_eq!(target.mesh.vertex_count(), asset.vertex_count());
+}
+
 /// Runs the harness until `done` holds (at most 3 s).
 fn run_until(harness: &mut Harness<'static, MovemapApp>, done: impl Fn(&MovemapApp) -> bool) {
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(3);

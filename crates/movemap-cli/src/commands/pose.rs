@@ -20,7 +20,8 @@ pub struct Args {
     /// Intensities per channel, 0..1 or FACS letters A–E: `AU12=0.8,AU6=C,jawOpen=0.3`.
     #[arg(long, value_delimiter = ',', conflicts_with = "emotion")]
     pub weights: Option<Vec<String>>,
-    /// An emotion preset: happiness, sadness, surprise, fear, anger, disgust, contempt.
+    /// An emotion preset: happiness, sadness, surprise, fear, anger, disgust, contempt
+    /// (VRM's happy, angry, sad, surprised, joy and sorrow name them too).
     #[arg(long)]
     pub emotion: Option<String>,
     /// Intensity of the emotion preset.
