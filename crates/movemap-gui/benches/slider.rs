@@ -102,6 +102,7 @@ fn slider(c: &mut Criterion) {
                 Scene {
                     positions: &session.posed,
                     triangles: &triangles,
+                    colours: None,
                 },
                 &camera,
                 &framing,
@@ -138,6 +139,7 @@ fn slider(c: &mut Criterion) {
                     Scene {
                         positions: &session.posed,
                         triangles: &triangles,
+                        colours: None,
                     },
                     &camera,
                     &framing,
@@ -164,6 +166,7 @@ fn slider(c: &mut Criterion) {
                 Scene {
                     positions: &session.posed,
                     triangles: &triangles,
+                    colours: None,
                 },
                 &camera,
                 &framing,

@@ -582,7 +582,15 @@ impl MovemapApp {
             .unwrap_or_default();
         let text = match purpose {
             PathPurpose::SaveAs => format!("{folder}project.movemap.json"),
-            PathPurpose::ExportRig => format!("{folder}rig.glb"),
+            PathPurpose::ExportRig => {
+                let vrm = self.session.as_ref().is_some_and(|s| {
+                    s.target
+                        .as_ref()
+                        .and_then(|t| t.character.as_ref())
+                        .is_some_and(|c| c.character.asset.vrm_version().is_some())
+                });
+                format!("{folder}rig.{}", if vrm { "vrm" } else { "glb" })
+            }
             PathPurpose::ExportPosed => format!("{folder}posed.obj"),
             PathPurpose::ExportPng => format!("{folder}view.png"),
             PathPurpose::Recording => format!("{folder}take.glb"),
@@ -607,6 +615,15 @@ impl MovemapApp {
             PathPurpose::Track => {
                 if let Err(e) = self.synthesis.load_track(&path) {
                     self.errors.push(format!("{e:#}"));
+                }
+            }
+            PathPurpose::ExportRig if self.session.as_ref().is_some_and(Session::is_character) => {
+                let Some(session) = &self.session else {
+                    return;
+                };
+                match session.write_rigged_character(&path) {
+                    Ok(notice) => self.notice = Some(notice),
+                    Err(e) => self.errors.push(format!("{e:#}")),
                 }
             }
             PathPurpose::ExportRig | PathPurpose::ExportPosed => {
@@ -672,10 +689,12 @@ impl MovemapApp {
                 }
                 ui.separator();
                 let rigged = self.session.as_ref().is_some_and(|s| s.rig.is_some());
-                if ui
-                    .add_enabled(rigged, egui::Button::new("Export rig (GLB)…"))
-                    .clicked()
-                {
+                let label = if self.session.as_ref().is_some_and(Session::is_character) {
+                    "Export rig (the whole character: GLB/VRM)…"
+                } else {
+                    "Export rig (GLB)…"
+                };
+                if ui.add_enabled(rigged, egui::Button::new(label)).clicked() {
                     self.ask_path(PathPurpose::ExportRig);
                 }
                 if ui
@@ -831,6 +850,9 @@ impl MovemapApp {
             PathPurpose::SaveAs => "Save the project as",
             PathPurpose::Track => {
                 "Load an OpenFace or Py-Feat CSV, or an ARKit take (Live Link Face, MediaPipe)"
+            }
+            PathPurpose::ExportRig if self.session.as_ref().is_some_and(Session::is_character) => {
+                "Export the whole character with its morph targets (.glb, .vrm)"
             }
             PathPurpose::ExportRig => "Export the rig (GLB, one morph target per channel)",
             PathPurpose::ExportPosed => "Export the posed mesh (.obj, .ply, .glb)",

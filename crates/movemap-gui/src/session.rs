@@ -5,7 +5,7 @@
 //! derived parts stay current.
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::{bail, Context, Result};
@@ -17,11 +17,12 @@ use movemap_core::maps::build::{build_reference_maps, BuildOptions, ChannelSelec
 use movemap_core::maps::normalise::Normalisation;
 use movemap_core::render::{render_frontal, RgbImage};
 use movemap_core::rig::{
-    rig_target as rig_with_settings, ReferenceMesh, Rig, RigOptions, RigReport, RigSettings,
-    RigTarget, RELATIVE_EPSILON,
+    rig_target as rig_with_settings, ReferenceMesh, Rig, RigChannel, RigOptions, RigReport,
+    RigSettings, RigTarget, RELATIVE_EPSILON,
 };
-use movemap_core::{LengthUnit, MapFrame, Mesh, MovementMaps};
+use movemap_core::{LengthUnit, MapFrame, Mesh, MovementMaps, VertexDeltas};
 use movemap_io::reference_sidecar::ReferenceSidecar;
+use rayon::prelude::*;
 
 use crate::jobs::Progress;
 use crate::project::{KernelName, Lookup, Project, Settings, Vectors};
@@ -60,6 +61,34 @@ pub struct Target {
     /// A turned target's head frame and its file's own positions: `mesh`
     /// stands in the head frame, exports are turned back.
     pub turn: Option<TargetTurn>,
+    /// Per-vertex colours (sRGB) of a glTF/VRM character's materials
+    /// (`None` for any other target).
+    pub colours: Option<Vec<[u8; 3]>>,
+    /// A glTF/VRM character with anchors: its parts told apart, the skin the
+    /// rig works on. `mesh` is all its parts joined, in the asset's order.
+    pub character: Option<TargetCharacter>,
+}
+
+/// A character as the GUI rigs it: the skin is rigged from the maps, the
+/// other parts (eyes, teeth, tongue, lashes) take their movement from the
+/// skin's as `movemap rig` gives them ([`movemap_io::character`]).
+pub struct TargetCharacter {
+    /// The asset and its parts' roles (positions in the head frame).
+    pub character: movemap_io::character::Character,
+    /// The skin parts merged (head frame), what the rig works on.
+    pub skin_positions: Vec<Vec3>,
+    /// The merged skin's triangles.
+    pub skin_triangles: Vec<[u32; 3]>,
+    /// Where each of the asset's parts starts in [`Target::mesh`].
+    pub part_starts: Vec<u32>,
+}
+
+impl Target {
+    /// Whether the target was read as a glTF/VRM character (its parts in
+    /// their materials' colours; told apart once it has anchors).
+    pub fn is_character_asset(&self) -> bool {
+        self.colours.is_some()
+    }
 }
 
 /// How a turned target stands in its head frame.
@@ -133,6 +162,13 @@ pub fn load_target(project: &Project, progress: &Progress) -> Result<Option<Targ
         return Ok(None);
     };
     progress.step(0.45, format!("reading {}", path.display()))?;
+    if movemap_io::character::is_asset(&path) {
+        let asset = movemap_io::gltf::read_gltf_asset(&path)?;
+        // A head movemap wrote reads back as the mesh it holds.
+        if !asset.written_by_movemap() {
+            return load_character(project, path, asset, progress).map(Some);
+        }
+    }
     let mut mesh = movemap_io::read_mesh_with_unit(&path, project.target_unit)?;
     // A turned head stands in its head frame.
     let turn = project.target_head_from_model.map(|head| {
@@ -165,7 +201,99 @@ pub fn load_target(project: &Project, progress: &Progress) -> Result<Option<Targ
         frame,
         image,
         turn,
+        colours: None,
+        character: None,
     }))
+}
+
+/// All of an asset's parts joined in its order (positions as the parts
+/// hold them), and where each starts.
+fn joined_parts(asset: &movemap_io::gltf::GltfAsset) -> (Vec<Vec3>, Vec<[u32; 3]>, Vec<u32>) {
+    let mut positions = Vec::new();
+    let mut triangles = Vec::new();
+    let mut starts = Vec::new();
+    for part in &asset.parts {
+        let start = positions.len() as u32;
+        starts.push(start);
+        positions.extend_from_slice(&part.positions);
+        triangles.extend(part.triangles.iter().map(|t| t.map(|v| v + start)));
+    }
+    (positions, triangles, starts)
+}
+
+/// A glTF/VRM character: every part shown in its material's colours; with
+/// target anchors, its parts told apart and the frame fitted to its head
+/// (a whole body's face fills the frontal image as a head's does).
+fn load_character(
+    project: &Project,
+    path: PathBuf,
+    asset: movemap_io::gltf::GltfAsset,
+    progress: &Progress,
+) -> Result<Target> {
+    let colours: Vec<[u8; 3]> = asset.vertex_colours().into_iter().flatten().collect();
+    let (model_positions, triangles, part_starts) = joined_parts(&asset);
+    let head = project.target_head_from_model;
+    let (positions, frame, character) = match &project.target_anchors {
+        Some(set) => {
+            // Named in errors: the anchors come from the project.
+            let anchors_path = Path::new("the project's target anchors");
+            let (character, skin) = movemap_io::character::from_asset(
+                asset,
+                set,
+                head,
+                anchors_path,
+                &[],
+                project.settings.frame_size_px,
+            )?;
+            let (positions, _, _) = joined_parts(&character.asset);
+            let skin_positions = skin.mesh.positions().to_vec();
+            (
+                positions,
+                Some(skin.frame),
+                Some(TargetCharacter {
+                    character,
+                    skin_positions,
+                    skin_triangles: skin.triangles,
+                    part_starts,
+                }),
+            )
+        }
+        None => {
+            let positions = match &head {
+                Some(h) => model_positions
+                    .iter()
+                    .map(|p| h.head_from_model_point(*p))
+                    .collect(),
+                None => model_positions.clone(),
+            };
+            (positions, None, None)
+        }
+    };
+    let mut mesh = Mesh::from_triangles(positions, &triangles)
+        .with_context(|| format!("{}: joining the character's parts", path.display()))?;
+    mesh.set_unit(LengthUnit::Metre);
+    let frame = match frame {
+        Some(frame) => frame,
+        None => movemap_io::target::fitted_frame(&mesh, &triangles, project.settings.frame_size_px)
+            .with_context(|| {
+                format!("{}: the character has no faces with extent", path.display())
+            })?,
+    };
+    progress.step(0.55, "rendering the target".into())?;
+    let image = render_frontal(&mesh, None, &frame, &mesh.triangulate().corners, None);
+    Ok(Target {
+        path,
+        mesh,
+        triangles,
+        frame,
+        image,
+        turn: head.map(|head_from_model| TargetTurn {
+            head_from_model,
+            model_positions,
+        }),
+        colours: Some(colours),
+        character,
+    })
 }
 
 /// The anchors of both sides in their frames' pixels, and what they give.
@@ -453,6 +581,114 @@ impl Session {
         Ok(mesh)
     }
 
+    /// Whether the target is a character with its parts told apart (its
+    /// rig is exported as the whole asset: [`Session::write_rigged_character`]).
+    pub fn is_character(&self) -> bool {
+        self.target.as_ref().is_some_and(|t| t.character.is_some())
+    }
+
+    /// Writes a character's whole asset with the rig's movements to `out`
+    /// (`.glb`, or `.vrm` for a VRM), named as `movemap rig` names a
+    /// character's (ARKit's names, each the sum of the channels that make
+    /// it); returns what was written, for the status line.
+    pub fn write_rigged_character(&self, out: &Path) -> Result<String> {
+        let (Some(target), Some(rig)) = (&self.target, &self.rig) else {
+            bail!("nothing to export: the target is not rigged yet");
+        };
+        let Some(c) = &target.character else {
+            bail!("the target is not a glTF/VRM character");
+        };
+        let asset = &c.character.asset;
+        let extension = out
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
+        match extension.as_deref() {
+            Some("glb") => {}
+            Some("vrm") if asset.vrm_version().is_some() => {}
+            Some("vrm") => bail!(
+                "{}: {} is not a VRM (no VRMC_vrm or VRM extension), so the rig cannot be one; write it as .glb",
+                out.display(),
+                target.path.display()
+            ),
+            _ => bail!(
+                "{}: a character's rig is written as .glb (or .vrm for a VRM)",
+                out.display()
+            ),
+        }
+        if std::path::absolute(out).ok() == std::path::absolute(&target.path).ok() {
+            bail!(
+                "{}: is the character itself; write the rig to another file",
+                out.display()
+            );
+        }
+        let dense: Vec<Vec<Vec3>> = rig
+            .channels
+            .par_iter()
+            .map(|channel| channel.to_dense(rig.vertex_count))
+            .collect();
+        let (made, missing) = movemap_core::arkit::arkit_from_channels(&self.channel_names);
+        let recipe: Vec<(String, Vec<usize>)> = if made.is_empty() {
+            (0..self.channel_names.len())
+                .map(|k| (self.channel_names[k].clone(), vec![k]))
+                .collect()
+        } else {
+            made.into_iter()
+                .map(|(key, sources)| (key.arkit_name(), sources))
+                .collect()
+        };
+        let sums: Vec<Vec<Vec3>> = recipe
+            .par_iter()
+            .map(|(_, sources)| {
+                let mut total = dense[sources[0]].clone();
+                for &k in &sources[1..] {
+                    for (t, d) in total.iter_mut().zip(&dense[k]) {
+                        *t += *d;
+                    }
+                }
+                total
+            })
+            .collect();
+        let names: Vec<String> = recipe.into_iter().map(|(n, _)| n).collect();
+        let mut added = Vec::new();
+        for (k, part) in asset.parts.iter().enumerate() {
+            use movemap_core::rig::parts::PartRole;
+            if matches!(c.character.roles[k], PartRole::Skull | PartRole::Still) {
+                continue;
+            }
+            let start = c.part_starts[k] as usize;
+            let end = start + part.positions.len();
+            added.push(movemap_io::gltf::PartTargets {
+                part: k,
+                deltas: sums
+                    .iter()
+                    .map(|d| VertexDeltas::keeping_longer_than(&d[start..end], 0.0))
+                    .collect(),
+            });
+        }
+        let vrm = movemap_io::character::write_targets(&c.character, &names, added, false, out)?;
+        let mut notice = format!(
+            "wrote {} (the whole character with {} morph targets on {} parts",
+            out.display(),
+            names.len(),
+            asset.parts.len()
+        );
+        if let Some(vrm) = vrm {
+            notice.push_str(&format!(
+                "; VRM {}: {} presets and {} perfect-sync expressions bound",
+                vrm.version,
+                vrm.presets_added.len(),
+                vrm.custom_added
+            ));
+        }
+        notice.push(')');
+        if !missing.is_empty() {
+            let names: Vec<String> = missing.iter().map(|k| k.arkit_name()).collect();
+            notice.push_str(&format!("; no channel makes {}", names.join(", ")));
+        }
+        Ok(notice)
+    }
+
     /// The target posed as it is now.
     pub fn posed_mesh(&self) -> Result<Mesh> {
         let Some(target) = &self.target else {
@@ -504,19 +740,55 @@ pub fn rig_target(
     settings: &Settings,
     names: &[String],
 ) -> Result<(Rig, RigReport)> {
+    // A character's skin is rigged; its other parts follow it.
+    let (positions, triangles) = match &target.character {
+        Some(c) => (&c.skin_positions[..], &c.skin_triangles[..]),
+        None => (target.mesh.positions(), &target.triangles[..]),
+    };
     let rigged = rig_with_settings(
         &reference.maps,
         Some(&reference.surface),
         &RigTarget {
-            positions: target.mesh.positions(),
-            triangles: &target.triangles,
+            positions,
+            triangles,
             frame: &target.frame,
         },
         pairs,
         &rig_settings(settings),
     )?;
+    let Some(c) = &target.character else {
+        return Ok((
+            rigged.result.into_rig(names, RELATIVE_EPSILON),
+            rigged.report,
+        ));
+    };
+    let (added, _) = movemap_io::character::part_targets(
+        &c.character,
+        &c.skin_positions,
+        &c.skin_triangles,
+        names,
+        rigged.result.deltas,
+    );
+    let vertex_count = target.mesh.vertex_count();
+    let channels = names
+        .par_iter()
+        .enumerate()
+        .map(|(channel, name)| {
+            let mut dense = vec![Vec3::ZERO; vertex_count];
+            for part in &added {
+                let start = c.part_starts[part.part] as usize;
+                for (v, d) in part.deltas[channel].moving() {
+                    dense[start + v as usize] = d;
+                }
+            }
+            RigChannel::from_dense(name.clone(), &dense, RELATIVE_EPSILON)
+        })
+        .collect();
     Ok((
-        rigged.result.into_rig(names, RELATIVE_EPSILON),
+        Rig {
+            vertex_count,
+            channels,
+        },
         rigged.report,
     ))
 }

@@ -165,6 +165,9 @@ pub struct Scene<'a> {
     pub positions: &'a [Vec3],
     /// Triangles.
     pub triangles: &'a [[u32; 3]],
+    /// Per-vertex colours (sRGB), in place of [`Style::colour`] (a
+    /// character's materials).
+    pub colours: Option<&'a [[u8; 3]]>,
 }
 
 /// Reusable buffers of the rasteriser.
@@ -190,7 +193,9 @@ impl Rasteriser {
         let Scene {
             positions,
             triangles,
+            colours,
         } = scene;
+        let colours = colours.filter(|c| c.len() == positions.len());
         let [w, h] = size_px.map(|s| s as usize);
         rgba.clear();
         rgba.resize(w * h, [0, 0, 0, 255]);
@@ -263,6 +268,7 @@ impl Rasteriser {
                 let y0 = band * BAND_ROWS;
                 let mut depth = vec![f32::INFINITY; pixels.len()];
                 let mut value = vec![f32::NAN; pixels.len()];
+                let mut tint = vec![Vec3::ZERO; if colours.is_some() { pixels.len() } else { 0 }];
                 for &k in &bins[band] {
                     let t = triangles[k as usize];
                     let [a, b, c] = t.map(|v| screen[v as usize]);
@@ -274,6 +280,10 @@ impl Rasteriser {
                     }
                     let inv_area = 1.0 / area;
                     let [sa, sb, sc] = t.map(|v| shade[v as usize]);
+                    let [ta, tb, tc] = match colours {
+                        Some(c) => t.map(|v| Vec3::from(c[v as usize].map(f32::from))),
+                        None => [Vec3::ZERO; 3],
+                    };
                     // Distances to the edges for the wireframe: barycentric × 2A / |edge|.
                     let to_px = if style.wireframe {
                         [c - b, a - c, b - a].map(|e| area.abs() / e.truncate().length().max(1e-6))
@@ -310,6 +320,9 @@ impl Rasteriser {
                                         && (l0 * to_px[0]).min(l1 * to_px[1]).min(l2 * to_px[2])
                                             < 0.7;
                                     value[at] = if near_edge { -s } else { s };
+                                    if colours.is_some() {
+                                        tint[at] = l0 * ta + l1 * tb + l2 * tc;
+                                    }
                                 }
                             }
                             l0 += l0_dx;
@@ -337,7 +350,11 @@ impl Rasteriser {
                             ]
                         } else {
                             let s = v.min(1.15);
-                            let c = colour.map(|c| (c * s).min(255.0) as u8);
+                            let base = match colours {
+                                Some(_) => tint[j * w + i].to_array(),
+                                None => colour,
+                            };
+                            let c = base.map(|c| (c * s).min(255.0) as u8);
                             [c[0], c[1], c[2], 255]
                         };
                     }
@@ -376,6 +393,7 @@ mod tests {
         Scene {
             positions,
             triangles,
+            colours: None,
         }
     }
 

@@ -684,6 +684,151 @@ fn a_vrm_avatar_opens_as_a_new_project_for_its_meshes() {
         .expect("target");
     let asset = movemap_io::read_mesh(&avatar).expect("the avatar as a mesh");
     assert_eq!(target.mesh.vertex_count(), asset.vertex_count());
+    // Every part in its material's colours: the eyes' white, the tongue's red.
+    assert!(target.is_character_asset());
+    assert!(
+        target.character.is_none(),
+        "no anchors: parts not told apart yet"
+    );
+    let colours = target.colours.as_ref().expect("colours");
+    assert_eq!(colours.len(), target.mesh.vertex_count());
+    assert!(
+        colours.contains(&[246, 246, 243]),
+        "Eye's base colour 0.92, 0.92, 0.90 in sRGB"
+    );
+    assert!(
+        colours.contains(&[225, 160, 166]),
+        "Tongue's 0.75, 0.35, 0.38"
+    );
+}
+
+#[test]
+fn detect_tells_a_characters_parts_apart_and_exports_it_whole() {
+    // The VRM 0.x test character faces −z: Detect finds its face and turn,
+    // loads it again standing in its head frame with its parts told apart,
+    // rigs the skin and moves the eyes, teeth, tongue and lashes with it;
+    // the export is the whole avatar with its expressions.
+    use movemap_core::rig::parts::PartRole;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let avatar =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/character/character-vrm0.vrm");
+    let mut harness = detected(&avatar, dir.path());
+    let app = harness.state();
+    let session = app.session().expect("session");
+    let target = session.target.clone().expect("target");
+    let character = target.character.as_ref().expect("parts told apart");
+    let roles = &character.character.roles;
+    let asset = &character.character.asset;
+    let role_of = |name: &str| {
+        let k = asset
+            .parts
+            .iter()
+            .position(|p| p.label().contains(name))
+            .unwrap_or_else(|| panic!("no part {name}"));
+        (k, roles[k])
+    };
+    assert_eq!(role_of("\"Skin\"").1, PartRole::Skin);
+    assert_eq!(role_of("\"Tongue\"").1, PartRole::Jaw);
+    assert_eq!(role_of("\"Lashes\"").1, PartRole::Follow);
+    assert_eq!(roles.iter().filter(|r| **r == PartRole::Eye).count(), 2);
+    assert!(target.turn.is_some(), "found facing −z");
+    // The frame is fitted to the head, not the whole body.
+    let frame_width_m = target.frame.size_px[0] as f64 / target.frame.pixel_from_model[0][0];
+    assert!(frame_width_m < 0.5, "frame {frame_width_m} m wide");
+
+    // Posed: jawOpen carries the tongue down with the chin, the upper
+    // teeth stay; eyeLookOut_L turns the left eye and not the right.
+    let neutral = target.mesh.positions().to_vec();
+    let range = |k: usize| {
+        let start = character.part_starts[k] as usize;
+        start..start + asset.parts[k].positions.len()
+    };
+    let of_role = |role: PartRole| -> Vec<std::ops::Range<usize>> {
+        (0..roles.len())
+            .filter(|k| roles[*k] == role)
+            .map(range)
+            .collect()
+    };
+    let tongue = range(role_of("\"Tongue\"").0);
+    let skull = of_role(PartRole::Skull);
+    assert!(!skull.is_empty(), "the upper teeth");
+    let mut eyes = of_role(PartRole::Eye);
+    let eye_x =
+        |r: &std::ops::Range<usize>| r.clone().map(|v| neutral[v].x).sum::<f32>() / r.len() as f32;
+    // The subject's left is +x in the head frame.
+    eyes.sort_by(|a, b| eye_x(b).total_cmp(&eye_x(a)));
+    let (left_eye, right_eye) = (eyes[0].clone(), eyes[1].clone());
+    let skin_part = role_of("\"Skin\"").0;
+    let jaw_open = channel(app, "jawOpen");
+    let look_out = channel(app, "eyeLookOut_L");
+    let moved = |app: &MovemapApp, r: &std::ops::Range<usize>| {
+        let posed = &app.session().expect("session").posed;
+        r.clone()
+            .map(|v| (posed[v] - neutral[v]).length())
+            .fold(0.0f32, f32::max)
+    };
+    harness.state_mut().set_weight(jaw_open, 1.0);
+    let tongue_moved = moved(harness.state(), &tongue);
+    assert!(tongue_moved > 0.005, "tongue {tongue_moved} m");
+    for r in &skull {
+        assert_eq!(moved(harness.state(), r), 0.0, "upper teeth stay");
+    }
+    harness.state_mut().set_weight(jaw_open, 0.0);
+    harness.state_mut().set_weight(look_out, 1.0);
+    assert!(
+        moved(harness.state(), &left_eye) > 0.001,
+        "the left eye turns"
+    );
+    assert_eq!(
+        moved(harness.state(), &right_eye),
+        0.0,
+        "the right eye stays"
+    );
+    harness.state_mut().set_weight(look_out, 0.0);
+
+    // Exported whole: the same parts, materials, skin and animation, and
+    // ARKit's names on the moving parts, in the VRM's expressions.
+    let session = harness.state().session().expect("session");
+    let out = dir.path().join("rig.vrm");
+    let notice = session.write_rigged_character(&out).expect("export");
+    assert!(notice.contains("VRM 0.x"), "{notice}");
+    let written = movemap_io::gltf::read_gltf_asset(&out).expect("read back");
+    let original = movemap_io::gltf::read_gltf_asset(&avatar).expect("read");
+    assert_eq!(written.parts.len(), original.parts.len());
+    for key in ["materials", "skins", "samplers", "textures", "animations"] {
+        assert_eq!(
+            written.document()[key],
+            original.document()[key],
+            "{key} kept"
+        );
+    }
+    let body = &written.document()["meshes"][written.parts[skin_part].mesh];
+    let names: Vec<&str> = body["extras"]["targetNames"]
+        .as_array()
+        .expect("target names")
+        .iter()
+        .filter_map(|n| n.as_str())
+        .collect();
+    assert!(
+        names.contains(&"jawOpen") && names.contains(&"eyeBlinkLeft"),
+        "{names:?}"
+    );
+    assert!(
+        !names.iter().any(|n| n.ends_with("_L")),
+        "ARKit's names: {names:?}"
+    );
+    assert!(
+        written.document()["extensions"]["VRM"]["blendShapeMaster"]["blendShapeGroups"]
+            .as_array()
+            .is_some_and(|g| g.len() > 1),
+        "VRM 0.x blend shape groups"
+    );
+    // Refused: a format that is not the asset's, or the avatar itself.
+    assert!(session
+        .write_rigged_character(&dir.path().join("rig.obj"))
+        .is_err());
+    assert!(session.write_rigged_character(&avatar).is_err());
+    assert!(!dir.path().join("rig.obj").exists());
 }
 
 /// Runs the harness until `done` holds (at most 3 s).

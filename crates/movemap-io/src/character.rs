@@ -12,6 +12,7 @@ use crate::anchors_json::HeadFromModel;
 use crate::gltf::{AssetPart, GltfAsset, PartTargets, VrmExpressions};
 use crate::target::LoadedTarget;
 use crate::{FormatError, FormatResult};
+use movemap_core::align::anchors::AnchorSet;
 use movemap_core::arkit::Side;
 use movemap_core::glam::{DVec2, Vec3};
 use movemap_core::rig::parts::{
@@ -72,10 +73,13 @@ struct HeadAnchors {
 }
 
 impl HeadAnchors {
-    fn read(path: &Path) -> FormatResult<(HeadAnchors, Option<HeadFromModel>)> {
-        let bytes = std::fs::read(path).map_err(|e| FormatError::io(path, e))?;
-        let set = crate::anchors_json::parse_anchors(&bytes, path)?;
-        let head = crate::anchors_json::parse_head_from_model(&bytes, path)?;
+    /// `set` (model space, any unit) and the head frame `head` in the
+    /// set's unit, in metres; `path` names them in errors.
+    fn new(
+        set: &AnchorSet,
+        head: Option<HeadFromModel>,
+        path: &Path,
+    ) -> FormatResult<(HeadAnchors, Option<HeadFromModel>)> {
         if !matches!(set.space, movemap_core::align::anchors::AnchorSpace::Model) {
             return Err(FormatError::unusable(
                 path,
@@ -88,8 +92,8 @@ impl HeadAnchors {
         };
         let points: std::collections::BTreeMap<String, DVec2> = set
             .points
-            .into_iter()
-            .map(|(k, p)| (k, p * scale))
+            .iter()
+            .map(|(k, p)| (k.clone(), *p * scale))
             .collect();
         let (lo, hi) = points.values().fold(
             (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)),
@@ -357,11 +361,34 @@ pub fn load(
     flags: &[PartFlag],
     size_px: u32,
 ) -> FormatResult<Option<(Character, LoadedTarget)>> {
-    let mut asset = crate::gltf::read_gltf_asset(path)?;
+    let asset = crate::gltf::read_gltf_asset(path)?;
     if asset.written_by_movemap() {
         return Ok(None);
     }
-    let (anchors, head_turn) = HeadAnchors::read(anchors_path)?;
+    let bytes = std::fs::read(anchors_path).map_err(|e| FormatError::io(anchors_path, e))?;
+    let set = crate::anchors_json::parse_anchors(&bytes, anchors_path)?;
+    let head = crate::anchors_json::parse_head_from_model(&bytes, anchors_path)?;
+    from_asset(asset, &set, head, anchors_path, flags, size_px).map(Some)
+}
+
+/// [`load`] of an asset already read, with its target anchors `set` (model
+/// space) and the head frame they record (`head`, in the set's unit);
+/// `anchors_path` names the anchors in errors (the GUI's project file).
+///
+/// # Errors
+/// Anchors not in model space or spanning no area; no skin found under them;
+/// a skin with no faces in the head.
+pub fn from_asset(
+    mut asset: GltfAsset,
+    set: &AnchorSet,
+    head: Option<HeadFromModel>,
+    anchors_path: &Path,
+    flags: &[PartFlag],
+    size_px: u32,
+) -> FormatResult<(Character, LoadedTarget)> {
+    let path = asset.path().to_owned();
+    let path = path.as_path();
+    let (anchors, head_turn) = HeadAnchors::new(set, head, anchors_path)?;
     // A turned head: every part seen in the head's frame, like the anchors.
     if let Some(turn) = &head_turn {
         for part in &mut asset.parts {
@@ -431,7 +458,7 @@ pub fn load(
         triangles,
         frame,
     };
-    Ok(Some((
+    Ok((
         Character {
             asset,
             head_turn,
@@ -443,7 +470,7 @@ pub fn load(
             face_width: anchors.width() as f32,
         },
         target,
-    )))
+    ))
 }
 
 /// Behind the chin, how far the jaw's joints lie, in face widths (the face
@@ -499,7 +526,8 @@ pub struct PartSummary {
 }
 
 /// Writes the asset with the rig's channels (`skin_deltas`, over the merged
-/// skin) on the skin and the head's other parts.
+/// skin) on the skin and the head's other parts: [`part_targets`], then
+/// [`write_targets`].
 pub fn write(
     target: &Character,
     skin_mesh: &Mesh,
@@ -509,10 +537,33 @@ pub fn write(
     normal_targets: bool,
     out: &Path,
 ) -> FormatResult<(Vec<PartSummary>, Option<VrmExpressions>)> {
+    let (added, summary) = part_targets(
+        target,
+        skin_mesh.positions(),
+        skin_triangles,
+        names,
+        skin_deltas,
+    );
+    let vrm = write_targets(target, names, added, normal_targets, out)?;
+    Ok((summary, vrm))
+}
+
+/// The rig's channels (`skin_deltas`, one per name, over the merged skin
+/// at `skin_positions`) on every part that moves: the skin's split into its
+/// parts, the followers', the jaw's and the eyes' (skull and still parts
+/// get none). Movements are in the frame the rig worked in (the head's, for
+/// a turned character).
+pub fn part_targets(
+    target: &Character,
+    skin_positions: &[Vec3],
+    skin_triangles: &[[u32; 3]],
+    names: &[String],
+    skin_deltas: Vec<VertexDeltas>,
+) -> (Vec<PartTargets>, Vec<PartSummary>) {
     let asset = &target.asset;
     let motions: Vec<ChannelMotion> = names.iter().map(|n| channel_motion(n)).collect();
     let motion = SkinMotion {
-        positions: skin_mesh.positions(),
+        positions: skin_positions,
         triangles: skin_triangles,
         chin: &target.chin,
         hinge: target.hinge,
@@ -617,7 +668,22 @@ pub fn write(
             });
         }
     }
-    // Movements found in a turned head's frame, back in the scene's.
+    (added, summary)
+}
+
+/// Writes the character's asset to `out` with `added` ([`part_targets`]'
+/// movements, named `names`), each turned back into the scene's frame
+/// where the character was rigged in its head's.
+///
+/// # Errors
+/// What [`crate::gltf::write_gltf_asset`] refuses.
+pub fn write_targets(
+    target: &Character,
+    names: &[String],
+    mut added: Vec<PartTargets>,
+    normal_targets: bool,
+    out: &Path,
+) -> FormatResult<Option<VrmExpressions>> {
     if let Some(turn) = &target.head_turn {
         for part in &mut added {
             for deltas in &mut part.deltas {
@@ -626,8 +692,7 @@ pub fn write(
         }
     }
     let options = crate::gltf::AssetOptions { normal_targets };
-    let vrm = crate::gltf::write_gltf_asset(asset, names, &added, &options, out)?;
-    Ok((summary, vrm))
+    crate::gltf::write_gltf_asset(&target.asset, names, &added, &options, out)
 }
 
 #[cfg(test)]

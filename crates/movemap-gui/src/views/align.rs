@@ -733,9 +733,11 @@ pub fn fill_by_detection(view: &mut AlignView, session: &mut Session, actions: &
     let scores =
         format!("detector {reference_score:.2} on the reference, {target_score:.2} on the target");
     let current = target.turn.as_ref().map(|t| t.head_from_model);
-    if head != current {
+    if head != current || target.is_character_asset() {
         // A new head frame: the target is loaded again standing in it,
-        // with both sets of anchors found.
+        // with both sets of anchors found. A character is loaded again
+        // too: its parts are told apart under the anchors, and its frame
+        // fitted to its head.
         let mut project = session.current_project();
         project.reference_anchors = Some(movemap_core::align::anchors::AnchorSet {
             points: movemap_core::align::anchors::AnchorSet {
@@ -752,12 +754,17 @@ pub fn fill_by_detection(view: &mut AlignView, session: &mut Session, actions: &
         project.target_anchors = Some(target_set);
         project.target_head_from_model = head;
         let [yaw, pitch, roll] = turn;
+        let parts = if target.is_character_asset() {
+            "; the character's parts (skin, eyes, teeth, tongue, lashes) are told apart and move with the skin"
+        } else {
+            ""
+        };
         actions.push(Action::Notice(match head {
             Some(_) => format!(
-                "{count} anchors found on both faces ({scores}); the target's head is turned yaw {yaw:.0}°, pitch {pitch:.0}°, roll {roll:.0}°: it now stands facing the camera, and exports are turned back into its file's frame (the undo history starts again)"
+                "{count} anchors found on both faces ({scores}); the target's head is turned yaw {yaw:.0}°, pitch {pitch:.0}°, roll {roll:.0}°: it now stands facing the camera, and exports are turned back into its file's frame{parts} (the undo history starts again)"
             ),
             None => format!(
-                "{count} anchors found on both faces ({scores}); the target faces the camera as its file has it"
+                "{count} anchors found on both faces ({scores}); the target faces the camera as its file has it{parts}"
             ),
         }));
         actions.push(Action::Reload(Box::new(project)));

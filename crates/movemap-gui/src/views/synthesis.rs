@@ -422,6 +422,7 @@ fn viewport(view: &mut SynthesisView, session: &Session, ui: &mut egui::Ui) {
             Scene {
                 positions: &session.posed,
                 triangles: &target.triangles,
+                colours: target.colours.as_deref(),
             },
             &view.camera,
             &framing,

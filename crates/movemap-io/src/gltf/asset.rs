@@ -70,6 +70,10 @@ pub struct AssetPart {
     local_positions: Vec<Vec3>,
     /// Whether it has a NORMAL attribute (NORMAL targets need one).
     has_normals: bool,
+    /// Its material's index in the document, if any.
+    pub(super) material: Option<usize>,
+    /// `TEXCOORD_0`, v up (as movemap keeps texture coordinates).
+    pub(super) uvs: Option<Vec<movemap_core::glam::Vec2>>,
 }
 
 impl AssetPart {
@@ -89,6 +93,8 @@ impl AssetPart {
             existing_targets: 0,
             local_from_scene: LocalFrame::One(Mat3::IDENTITY),
             has_normals: false,
+            material: None,
+            uvs: None,
         }
     }
 
@@ -143,13 +149,13 @@ impl AssetPart {
 
 /// A glTF asset as read: the document, its data, and its scene's primitives.
 pub struct GltfAsset {
-    path: PathBuf,
+    pub(super) path: PathBuf,
     document: Value,
     /// The `gltf` crate's view of it (animations, accessors).
-    gltf: ::gltf::Document,
-    buffers: Buffers,
+    pub(super) gltf: ::gltf::Document,
+    pub(super) buffers: Buffers,
     /// Images named by URI (file or `data:`): their bytes and MIME type.
-    images: Vec<Option<(Vec<u8>, String)>>,
+    pub(super) images: Vec<Option<(Vec<u8>, String)>>,
     /// The scene's primitives, in scene order.
     pub parts: Vec<AssetPart>,
 }
@@ -407,6 +413,8 @@ fn scene_parts(
                 local_from_scene,
                 local_positions: piece.positions,
                 has_normals: piece.normals.is_some(),
+                material: primitive.material().index(),
+                uvs: piece.uvs,
             });
         }
     }

@@ -28,6 +28,7 @@ mod asset;
 mod buffers;
 mod container;
 mod extras;
+mod look;
 mod meshopt;
 mod read;
 #[cfg(test)]
