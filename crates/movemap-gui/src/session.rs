@@ -206,6 +206,20 @@ pub fn load_target(project: &Project, progress: &Progress) -> Result<Option<Targ
     }))
 }
 
+/// The points of `positions` whose frontal projection lies inside `frame`
+/// (a character's head, where the frame is fitted to it).
+pub fn in_frame(positions: &[Vec3], frame: &MapFrame) -> Vec<Vec3> {
+    let [w, h] = frame.size_px.map(|s| s as f32);
+    positions
+        .iter()
+        .copied()
+        .filter(|p| {
+            let px = frame.pixel_from_model_point(p.truncate());
+            (0.0..=w).contains(&px.x) && (0.0..=h).contains(&px.y)
+        })
+        .collect()
+}
+
 /// All of an asset's parts joined in its order (positions as the parts
 /// hold them), and where each starts.
 fn joined_parts(asset: &movemap_io::gltf::GltfAsset) -> (Vec<Vec3>, Vec<[u32; 3]>, Vec<u32>) {

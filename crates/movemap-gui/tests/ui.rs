@@ -785,6 +785,12 @@ fn detect_tells_a_characters_parts_apart_and_exports_it_whole() {
         "the right eye stays"
     );
     harness.state_mut().set_weight(look_out, 0.0);
+    // Seen in the viewport: the avatar's parts in their colours, mouth open.
+    harness.state_mut().set_weight(jaw_open, 0.6);
+    harness.get_by_label("Synthesis").click();
+    harness.run();
+    harness.snapshot_options("character", &snapshot_options());
+    harness.state_mut().set_weight(jaw_open, 0.0);
 
     // Exported whole: the same parts, materials, skin and animation, and
     // ARKit's names on the moving parts, in the VRM's expressions.

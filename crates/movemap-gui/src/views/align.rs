@@ -753,7 +753,8 @@ pub fn fill_by_detection(view: &mut AlignView, session: &mut Session, actions: &
         });
         project.target_anchors = Some(target_set);
         project.target_head_from_model = head;
-        let [yaw, pitch, roll] = turn;
+        // (+ 0.0: no "-0°".)
+        let [yaw, pitch, roll] = turn.map(|a| a.round() + 0.0);
         let parts = if target.is_character_asset() {
             "; the character's parts (skin, eyes, teeth, tongue, lashes) are told apart and move with the skin"
         } else {

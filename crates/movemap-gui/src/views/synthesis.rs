@@ -413,7 +413,15 @@ fn viewport(view: &mut SynthesisView, session: &Session, ui: &mut egui::Ui) {
         // Cull back faces when the mesh's winding is known: half the work.
         view.style.cull =
             crate::viewport::outward_winding(target.mesh.positions(), &target.triangles);
-        Framing::of(target.mesh.positions())
+        match &target.character {
+            // A character is framed on its head (the frame is fitted to it),
+            // not on its whole body.
+            Some(_) => Framing::of(&crate::session::in_frame(
+                target.mesh.positions(),
+                &target.frame,
+            )),
+            None => Framing::of(target.mesh.positions()),
+        }
     });
     let key = (view.camera, view.style, size_px, view.generation);
     if view.drawn != Some(key) {
