@@ -596,3 +596,87 @@ fn a_vrm0_avatar_facing_away_is_rigged_in_its_head_frame_with_no_clicks() {
         }
     }
 }
+
+#[test]
+fn a_draco_compressed_character_is_rigged_and_written_plain() {
+    // The test character as `gltf-transform draco` writes it (139 KB from
+    // 971 KB): decoded in process, rigged with no clicks, written back
+    // uncompressed, and its rig the plain character's within Draco's
+    // quantization.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = |name: &str| dir.path().join(name).display().to_string();
+    let out = movemap(&["build-maps", "--size", "256", "-o", &p("maps.exr")]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    for (input, output) in [
+        ("assets/character/character-draco.glb", "draco.glb"),
+        ("assets/character/character.glb", "plain.glb"),
+    ] {
+        let out = movemap(&[
+            "rig",
+            "--maps",
+            &p("maps.exr"),
+            "--target",
+            input,
+            "-o",
+            &p(output),
+        ]);
+        assert!(out.status.success(), "{input}: {}", text(&out.stderr));
+    }
+    let (doc, _) = glb_chunks(&dir.path().join("draco.glb"));
+    assert!(!doc.to_string().contains("KHR_draco_mesh_compression"));
+    let draco = read_gltf_asset(&dir.path().join("draco.glb")).expect("read");
+    let plain = read_gltf_asset(&dir.path().join("plain.glb")).expect("read");
+    // The skin's jawOpen, vertex by vertex (Draco reordered the vertices:
+    // each is matched to the plain body's nearest).
+    let jaw = |path: &str| {
+        let mesh = movemap_io::read_mesh(&dir.path().join(path)).expect("mesh");
+        let k = mesh
+            .morph_targets()
+            .iter()
+            .position(|t| t.name == "jawOpen")
+            .expect("jawOpen");
+        let body = read_gltf_asset(&dir.path().join(path))
+            .expect("asset")
+            .parts[0]
+            .positions
+            .len();
+        let moves: Vec<Vec3> = (0..body)
+            .map(|v| mesh.morph_targets()[k].position_deltas.get(v))
+            .collect();
+        (mesh.positions()[..body].to_vec(), moves)
+    };
+    assert_eq!(draco.parts.len(), plain.parts.len());
+    let (draco_at, draco_moves) = jaw("draco.glb");
+    let (plain_at, plain_moves) = jaw("plain.glb");
+    let longest = plain_moves
+        .iter()
+        .map(|d| d.length())
+        .fold(0.0f32, f32::max);
+    let mut total = 0.0f32;
+    for (p, d) in draco_at.iter().zip(&draco_moves) {
+        let nearest = (0..plain_at.len())
+            .min_by(|a, b| {
+                (plain_at[*a] - *p)
+                    .length_squared()
+                    .total_cmp(&(plain_at[*b] - *p).length_squared())
+            })
+            .expect("vertices");
+        total += (*d - plain_moves[nearest]).length();
+    }
+    let mean = total / draco_at.len() as f32;
+    eprintln!(
+        "Draco vs plain jawOpen: mean {:.3} mm apart (largest move {:.1} mm)",
+        mean * 1e3,
+        longest * 1e3
+    );
+    assert!(longest > 0.005, "jawOpen moves: {longest} m");
+    assert!(mean < 0.02 * longest, "{mean} m apart on average");
+    if let Some(report) = node_tool("validate.mjs", &[&p("draco.glb")]) {
+        let report: Value = serde_json::from_str(report.trim()).expect("report");
+        assert_eq!(
+            (report["numErrors"].as_u64(), report["numWarnings"].as_u64()),
+            (Some(0), Some(0)),
+            "{report}"
+        );
+    }
+}

@@ -390,12 +390,22 @@ fn cases() -> Vec<Case> {
             "byteStride must be a multiple of 4",
         ),
         gltf(
-            "Draco-compressed geometry",
+            "Draco-compressed geometry whose stream is not Draco",
             mutated(|d| {
                 d["extensionsUsed"] = json!(["KHR_draco_mesh_compression"]);
                 d["extensionsRequired"] = json!(["KHR_draco_mesh_compression"]);
+                let position = d["meshes"][0]["primitives"][0]["attributes"]["POSITION"]
+                    .as_u64()
+                    .expect("POSITION") as usize;
+                let view = d["accessors"][position]["bufferView"].clone();
+                d["meshes"][0]["primitives"][0]["extensions"] = json!({"KHR_draco_mesh_compression": {
+                    "bufferView": view, "attributes": {"POSITION": 0},
+                }});
+                if let Some(a) = d["accessors"][position].as_object_mut() {
+                    a.remove("bufferView");
+                }
             }),
-            "a compression movemap does not decode",
+            "the Draco stream does not decode",
         ),
         gltf(
             "a required extension movemap does not know",

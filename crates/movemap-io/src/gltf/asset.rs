@@ -224,12 +224,21 @@ pub fn read_gltf_asset(path: &Path) -> FormatResult<GltfAsset> {
             p
         }
     });
-    let (checked, document) = check_container(&bytes, path)?;
+    let (checked, mut document) = check_container(&bytes, path)?;
+    let draco = super::draco::uses_draco(&document);
+    let checked = match draco {
+        true => std::borrow::Cow::Owned(super::draco::buffers_only(&checked, &document, path)?),
+        false => checked,
+    };
     let gltf = ::gltf::Gltf::from_slice(&checked)
         .map_err(|e| FormatError::item(path, "document", e.to_string()))?;
-    let buffers = load_buffers(&gltf.document, &document, gltf.blob.clone(), path, base_dir)?;
+    let mut buffers = load_buffers(&gltf.document, &document, gltf.blob.clone(), path, base_dir)?;
+    let gltf_document = match draco {
+        true => super::draco::decoded(&mut document, &mut buffers, path)?,
+        false => gltf.document,
+    };
     let mut images = Vec::new();
-    for image in gltf.document.images() {
+    for image in gltf_document.images() {
         let item = format!("images[{}]", image.index());
         images.push(match image.source() {
             ::gltf::image::Source::View { .. } => None,
@@ -256,11 +265,11 @@ pub fn read_gltf_asset(path: &Path) -> FormatResult<GltfAsset> {
             }
         });
     }
-    let parts = scene_parts(&gltf.document, &buffers, path)?;
+    let parts = scene_parts(&gltf_document, &buffers, path)?;
     Ok(GltfAsset {
         path: path.to_owned(),
         document,
-        gltf: gltf.document,
+        gltf: gltf_document,
         buffers,
         images,
         parts,

@@ -62,47 +62,29 @@ pub(super) fn check_container<'b>(
     Ok((checked, doc))
 }
 
-/// Geometry compressions movemap does not decode, with what they are.
-const COMPRESSIONS: [(&str, &str); 1] = [("KHR_draco_mesh_compression", "Draco-compressed meshes")];
-
 /// Extensions movemap reads although the `gltf` crate does not know them:
 /// `KHR_mesh_quantization` only allows integer (normalised or not) vertex
 /// attributes, which movemap's accessor reader takes as it takes any
 /// accessor, the dequantisation being the node transforms it applies;
 /// `EXT_meshopt_compression` is decoded into its fallback buffers
-/// (`meshopt.rs`) before anything reads them.
-const READ_HERE: [&str; 2] = ["KHR_mesh_quantization", super::meshopt::EXT_MESHOPT];
+/// (`meshopt.rs`) before anything reads them, `KHR_draco_mesh_compression`
+/// into plain accessors (`draco.rs`).
+const READ_HERE: [&str; 3] = [
+    "KHR_mesh_quantization",
+    super::meshopt::EXT_MESHOPT,
+    super::draco::KHR_DRACO,
+];
 
 /// Extensions the file says it cannot be read without: unsupported is said
-/// as such (the `gltf` crate calls it invalid glTF), and compressed
-/// geometry with the command that writes it plain.
+/// as such (the `gltf` crate calls it invalid glTF).
 fn check_required_extensions(doc: &Value, path: &Path) -> FormatResult<()> {
-    let required: Vec<&str> = doc["extensionsRequired"]
+    let required = doc["extensionsRequired"]
         .as_array()
         .into_iter()
         .flatten()
         .filter_map(Value::as_str)
-        .filter(|name| !READ_HERE.contains(name))
-        .collect();
-    let compressed: Vec<String> = required
-        .iter()
-        .filter_map(|name| {
-            COMPRESSIONS
-                .iter()
-                .find(|(known, _)| known == name)
-                .map(|(known, what)| format!("{known} ({what})"))
-        })
-        .collect();
-    if !compressed.is_empty() {
-        return Err(FormatError::unusable(
-            path,
-            format!(
-                "uses {}, a compression movemap does not decode yet; write the file uncompressed first, e.g. `npx @gltf-transform/cli dequantize IN.glb OUT.glb` (it decodes Draco; `gltf-transform copy` keeps it)",
-                compressed.join(" and ")
-            ),
-        ));
-    }
-    if let Some(name) = required.first() {
+        .find(|name| !READ_HERE.contains(name));
+    if let Some(name) = required {
         return Err(FormatError::unusable(
             path,
             format!("the file requires the glTF extension {name}, which movemap does not support"),
@@ -116,7 +98,7 @@ fn check_required_extensions(doc: &Value, path: &Path) -> FormatResult<()> {
 /// reads itself ([`READ_HERE`]) in `extensionsUsed` and
 /// `extensionsRequired`, which that crate would refuse (a GLB rebuilt around
 /// the new JSON chunk); as it is where it names none.
-fn for_the_gltf_crate<'b>(
+pub(super) fn for_the_gltf_crate<'b>(
     bytes: &'b [u8],
     mut doc: Value,
     bin: Option<&[u8]>,

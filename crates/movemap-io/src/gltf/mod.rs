@@ -6,7 +6,9 @@
 //! normalised integers); morph targets, dense or sparse, named by
 //! `mesh.extras.targetNames`. Buffers come from the GLB's BIN chunk, from
 //! `data:` URIs, or from files inside the glTF file's own folder; any other
-//! URI (absolute, `..`, a URL) is refused.
+//! URI (absolute, `..`, a URL) is refused. Compressed and quantized data
+//! (`EXT_meshopt_compression`, `KHR_draco_mesh_compression`,
+//! `KHR_mesh_quantization`) is decoded as it is read.
 //!
 //! Written: one GLB, one mesh with one triangle primitive, in metres (glTF's
 //! unit: positions and deltas converted from the mesh's unit, so that
@@ -27,6 +29,7 @@ mod animation;
 mod asset;
 mod buffers;
 mod container;
+mod draco;
 mod extras;
 mod look;
 mod meshopt;

@@ -467,12 +467,20 @@ pub(super) fn join_pieces(pieces: Vec<Piece>, path: &Path) -> FormatResult<Mesh>
 /// `base_dir` (the file's folder); with `None`, only GLB and `data:` buffers
 /// are allowed. `path` is used in error messages.
 pub fn read_gltf(bytes: &[u8], path: &Path, base_dir: Option<&Path>) -> FormatResult<Mesh> {
-    let (bytes, raw) = check_container(bytes, path)?;
-    let bytes = &bytes;
-    let gltf = ::gltf::Gltf::from_slice(bytes)
+    let (bytes, mut raw) = check_container(bytes, path)?;
+    let draco = super::draco::uses_draco(&raw);
+    let bytes = match draco {
+        true => std::borrow::Cow::Owned(super::draco::buffers_only(&bytes, &raw, path)?),
+        false => bytes,
+    };
+    let gltf = ::gltf::Gltf::from_slice(&bytes)
         .map_err(|e| FormatError::item(path, "document", e.to_string()))?;
-    let buffers = load_buffers(&gltf.document, &raw, gltf.blob, path, base_dir)?;
-    let mut pieces = collect_pieces(&gltf.document, &buffers, path)?;
+    let mut buffers = load_buffers(&gltf.document, &raw, gltf.blob, path, base_dir)?;
+    let document = match draco {
+        true => super::draco::decoded(&mut raw, &mut buffers, path)?,
+        false => gltf.document,
+    };
+    let mut pieces = collect_pieces(&document, &buffers, path)?;
     if pieces.len() == 1 {
         if let Some(value) = pieces[0].movemap.clone() {
             let extras: MovemapExtras = serde_json::from_value(value).map_err(|e| {

@@ -364,19 +364,23 @@ fn quantized_geometry_reads_through_its_node_transform() {
         .values
         .iter()
         .all(|n| (*n - Vec3::Z).length() < 1e-6));
-    // The same document with Draco beside it is refused, naming it.
+    // Draco required beside it reads too (decoded in process); an unknown
+    // required extension is refused, naming it and not those read.
     let mut draco = doc.clone();
     draco["extensionsRequired"] = json!(["KHR_mesh_quantization", "KHR_draco_mesh_compression"]);
+    let again = read_gltf(&glb_of(&draco, &bin), Path::new("q.glb"), None).expect("Draco is read");
+    assert_eq!(again.positions(), mesh.positions());
+    let mut unknown = doc.clone();
+    unknown["extensionsRequired"] = json!(["KHR_mesh_quantization", "EXT_unknown_compression"]);
     let error = read_gltf(
-        &serde_json::to_vec(&draco).expect("json"),
+        &serde_json::to_vec(&unknown).expect("json"),
         Path::new("m.gltf"),
         None,
     )
-    .expect_err("draco");
+    .expect_err("unknown");
     let message = error.to_string();
     assert!(
-        message.contains("KHR_draco_mesh_compression")
-            && !message.contains("KHR_mesh_quantization"),
+        message.contains("EXT_unknown_compression") && !message.contains("KHR_mesh_quantization"),
         "{message}"
     );
 }
