@@ -495,6 +495,12 @@ fn a_vrm0_avatar_facing_away_is_rigged_in_its_head_frame_with_no_clicks() {
         "the turn found is reported: {turned_log}"
     );
     assert!(!turned_log.contains("warning"), "{turned_log}");
+    // Its look-at turns the eye bones: the double turn is said, with the remedy.
+    assert!(
+        turned_log.contains("look-at also turns its eye bones")
+            && turned_log.contains("--part Eyes=still"),
+        "{turned_log}"
+    );
     let anchors = std::fs::read(dir.path().join("turned.vrm.anchors.json")).expect("anchors");
     let head = movemap_io::anchors_json::parse_head_from_model(&anchors, Path::new("a.json"))
         .expect("parse")

@@ -700,6 +700,9 @@ impl Session {
             let names: Vec<String> = missing.iter().map(|k| k.arkit_name()).collect();
             notice.push_str(&format!("; no channel makes {}", names.join(", ")));
         }
+        if let Some((note, _)) = c.character.eye_bones_note() {
+            notice.push_str(&format!("; note: {note}"));
+        }
         Ok(notice)
     }
 

@@ -798,6 +798,7 @@ fn detect_tells_a_characters_parts_apart_and_exports_it_whole() {
     let out = dir.path().join("rig.vrm");
     let notice = session.write_rigged_character(&out).expect("export");
     assert!(notice.contains("VRM 0.x"), "{notice}");
+    assert!(notice.contains("also turns its eye bones"), "{notice}");
     let written = movemap_io::gltf::read_gltf_asset(&out).expect("read back");
     let original = movemap_io::gltf::read_gltf_asset(&avatar).expect("read");
     assert_eq!(written.parts.len(), original.parts.len());

@@ -352,6 +352,34 @@ pub struct Character {
     face_width: f32,
 }
 
+impl Character {
+    /// What to tell the user where the eyeballs turn by morph targets and
+    /// the VRM's runtime also turns its eye bones
+    /// ([`GltfAsset::vrm_turns_eye_bones`]): an app that drives both turns
+    /// the eyes twice. movemap turns the eyeballs by morph targets wherever
+    /// it finds them, since only morph targets answer ARKit's `eyeLook*`
+    /// weights in three.js, Blender and blendshape-driven faces; the eye
+    /// bones and the look-at are left as the avatar has them.
+    /// The note, and the names the eyeballs go by (for `--part NAME=still`).
+    pub fn eye_bones_note(&self) -> Option<(String, Vec<String>)> {
+        let mut eyes: Vec<String> = self
+            .asset
+            .parts
+            .iter()
+            .zip(&self.roles)
+            .filter(|(_, r)| **r == PartRole::Eye)
+            .filter_map(|(p, _)| p.names().next().map(str::to_owned))
+            .collect();
+        eyes.dedup();
+        (!eyes.is_empty() && self.asset.vrm_turns_eye_bones()).then(|| {
+            (
+                "the eyeballs turn by the eyeLook* morph targets, and this VRM's look-at also turns its eye bones (type bone): an app that drives both turns the eyes twice".to_owned(),
+                eyes,
+            )
+        })
+    }
+}
+
 /// Reads a glTF/VRM character and makes its skin the rig's target; `None`
 /// for a mesh movemap wrote (a head rigged or converted before), which is
 /// rigged as a mesh.

@@ -681,6 +681,13 @@ pub fn run(args: &Args) -> Result<()> {
     if let Some(vrm) = &vrm_summary {
         eprintln!("  {}", super::rig_asset::vrm_line(vrm));
     }
+    if let Some((note, eyes)) = asset.as_ref().and_then(|a| a.eye_bones_note()) {
+        let parts: Vec<String> = eyes.iter().map(|n| format!("--part {n}=still")).collect();
+        eprintln!(
+            "note: {note}; to leave the eyes to the bones, rig with {}",
+            parts.join(" ")
+        );
+    }
     for part in &part_summary {
         eprintln!(
             "  {}: {} ({} vertices{})",

@@ -180,6 +180,33 @@ impl GltfAsset {
             .is_some_and(|meshes| meshes.iter().any(|m| m["extras"].get("movemap").is_some()))
     }
 
+    /// Whether a VRM runtime turns this avatar's eyes by its eye bones: a
+    /// VRM whose humanoid has `leftEye` and `rightEye` and whose look-at is
+    /// of bone type (1.0's `lookAt.type` `bone`, 0.x's `lookAtTypeName`
+    /// `Bone`). Its runtime turns those bones from its gaze, beside any
+    /// `eyeLook*` morph target that turns the eyeballs too.
+    pub fn vrm_turns_eye_bones(&self) -> bool {
+        let extensions = &self.document["extensions"];
+        let vrm1 = &extensions["VRMC_vrm"];
+        if vrm1.is_object() {
+            let bones = &vrm1["humanoid"]["humanBones"];
+            return vrm1["lookAt"]["type"].as_str() == Some("bone")
+                && bones["leftEye"].is_object()
+                && bones["rightEye"].is_object();
+        }
+        let vrm0 = &extensions["VRM"];
+        let has = |name: &str| {
+            vrm0["humanoid"]["humanBones"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .any(|b| b["bone"].as_str() == Some(name))
+        };
+        vrm0["firstPerson"]["lookAtTypeName"].as_str() == Some("Bone")
+            && has("leftEye")
+            && has("rightEye")
+    }
+
     /// Whether the document carries VRM (1.0's `VRMC_vrm` or 0.x's `VRM`).
     pub fn vrm_version(&self) -> Option<&'static str> {
         let extensions = self.document.get("extensions")?;
