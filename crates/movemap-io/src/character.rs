@@ -16,10 +16,21 @@ use movemap_core::align::anchors::AnchorSet;
 use movemap_core::arkit::Side;
 use movemap_core::glam::{DVec2, Vec3};
 use movemap_core::rig::parts::{
-    channel_motion, chin_vertices, eye_centre, jaw_motion, part_deltas, ChannelMotion, Followers,
-    PartRole, SkinMotion,
+    cavity_motion, channel_motion, chin_vertices, eye_centre, jaw_motion, part_deltas, skin_cavity,
+    ChannelMotion, Followers, MouthLine, PartRole, SkinMotion,
 };
 use movemap_core::{LengthUnit, Mesh, VertexDeltas};
+
+/// Names that make a part a mouth cavity ([`PartRole::Mouth`]) alone.
+const CAVITY_NAMES: &[&str] = &["cavity", "oral", "throat", "mouthbag", "mouth_bag"];
+
+/// Words that make a part a mouth cavity beside "mouth" ("Mouth socket",
+/// "mouth_inside"; an eye socket is not one).
+const MOUTH_CAVITY_WORDS: &[&str] = &["socket", "inside", "inner", "interior", "bag"];
+
+/// An unnamed part in the mouth's box that reaches this many mouth widths
+/// above and below the mouth line is a cavity, not teeth.
+const CAVITY_SPAN_WIDTHS: f64 = 0.2;
 
 /// Fewest target anchors (the eyes' aside) a part must lie under to be taken for skin.
 const SKIN_MIN_ANCHORS: usize = 8;
@@ -52,10 +63,11 @@ pub struct PartFlag {
 /// Parses `NAME=ROLE`.
 pub fn parse_part_flag(s: &str) -> Result<PartFlag, String> {
     let (name, role) = s.rsplit_once('=').ok_or_else(|| {
-        format!("{s:?}: give NAME=ROLE (ROLE: skin, follow, jaw, skull, eye, still)")
+        format!("{s:?}: give NAME=ROLE (ROLE: skin, follow, jaw, skull, mouth, eye, still)")
     })?;
-    let role = PartRole::from_name(role)
-        .ok_or_else(|| format!("{role:?} is not a role: skin, follow, jaw, skull, eye or still"))?;
+    let role = PartRole::from_name(role).ok_or_else(|| {
+        format!("{role:?} is not a role: skin, follow, jaw, skull, mouth, eye or still")
+    })?;
     if name.trim().is_empty() {
         return Err(format!("{s:?}: the part's name is empty"));
     }
@@ -107,6 +119,16 @@ impl HeadAnchors {
             HeadAnchors { points, lo, hi },
             head.map(|h| h.scaled(scale)),
         ))
+    }
+
+    /// The line between the mouth's corners (`lips.00`, `lips.02`).
+    fn mouth_line(&self) -> Option<MouthLine> {
+        let (l, r) = (self.points.get("lips.00")?, self.points.get("lips.02")?);
+        let width = (*l - *r).length() as f32;
+        (width > 0.0).then(|| MouthLine {
+            y: ((l.y + r.y) / 2.0) as f32,
+            width,
+        })
     }
 
     fn group<'a>(&'a self, prefix: &'a str) -> impl Iterator<Item = DVec2> + 'a {
@@ -254,6 +276,7 @@ fn part_roles(
             corners.iter().sum::<f64>() / corners.len() as f64
         }
     };
+    let mouth_width = anchors.mouth_line().map_or(0.0, |m| f64::from(m.width));
     let eye_boxes: Vec<(DVec2, DVec2)> = ["eye_l.", "eye_r."]
         .iter()
         .filter_map(|g| anchors.group_box(g, 0.5))
@@ -294,6 +317,12 @@ fn part_roles(
                     PartRole::Skull
                 };
             }
+            let mouth_named = names
+                .iter()
+                .any(|n| n.contains("mouth") && MOUTH_CAVITY_WORDS.iter().any(|w| n.contains(w)));
+            if mouth_named || has_any(&names, CAVITY_NAMES) {
+                return PartRole::Mouth;
+            }
             let (lo, hi) = part.positions.iter().fold(
                 (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
                 |(lo, hi), &p| (lo.min(p), hi.max(p)),
@@ -309,6 +338,12 @@ fn part_roles(
                 return PartRole::Skin;
             }
             if mouth_box.is_some_and(|b| inside(&b, centre)) {
+                // A bag from above the mouth line to below it is a cavity;
+                // a part on one side of it, teeth.
+                let reach = CAVITY_SPAN_WIDTHS * mouth_width;
+                if f64::from(lo.y) < mouth_y - reach && f64::from(hi.y) > mouth_y + reach {
+                    return PartRole::Mouth;
+                }
                 return if below_mouth {
                     PartRole::Jaw
                 } else {
@@ -350,6 +385,10 @@ pub struct Character {
     centre_x: f32,
     /// The skin's frontal width under the anchors (metres), for followers' reach.
     face_width: f32,
+    /// The mouth line, for a cavity's weights.
+    mouth: Option<MouthLine>,
+    /// The skin's frontal frame (what the rig sees), for its hidden cavity.
+    frame: movemap_core::MapFrame,
 }
 
 impl Character {
@@ -496,6 +535,8 @@ pub fn from_asset(
             hinge,
             centre_x: anchors.centre_x() as f32,
             face_width: anchors.width() as f32,
+            mouth: anchors.mouth_line(),
+            frame: target.frame,
         },
         target,
     ))
@@ -590,6 +631,37 @@ pub fn part_targets(
 ) -> (Vec<PartTargets>, Vec<PartSummary>) {
     let asset = &target.asset;
     let motions: Vec<ChannelMotion> = names.iter().map(|n| channel_motion(n)).collect();
+    // The skin's own mouth cavity (hidden behind the lips, where the maps
+    // see nothing) moves as a cavity part does.
+    let cavity = match target.mouth {
+        Some(mouth) if motions.contains(&ChannelMotion::Jaw) => {
+            let visible = movemap_core::rig::visible_vertices(
+                &target.frame,
+                skin_positions,
+                skin_triangles,
+                movemap_core::rig::RigOptions::default().occlusion_px,
+            );
+            let hidden: Vec<bool> = visible.iter().map(|v| !v).collect();
+            skin_cavity(skin_positions, &hidden, mouth, target.centre_x)
+        }
+        _ => Vec::new(),
+    };
+    let skin_deltas = if cavity.is_empty() {
+        skin_deltas
+    } else {
+        cavity_motion(
+            &SkinMotion {
+                positions: skin_positions,
+                triangles: skin_triangles,
+                chin: &target.chin,
+                hinge: target.hinge,
+                deltas: &skin_deltas,
+                motions: &motions,
+                mouth: target.mouth,
+            },
+            &cavity,
+        )
+    };
     let motion = SkinMotion {
         positions: skin_positions,
         triangles: skin_triangles,
@@ -597,6 +669,7 @@ pub fn part_targets(
         hinge: target.hinge,
         deltas: &skin_deltas,
         motions: &motions,
+        mouth: target.mouth,
     };
     let mut added = Vec::new();
     let mut summary = Vec::new();
@@ -605,7 +678,20 @@ pub fn part_targets(
         let mut detail = None;
         let deltas = match role {
             // Split off below, once the other parts have used the skin's movement.
-            PartRole::Skin => None,
+            PartRole::Skin => {
+                let start = target.skin.iter().find(|(j, _)| *j == k).map_or(0, |s| s.1);
+                let end = start + part.positions.len() as u32;
+                let inside = cavity
+                    .iter()
+                    .filter(|(v, _)| (start..end).contains(v))
+                    .count();
+                if inside > 0 {
+                    detail = Some(format!(
+                        "{inside} vertices of a mouth cavity behind the lips: floor with the jaw, roof with the skull"
+                    ));
+                }
+                None
+            }
             PartRole::Follow => {
                 let reach = 0.1 * target.face_width;
                 let followers = Followers::new(&motion, &part.positions, reach);
@@ -621,6 +707,13 @@ pub fn part_targets(
                     None,
                     Some(&followers),
                 ))
+            }
+            PartRole::Mouth => {
+                detail = Some(match target.mouth {
+                    Some(_) => "floor with the jaw, roof with the skull".to_owned(),
+                    None => "no mouth corners among the anchors: still".to_owned(),
+                });
+                Some(part_deltas(role, &part.positions, &motion, None, None))
             }
             PartRole::Jaw => {
                 // Reported at jawOpen where there is one, else the first jaw channel.

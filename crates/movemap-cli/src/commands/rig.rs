@@ -142,7 +142,7 @@ pub struct Args {
     #[arg(long)]
     pub normal_targets: bool,
     /// For a glTF/VRM character: what a part does, NAME=ROLE (a node, mesh or
-    /// material name; ROLE: skin, follow, jaw, skull, eye, still); parts not
+    /// material name; ROLE: skin, follow, jaw, skull, mouth, eye, still); parts not
     /// named are found from the anchors, their names and their shape.
     #[arg(long = "part", value_name = "NAME=ROLE", value_parser = movemap_io::character::parse_part_flag, value_delimiter = ',')]
     pub parts: Vec<movemap_io::character::PartFlag>,

@@ -6,12 +6,15 @@
 //! - [`PartRole::Follow`] (lashes, brows, other shells on the skin): each
 //!   vertex moves as the closest point of the skin (barycentric over the
 //!   skin triangle), so a lash stays on its lid;
-//! - [`PartRole::Jaw`] (lower teeth, tongue, a mouth cavity): for the jaw's
+//! - [`PartRole::Jaw`] (lower teeth, tongue): for the jaw's
 //!   channels (`jawOpen`, `jawLeft`, `jawRight`, `jawForward`, AU26, AU27,
 //!   AU29, AU30), the rigid motion that best carries the chin's skin to
 //!   where the rig puts it (a turn about the jaw's hinge axis, then a
 //!   translation: [`jaw_motion`]), applied to the whole part; still for the
 //!   rest;
+//! - [`PartRole::Mouth`] (a mouth cavity, or socket): its floor moves with
+//!   the jaw and its roof stays: each vertex takes the jaw's rigid motion
+//!   weighted by its height against the mouth line ([`cavity_weight`]);
 //! - [`PartRole::Eye`]: for its side's `eyeLook*` channels, a turn about the
 //!   eyeball's own centre by [`crate::arkit::EYE_LOOK_FULL_DEG`] (the angle a
 //!   full weight stands for where movemap reads eye angles); still for the
@@ -39,6 +42,8 @@ pub enum PartRole {
     Jaw,
     /// Stays with the skull (upper teeth).
     Skull,
+    /// A mouth cavity: its floor moves with the jaw, its roof stays.
+    Mouth,
     /// An eyeball: turns for its side's `eyeLook*` channels.
     Eye,
     /// Left alone.
@@ -53,6 +58,7 @@ impl PartRole {
             PartRole::Follow => "follow",
             PartRole::Jaw => "jaw",
             PartRole::Skull => "skull",
+            PartRole::Mouth => "mouth",
             PartRole::Eye => "eye",
             PartRole::Still => "still",
         }
@@ -65,6 +71,7 @@ impl PartRole {
             PartRole::Follow,
             PartRole::Jaw,
             PartRole::Skull,
+            PartRole::Mouth,
             PartRole::Eye,
             PartRole::Still,
         ]
@@ -152,6 +159,136 @@ pub struct SkinMotion<'a> {
     pub deltas: &'a [VertexDeltas],
     /// Per channel, its motion ([`channel_motion`] of its name).
     pub motions: &'a [ChannelMotion],
+    /// The mouth line, for a cavity's weights ([`cavity_weight`]).
+    pub mouth: Option<MouthLine>,
+}
+
+/// The line between the mouth's corners: their mean height and their
+/// distance (scene units).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MouthLine {
+    /// The corners' mean height.
+    pub y: f32,
+    /// The distance between the corners.
+    pub width: f32,
+}
+
+/// How far below the mouth line (in mouth widths) a cavity moves wholly
+/// with the jaw; above it, its share of the jaw's motion falls by a factor
+/// e every [`CAVITY_FALL_WIDTHS`]. Read off ICT-FaceKit's mouth socket under
+/// `jawOpen` (the only cavity with its true movement at hand) against the
+/// mouth line the detector finds on it: its share is 0.6 at 0.1 mouth
+/// widths below the line, 0.4 at the line, 0.21, 0.14, 0.09 and 0.04 at
+/// 0.1 to 0.4 widths above it.
+pub const CAVITY_FLOOR_WIDTHS: f32 = -0.2;
+/// See [`CAVITY_FLOOR_WIDTHS`].
+pub const CAVITY_FALL_WIDTHS: f32 = 0.2;
+
+/// The share of the jaw's motion a cavity vertex at height `y` takes: 1 at
+/// [`CAVITY_FLOOR_WIDTHS`] below the mouth line and lower, falling by e
+/// every [`CAVITY_FALL_WIDTHS`] above that.
+pub fn cavity_weight(y: f32, mouth: MouthLine) -> f32 {
+    let width = mouth.width.max(f32::EPSILON);
+    let rel = (y - mouth.y) / width;
+    (-(rel - CAVITY_FLOOR_WIDTHS).max(0.0) / CAVITY_FALL_WIDTHS).exp()
+}
+
+/// How far a skin cavity reaches from the mouth's middle, in mouth widths:
+/// sideways, below the mouth line and above it. Above, the nostrils begin
+/// (0.46 widths up on ICT-FaceKit), whose insides must not follow the jaw.
+pub const SKIN_CAVITY_REACH_WIDTHS: [f32; 3] = [0.75, 0.8, 0.45];
+
+/// How deep behind the lips' front (in mouth widths) a hidden skin vertex
+/// begins to move as a cavity, and from where it moves wholly as one.
+/// Nearer the front (the lips' inner faces, the cavity's mouth) the maps'
+/// fill from the lips is the better guess: on ICT-FaceKit's head with its
+/// mouth socket as part of the skin, under `jawOpen`, the fill was nearer
+/// the truth less than 0.3 mouth widths deep (0.4 against 4.8 mm at 0.1,
+/// 8.7 against 10.7 mm at 0.2) and the cavity's motion deeper (9.6 against
+/// 17.8 mm at 0.3, 6.1–7.9 against 10.5–18.8 mm beyond).
+pub const SKIN_CAVITY_DEPTH_WIDTHS: [f32; 2] = [0.3, 0.5];
+
+/// Deeper than this behind the lips' front (mouth widths) a hidden vertex
+/// is the back of the head or neck, not a cavity: ICT-FaceKit's mouth
+/// socket reaches 2.3 mouth widths deep (its throat), the back of its neck
+/// at the mouth's height lies 3.5 deep.
+pub const SKIN_CAVITY_MAX_DEPTH_WIDTHS: f32 = 2.8;
+
+/// The skin's own mouth cavity (a mouth bag that is part of the skin's
+/// mesh, as on artist-made heads): the vertices `hidden` in the frontal
+/// view (behind the lips) that lie within [`SKIN_CAVITY_REACH_WIDTHS`] of
+/// the mouth's middle `centre_x` on `mouth`, each with how much it moves as
+/// a cavity (by its depth behind the lips' front,
+/// [`SKIN_CAVITY_DEPTH_WIDTHS`]; the rest is the maps' fill). They take the
+/// jaw's motion as a cavity part does ([`cavity_motion`]); the maps cannot
+/// see them.
+pub fn skin_cavity(
+    positions: &[Vec3],
+    hidden: &[bool],
+    mouth: MouthLine,
+    centre_x: f32,
+) -> Vec<(u32, f32)> {
+    let [side, below, above] = SKIN_CAVITY_REACH_WIDTHS.map(|r| r * mouth.width);
+    // The lips' front: the frontmost skin about the mouth line's middle half.
+    let front = positions
+        .iter()
+        .filter(|p| {
+            (p.x - centre_x).abs() <= 0.5 * mouth.width
+                && (p.y - mouth.y).abs() <= 0.3 * mouth.width
+        })
+        .map(|p| p.z)
+        .fold(f32::NEG_INFINITY, f32::max);
+    if !front.is_finite() {
+        return Vec::new();
+    }
+    let [near, deep] = SKIN_CAVITY_DEPTH_WIDTHS.map(|d| d * mouth.width);
+    positions
+        .iter()
+        .zip(hidden)
+        .enumerate()
+        .filter(|(_, (p, hidden))| {
+            **hidden
+                && (p.x - centre_x).abs() <= side
+                && p.y >= mouth.y - below
+                && p.y <= mouth.y + above
+        })
+        .filter_map(|(v, (p, _))| {
+            let depth = front - p.z;
+            if depth > SKIN_CAVITY_MAX_DEPTH_WIDTHS * mouth.width {
+                return None;
+            }
+            let t = ((depth - near) / (deep - near)).clamp(0.0, 1.0);
+            let share = t * t * (3.0 - 2.0 * t);
+            (share > 0.0).then_some((v as u32, share))
+        })
+        .collect()
+}
+
+/// For each jaw channel, the skin `cavity` vertices' displacements moved
+/// towards the jaw's rigid motion times [`cavity_weight`], by each one's
+/// share (a channel whose chin gives no rigid fit is left as it is).
+pub fn cavity_motion(skin: &SkinMotion, cavity: &[(u32, f32)]) -> Vec<VertexDeltas> {
+    skin.deltas
+        .iter()
+        .zip(skin.motions)
+        .map(|(deltas, motion)| {
+            let (ChannelMotion::Jaw, Some(mouth), false) = (motion, skin.mouth, cavity.is_empty())
+            else {
+                return deltas.clone();
+            };
+            let Some((rigid, _)) = jaw_motion(skin.positions, skin.chin, deltas, skin.hinge) else {
+                return deltas.clone();
+            };
+            let mut dense: Vec<Vec3> = deltas.iter().collect();
+            for &(v, share) in cavity {
+                let p = skin.positions[v as usize];
+                let jaw = (rigid.transform_point(p) - p) * cavity_weight(p.y, mouth);
+                let fill = dense[v as usize];
+                dense[v as usize] = fill + (jaw - fill) * share;
+            }
+            VertexDeltas::keeping_longer_than(&dense, 0.0)
+        })
+        .collect()
 }
 
 /// Where a follower's vertices lie on the skin: the closest skin point of
@@ -322,6 +459,21 @@ pub fn part_deltas(
                     None => still(),
                 }
             }
+            (PartRole::Mouth, ChannelMotion::Jaw) => {
+                match (
+                    jaw_motion(skin.positions, skin.chin, skin_deltas, skin.hinge),
+                    skin.mouth,
+                ) {
+                    (Some((rigid, _)), Some(mouth)) => {
+                        let values: Vec<Vec3> = part
+                            .iter()
+                            .map(|&p| (rigid.transform_point(p) - p) * cavity_weight(p.y, mouth))
+                            .collect();
+                        VertexDeltas::keeping_longer_than(&values, 0.0)
+                    }
+                    _ => still(),
+                }
+            }
             (
                 PartRole::Eye,
                 ChannelMotion::EyeLook {
@@ -423,6 +575,7 @@ mod tests {
                 VertexDeltas::still(0),
             ],
             motions: &motions,
+            mouth: None,
         };
         let deltas = part_deltas(PartRole::Eye, &eye, &skin, Some(Side::Left), None);
         // The front of the eye (largest z) looks towards +x for Out, +y for Up.
@@ -477,6 +630,7 @@ mod tests {
             hinge,
             deltas: &deltas,
             motions: &motions,
+            mouth: None,
         };
         let teeth = sphere(Vec3::new(0.0, 1.54, 0.06), 0.01);
         let out = part_deltas(PartRole::Jaw, &teeth, &skin, None, None);
@@ -488,6 +642,39 @@ mod tests {
         assert!(part_deltas(PartRole::Skull, &teeth, &skin, None, None)
             .iter()
             .all(|d| d.moving_count() == 0));
+        // A cavity from below the mouth line to above it: its floor moves
+        // as the jaw, its roof stays, and between the share falls with
+        // height; without a mouth line it stays.
+        let mouth = MouthLine {
+            y: 1.56,
+            width: 0.05,
+        };
+        let cavity: Vec<Vec3> = (0..=90)
+            .map(|k| Vec3::new(0.0, 1.53 + 0.001 * k as f32, 0.05))
+            .collect();
+        assert!(part_deltas(PartRole::Mouth, &cavity, &skin, None, None)
+            .iter()
+            .all(|d| d.moving_count() == 0));
+        let skin = SkinMotion {
+            mouth: Some(mouth),
+            ..skin
+        };
+        let out = part_deltas(PartRole::Mouth, &cavity, &skin, None, None);
+        let mut last = f32::INFINITY;
+        for (p, d) in cavity.iter().zip(out[0].iter()) {
+            let jaw = hinge + turn * (*p - hinge) - *p;
+            let rel = (p.y - mouth.y) / mouth.width;
+            let share = d.length() / jaw.length();
+            if rel <= CAVITY_FLOOR_WIDTHS {
+                assert!((d - jaw).length() < 1e-5, "floor at {rel}: {d} vs {jaw}");
+            }
+            if rel >= CAVITY_FLOOR_WIDTHS + 4.0 * CAVITY_FALL_WIDTHS {
+                assert!(share < 0.02, "roof at {rel}: {share}");
+            }
+            assert!(share <= last + 1e-4, "the share falls with height");
+            last = share;
+        }
+        assert_eq!(out[1].moving_count(), 0);
     }
 
     #[test]
@@ -514,6 +701,7 @@ mod tests {
             hinge: Vec3::ZERO,
             deltas: &deltas,
             motions: &motions,
+            mouth: None,
         };
         let lash = [
             Vec3::new(0.5, 0.25, 0.001),
