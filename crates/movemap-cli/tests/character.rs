@@ -686,3 +686,88 @@ fn a_draco_compressed_character_is_rigged_and_written_plain() {
         );
     }
 }
+
+#[test]
+fn a_part_named_as_a_mouth_socket_moves_its_floor_with_the_jaw() {
+    // The test character's tongue renamed "Mouth socket": found as a mouth
+    // cavity (not as a tongue, which moves wholly with the jaw), each vertex
+    // taking the jaw's motion times its height's share against the mouth line.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = |name: &str| dir.path().join(name).display().to_string();
+    let out = movemap(&["build-maps", "--size", "256", "-o", &p("maps.exr")]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let bytes = std::fs::read(repo_root().join("assets/character/character.glb")).expect("read");
+    let renamed = glb::edit_glb_json(&bytes, |doc| {
+        for m in doc["materials"].as_array_mut().expect("materials") {
+            if m["name"] == "Tongue" {
+                m["name"] = serde_json::json!("Mouth socket");
+            }
+        }
+    });
+    std::fs::write(dir.path().join("socket.glb"), renamed).expect("write");
+    let rig = |input: &str, output: &str| {
+        let out = movemap(&[
+            "rig",
+            "--maps",
+            &p("maps.exr"),
+            "--reference-anchors",
+            "assets/ict/anchors.json",
+            "--target",
+            input,
+            "--target-anchors",
+            "assets/character/anchors.json",
+            "-o",
+            output,
+        ]);
+        let stderr = text(&out.stderr);
+        assert!(out.status.success(), "{stderr}");
+        stderr
+    };
+    let log = rig(&p("socket.glb"), &p("socket-rig.glb"));
+    assert!(
+        log.contains("material \"Mouth socket\"): mouth"),
+        "found as a cavity: {log}"
+    );
+    rig("assets/character/character.glb", &p("tongue-rig.glb"));
+    let part_deltas = |path: &str| {
+        let asset = read_gltf_asset(&dir.path().join(path)).expect("asset");
+        let mesh = movemap_io::read_mesh(&dir.path().join(path)).expect("mesh");
+        let k = mesh
+            .morph_targets()
+            .iter()
+            .position(|t| t.name == "jawOpen")
+            .expect("jawOpen");
+        // The tongue is the sixth primitive of the scene (Body, two eyes,
+        // two rows of teeth, tongue).
+        let start: usize = asset.parts[..5].iter().map(|p| p.positions.len()).sum();
+        let n = asset.parts[5].positions.len();
+        let moves: Vec<Vec3> = (start..start + n)
+            .map(|v| mesh.morph_targets()[k].position_deltas.get(v))
+            .collect();
+        (asset.parts[5].positions.clone(), moves)
+    };
+    let (at, cavity) = part_deltas("socket-rig.glb");
+    let (_, jaw) = part_deltas("tongue-rig.glb");
+    let anchors =
+        movemap_io::anchors_json::read_anchors(&repo_root().join("assets/character/anchors.json"))
+            .expect("anchors");
+    let (l, r) = (anchors.points["lips.00"], anchors.points["lips.02"]);
+    let mouth = movemap_core::rig::parts::MouthLine {
+        y: ((l.y + r.y) / 2.0) as f32,
+        width: (l - r).length() as f32,
+    };
+    let mut worst = 0.0f32;
+    for ((p, c), j) in at.iter().zip(&cavity).zip(&jaw) {
+        let expected = *j * movemap_core::rig::parts::cavity_weight(p.y, mouth);
+        worst = worst.max((*c - expected).length());
+    }
+    let longest = jaw.iter().map(|d| d.length()).fold(0.0f32, f32::max);
+    assert!(
+        longest > 0.003,
+        "the tongue moves with the jaw: {longest} m"
+    );
+    assert!(
+        worst < 1e-5,
+        "{worst} m from the jaw's motion times the share"
+    );
+}

@@ -830,6 +830,29 @@ fn detect_tells_a_characters_parts_apart_and_exports_it_whole() {
             .is_some_and(|g| g.len() > 1),
         "VRM 0.x blend shape groups"
     );
+    // The Khronos validator takes it (under CI it must run): no errors, and
+    // the one warning every VRM 0.x has (its `VRM` extension lacks a vendor
+    // prefix).
+    let tools = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tools/gltf-validator");
+    if tools.join("node_modules/gltf-validator").is_dir() || std::env::var("CI").is_ok() {
+        let run = std::process::Command::new("node")
+            .arg(tools.join("validate.mjs"))
+            .arg(&out)
+            .output()
+            .expect("node");
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        let report: serde_json::Value =
+            serde_json::from_slice(&run.stdout).expect("validator report");
+        assert_eq!(
+            (report["numErrors"].as_u64(), report["numWarnings"].as_u64()),
+            (Some(0), Some(1)),
+            "{report}"
+        );
+    }
     // Refused: a format that is not the asset's, or the avatar itself.
     assert!(session
         .write_rigged_character(&dir.path().join("rig.obj"))

@@ -678,6 +678,93 @@ mod tests {
     }
 
     #[test]
+    fn a_cavity_in_the_skin_moves_with_the_jaw_by_depth_and_height() {
+        // Skin points on a column at the mouth's middle: the lips' front at
+        // z = 0.1, then deeper; one hidden point beside the mouth, one above
+        // the reach (a nostril), one as deep as the back of the head.
+        let mouth = MouthLine {
+            y: 1.56,
+            width: 0.05,
+        };
+        let at =
+            |x: f32, y: f32, depth_widths: f32| Vec3::new(x, y, 0.1 - depth_widths * mouth.width);
+        let positions = vec![
+            at(0.0, 1.56, 0.0),  // 0: the lips' front, visible
+            at(0.0, 1.56, 0.1),  // 1: just behind the lips: the fill
+            at(0.0, 1.55, 0.4),  // 2: half way in
+            at(0.0, 1.54, 1.0),  // 3: deep, below the line
+            at(0.06, 1.55, 1.0), // 4: beyond the reach sideways
+            at(0.0, 1.60, 1.0),  // 5: above the reach (0.8 widths up)
+            at(0.0, 1.55, 3.5),  // 6: the back of the head
+        ];
+        let hidden = [false, true, true, true, true, true, true];
+        let cavity = skin_cavity(&positions, &hidden, mouth, 0.0);
+        let ids: Vec<u32> = cavity.iter().map(|(v, _)| *v).collect();
+        assert_eq!(ids, [2, 3], "{cavity:?}");
+        assert!(
+            (cavity[0].1 - 0.5).abs() < 1e-4,
+            "half way: {}",
+            cavity[0].1
+        );
+        assert_eq!(cavity[1].1, 1.0);
+        // jawOpen as a turn about a hinge carried by a chin; the cavity's
+        // points move as the jaw times their height's share, the rest keep
+        // the fill they had.
+        let hinge = Vec3::new(0.0, 1.6, -0.02);
+        let turn = Quat::from_rotation_x(10f32.to_radians());
+        let mut all = positions.clone();
+        let chin: Vec<u32> = (0..30u32)
+            .map(|k| {
+                all.push(Vec3::new(
+                    -0.02 + 0.002 * (k % 10) as f32,
+                    1.52 + 0.005 * (k / 10) as f32,
+                    0.08 + 0.001 * (k % 3) as f32,
+                ));
+                positions.len() as u32 + k
+            })
+            .collect();
+        let jaw = |p: Vec3| hinge + turn * (p - hinge) - p;
+        let fill = Vec3::new(0.0, -0.001, 0.0);
+        let dense: Vec<Vec3> = (0..all.len())
+            .map(|v| {
+                if v < positions.len() {
+                    fill
+                } else {
+                    jaw(all[v])
+                }
+            })
+            .collect();
+        let deltas = [
+            VertexDeltas::dense(dense.clone()),
+            VertexDeltas::dense(dense),
+        ];
+        let motions = [channel_motion("jawOpen"), channel_motion("mouthSmile_L")];
+        let skin = SkinMotion {
+            positions: &all,
+            triangles: &[],
+            chin: &chin,
+            hinge,
+            deltas: &deltas,
+            motions: &motions,
+            mouth: Some(mouth),
+        };
+        let out = cavity_motion(&skin, &cavity);
+        for v in [0, 1, 4, 5, 6] {
+            assert!(
+                (out[0].get(v) - fill).length() < 1e-7,
+                "vertex {v} keeps its fill"
+            );
+        }
+        let deep = all[3];
+        let expected = jaw(deep) * cavity_weight(deep.y, mouth);
+        assert!((out[0].get(3) - expected).length() < 1e-5);
+        let half = all[2];
+        let expected = fill + (jaw(half) * cavity_weight(half.y, mouth) - fill) * 0.5;
+        assert!((out[0].get(2) - expected).length() < 1e-5);
+        assert_eq!(out[1], deltas[1], "a smile keeps the fill");
+    }
+
+    #[test]
     fn followers_move_as_the_skin_point_under_them() {
         // A skin quad moving up at one edge; a lash floating 1 mm in front.
         let skin_positions = [
