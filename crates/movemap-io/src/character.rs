@@ -646,23 +646,9 @@ pub fn part_targets(
         }
         _ => Vec::new(),
     };
-    let skin_deltas = if cavity.is_empty() {
-        skin_deltas
-    } else {
-        cavity_motion(
-            &SkinMotion {
-                positions: skin_positions,
-                triangles: skin_triangles,
-                chin: &target.chin,
-                hinge: target.hinge,
-                deltas: &skin_deltas,
-                motions: &motions,
-                mouth: target.mouth,
-            },
-            &cavity,
-        )
-    };
-    let motion = SkinMotion {
+    // The jaw is fitted to the chin as the rig gave it (the cavity's new
+    // motion comes from that fit and must not feed it back).
+    let rigged = SkinMotion {
         positions: skin_positions,
         triangles: skin_triangles,
         chin: &target.chin,
@@ -670,6 +656,11 @@ pub fn part_targets(
         deltas: &skin_deltas,
         motions: &motions,
         mouth: target.mouth,
+    };
+    let with_cavity = (!cavity.is_empty()).then(|| cavity_motion(&rigged, &cavity));
+    let motion = SkinMotion {
+        deltas: with_cavity.as_deref().unwrap_or(&skin_deltas),
+        ..rigged
     };
     let mut added = Vec::new();
     let mut summary = Vec::new();
@@ -713,7 +704,7 @@ pub fn part_targets(
                     Some(_) => "floor with the jaw, roof with the skull".to_owned(),
                     None => "no mouth corners among the anchors: still".to_owned(),
                 });
-                Some(part_deltas(role, &part.positions, &motion, None, None))
+                Some(part_deltas(role, &part.positions, &rigged, None, None))
             }
             PartRole::Jaw => {
                 // Reported at jawOpen where there is one, else the first jaw channel.
@@ -745,7 +736,7 @@ pub fn part_targets(
                         ),
                     },
                 );
-                Some(part_deltas(role, &part.positions, &motion, None, None))
+                Some(part_deltas(role, &part.positions, &rigged, None, None))
             }
             PartRole::Eye => {
                 let side = if eye_centre(&part.positions).x >= target.centre_x {
@@ -774,7 +765,9 @@ pub fn part_targets(
             detail,
         });
     }
-    // The skin's channels, split into its parts (one part takes them whole).
+    // The skin's channels (its cavity moved), split into its parts (one
+    // part takes them whole).
+    let skin_deltas = with_cavity.unwrap_or(skin_deltas);
     if let [(k, _)] = target.skin[..] {
         added.push(PartTargets {
             part: k,
