@@ -774,10 +774,28 @@ pub fn rig_target(
         &rig_settings(settings),
     )?;
     let Some(c) = &target.character else {
-        return Ok((
-            rigged.result.into_rig(names, RELATIVE_EPSILON),
-            rigged.report,
-        ));
+        // A mesh's own mouth cavity moves with the jaw, as `movemap rig`
+        // moves it.
+        let points: BTreeMap<String, DVec2> = pairs
+            .names
+            .iter()
+            .zip(&pairs.target)
+            .filter_map(|(name, px)| {
+                let model = target.frame.model_from_pixel_point(px.as_vec2())?;
+                Some((name.clone(), model.as_dvec2()))
+            })
+            .collect();
+        let mut result = rigged.result;
+        if let Some(cavity) =
+            movemap_io::character::SkinCavity::find(&points, positions, triangles, &target.frame)
+        {
+            result.deltas = std::mem::take(&mut result.deltas)
+                .into_iter()
+                .zip(names)
+                .map(|(d, name)| cavity.apply(positions, name, d))
+                .collect();
+        }
+        return Ok((result.into_rig(names, RELATIVE_EPSILON), rigged.report));
     };
     let (added, _) = movemap_io::character::part_targets(
         &c.character,

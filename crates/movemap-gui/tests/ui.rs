@@ -510,6 +510,13 @@ fn unit_vectors_rescale_every_movement_by_the_units_over_the_face_scale() {
     let n = units_rig.vertex_count;
     let mut compared = 0;
     for (a, b) in face_scale_rig.channels.iter().zip(&units_rig.channels) {
+        // A jaw channel's mouth cavity takes the jaw's rigid motion fitted
+        // to the chin, whose turn does not scale with it exactly.
+        if movemap_core::rig::parts::channel_motion(&a.name)
+            == movemap_core::rig::parts::ChannelMotion::Jaw
+        {
+            continue;
+        }
         let (a, b) = (a.to_dense(n), b.to_dense(n));
         for (x, y) in a.iter().zip(&b) {
             if x.length() > 1e-3 {

@@ -16,8 +16,8 @@ use movemap_core::align::anchors::AnchorSet;
 use movemap_core::arkit::Side;
 use movemap_core::glam::{DVec2, Vec3};
 use movemap_core::rig::parts::{
-    cavity_motion, channel_motion, chin_vertices, eye_centre, jaw_motion, part_deltas, skin_cavity,
-    ChannelMotion, Followers, MouthLine, PartRole, SkinMotion,
+    cavity_channel, channel_motion, chin_vertices, eye_centre, jaw_motion, part_deltas,
+    skin_cavity, ChannelMotion, Followers, MouthLine, PartRole, SkinMotion,
 };
 use movemap_core::{LengthUnit, Mesh, VertexDeltas};
 
@@ -129,6 +129,40 @@ impl HeadAnchors {
             y: ((l.y + r.y) / 2.0) as f32,
             width,
         })
+    }
+
+    /// Model-space `points` in the mesh's own unit, as they are.
+    fn from_points(points: std::collections::BTreeMap<String, DVec2>) -> Option<HeadAnchors> {
+        let (lo, hi) = points.values().fold(
+            (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)),
+            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+        );
+        (lo.is_finite() && hi.is_finite() && (hi - lo).min_element() > 0.0).then_some(HeadAnchors {
+            points,
+            lo,
+            hi,
+        })
+    }
+
+    /// The chin's skin vertices of the mesh at `positions`, by the lips'
+    /// and the face contour's anchors (see `chin_vertices`).
+    fn chin(&self, positions: &[Vec3]) -> Vec<u32> {
+        let get = |k: &str| self.points.get(k).copied();
+        match (get("lips.00"), get("lips.02"), get("lips.01")) {
+            (Some(l), Some(r), Some(bottom)) => {
+                let chin_y = self
+                    .group("face.")
+                    .map(|p| p.y)
+                    .fold(f64::INFINITY, f64::min);
+                chin_vertices(
+                    positions,
+                    bottom.y as f32,
+                    chin_y as f32,
+                    (l.x as f32, r.x as f32),
+                )
+            }
+            _ => Vec::new(),
+        }
     }
 
     fn group<'a>(&'a self, prefix: &'a str) -> impl Iterator<Item = DVec2> + 'a {
@@ -387,8 +421,94 @@ pub struct Character {
     face_width: f32,
     /// The mouth line, for a cavity's weights.
     mouth: Option<MouthLine>,
-    /// The skin's frontal frame (what the rig sees), for its hidden cavity.
-    frame: movemap_core::MapFrame,
+    /// The skin's own mouth cavity, if it has one.
+    cavity: Option<SkinCavity>,
+}
+
+/// The mouth cavity of a rig target's skin (hidden behind the lips, where
+/// the maps see nothing: `movemap_core::rig::parts::skin_cavity`), found
+/// once from the target's anchors, and each jaw channel's movement of it
+/// ([`SkinCavity::apply`]). A glTF character, a mesh (`movemap rig` of an
+/// OBJ, PLY or GLB head) and the GUI's target all use it.
+#[derive(Clone, Debug)]
+pub struct SkinCavity {
+    chin: Vec<u32>,
+    hinge: Vec3,
+    mouth: MouthLine,
+    cavity: Vec<(u32, f32)>,
+}
+
+impl SkinCavity {
+    /// The cavity of the skin at `positions` (its `triangles`, seen in the
+    /// rig's `frame`) under `anchors`; `None` where the anchors have no
+    /// mouth corners or the skin no hidden vertex in the mouth.
+    fn of(
+        anchors: &HeadAnchors,
+        positions: &[Vec3],
+        triangles: &[[u32; 3]],
+        frame: &movemap_core::MapFrame,
+    ) -> Option<SkinCavity> {
+        let mouth = anchors.mouth_line()?;
+        let visible = movemap_core::rig::visible_vertices(
+            frame,
+            positions,
+            triangles,
+            movemap_core::rig::RigOptions::default().occlusion_px,
+        );
+        let hidden: Vec<bool> = visible.iter().map(|v| !v).collect();
+        let cavity = skin_cavity(positions, &hidden, mouth, anchors.centre_x() as f32);
+        if cavity.is_empty() {
+            return None;
+        }
+        let chin = anchors.chin(positions);
+        let hinge = jaw_hinge(anchors, positions, &chin);
+        Some(SkinCavity {
+            chin,
+            hinge,
+            mouth,
+            cavity,
+        })
+    }
+
+    /// [`SkinCavity::of`] a mesh target: `anchors` are the target's, in
+    /// model space and the mesh's unit (for a turned head, in its frame, as
+    /// `positions` are).
+    pub fn find(
+        anchors: &std::collections::BTreeMap<String, DVec2>,
+        positions: &[Vec3],
+        triangles: &[[u32; 3]],
+        frame: &movemap_core::MapFrame,
+    ) -> Option<SkinCavity> {
+        let anchors = HeadAnchors::from_points(anchors.clone())?;
+        SkinCavity::of(&anchors, positions, triangles, frame)
+    }
+
+    /// How many vertices it has.
+    pub fn len(&self) -> usize {
+        self.cavity.len()
+    }
+
+    /// Whether it has none (never, once found).
+    pub fn is_empty(&self) -> bool {
+        self.cavity.is_empty()
+    }
+
+    /// The channel `name`'s `deltas` over the skin at `positions` with the
+    /// cavity moved, for a jaw channel; as they are for any other.
+    pub fn apply(&self, positions: &[Vec3], name: &str, deltas: VertexDeltas) -> VertexDeltas {
+        if channel_motion(name) != ChannelMotion::Jaw {
+            return deltas;
+        }
+        cavity_channel(
+            positions,
+            &self.chin,
+            self.hinge,
+            self.mouth,
+            &self.cavity,
+            &deltas,
+        )
+        .unwrap_or(deltas)
+    }
 }
 
 impl Character {
@@ -503,23 +623,9 @@ pub fn from_asset(
     };
     let frame = crate::target::fitted_frame(&mesh, &frame_triangles, size_px)
         .ok_or_else(|| FormatError::unusable(path, "the skin has no faces in the head"))?;
-    let get = |k: &str| anchors.points.get(k).copied();
-    let chin = match (get("lips.00"), get("lips.02"), get("lips.01")) {
-        (Some(l), Some(r), Some(bottom)) => {
-            let chin_y = anchors
-                .group("face.")
-                .map(|p| p.y)
-                .fold(f64::INFINITY, f64::min);
-            chin_vertices(
-                mesh.positions(),
-                bottom.y as f32,
-                chin_y as f32,
-                (l.x as f32, r.x as f32),
-            )
-        }
-        _ => Vec::new(),
-    };
+    let chin = anchors.chin(mesh.positions());
     let hinge = jaw_hinge(&anchors, mesh.positions(), &chin);
+    let cavity = SkinCavity::of(&anchors, mesh.positions(), &triangles, &frame);
     let target = LoadedTarget {
         mesh,
         triangles,
@@ -536,7 +642,7 @@ pub fn from_asset(
             centre_x: anchors.centre_x() as f32,
             face_width: anchors.width() as f32,
             mouth: anchors.mouth_line(),
-            frame: target.frame,
+            cavity,
         },
         target,
     ))
@@ -631,21 +737,6 @@ pub fn part_targets(
 ) -> (Vec<PartTargets>, Vec<PartSummary>) {
     let asset = &target.asset;
     let motions: Vec<ChannelMotion> = names.iter().map(|n| channel_motion(n)).collect();
-    // The skin's own mouth cavity (hidden behind the lips, where the maps
-    // see nothing) moves as a cavity part does.
-    let cavity = match target.mouth {
-        Some(mouth) if motions.contains(&ChannelMotion::Jaw) => {
-            let visible = movemap_core::rig::visible_vertices(
-                &target.frame,
-                skin_positions,
-                skin_triangles,
-                movemap_core::rig::RigOptions::default().occlusion_px,
-            );
-            let hidden: Vec<bool> = visible.iter().map(|v| !v).collect();
-            skin_cavity(skin_positions, &hidden, mouth, target.centre_x)
-        }
-        _ => Vec::new(),
-    };
     // The jaw is fitted to the chin as the rig gave it (the cavity's new
     // motion comes from that fit and must not feed it back).
     let rigged = SkinMotion {
@@ -657,7 +748,15 @@ pub fn part_targets(
         motions: &motions,
         mouth: target.mouth,
     };
-    let with_cavity = (!cavity.is_empty()).then(|| cavity_motion(&rigged, &cavity));
+    // The skin's own mouth cavity (hidden behind the lips, where the maps
+    // see nothing) moves as a cavity part does.
+    let with_cavity: Option<Vec<VertexDeltas>> = target.cavity.as_ref().map(|cavity| {
+        names
+            .iter()
+            .zip(&skin_deltas)
+            .map(|(name, d)| cavity.apply(skin_positions, name, d.clone()))
+            .collect()
+    });
     let motion = SkinMotion {
         deltas: with_cavity.as_deref().unwrap_or(&skin_deltas),
         ..rigged
@@ -672,10 +771,12 @@ pub fn part_targets(
             PartRole::Skin => {
                 let start = target.skin.iter().find(|(j, _)| *j == k).map_or(0, |s| s.1);
                 let end = start + part.positions.len() as u32;
-                let inside = cavity
-                    .iter()
-                    .filter(|(v, _)| (start..end).contains(v))
-                    .count();
+                let inside = target.cavity.as_ref().map_or(0, |c| {
+                    c.cavity
+                        .iter()
+                        .filter(|(v, _)| (start..end).contains(v))
+                        .count()
+                });
                 if inside > 0 {
                     detail = Some(format!(
                         "{inside} vertices of a mouth cavity behind the lips: floor with the jaw, roof with the skull"

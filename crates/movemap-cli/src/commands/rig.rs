@@ -561,6 +561,31 @@ pub fn run(args: &Args) -> Result<()> {
         }
         RigFormat::ObjDir => None,
     };
+    // A mesh's own mouth cavity (hidden behind the lips) moves with the
+    // jaw as a character's does (a character's parts are moved in
+    // `character::write`; a photo is flat).
+    let rig_positions = head.as_ref().map_or(mesh.positions(), |(_, turned)| turned);
+    let cavity = match (&asset, &args.image) {
+        (None, None) => {
+            let points: std::collections::BTreeMap<String, movemap_core::glam::DVec2> = warp
+                .pairs
+                .names
+                .iter()
+                .zip(&warp.pairs.target)
+                .filter_map(|(name, px)| {
+                    let model = target_frame.model_from_pixel_point(px.as_vec2())?;
+                    Some((name.clone(), model.as_dvec2()))
+                })
+                .collect();
+            movemap_io::character::SkinCavity::find(
+                &points,
+                rig_positions,
+                &triangles,
+                &target_frame,
+            )
+        }
+        _ => None,
+    };
     let mut kept: Vec<VertexDeltas> = Vec::new();
     let mut write_error: Option<movemap_io::FormatError> = None;
     let mut write_s = write_started.elapsed().as_secs_f64();
@@ -568,13 +593,16 @@ pub fn run(args: &Args) -> Result<()> {
         &maps,
         reference.as_ref(),
         &RigTarget {
-            positions: head.as_ref().map_or(mesh.positions(), |(_, turned)| turned),
+            positions: rig_positions,
             triangles: &triangles,
             frame: &target_frame,
         },
         &warp.pairs,
         &settings,
         &mut |c, mut deltas| {
+            if let Some(cavity) = &cavity {
+                deltas = cavity.apply(rig_positions, &channel_names[c], deltas);
+            }
             if let Some((h, _)) = &head {
                 // Back into the model's frame.
                 deltas.map_stored(|v| h.model_from_head_vector(v));
@@ -680,6 +708,12 @@ pub fn run(args: &Args) -> Result<()> {
     );
     if let Some(vrm) = &vrm_summary {
         eprintln!("  {}", super::rig_asset::vrm_line(vrm));
+    }
+    if let Some(cavity) = &cavity {
+        eprintln!(
+            "  the mouth cavity: {} vertices hidden behind the lips, floor with the jaw, roof with the skull",
+            cavity.len()
+        );
     }
     if let Some((note, eyes)) = asset.as_ref().and_then(|a| a.eye_bones_note()) {
         let parts: Vec<String> = eyes.iter().map(|n| format!("--part {n}=still")).collect();

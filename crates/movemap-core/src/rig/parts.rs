@@ -271,24 +271,39 @@ pub fn cavity_motion(skin: &SkinMotion, cavity: &[(u32, f32)]) -> Vec<VertexDelt
     skin.deltas
         .iter()
         .zip(skin.motions)
-        .map(|(deltas, motion)| {
-            let (ChannelMotion::Jaw, Some(mouth), false) = (motion, skin.mouth, cavity.is_empty())
-            else {
-                return deltas.clone();
-            };
-            let Some((rigid, _)) = jaw_motion(skin.positions, skin.chin, deltas, skin.hinge) else {
-                return deltas.clone();
-            };
-            let mut dense: Vec<Vec3> = deltas.iter().collect();
-            for &(v, share) in cavity {
-                let p = skin.positions[v as usize];
-                let jaw = (rigid.transform_point(p) - p) * cavity_weight(p.y, mouth);
-                let fill = dense[v as usize];
-                dense[v as usize] = fill + (jaw - fill) * share;
+        .map(|(deltas, motion)| match (motion, skin.mouth) {
+            (ChannelMotion::Jaw, Some(mouth)) => {
+                cavity_channel(skin.positions, skin.chin, skin.hinge, mouth, cavity, deltas)
+                    .unwrap_or_else(|| deltas.clone())
             }
-            VertexDeltas::keeping_longer_than(&dense, 0.0)
+            _ => deltas.clone(),
         })
         .collect()
+}
+
+/// One jaw channel's `deltas` over the skin at `positions` with its
+/// `cavity` moved as [`cavity_motion`] moves it; `None` where the `chin`
+/// gives no rigid fit or there is no cavity.
+pub fn cavity_channel(
+    positions: &[Vec3],
+    chin: &[u32],
+    hinge: Vec3,
+    mouth: MouthLine,
+    cavity: &[(u32, f32)],
+    deltas: &VertexDeltas,
+) -> Option<VertexDeltas> {
+    if cavity.is_empty() {
+        return None;
+    }
+    let (rigid, _) = jaw_motion(positions, chin, deltas, hinge)?;
+    let mut dense: Vec<Vec3> = deltas.iter().collect();
+    for &(v, share) in cavity {
+        let p = positions[v as usize];
+        let jaw = (rigid.transform_point(p) - p) * cavity_weight(p.y, mouth);
+        let fill = dense[v as usize];
+        dense[v as usize] = fill + (jaw - fill) * share;
+    }
+    Some(VertexDeltas::keeping_longer_than(&dense, 0.0))
 }
 
 /// Where a follower's vertices lie on the skin: the closest skin point of
@@ -359,10 +374,14 @@ pub fn chin_vertices(
 ) -> Vec<u32> {
     let (x0, x1) = (mouth_x.0.min(mouth_x.1), mouth_x.0.max(mouth_x.1));
     let (y0, y1) = (chin_y.min(lower_lip_y), chin_y.max(lower_lip_y));
+    // Copies of one point (a glTF's seam copies) count once in the fit, so
+    // the mesh fits as its unsplit source does.
+    let mut seen = std::collections::HashSet::new();
     let inside: Vec<u32> = positions
         .iter()
         .enumerate()
         .filter(|(_, p)| p.x >= x0 && p.x <= x1 && p.y >= y0 && p.y <= y1)
+        .filter(|(_, p)| seen.insert(p.to_array().map(f32::to_bits)))
         .map(|(v, _)| v as u32)
         .collect();
     if inside.is_empty() {
