@@ -22,7 +22,8 @@ use movemap_core::rig::parts::{
 use movemap_core::{LengthUnit, Mesh, VertexDeltas};
 
 /// Names that make a part a mouth cavity ([`PartRole::Mouth`]) alone.
-const CAVITY_NAMES: &[&str] = &["cavity", "oral", "throat", "mouthbag", "mouth_bag"];
+/// (Not "oral": it is inside "floral", "coral".)
+const CAVITY_NAMES: &[&str] = &["cavity", "throat", "mouthbag", "mouth_bag"];
 
 /// Words that make a part a mouth cavity beside "mouth" ("Mouth socket",
 /// "mouth_inside"; an eye socket is not one).
