@@ -338,6 +338,13 @@ impl MovemapApp {
                     .unwrap_or(0);
                 self.align = AlignView::default();
                 self.synthesis = SynthesisView::default();
+                if let Some(e) = session
+                    .target
+                    .as_ref()
+                    .and_then(|t| t.character_error.clone())
+                {
+                    self.errors.push(e);
+                }
                 if session.target.is_none() {
                     self.view = View::Maps;
                 } else if session.alignment.warp.is_none() {

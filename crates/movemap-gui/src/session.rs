@@ -67,6 +67,9 @@ pub struct Target {
     /// A glTF/VRM character with anchors: its parts told apart, the skin the
     /// rig works on. `mesh` is all its parts joined, in the asset's order.
     pub character: Option<TargetCharacter>,
+    /// Why a character with anchors could not have its parts told apart
+    /// (it is then rigged as one mesh; the window shows this).
+    pub character_error: Option<String>,
 }
 
 /// A character as the GUI rigs it: the skin is rigged from the maps, the
@@ -203,6 +206,7 @@ pub fn load_target(project: &Project, progress: &Progress) -> Result<Option<Targ
         turn,
         colours: None,
         character: None,
+        character_error: None,
     }))
 }
 
@@ -247,18 +251,40 @@ fn load_character(
     let colours: Vec<[u8; 3]> = asset.vertex_colours().into_iter().flatten().collect();
     let (model_positions, triangles, part_starts) = joined_parts(&asset);
     let head = project.target_head_from_model;
-    let (positions, frame, character) = match &project.target_anchors {
-        Some(set) => {
-            // Named in errors: the anchors come from the project.
-            let anchors_path = Path::new("the project's target anchors");
-            let (character, skin) = movemap_io::character::from_asset(
-                asset,
-                set,
-                head,
-                anchors_path,
-                &[],
-                project.settings.frame_size_px,
-            )?;
+    let turned = |positions: &[Vec3]| -> Vec<Vec3> {
+        match &head {
+            Some(h) => positions
+                .iter()
+                .map(|p| h.head_from_model_point(*p))
+                .collect(),
+            None => positions.to_vec(),
+        }
+    };
+    let mut character_error = None;
+    // Named in errors: the anchors come from the project.
+    let anchors_path = Path::new("the project's target anchors");
+    let told_apart = match &project.target_anchors {
+        Some(set) => match movemap_io::character::from_asset(
+            asset,
+            set,
+            head,
+            anchors_path,
+            &[],
+            project.settings.frame_size_px,
+        ) {
+            Ok(told) => Some(told),
+            Err(e) => {
+                // Rigged as one mesh rather than not opened at all.
+                character_error = Some(format!(
+                    "{e}: the character's parts were not told apart, it is rigged as one mesh"
+                ));
+                None
+            }
+        },
+        None => None,
+    };
+    let (positions, frame, character) = match told_apart {
+        Some((character, skin)) => {
             let (positions, _, _) = joined_parts(&character.asset);
             let skin_positions = skin.mesh.positions().to_vec();
             (
@@ -272,16 +298,7 @@ fn load_character(
                 }),
             )
         }
-        None => {
-            let positions = match &head {
-                Some(h) => model_positions
-                    .iter()
-                    .map(|p| h.head_from_model_point(*p))
-                    .collect(),
-                None => model_positions.clone(),
-            };
-            (positions, None, None)
-        }
+        None => (turned(&model_positions), None, None),
     };
     let mut mesh = Mesh::from_triangles(positions, &triangles)
         .with_context(|| format!("{}: joining the character's parts", path.display()))?;
@@ -307,6 +324,7 @@ fn load_character(
         }),
         colours: Some(colours),
         character,
+        character_error,
     })
 }
 

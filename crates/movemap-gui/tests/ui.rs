@@ -1127,3 +1127,30 @@ fn detect_stands_a_turned_head_in_its_frame_and_exports_it_turned_back() {
         Some(turn_found.head_from_model)
     );
 }
+
+#[test]
+fn a_character_whose_anchors_miss_it_opens_as_one_mesh_with_the_reason() {
+    // A project whose target anchors lie beside the character (no part in
+    // front under them): it still opens, rigged as one mesh, and says why.
+    let avatar = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/character/character.glb");
+    let mut anchors = movemap_io::anchors_json::read_anchors(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/character/anchors.json"),
+    )
+    .expect("anchors");
+    for p in anchors.points.values_mut() {
+        p.x += 5.0;
+    }
+    let project = movemap_gui::project::Project {
+        target_mesh: Some(avatar),
+        target_anchors: Some(anchors),
+        ..Default::default()
+    };
+    let session = movemap_gui::session::Session::load(project, &Default::default()).expect("opens");
+    let target = session.target.as_ref().expect("target");
+    assert!(target.character.is_none());
+    let why = target.character_error.as_deref().expect("the reason");
+    assert!(
+        why.contains("skin was not found") && why.contains("one mesh"),
+        "{why}"
+    );
+}
