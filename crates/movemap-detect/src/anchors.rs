@@ -38,6 +38,40 @@ pub fn place_on_mesh(
     place_on_mesh_at(mesh, mesh.positions(), face)
 }
 
+/// Why [`place_on_mesh_oriented`] found no anchors.
+#[derive(Debug, thiserror::Error)]
+pub enum OrientedPlacementError {
+    /// No face on the mesh's renders, in any orientation.
+    #[error(transparent)]
+    Find(#[from] crate::MeshFaceError),
+    /// The face found does not make anchors.
+    #[error(transparent)]
+    Place(#[from] PlacementError),
+}
+
+/// The face of `mesh` found in any orientation ([`crate::find_oriented`],
+/// renders of `size_px`) and the anchors placed on it by the rule
+/// ([`place_on_mesh_at`]) in the head's frame (model x, y of the mesh
+/// turned into it, the mesh's unit): what `movemap anchors detect`, `rig`
+/// with no anchors and the GUI's Detect place.
+///
+/// # Errors
+/// No face found; a face whose landmarks do not make anchors.
+pub fn place_on_mesh_oriented(
+    finder: &crate::FaceFinder,
+    mesh: &Mesh,
+    size_px: u32,
+) -> Result<(crate::OrientedFace, BTreeMap<String, DVec2>), OrientedPlacementError> {
+    let found = crate::find_oriented(finder, mesh, size_px)?;
+    let turned: Vec<glam::Vec3> = mesh
+        .positions()
+        .iter()
+        .map(|p| found.frame.head_from_model(*p))
+        .collect();
+    let points = place_on_mesh_at(mesh, &turned, &found.face)?;
+    Ok((found, points))
+}
+
 /// [`place_on_mesh`] with the mesh's vertices at `positions` (the positions
 /// the face was found at, e.g. the mesh turned into its head's frame).
 pub fn place_on_mesh_at(

@@ -64,13 +64,18 @@ const BY_HAND: &str = "place anchors by hand (the GUI's Align view, or `movemap 
 /// face is found, the render looked at is written to `draw` if given (else
 /// the error says how to see it).
 pub fn on_mesh(mesh: &Mesh, path: &Path, draw: Option<&Path>) -> Result<Detected> {
-    let oriented = match movemap_detect::find_oriented(finder()?, mesh, 512) {
+    use movemap_detect::anchors::OrientedPlacementError;
+    let (oriented, points) = match movemap_detect::anchors::place_on_mesh_oriented(
+        finder()?,
+        mesh,
+        512,
+    ) {
         Ok(found) => found,
-        Err(MeshFaceError::NotFound {
+        Err(OrientedPlacementError::Find(MeshFaceError::NotFound {
             best_score,
             min,
             render,
-        }) => {
+        })) => {
             let kept = match draw {
                 Some(draw) if !render.pixels.is_empty() => {
                     super::save_rgb(draw, &render)?;
@@ -86,22 +91,17 @@ pub fn on_mesh(mesh: &Mesh, path: &Path, draw: Option<&Path>) -> Result<Detected
                 path.display()
             ));
         }
-        Err(e) => return Err(anyhow!("{}: {e}", path.display())),
+        Err(OrientedPlacementError::Find(e)) => return Err(anyhow!("{}: {e}", path.display())),
+        Err(OrientedPlacementError::Place(e)) => {
+            return Err(anyhow!(
+                "{}: the face found on its render does not make anchors: {e}; {BY_HAND}",
+                path.display()
+            ))
+        }
     };
     let face = oriented.face;
     let head = oriented.frame;
-    let turned: Vec<movemap_core::glam::Vec3> = mesh
-        .positions()
-        .iter()
-        .map(|p| head.head_from_model(*p))
-        .collect();
     let lm = face.ibug68_model;
-    let points = movemap_detect::anchors::place_on_mesh_at(mesh, &turned, &face).map_err(|e| {
-        anyhow!(
-            "{}: the face found on its render does not make anchors: {e}; {BY_HAND}",
-            path.display()
-        )
-    })?;
     let asymmetry = asymmetry_percent(&lm);
     let t = face.timings;
     let turn = if head == movemap_detect::HeadFrame::IDENTITY {

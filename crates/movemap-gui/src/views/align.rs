@@ -667,17 +667,16 @@ type FoundTarget = (
 
 /// The face of `mesh` (positions as its file has them) in any orientation.
 fn found_oriented(mesh: &movemap_core::Mesh, what: &str) -> Result<FoundTarget, String> {
+    use movemap_detect::anchors::OrientedPlacementError;
     let finder = movemap_detect::FaceFinder::shared().map_err(|e| e.to_string())?;
-    let found =
-        movemap_detect::find_oriented(finder, mesh, 512).map_err(|e| format!("{what}: {e}"))?;
+    let (found, points) = movemap_detect::anchors::place_on_mesh_oriented(finder, mesh, 512)
+        .map_err(|e| match e {
+            OrientedPlacementError::Find(e) => format!("{what}: {e}"),
+            OrientedPlacementError::Place(e) => {
+                format!("{what}: the face found does not make anchors: {e}")
+            }
+        })?;
     let head = found.frame;
-    let turned: Vec<movemap_core::glam::Vec3> = mesh
-        .positions()
-        .iter()
-        .map(|p| head.head_from_model(*p))
-        .collect();
-    let points = movemap_detect::anchors::place_on_mesh_at(mesh, &turned, &found.face)
-        .map_err(|e| format!("{what}: the face found does not make anchors: {e}"))?;
     let record = (head != movemap_detect::HeadFrame::IDENTITY).then(|| {
         movemap_io::anchors_json::HeadFromModel {
             rotation: head.rotation.transpose().to_cols_array_2d(),
