@@ -187,6 +187,21 @@ pub fn parse_shape_name(name: &str) -> Option<ShapeName> {
     None
 }
 
+/// The sum of the channels `sources` (at least one) names, each read by
+/// `of`: an ARKit shape made of several channels ([`arkit_from_channels`]).
+pub fn sum_of_channels<'a>(
+    sources: &[usize],
+    of: impl Fn(usize) -> &'a [glam::Vec3],
+) -> Vec<glam::Vec3> {
+    let mut total = of(sources[0]).to_vec();
+    for &k in &sources[1..] {
+        for (t, d) in total.iter_mut().zip(of(k)) {
+            *t += *d;
+        }
+    }
+    total
+}
+
 /// ARKit's shapes as sums of `channels` (named in any spelling of
 /// [`parse_shape_name`]), in ARKit's order: each shape is the channel named
 /// for it, or, where ARKit has one shape and the channels are split by side

@@ -671,15 +671,7 @@ impl Session {
         };
         let sums: Vec<Vec<Vec3>> = recipe
             .par_iter()
-            .map(|(_, sources)| {
-                let mut total = dense[sources[0]].clone();
-                for &k in &sources[1..] {
-                    for (t, d) in total.iter_mut().zip(&dense[k]) {
-                        *t += *d;
-                    }
-                }
-                total
-            })
+            .map(|(_, sources)| movemap_core::arkit::sum_of_channels(sources, |k| &dense[k]))
             .collect();
         let names: Vec<String> = recipe.into_iter().map(|(n, _)| n).collect();
         let mut added = Vec::new();

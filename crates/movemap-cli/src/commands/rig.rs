@@ -875,15 +875,7 @@ pub fn name_channels(
             format!("{names:?}").to_lowercase()
         );
     }
-    fn sum<'a>(sources: &[usize], of: impl Fn(usize) -> &'a [Vec3]) -> Vec<Vec3> {
-        let mut total = of(sources[0]).to_vec();
-        for &k in &sources[1..] {
-            for (t, d) in total.iter_mut().zip(of(k)) {
-                *t += *d;
-            }
-        }
-        total
-    }
+    use movemap_core::arkit::sum_of_channels as sum;
     let reference = match reference {
         None => None,
         Some(mesh) => {
