@@ -143,6 +143,34 @@ struct Subject {
     /// Per set of [`SETS`], its vertices.
     sets: [Vec<u32>; 6],
     anchors: BTreeMap<String, DVec2>,
+    /// Per eye ([`BLINKS`]), the two pairs of vertices nearest the upper and
+    /// lower lid landmarks.
+    lid_pairs: [[(usize, usize); 2]; 2],
+    /// The head's up direction (the person's turn applied to +y).
+    up: Vec3,
+}
+
+/// Each eye's blink channel and its lid landmarks (ICT's, iBUG's 68-point
+/// numbering): the upper lid's two and the lower lid's two below them. ICT's
+/// `_L` is the subject's left eye (landmarks 42–47).
+const BLINKS: [(&str, [usize; 2], [usize; 2]); 2] = [
+    ("eyeBlink_L", [43, 44], [47, 46]),
+    ("eyeBlink_R", [37, 38], [41, 40]),
+];
+
+/// The lid gap of one eye (mean over its two landmark pairs), along `up`,
+/// of the mesh `at` moved by `delta`: positive open, negative crossed.
+fn lid_gap(
+    at: &[Vec3],
+    delta: &dyn Fn(usize) -> Vec3,
+    pairs: &[(usize, usize); 2],
+    up: Vec3,
+) -> f64 {
+    pairs
+        .iter()
+        .map(|&(u, l)| ((at[u] + delta(u)) - (at[l] + delta(l))).dot(up) as f64)
+        .sum::<f64>()
+        / 2.0
 }
 
 fn subject(r: &Reference, p: &people::Person) -> Subject {
@@ -200,6 +228,18 @@ fn subject(r: &Reference, p: &people::Person) -> Subject {
             .as_dvec2()
     });
     let at = |v: u32| positions[v as usize].truncate().as_dvec2();
+    let nearest = |k: usize| -> usize {
+        let q = place(person[r.landmark_ids[k] as usize]);
+        (0..clean.len())
+            .min_by(|&a, &b| {
+                (clean[a] - q)
+                    .length_squared()
+                    .total_cmp(&(clean[b] - q).length_squared())
+            })
+            .expect("vertices")
+    };
+    let lid_pairs =
+        BLINKS.map(|(_, upper, lower)| [0, 1].map(|i| (nearest(upper[i]), nearest(lower[i]))));
     let (face_visible, face_hidden): (Vec<u32>, Vec<u32>) =
         face.iter().partition(|&&v| visible[v as usize]);
     let outer_lips = lm[48..60].to_vec();
@@ -312,6 +352,8 @@ fn subject(r: &Reference, p: &people::Person) -> Subject {
             under_eye,
         ],
         anchors,
+        lid_pairs,
+        up: turn * Vec3::Y,
     }
 }
 
@@ -328,6 +370,8 @@ fn relative_rms(predicted: &[Vec3], truth: &[Vec3], set: &[u32]) -> f64 {
 /// channel moves no vertex of the set by 0.5 mm.
 struct Scores {
     per_channel: Vec<[Option<f64>; 6]>,
+    /// Per eye ([`BLINKS`]), the lid gap at a full blink, mm.
+    lid_gap_mm: [f64; 2],
 }
 
 impl Scores {
@@ -361,6 +405,12 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
     let people = read_people(&repo_root());
     assert!(people.len() >= 12, "at least 12 people");
     let subjects: Vec<Subject> = people.iter().map(|p| subject(&r, p)).collect();
+    let channel_of = |name: &str| {
+        r.names
+            .iter()
+            .position(|n| n == name)
+            .unwrap_or_else(|| panic!("no channel {name}"))
+    };
 
     // The tessellations hold what they promise: vertices of their own
     // (decimated and clustered meshes share no vertex with ICT's but on the
@@ -407,7 +457,16 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
                         })
                     })
                     .collect();
-                Scores { per_channel }
+                let lid_gap_mm = std::array::from_fn(|eye| {
+                    let c = channel_of(BLINKS[eye].0);
+                    let d = &rigged.result.deltas[c];
+                    lid_gap(&s.positions, &|v| d.get(v), &s.lid_pairs[eye], s.up)
+                        / unit_per_mm as f64
+                });
+                Scores {
+                    per_channel,
+                    lid_gap_mm,
+                }
             })
             .collect();
         scores.push(per_rig);
@@ -538,6 +597,102 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
         writeln!(doc).ok();
     }
 
+    // The lids at a full blink: how far each rig closes them against the
+    // truth, and whether any crosses them.
+    let unit_mm = |s: &Subject| LengthUnit::Millimetre.scale_to(s.unit).expect("unit");
+    let gaps = |s: &Subject, eye: usize| -> (f64, f64) {
+        let c = channel_of(BLINKS[eye].0);
+        let open = lid_gap(&s.positions, &|_| Vec3::ZERO, &s.lid_pairs[eye], s.up) / unit_mm(s);
+        let shut = lid_gap(&s.positions, &|v| s.truth[c][v], &s.lid_pairs[eye], s.up) / unit_mm(s);
+        (open, shut)
+    };
+    let reference_shut: Vec<f64> = BLINKS
+        .iter()
+        .map(|(name, upper, lower)| {
+            let c = channel_of(name);
+            (0..2)
+                .map(|i| {
+                    let (u, l) = (
+                        r.landmark_ids[upper[i]] as usize,
+                        r.landmark_ids[lower[i]] as usize,
+                    );
+                    let at = |v: usize| r.neutral[v] + r.deltas[c][v];
+                    10.0 * (at(u) - at(l)).y as f64
+                })
+                .sum::<f64>()
+                / 2.0
+        })
+        .collect();
+    writeln!(
+        doc,
+        "\n## The lids at a full blink\n\n\
+         The gap between the upper and the lower lid at eyeBlink = 1 (mm, along the head's up \
+         direction, the mean over the lid landmarks 37/41 and 38/40, 43/47 and 44/46, each taken \
+         at the person's mesh vertex nearest it; negative: the lids cross). The reference's own \
+         lids shut to {ref_l:.2} mm (left) and {ref_r:.2} mm (right) at its landmark vertices. \
+         ICT's blink is one offset for everybody, so the *truth* shuts a person's lids only as \
+         far as the reference's travel: an eye that opens wider than the reference's stays open \
+         by the difference.\n",
+        ref_l = reference_shut[0],
+        ref_r = reference_shut[1],
+    )
+    .ok();
+    write!(doc, "| person | half | eye | open | truth, shut |").ok();
+    for rig in RIGS {
+        write!(doc, " {rig} |").ok();
+    }
+    writeln!(doc, "\n|---|---|---|---|---|{}", "---|".repeat(RIGS.len())).ok();
+    // Per rig and half: the largest distance from the truth's gap, and the
+    // eyes whose lids cross by more than the measure's slack (0.5 mm below
+    // zero, or below the truth's gap where that is negative: the landmark
+    // vertices are not exactly on the lids' margins).
+    let mut off_truth = vec![[0.0f64; 2]; RIGS.len()];
+    let mut crossed = vec![[0usize; 2]; RIGS.len()];
+    for (i, s) in subjects.iter().enumerate() {
+        for eye in 0..2 {
+            let (open, shut) = gaps(s, eye);
+            write!(
+                doc,
+                "| {} | {} | {} | {open:.2} | {shut:.2} |",
+                s.name,
+                s.half,
+                ["left", "right"][eye]
+            )
+            .ok();
+            for (k, rig) in scores[i].iter().enumerate() {
+                let g = rig.lid_gap_mm[eye];
+                write!(doc, " {g:.2} |").ok();
+                let half = usize::from(s.half == "test");
+                off_truth[k][half] = off_truth[k][half].max((g - shut).abs());
+                crossed[k][half] += usize::from(g < shut.min(0.0) - 0.5);
+            }
+            writeln!(doc).ok();
+        }
+    }
+    writeln!(
+        doc,
+        "\n*Crossed*: the gap more than 0.5 mm below zero (or below the truth's, where that is \
+         negative: the landmark vertices lie near the lids' margins, not on them). Carried by the \
+         warp's scale, a blink crosses the lids of the faces whose warp scale is far from 1 (the \
+         extreme ones): by up to 4 mm; carried by their physical length (unit vectors) it crosses \
+         none.\n\n\
+         | rig | largest distance from the truth's gap, dev / test | eyes crossed, dev / test |\n\
+         |---|---|---|"
+    )
+    .ok();
+    for (k, rig) in RIGS.iter().enumerate() {
+        writeln!(
+            doc,
+            "| {rig} | {:.2} / {:.2} mm | {} / {} of {} |",
+            off_truth[k][0],
+            off_truth[k][1],
+            crossed[k][0],
+            crossed[k][1],
+            2 * dev.len().max(test.len())
+        )
+        .ok();
+    }
+
     let path = repo_root().join("docs/rig-accuracy-people.md");
     if std::env::var("MOVEMAP_UPDATE_DOCS").is_ok_and(|v| v == "1") {
         std::fs::write(&path, &doc).expect("write doc");
@@ -596,6 +751,11 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
         best_test <= 0.14,
         "best lookup, test half, visible: {best_test}"
     );
+    // Movements of their physical length never push a person's lids through
+    // each other at a full blink (the warp's scale does, on extreme faces).
+    for k in [1, 3, 5] {
+        assert_eq!(crossed[k], [0, 0], "{}: eyes whose lids cross", RIGS[k]);
+    }
     // The registration keeps the inner lips and the hidden parts on their
     // own side better than the surface lookup does (test half).
     for set in [1, 3] {
