@@ -589,6 +589,123 @@ fn align_onto_makehuman_with_placed_anchors_carries_units() {
     );
 }
 
+/// The bundled MakeHuman head and its anchors scaled by `factor` about the
+/// origin, written into `dir`; the paths of the two files.
+fn scaled_makehuman(dir: &Path, factor: f64) -> (String, String) {
+    let obj = std::fs::read_to_string(repo_root().join("assets/makehuman/head.obj")).expect("obj");
+    let scaled: String = obj
+        .lines()
+        .map(|line| match line.strip_prefix("v ") {
+            Some(rest) => {
+                let v: Vec<String> = rest
+                    .split_whitespace()
+                    .map(|x| format!("{}", x.parse::<f64>().expect("coordinate") * factor))
+                    .collect();
+                format!("v {}\n", v.join(" "))
+            }
+            None => format!("{line}\n"),
+        })
+        .collect();
+    let mut anchors: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(repo_root().join("assets/makehuman/anchors.json")).expect("anchors"),
+    )
+    .expect("json");
+    for point in anchors["points"]
+        .as_object_mut()
+        .expect("points")
+        .values_mut()
+    {
+        for x in point.as_array_mut().expect("point") {
+            *x = serde_json::json!(x.as_f64().expect("number") * factor);
+        }
+    }
+    let (head, anchors_path) = (dir.join("head.obj"), dir.join("anchors.json"));
+    std::fs::write(&head, scaled).expect("write head");
+    std::fs::write(&anchors_path, anchors.to_string()).expect("write anchors");
+    let path = |p: PathBuf| p.to_str().expect("utf8").to_string();
+    (path(head), path(anchors_path))
+}
+
+#[test]
+fn default_movements_scale_with_the_face_and_a_far_physical_size_is_warned() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
+    let out = movemap(&["build-maps", "--size", "256", "-o", &p("maps.exr")]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let rig = |head: &str, anchors: &str, name: &str, extra: &[&str]| {
+        let (glb, report) = (p(&format!("{name}.glb")), p(&format!("{name}.json")));
+        let mut args = vec![
+            "rig",
+            "--maps",
+            p("maps.exr").leak(),
+            "--reference-anchors",
+            "assets/ict/anchors.json",
+            "--target",
+            head,
+            "--target-anchors",
+            anchors,
+            "--channels",
+            "jawOpen,eyeBlink_L",
+            "-o",
+            glb.clone().leak(),
+            "--report",
+            report.clone().leak(),
+        ];
+        args.extend_from_slice(extra);
+        let out = movemap(&args);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        let report: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&report).expect("report")).expect("json");
+        let mesh = read_glb_in(Path::new(&glb), LengthUnit::Decimetre);
+        (text(&out.stderr), report, mesh)
+    };
+    let warning = "in physical size";
+    let (stderr, report, plain) = rig(
+        "assets/makehuman/head.obj",
+        "assets/makehuman/anchors.json",
+        "plain",
+        &[],
+    );
+    // The head is life size: its features' spread is the reference's within
+    // a few per cent, so no warning.
+    let physical = report["physical_face_scale"]
+        .as_f64()
+        .expect("physical scale");
+    assert!((0.85..1.15).contains(&physical), "{physical}");
+    assert!(!stderr.contains(warning), "{stderr}");
+    // Half as large again: every movement half as large again, exactly (the
+    // same anchors in the frame fitted to the head), and a warning.
+    let big = tempfile::tempdir().expect("tempdir");
+    let (head, anchors) = scaled_makehuman(big.path(), 1.5);
+    let (stderr, report, scaled) = rig(&head, &anchors, "big", &[]);
+    let big_physical = report["physical_face_scale"]
+        .as_f64()
+        .expect("physical scale");
+    assert!(
+        (big_physical / physical - 1.5).abs() < 1e-6,
+        "{big_physical}"
+    );
+    assert!(stderr.contains(warning), "{stderr}");
+    for (a, b) in plain.morph_targets().iter().zip(scaled.morph_targets()) {
+        let longest = a
+            .position_deltas
+            .iter()
+            .map(|d| d.length())
+            .fold(0.0, f32::max);
+        assert!(longest > 0.01, "{} moves", a.name);
+        for (x, y) in a.position_deltas.iter().zip(b.position_deltas.iter()) {
+            assert!(
+                (x * 1.5 - y).length() <= 1e-4 * longest,
+                "{}: {x} vs {y}",
+                a.name
+            );
+        }
+    }
+    // Unit vectors keep the movements' physical length: no warning.
+    let (stderr, _, _) = rig(&head, &anchors, "units", &["--vectors", "units"]);
+    assert!(!stderr.contains(warning), "{stderr}");
+}
+
 #[test]
 fn rig_and_pose_a_target_of_other_topology() {
     let dir = tempfile::tempdir().expect("tempdir");

@@ -482,6 +482,7 @@ impl Session {
                     target.frame,
                     &warp,
                     VectorMode::None,
+                    None,
                 );
                 let warped = warp_image_rgb(
                     &self.reference.image.pixels,

@@ -497,11 +497,16 @@ fn unit_vectors_rescale_every_movement_by_the_units_over_the_face_scale() {
     );
     let units_rig = session.rig.as_ref().expect("rig");
     // The MakeHuman head is in dm, the reference in cm: units alone give
-    // 0.1; the face scale is the warp's, so every vector changes by 0.1 / s.
+    // 0.1; the face scale is the faces' size ratio by their feature anchors,
+    // so every vector changes by 0.1 / s.
     let target = session.target.as_ref().expect("target");
-    let (m, _) = session.alignment.warp.as_ref().expect("warp").affine_part();
-    let face_scale = session.reference.maps.frame.px_per_unit()
-        / (target.frame.px_per_unit() * m.determinant().abs().sqrt());
+    let pairs = session.alignment.pairs.as_ref().expect("pairs");
+    let face_scale = movemap_core::align::warp::warp_scale(
+        &session.reference.maps.frame,
+        &target.frame,
+        session.alignment.warp.as_ref().expect("warp"),
+        pairs.face_scale_px(),
+    );
     let expected = (0.1 / face_scale) as f32;
     assert!(
         (expected - 1.0).abs() > 0.02,

@@ -76,7 +76,7 @@ fn align(c: &mut Criterion) {
     });
     group.bench_function("warp_57_channels", |b| {
         b.iter(|| {
-            let field = warp_field(&maps.frame, maps.frame, &w, VectorMode::Jacobian);
+            let field = warp_field(&maps.frame, maps.frame, &w, VectorMode::Jacobian, None);
             black_box(warp_maps(&maps, &field))
         })
     });

@@ -545,8 +545,15 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
     writeln!(
         doc,
         "\n*Unit vectors* (`--vectors units`) carry each movement by the change of units alone, \
-         keeping its physical length; the default scales it by the warp's overall scale (the \
-         ratio of the two faces' sizes). *Registered lookup* (`movemap rig --lookup registered`, \
+         keeping its physical length; the default scales it by the ratio of the two faces' sizes \
+         (the spread of their feature anchors: eyes, brows, nose, lips). **The default vectors \
+         stay the face's scale**: on the test half they beat unit vectors with every lookup \
+         (medians above), and they do not depend on the target's unit at all (a ratio of pixels), \
+         where unit vectors need it known (`rig` refuses them without). Until this stop the \
+         scale was the determinant of the warp's affine part, which the thin-plate kernel takes \
+         part of a change of size from: it judged the bundled MakeHuman head 0.62× the \
+         reference (0.97× by its eyes' width) and p06 1.58×, and that made the default rig's \
+         worst person 61 % and crossed a blink's lids by up to 4 mm. *Registered lookup* (`movemap rig --lookup registered`, \
          issue 17): the surface lookup on the reference's surface fitted to the target first by \
          non-rigid ICP (`movemap_core::rig::register`: a membrane on the reference's \
          displacements, stiffness annealed from 200 to 5 in 5 steps of 2 closest-point passes, \
@@ -672,10 +679,7 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
     writeln!(
         doc,
         "\n*Crossed*: the gap more than 0.5 mm below zero (or below the truth's, where that is \
-         negative: the landmark vertices lie near the lids' margins, not on them). Carried by the \
-         warp's scale, a blink crosses the lids of the faces whose warp scale is far from 1 (the \
-         extreme ones): by up to 4 mm; carried by their physical length (unit vectors) it crosses \
-         none.\n\n\
+         negative: the landmark vertices lie near the lids' margins, not on them). No rig crosses them.\n\n\
          | rig | largest distance from the truth's gap, dev / test | eyes crossed, dev / test |\n\
          |---|---|---|"
     )
@@ -722,18 +726,17 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
              re-tessellated its own way (3k to 100k vertices), some turned a few degrees, offset or \
              noisy, in mm, cm or m, split into a dev half and a test half that nothing was tuned \
              on. Medians over the test half: the default rig {map}, worst person {worst} \
-             ({worst_name}); `--lookup surface --vectors units` {surface}; `--lookup registered \
-             --vectors units` (the reference's surface fitted to the target by non-rigid ICP \
-             first) {registered}, inner lips {lips} (surface lookup {surface_lips}). These people \
+             ({worst_name}); `--lookup surface` {surface}; `--lookup registered` (the reference's \
+             surface fitted to the target by non-rigid ICP first) {registered}, inner lips {lips} (surface lookup {surface_lips}). These people \
              are much harder than the subject above: the figures above hold for it, not for \
              everyone.",
             n = subjects.len(),
             map = line(0),
             worst = pct(worst_map),
-            surface = line(3),
-            registered = line(5),
-            lips = pct(med(5, 3, &test)),
-            surface_lips = pct(med(3, 3, &test)),
+            surface = line(2),
+            registered = line(4),
+            lips = pct(med(4, 3, &test)),
+            surface_lips = pct(med(2, 3, &test)),
         ),
     );
 
@@ -741,20 +744,20 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
     // about a point of margin.
     let map_test = med(0, 0, &test);
     assert!(
-        map_test <= 0.17,
+        map_test <= 0.14,
         "map lookup, test half, visible: {map_test}"
     );
     let best_test = (0..RIGS.len())
         .map(|k| med(k, 0, &test))
         .fold(f64::INFINITY, f64::min);
     assert!(
-        best_test <= 0.14,
+        best_test <= 0.11,
         "best lookup, test half, visible: {best_test}"
     );
-    // Movements of their physical length never push a person's lids through
-    // each other at a full blink (the warp's scale does, on extreme faces).
-    for k in [1, 3, 5] {
-        assert_eq!(crossed[k], [0, 0], "{}: eyes whose lids cross", RIGS[k]);
+    // No rig pushes a person's lids through each other at a full blink (the
+    // warp's affine scale did, on extreme faces).
+    for (k, rig) in RIGS.iter().enumerate() {
+        assert_eq!(crossed[k], [0, 0], "{rig}: eyes whose lids cross");
     }
     // The registration keeps the inner lips and the hidden parts on their
     // own side better than the surface lookup does (test half).

@@ -31,7 +31,7 @@ pub enum KernelName {
 pub enum Vectors {
     /// Local Jacobian for x, y, its scale for z (also converts units).
     Jacobian,
-    /// The warp's overall scale on all axes.
+    /// The faces' scale (their size ratio by the feature anchors) on all axes.
     Similarity,
     /// The change of units alone: movements keep their physical length
     /// (life-size models with known units).
@@ -77,6 +77,9 @@ pub struct AnchorWarp {
     pub transform: RbfTransform,
     /// Largest distance between W(target anchor) and its reference anchor, px.
     pub residual_px: f64,
+    /// The faces' size ratio by their feature anchors, reference pixels per
+    /// target pixel (`AnchorPairs::face_scale_px`).
+    pub face_scale_px: Option<f64>,
 }
 
 /// The anchor pairs two files share and how to fit them (`rig` fits them
@@ -162,6 +165,7 @@ impl AnchorWarp {
             kernel,
             transform,
             residual_px,
+            face_scale_px: pairs.face_scale_px(),
         })
     }
 }
@@ -255,7 +259,13 @@ pub fn run(args: &Args) -> Result<()> {
     let (names, kernel, reference_from_target) = (&warp.names, warp.kernel, &warp.transform);
     let residual = warp.residual_px;
     let mode = args.vectors.mode();
-    let field = warp_field(&maps.frame, target_frame, reference_from_target, mode);
+    let field = warp_field(
+        &maps.frame,
+        target_frame,
+        reference_from_target,
+        mode,
+        warp.face_scale_px,
+    );
     let warped = warp_maps(&maps, &field);
     let source = json!({
         "generator": concat!("movemap ", env!("CARGO_PKG_VERSION")),

@@ -122,7 +122,8 @@ pub struct Args {
     #[arg(long, default_value_t = 24.0, value_parser = crate::values::non_negative)]
     pub fade_px: f64,
     /// How displacement vectors are carried into the target (similarity: the
-    /// warp's overall scale and the change of units; measured best, see docs/rig-accuracy.md).
+    /// faces' size ratio by their feature anchors and the change of units; measured best on
+    /// people it was not tuned on, see docs/rig-accuracy-people.md).
     #[arg(long, value_enum, default_value = "similarity")]
     pub vectors: Vectors,
     /// The anchor warp's kernel and smoothing.
@@ -169,6 +170,11 @@ impl Lookup {
 /// (the bundled MakeHuman head's warp folds on 0.31 %; above
 /// [`movemap_core::rig::MAX_FOLDED_SHARE`] it refuses).
 const FOLD_WARNING_SHARE: f64 = 0.005;
+
+/// Physical size of the target's face against the reference's (by the
+/// anchors and both units) outside which `rig` warns that the default
+/// vectors scale every movement by it.
+const PHYSICAL_SCALE_RANGE: [f64; 2] = [0.8, 1.25];
 
 /// Above this share of vertices outside the maps, `rig` warns.
 const OUTSIDE_WARNING_SHARE: f64 = 0.05;
@@ -754,6 +760,18 @@ pub fn run(args: &Args) -> Result<()> {
             );
         }
     }
+    // The default vectors scale every movement by the faces' size ratio: far
+    // from 1, a blink pushes the lids through each other or leaves them open
+    // (docs/rig-accuracy-people.md).
+    if let (Vectors::Similarity, Some(physical)) = (args.vectors, report.physical_scale()) {
+        if !(PHYSICAL_SCALE_RANGE[0]..=PHYSICAL_SCALE_RANGE[1]).contains(&physical) {
+            eprintln!(
+                "warning: {}: by its anchors the face is {:.2}× the reference's in physical size, and every movement is scaled by that (a blink may cross the lids or leave them open): --vectors units keeps the movements' physical length",
+                target_name.display(),
+                physical
+            );
+        }
+    }
     if report.folded_share > FOLD_WARNING_SHARE {
         eprintln!(
             "warning: the anchor warp folds on {:.2} % of the face: check the anchors",
@@ -804,6 +822,8 @@ pub fn run(args: &Args) -> Result<()> {
             "max_anchor_residual_px": report.max_anchor_residual_px,
             "folded_share": report.folded_share,
             "neck_left_out_folded_share": report.neck_left_out,
+            "face_scale": report.face_scale,
+            "physical_face_scale": report.physical_scale(),
             "head_rotation_deg": report.head_rotation.map(|t| json!({"angle": t.angle_deg, "yaw": t.yaw_deg, "pitch": t.pitch_deg, "roll": t.roll_deg, "anchors": t.anchors})),
             "flipped_winding": report.flipped_winding,
             "parts": part_summary.iter().map(|p| json!({"part": p.label, "role": p.role.name(), "vertices": p.vertices, "detail": p.detail})).collect::<Vec<_>>(),

@@ -187,7 +187,37 @@ pub struct AnchorPairs {
     pub target: Vec<DVec2>,
 }
 
+/// Anchor groups whose points lie inside the face (not on a silhouette,
+/// whose place depends on the head's shape and the view).
+pub const FEATURE_GROUPS: [&str; 6] = ["eye_l", "eye_r", "brow_l", "brow_r", "nose", "lips"];
+
 impl AnchorPairs {
+    /// How much larger the reference's face is than the target's, in
+    /// reference pixels per target pixel: the ratio of the spreads (RMS
+    /// distance from the centroid) of the feature anchors ([`FEATURE_GROUPS`])
+    /// on the two faces; of all anchors where fewer than 6 are features.
+    /// `None` without 3 anchors that spread on both faces.
+    pub fn face_scale_px(&self) -> Option<f64> {
+        let is_feature =
+            |name: &String| FEATURE_GROUPS.contains(&name.split('.').next().unwrap_or_default());
+        let features = self.names.iter().filter(|n| is_feature(n)).count();
+        let chosen: Vec<usize> = (0..self.names.len())
+            .filter(|&i| features < 6 || is_feature(&self.names[i]))
+            .collect();
+        if chosen.len() < 3 {
+            return None;
+        }
+        let spread = |points: &[DVec2]| {
+            let centroid = chosen.iter().map(|&i| points[i]).sum::<DVec2>() / chosen.len() as f64;
+            chosen
+                .iter()
+                .map(|&i| (points[i] - centroid).length_squared())
+                .sum::<f64>()
+        };
+        let ratio = (spread(&self.reference) / spread(&self.target)).sqrt();
+        (ratio.is_finite() && ratio > 0.0).then_some(ratio)
+    }
+
     /// The pairs without those of `group` (names `group.NN`).
     pub fn without_group(&self, group: &str) -> AnchorPairs {
         let prefix = format!("{group}.");
@@ -346,5 +376,46 @@ mod tests {
                 ..
             })
         ));
+    }
+    #[test]
+    fn face_scale_is_the_feature_anchors_spread() {
+        let names = [
+            "eye_l.00", "eye_l.01", "eye_r.00", "eye_r.01", "nose.00", "lips.00",
+        ];
+        let feature = [
+            DVec2::new(10.0, 0.0),
+            DVec2::new(20.0, 5.0),
+            DVec2::new(-10.0, 0.0),
+            DVec2::new(-20.0, 5.0),
+            DVec2::new(0.0, -10.0),
+            DVec2::new(0.0, -25.0),
+        ];
+        // The target's face half the reference's, moved; its contour far off
+        // (a silhouette of another convention): the features decide.
+        let mut pairs = AnchorPairs {
+            names: names.iter().map(|n| n.to_string()).collect(),
+            reference: feature.to_vec(),
+            target: feature
+                .iter()
+                .map(|p| *p * 0.5 + DVec2::new(7.0, -3.0))
+                .collect(),
+        };
+        let scale = pairs.face_scale_px().expect("scale");
+        assert!((scale - 2.0).abs() < 1e-12, "{scale}");
+        pairs.names.push("face.00".into());
+        pairs.reference.push(DVec2::new(100.0, 0.0));
+        pairs.target.push(DVec2::new(300.0, 0.0));
+        assert_eq!(pairs.face_scale_px(), Some(scale));
+        // Fewer than 6 features: all anchors count.
+        let few = pairs.without_group("lips");
+        let all = few.face_scale_px().expect("scale");
+        assert!(all < 1.0, "the contour dominates: {all}");
+        // Anchors that do not spread: none.
+        let flat = AnchorPairs {
+            names: vec!["nose.00".into(); 3],
+            reference: vec![DVec2::ONE; 3],
+            target: vec![DVec2::ONE; 3],
+        };
+        assert_eq!(flat.face_scale_px(), None);
     }
 }

@@ -7,12 +7,9 @@
 
 use glam::{DVec2, Vec2, Vec3};
 
-use super::anchors::AnchorPairs;
+use super::anchors::{AnchorPairs, FEATURE_GROUPS};
 use crate::maps::{sample_bilinear, ScanDepth};
 use crate::{MapFrame, MovementMaps, Similarity};
-
-/// Anchor groups whose points lie inside the face (not on a silhouette).
-const FEATURE_GROUPS: [&str; 6] = ["eye_l", "eye_r", "brow_l", "brow_r", "nose", "lips"];
 
 /// The head's rotation relative to the reference's, in degrees.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -16,7 +16,8 @@ pub enum VectorMode {
     /// (√|det|) for z, including the change of units between the frames.
     #[default]
     Jacobian,
-    /// By the warp's overall scale (of its affine part) on all three axes.
+    /// By the faces' overall scale ([`warp_scale`]: the ratio of the two
+    /// faces' sizes by their feature anchors) on all three axes.
     Similarity,
     /// By the change of units alone: a movement keeps its physical length
     /// whatever the size of the face, as in statistical face models
@@ -36,6 +37,34 @@ pub fn unit_ratio(reference: &MapFrame, target: &MapFrame) -> Option<f64> {
     Some(reference.unit.metres_per_unit()? / target.unit.metres_per_unit()?)
 }
 
+/// The faces' overall scale: target model units per reference model unit.
+/// With `face_scale_px` (reference pixels per target pixel, the faces'
+/// size ratio by their feature anchors: [`AnchorPairs::face_scale_px`]),
+/// that ratio through both frames; without, the determinant of the warp's
+/// affine part. What [`VectorMode::Similarity`] scales movements by, and
+/// what registers the target's depths with the reference's.
+///
+/// The affine part alone misjudges faces of other shapes: the thin-plate
+/// kernel grows faster than linearly and takes up part of a change of size
+/// (the bundled MakeHuman head measures 0.62× the reference by it, 0.97× by
+/// its eyes' width), and every movement with it
+/// (docs/rig-accuracy-people.md).
+///
+/// [`AnchorPairs::face_scale_px`]: crate::align::anchors::AnchorPairs::face_scale_px
+pub fn warp_scale(
+    reference_frame: &MapFrame,
+    target_frame: &MapFrame,
+    reference_from_target: &RbfTransform,
+    face_scale_px: Option<f64>,
+) -> f64 {
+    let (lr, lt_inv) = (linear(reference_frame), linear(target_frame).inverse());
+    let m = match face_scale_px {
+        Some(px) => DMat2::from_diagonal(DVec2::splat(px)),
+        None => reference_from_target.affine_part().0,
+    };
+    (lt_inv * m.inverse() * lr).determinant().abs().sqrt()
+}
+
 pub(crate) fn linear(frame: &MapFrame) -> DMat2 {
     let [a, b] = frame.pixel_from_model;
     DMat2::from_cols(DVec2::new(a[0], b[0]), DVec2::new(a[1], b[1]))
@@ -53,12 +82,14 @@ pub struct WarpField {
 }
 
 /// Builds the field of the backward warp `reference_from_target` (fitted from
-/// target-pixel anchors to reference-pixel anchors) over the target frame.
+/// target-pixel anchors to reference-pixel anchors) over the target frame;
+/// `face_scale_px` as for [`warp_scale`].
 pub fn warp_field(
     reference_frame: &MapFrame,
     target_frame: MapFrame,
     reference_from_target: &RbfTransform,
     mode: VectorMode,
+    face_scale_px: Option<f64>,
 ) -> WarpField {
     let size = target_frame.size_px;
     let reference_px = reference_from_target.apply_to_pixel_centres_fast(size, WARP_GRID_STEP_PX);
@@ -68,10 +99,12 @@ pub fn warp_field(
         VectorMode::Similarity | VectorMode::Units => {
             let s = match (mode, unit_ratio(reference_frame, &target_frame)) {
                 (VectorMode::Units, Some(ratio)) => ratio,
-                _ => {
-                    let (m, _) = reference_from_target.affine_part();
-                    (lt_inv * m.inverse() * lr).determinant().abs().sqrt()
-                }
+                _ => warp_scale(
+                    reference_frame,
+                    &target_frame,
+                    reference_from_target,
+                    face_scale_px,
+                ),
             };
             vec![DMat2::from_diagonal(DVec2::splat(s)); reference_px.len()]
         }
@@ -283,7 +316,7 @@ mod tests {
         let maps = plane_maps(frame);
         let warped = warp_maps(
             &maps,
-            &warp_field(&frame, frame, &identity, VectorMode::Jacobian),
+            &warp_field(&frame, frame, &identity, VectorMode::Jacobian, None),
         );
         for (a, b) in warped.channels[0]
             .displacement
@@ -301,13 +334,13 @@ mod tests {
         }
         let warped = warp_maps(
             &maps,
-            &warp_field(&frame, mm, &identity, VectorMode::Jacobian),
+            &warp_field(&frame, mm, &identity, VectorMode::Jacobian, None),
         );
         let d = warped.channels[0].displacement[64 * 32 + 32];
         assert!((d - Vec3::new(1.0, 2.0, 3.0)).length() < 1e-4, "{d}");
         let similar = warp_maps(
             &maps,
-            &warp_field(&frame, mm, &identity, VectorMode::Similarity),
+            &warp_field(&frame, mm, &identity, VectorMode::Similarity, None),
         );
         assert!((similar.channels[0].displacement[100] - Vec3::new(1.0, 2.0, 3.0)).length() < 1e-4);
     }

@@ -5,7 +5,9 @@ use glam::{DMat2, DVec2, Vec3};
 use rayon::prelude::*;
 
 use crate::align::rbf::RbfTransform;
-use crate::align::warp::{linear, taps, unit_ratio, Taps, VectorMode, WARP_GRID_STEP_PX};
+use crate::align::warp::{
+    linear, taps, unit_ratio, warp_scale, Taps, VectorMode, WARP_GRID_STEP_PX,
+};
 use crate::{MapFrame, MovementMaps, VertexDeltas};
 
 use super::batches::channels_in_batches;
@@ -189,11 +191,15 @@ impl MapSamples {
             ),
         };
         let (lr, lt_inv) = (linear(&maps.frame), linear(target_frame).inverse());
-        // The warp's overall scale: the vector map of `Similarity`, and what
+        // The faces' scale: the vector map of `Similarity`, and what
         // registers target depths with the reference's for every mode.
         let (affine_map, units_factor) = {
-            let (m, _) = reference_from_target.affine_part();
-            let s = (lt_inv * m.inverse() * lr).determinant().abs().sqrt();
+            let s = warp_scale(
+                &maps.frame,
+                target_frame,
+                reference_from_target,
+                options.face_scale_px,
+            );
             let factor = match (options.vectors, unit_ratio(&maps.frame, target_frame)) {
                 (VectorMode::Units, Some(ratio)) => (ratio / s) as f32,
                 _ => 1.0,

@@ -6,7 +6,8 @@
 //! backward warp `W` (fitted from target-pixel anchors to reference-pixel
 //! anchors) sends it to reference pixel `W(p)`, where the maps are sampled
 //! (bilinear over covered pixels). The reference vector is carried into the
-//! target's model space by the warp's overall scale (default,
+//! target's model space by the faces' scale (their size ratio by the feature
+//! anchors, [`crate::align::warp::warp_scale`]; default,
 //! [`VectorMode::Similarity`](crate::align::warp::VectorMode::Similarity)) or by `L_t⁻¹ J_W(p)⁻¹ L_r` for x, y (L: the
 //! frames' linear parts, so units convert too) and that map's scale for z,
 //! as in [`crate::align::warp`].

@@ -39,12 +39,18 @@ pub enum VertexSource {
 /// Settings of [`super::rig_vertices`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RigOptions {
-    /// How vectors are carried into the target. Default: by the warp's
-    /// overall scale (and the change of units), which measured closer to
+    /// How vectors are carried into the target. Default: by the faces'
+    /// scale (and the change of units), which measured closer to
     /// the truth than the local Jacobian on another person
     /// (docs/rig-accuracy.md): a face's movements do not stretch with every
     /// local difference of shape.
     pub vectors: VectorMode,
+    /// The faces' size ratio, reference pixels per target pixel, that the
+    /// similarity vectors and the depth registration scale by (`None`: the
+    /// warp's affine part; see [`crate::align::warp::warp_scale`]).
+    /// [`super::rig_target`] sets it from the feature anchors where it is
+    /// `None`.
+    pub face_scale_px: Option<f64>,
     /// How vertices without a sample are filled.
     pub hidden: HiddenFill,
     /// Distance over the mesh, in target pixels, over which filled values
@@ -85,6 +91,7 @@ impl Default for RigOptions {
     fn default() -> Self {
         RigOptions {
             vectors: VectorMode::Similarity,
+            face_scale_px: None,
             hidden: HiddenFill::Diffuse,
             fade_px: 24.0,
             depth_tolerance_px: 2.0,

@@ -174,6 +174,21 @@ pub struct RigReport {
     pub warp_ms: f64,
     /// The lookup and the fill, ms.
     pub lookup_ms: f64,
+    /// The faces' overall scale ([`crate::align::warp::warp_scale`]: target
+    /// units per reference unit), what the default vectors scale movements by.
+    pub face_scale: f64,
+    /// Target units per reference unit by the two frames' units alone,
+    /// where both are known ([`crate::align::warp::unit_ratio`]).
+    pub unit_ratio: Option<f64>,
+}
+
+impl RigReport {
+    /// The target's face against the reference's in physical size (the
+    /// faces' scale over the units' ratio), where both units are known: the
+    /// default vectors scale every movement by it.
+    pub fn physical_scale(&self) -> Option<f64> {
+        self.unit_ratio.map(|ratio| self.face_scale / ratio)
+    }
 }
 
 /// A rigged target: per channel of the maps one displacement per vertex,
@@ -397,13 +412,20 @@ pub fn rig_target_each(
         .fold(0.0, f64::max);
     let warp_ms = started.elapsed().as_secs_f64() * 1e3;
     let lookup_started = Instant::now();
+    let options = RigOptions {
+        face_scale_px: settings
+            .options
+            .face_scale_px
+            .or_else(|| pairs.face_scale_px()),
+        ..settings.options
+    };
     let source = rig_with_warp_each(
         maps,
         surface.as_ref(),
         target,
         &warp,
         Some(&raster),
-        &settings.options,
+        &options,
         sink,
     );
     let result = RigResult {
@@ -421,6 +443,13 @@ pub fn rig_target_each(
         flipped_winding,
         warp_ms,
         lookup_ms: lookup_started.elapsed().as_secs_f64() * 1e3,
+        face_scale: crate::align::warp::warp_scale(
+            &maps.frame,
+            target.frame,
+            &warp,
+            options.face_scale_px,
+        ),
+        unit_ratio: crate::align::warp::unit_ratio(&maps.frame, target.frame),
     };
     Ok(RiggedTarget {
         result,

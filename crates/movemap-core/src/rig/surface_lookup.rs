@@ -5,7 +5,7 @@ use glam::{DVec2, Vec3};
 use rayon::prelude::*;
 
 use crate::align::rbf::RbfTransform;
-use crate::align::warp::{linear, unit_ratio, VectorMode};
+use crate::align::warp::{unit_ratio, warp_scale, VectorMode};
 use crate::{MapFrame, MovementMaps, VertexDeltas};
 
 use super::batches::channels_in_batches;
@@ -41,7 +41,7 @@ impl Default for SurfaceOptions {
 }
 
 /// Carries each target vertex into the reference's model space for the
-/// surface lookup: x, y by the anchor warp, z by the warp's overall scale
+/// surface lookup: x, y by the anchor warp, z by the faces' scale
 /// (returned: target units per reference unit) and the local depth offset
 /// between target and reference (the median over 8-px cells of the
 /// vertices the map pass `source` marks sampled, where the reference's depth
@@ -53,12 +53,14 @@ fn carry_into_reference(
     reference_from_target: &RbfTransform,
     positions: &[Vec3],
     source: &[VertexSource],
+    face_scale_px: Option<f64>,
 ) -> Option<(f64, Vec<Vec3>)> {
-    let (lr, lt_inv) = (linear(&maps.frame), linear(target_frame).inverse());
-    let scale = {
-        let (m, _) = reference_from_target.affine_part();
-        (lt_inv * m.inverse() * lr).determinant().abs().sqrt()
-    };
+    let scale = warp_scale(
+        &maps.frame,
+        target_frame,
+        reference_from_target,
+        face_scale_px,
+    );
     if !(scale.is_finite() && scale > 0.0) {
         return None;
     }
@@ -177,6 +179,7 @@ pub(super) fn rig_vertices_surface_each(
         reference_from_target,
         positions,
         &source,
+        options.face_scale_px,
     ) else {
         channels_in_batches(
             maps.channels.len(),
