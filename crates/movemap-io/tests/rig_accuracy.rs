@@ -702,6 +702,18 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
         )
         .ok();
     }
+    // The faces' scale the default rig carried its vectors by.
+    let physical_scale = rig_target(
+        &s.maps,
+        Some(&s.reference_mesh),
+        &s.target(),
+        &s.pairs110,
+        &RigSettings::default(),
+    )
+    .expect("rig")
+    .report
+    .physical_scale()
+    .expect("both units known");
     writeln!(
         doc,
         "\n*Plain sampling*: the paper's rule alone, bilinear taps wherever the vertex lands. The \
@@ -715,8 +727,8 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
          with its own, exactly (barycentric), so the lips and the hidden parts keep their own \
          movement. *Unit vectors* (`movemap rig --vectors units`) carry each movement by the \
          change of units alone (cm to mm), keeping its physical length, where the default scales \
-         it by the warp's overall scale (the ratio of the two faces' sizes, here 0.970 for the \
-         110 anchors): ICT's expressions, like those of other statistical face models, do not \
+         it by the faces' scale (the ratio of the two faces' sizes by the spread of their \
+         feature anchors, here {physical:.3} in physical size): ICT's expressions, like those of other statistical face models, do not \
          depend on identity, so a smaller face moves by as many millimetres. *Mouth line*: the surface lookup's warp \
          (what `movemap rig --lookup surface` fits) adds to the anchors 5 points where the lips \
          meet on each face, found in its frontal depth image (the deepest point between the lips, \
@@ -731,7 +743,8 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
          them); *on the target, placed by hand on the reference* pairs two conventions (ICT's \
          face region against the head's silhouette, the templates' brows against MediaPipe's), \
          which is why `rig` pairs like with like. None of the detector's settings was tuned on \
-         this subject.\n\nPer channel (visible / hidden / all face), %:\n"
+         this subject.\n\nPer channel (visible / hidden / all face), %:\n",
+        physical = physical_scale,
     )
     .ok();
     write!(doc, "| channel |").ok();
