@@ -54,14 +54,23 @@ const SETS: [&str; 6] = [
 ];
 
 /// The rigs compared.
-const RIGS: [&str; 6] = [
+const RIGS: [&str; 8] = [
     "map lookup (default)",
     "map lookup, unit vectors",
     "surface lookup",
     "surface lookup, unit vectors",
     "registered lookup",
     "registered lookup, unit vectors",
+    "anchors found on both faces (no clicks)",
+    "registered lookup, anchors found on both faces",
 ];
+
+/// Whether rig `k` of [`RIGS`] takes the anchors the face detector finds on
+/// both faces (what `movemap rig` does given no anchors) rather than those
+/// placed on the person's exact landmarks.
+fn found_anchors(k: usize) -> bool {
+    k >= 6
+}
 
 fn settings(rig: usize) -> RigSettings {
     let units = RigOptions {
@@ -73,8 +82,9 @@ fn settings(rig: usize) -> RigSettings {
         1 => (Lookup::Map, units),
         2 => (Lookup::Surface, RigOptions::default()),
         3 => (Lookup::Surface, units),
-        4 => (Lookup::Registered, RigOptions::default()),
-        _ => (Lookup::Registered, units),
+        4 | 7 => (Lookup::Registered, RigOptions::default()),
+        5 => (Lookup::Registered, units),
+        _ => (Lookup::Map, RigOptions::default()),
     };
     RigSettings {
         lookup,
@@ -93,6 +103,27 @@ struct Reference {
     skin_triangles: Vec<[u32; 3]>,
     landmark_ids: Vec<u32>,
     anchors_px: BTreeMap<String, DVec2>,
+    /// The anchors the face detector finds on the reference, its map pixels.
+    found_px: BTreeMap<String, DVec2>,
+}
+
+/// The anchors `movemap anchors detect` finds on `mesh`, in `frame`'s pixels.
+fn found_on(
+    mesh: &movemap_core::Mesh,
+    frame: &MapFrame,
+) -> Result<BTreeMap<String, DVec2>, String> {
+    let finder = movemap_detect::FaceFinder::shared().map_err(|e| e.to_string())?;
+    let face = movemap_detect::find_on_mesh(finder, mesh, 512).map_err(|e| e.to_string())?;
+    let model = movemap_detect::anchors::place_on_mesh(mesh, &face).map_err(|e| e.to_string())?;
+    Ok(model
+        .iter()
+        .map(|(n, p)| {
+            (
+                n.clone(),
+                frame.pixel_from_model_point(p.as_vec2()).as_dvec2(),
+            )
+        })
+        .collect())
 }
 
 fn reference() -> Reference {
@@ -118,6 +149,7 @@ fn reference() -> Reference {
         .expect("anchors");
     let anchors_px = anchors.in_pixels(&maps.frame).expect("pixels");
     assert_eq!(skin.vertex_count(), SKIN);
+    let found_px = found_on(&reference, &maps.frame).expect("a face on the reference");
     Reference {
         maps,
         mesh,
@@ -127,6 +159,7 @@ fn reference() -> Reference {
         skin_triangles: skin.triangles(),
         landmark_ids,
         anchors_px,
+        found_px,
     }
 }
 
@@ -437,10 +470,23 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
             frame: &frame,
         };
         let pairs = shared_pairs(&r.anchors_px, &s.anchors).expect("pairs");
+        let found_pairs = {
+            let mut mesh = movemap_core::Mesh::from_triangles(s.positions.clone(), &s.triangles)
+                .expect("mesh");
+            mesh.set_unit(s.unit);
+            let found = found_on(&mesh, &frame)
+                .unwrap_or_else(|e| panic!("{}: no face found: {e}", s.name));
+            shared_pairs(&r.found_px, &found).expect("pairs")
+        };
         let unit_per_mm = LengthUnit::Millimetre.scale_to(s.unit).expect("unit") as f32;
         let per_rig = (0..RIGS.len())
             .map(|k| {
-                let rigged = rig_target(&r.maps, Some(&r.mesh), &target, &pairs, &settings(k))
+                let pairs = if found_anchors(k) {
+                    &found_pairs
+                } else {
+                    &pairs
+                };
+                let rigged = rig_target(&r.maps, Some(&r.mesh), &target, pairs, &settings(k))
                     .unwrap_or_else(|e| panic!("{}: {e}", s.name));
                 let per_channel = (0..r.names.len())
                     .map(|c| {
@@ -560,7 +606,17 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          matches within 12 reference pixels whose normals agree to 0.5, none on the target's \
          border; faer's sparse Cholesky). Its settings were varied on the dev half only (last \
          stiffness 0.3–5, reach 12–24 px, normal agreement 0.5–0.8): the dev median moved by \
-         less than 0.2 point, and the defaults were kept.\n\n## Each person (visible / all face)\n"
+         less than 0.2 point, and the defaults were kept. *Anchors found on both faces*: MediaPipe's \
+         face detector and face mesh on a grey frontal render of the person and of the reference, \
+         the 68 landmarks they give, then the same placement rule (what `movemap rig` does when \
+         given no anchors); nothing of the detector was tuned on these people. Against the anchors \
+         placed on the person's exact landmarks, test half, visible: map lookup {found_map} vs \
+         {exact_map}, registered lookup {found_registered} vs {exact_registered}.\n\n\
+         ## Each person (visible / all face)\n",
+        found_map = pct(med(6, 0, &test)),
+        exact_map = pct(med(0, 0, &test)),
+        found_registered = pct(med(7, 0, &test)),
+        exact_registered = pct(med(4, 0, &test)),
     )
     .ok();
     write!(doc, "| person | half |").ok();
@@ -679,9 +735,23 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
     writeln!(
         doc,
         "\n*Crossed*: the gap more than 0.5 mm below zero (or below the truth's, where that is \
-         negative: the landmark vertices lie near the lids' margins, not on them). No rig crosses them.\n\n\
+         negative: the landmark vertices lie near the lids' margins, not on them). {crossing}\n\n\
          | rig | largest distance from the truth's gap, dev / test | eyes crossed, dev / test |\n\
-         |---|---|---|"
+         |---|---|---|",
+        crossing = {
+            let crossing: Vec<&str> = (0..RIGS.len())
+                .filter(|&k| crossed[k] != [0, 0])
+                .map(|k| RIGS[k])
+                .collect();
+            if crossing.is_empty() {
+                "No rig crosses them.".to_string()
+            } else {
+                format!(
+                    "With the exact landmarks' anchors no rig crosses them; crossed: {}.",
+                    crossing.join("; ")
+                )
+            }
+        },
     )
     .ok();
     for (k, rig) in RIGS.iter().enumerate() {
@@ -727,7 +797,7 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
              noisy, in mm, cm or m, split into a dev half and a test half that nothing was tuned \
              on. Medians over the test half: the default rig {map}, worst person {worst} \
              ({worst_name}); `--lookup surface` {surface}; `--lookup registered` (the reference's \
-             surface fitted to the target by non-rigid ICP first) {registered}, inner lips {lips} (surface lookup {surface_lips}). These people \
+             surface fitted to the target by non-rigid ICP first) {registered}, inner lips {lips} (surface lookup {surface_lips}); with the anchors the face detector finds on both faces (no clicks) {found} and, registered, {found_registered}. These people \
              are much harder than the subject above: the figures above hold for it, not for \
              everyone.",
             n = subjects.len(),
@@ -737,6 +807,8 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
             registered = line(4),
             lips = pct(med(4, 3, &test)),
             surface_lips = pct(med(2, 3, &test)),
+            found = line(6),
+            found_registered = line(7),
         ),
     );
 
@@ -754,9 +826,10 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
         best_test <= 0.11,
         "best lookup, test half, visible: {best_test}"
     );
-    // No rig pushes a person's lids through each other at a full blink (the
-    // warp's affine scale did, on extreme faces).
-    for (k, rig) in RIGS.iter().enumerate() {
+    // With the exact landmarks' anchors, no rig pushes a person's lids through
+    // each other at a full blink (the warp's affine scale did, on extreme
+    // faces).
+    for (k, rig) in RIGS.iter().enumerate().filter(|(k, _)| !found_anchors(*k)) {
         assert_eq!(crossed[k], [0, 0], "{rig}: eyes whose lids cross");
     }
     // The registration keeps the inner lips and the hidden parts on their
