@@ -171,11 +171,6 @@ impl Lookup {
 /// [`movemap_core::rig::MAX_FOLDED_SHARE`] it refuses).
 const FOLD_WARNING_SHARE: f64 = 0.005;
 
-/// Physical size of the target's face against the reference's (by the
-/// anchors and both units) outside which `rig` warns that the default
-/// vectors scale every movement by it.
-const PHYSICAL_SCALE_RANGE: [f64; 2] = [0.8, 1.25];
-
 /// Above this share of vertices outside the maps, `rig` warns.
 const OUTSIDE_WARNING_SHARE: f64 = 0.05;
 
@@ -763,14 +758,12 @@ pub fn run(args: &Args) -> Result<()> {
     // The default vectors scale every movement by the faces' size ratio: far
     // from 1, a blink pushes the lids through each other or leaves them open
     // (docs/rig-accuracy-people.md).
-    if let (Vectors::Similarity, Some(physical)) = (args.vectors, report.physical_scale()) {
-        if !(PHYSICAL_SCALE_RANGE[0]..=PHYSICAL_SCALE_RANGE[1]).contains(&physical) {
-            eprintln!(
-                "warning: {}: by its anchors the face is {:.2}× the reference's in physical size, and every movement is scaled by that (a blink may cross the lids or leave them open): --vectors units keeps the movements' physical length",
-                target_name.display(),
-                physical
-            );
-        }
+    if let (Vectors::Similarity, Some(physical)) = (args.vectors, report.far_physical_scale()) {
+        eprintln!(
+            "warning: {}: by its anchors the face is {:.2}× the reference's in physical size, and every movement is scaled by that (a blink may cross the lids or leave them open): --vectors units keeps the movements' physical length",
+            target_name.display(),
+            physical
+        );
     }
     if report.folded_share > FOLD_WARNING_SHARE {
         eprintln!(

@@ -45,7 +45,7 @@ pub use map_lookup::rig_vertices;
 pub use options::{HiddenFill, RigOptions, VertexSource};
 pub use pipeline::{
     rig_target, rig_target_each, rig_with_warp, Lookup, MouthLineFit, RigError, RigReport,
-    RigSettings, RigTarget, RiggedTarget, SourceCounts, MAX_FOLDED_SHARE,
+    RigSettings, RigTarget, RiggedTarget, SourceCounts, MAX_FOLDED_SHARE, PHYSICAL_SCALE_RANGE,
 };
 pub use reference::{
     ReferenceMesh, ReferenceMeshError, ReferenceSurface, MAX_REFERENCE_COORDINATE,

@@ -182,12 +182,26 @@ pub struct RigReport {
     pub unit_ratio: Option<f64>,
 }
 
+/// Physical size of the target's face against the reference's (by the
+/// feature anchors and both units) outside which the front ends warn that
+/// the default vectors scale every movement by it.
+pub const PHYSICAL_SCALE_RANGE: [f64; 2] = [0.8, 1.25];
+
 impl RigReport {
     /// The target's face against the reference's in physical size (the
     /// faces' scale over the units' ratio), where both units are known: the
     /// default vectors scale every movement by it.
     pub fn physical_scale(&self) -> Option<f64> {
         self.unit_ratio.map(|ratio| self.face_scale / ratio)
+    }
+
+    /// [`RigReport::physical_scale`] where it lies outside
+    /// [`PHYSICAL_SCALE_RANGE`]: a face far larger or smaller than the
+    /// reference (or a wrong unit), whose movements the default vectors
+    /// scale by as much (a blink may cross the lids or leave them open).
+    pub fn far_physical_scale(&self) -> Option<f64> {
+        let [lo, hi] = PHYSICAL_SCALE_RANGE;
+        self.physical_scale().filter(|s| !(lo..=hi).contains(s))
     }
 }
 
