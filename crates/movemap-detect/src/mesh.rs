@@ -26,7 +26,8 @@ pub struct MeshFace {
     pub render: RgbImage,
     /// The landmarks, in the render's pixels.
     pub landmarks: FaceLandmarks,
-    /// The 68 iBUG landmarks in model space (x, y).
+    /// The 68 iBUG landmarks in model space (x, y): the mean of those found
+    /// on the render and on its mirror image (each mirrored back).
     pub ibug68_model: [DVec2; ibug68::COUNT],
     /// Where the time went.
     pub timings: Timings,
@@ -192,7 +193,19 @@ pub fn find_on_mesh_at(
             render: image,
         });
     };
-    let ibug68_model = landmarks.ibug68().map(|p| {
+    // The landmarks of the face and of its mirror image, averaged: the
+    // face mesh leans to one side by a pixel or two (measured on the people
+    // evaluation's dev half and the first subject: the rig with found
+    // anchors gains 0.5 point, a turned head 0.9; docs/rig-accuracy*.md).
+    let mut ibug68_px = landmarks.ibug68();
+    let started = Instant::now();
+    if let Some(mirrored) = mirrored_ibug68(finder, &image)? {
+        for (p, q) in ibug68_px.iter_mut().zip(mirrored) {
+            *p = (*p + q) * 0.5;
+        }
+    }
+    timings.models_ms += started.elapsed().as_secs_f64() * 1e3;
+    let ibug68_model = ibug68_px.map(|p| {
         frame
             .model_from_pixel_point(p.as_vec2())
             .unwrap_or(Vec2::ZERO)
@@ -205,4 +218,30 @@ pub fn find_on_mesh_at(
         ibug68_model,
         timings,
     })
+}
+
+/// The 68 landmarks found on `image` mirrored left to right, taken back
+/// into `image`'s pixels and to their own names (each point is its mirror
+/// partner's on the mirrored face); `None` where no face is found there.
+fn mirrored_ibug68(
+    finder: &FaceFinder,
+    image: &RgbImage,
+) -> Result<Option<[DVec2; ibug68::COUNT]>, DetectError> {
+    let [w, h] = image.size_px.map(|n| n as usize);
+    let mut pixels = image.pixels.clone();
+    for row in pixels.chunks_exact_mut(w.max(1)).take(h) {
+        row.reverse();
+    }
+    let mirrored = RgbImage {
+        size_px: image.size_px,
+        pixels,
+    };
+    let Some(found) = finder.find(&mirrored)? else {
+        return Ok(None);
+    };
+    let points = found.ibug68();
+    Ok(Some(std::array::from_fn(|k| {
+        let p = points[ibug68::MIRROR[k]];
+        DVec2::new(w as f64 - p.x, p.y)
+    })))
 }

@@ -133,8 +133,9 @@ fn landmarks_on_renders_and_a_photo_match_the_templates() {
          on a 512² grey frontal render of the whole mesh, renders again around the face (its box \
          45 % of the side), and takes MediaPipe's 468 face-mesh points on that render (cropped by \
          the detector's eyes, nose and mouth, then again by the points' own); the 68 iBUG \
-         landmarks are 68 of them (`movemap_core::align::ibug68::FROM_MEDIAPIPE468`). \
-         **Error**: the mean distance to the template's landmark, per region, in % of the \
+         landmarks are 68 of them (`movemap_core::align::ibug68::FROM_MEDIAPIPE468`), on a mesh \
+         the mean of those on the render and on its mirror image (taken back and each given its \
+         mirror partner's name). **Error**: the mean distance to the template's landmark, per region, in % of the \
          template's outer-eye distance (landmarks 36–45). The templates are other people's \
          conventions (ICT's and MakeHuman's jaw lines follow the mesh, MediaPipe's the \
          silhouette; the brows' upper edge differs), so part of each figure is definition, not \

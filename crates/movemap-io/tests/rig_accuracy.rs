@@ -736,7 +736,8 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
          the paper's anchors follow only the outer lip contour, and between the lips, where the \
          movements of the two lips part, a warp of those alone slides by a millimetre. \
          *Anchors found* (`movemap anchors detect`, issue 15): MediaPipe's face detector and face \
-         mesh on a grey frontal render of each face, the 68 landmarks they give, then the same \
+         mesh on a grey frontal render of each face, the 68 landmarks they give (the mean of \
+         those on the render and on its mirror image), then the same \
          placement rule, the face contour on the render's silhouette between the ears and no neck \
          (100 anchors); no template, no clicks. *On both faces* is what `movemap rig` does when \
          given no anchors (the reference's are found when the maps are built and stored in \

@@ -608,7 +608,7 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          stiffness 0.3–5, reach 12–24 px, normal agreement 0.5–0.8): the dev median moved by \
          less than 0.2 point, and the defaults were kept. *Anchors found on both faces*: MediaPipe's \
          face detector and face mesh on a grey frontal render of the person and of the reference, \
-         the 68 landmarks they give, then the same placement rule (what `movemap rig` does when \
+         the 68 landmarks they give (the mean of those on the render and on its mirror image), then the same placement rule (what `movemap rig` does when \
          given no anchors); nothing of the detector was tuned on these people. Against the anchors \
          placed on the person's exact landmarks, test half, visible: map lookup {found_map} vs \
          {exact_map}, registered lookup {found_registered} vs {exact_registered}.\n\n\
