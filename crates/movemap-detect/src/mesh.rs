@@ -197,11 +197,22 @@ pub fn find_on_mesh_at(
     // face mesh leans to one side by a pixel or two (measured on the people
     // evaluation's dev half and the first subject: the rig with found
     // anchors gains 0.5 point, a turned head 0.9; docs/rig-accuracy*.md).
+    // A mirror image whose landmarks disagree by more than a tenth of the
+    // eye distance on average found something else: the render's own alone.
     let mut ibug68_px = landmarks.ibug68();
     let started = Instant::now();
     if let Some(mirrored) = mirrored_ibug68(finder, &image)? {
-        for (p, q) in ibug68_px.iter_mut().zip(mirrored) {
-            *p = (*p + q) * 0.5;
+        let eyes = (ibug68_px[36] - ibug68_px[45]).length();
+        let apart = ibug68_px
+            .iter()
+            .zip(&mirrored)
+            .map(|(p, q)| (*p - *q).length())
+            .sum::<f64>()
+            / ibug68::COUNT as f64;
+        if apart <= MIRROR_AGREEMENT * eyes {
+            for (p, q) in ibug68_px.iter_mut().zip(mirrored) {
+                *p = (*p + q) * 0.5;
+            }
         }
     }
     timings.models_ms += started.elapsed().as_secs_f64() * 1e3;
@@ -219,6 +230,11 @@ pub fn find_on_mesh_at(
         timings,
     })
 }
+
+/// Largest mean distance, as a share of the outer eyes' distance, between
+/// the landmarks of a render and those of its mirror image for the two to
+/// be averaged.
+const MIRROR_AGREEMENT: f64 = 0.1;
 
 /// The 68 landmarks found on `image` mirrored left to right, taken back
 /// into `image`'s pixels and to their own names (each point is its mirror

@@ -377,6 +377,7 @@ mod tests {
             })
         ));
     }
+
     #[test]
     fn face_scale_is_the_feature_anchors_spread() {
         let names = [
