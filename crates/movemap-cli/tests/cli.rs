@@ -589,6 +589,22 @@ fn align_onto_makehuman_with_placed_anchors_carries_units() {
     );
 }
 
+/// `movemap rig` of `target` (anchors `target_anchors`) from `maps`, with the
+/// bundled reference's anchors; more arguments follow.
+fn rig_args<'a>(maps: &'a str, target: &'a str, target_anchors: &'a str) -> Vec<&'a str> {
+    vec![
+        "rig",
+        "--maps",
+        maps,
+        "--reference-anchors",
+        "assets/ict/anchors.json",
+        "--target",
+        target,
+        "--target-anchors",
+        target_anchors,
+    ]
+}
+
 /// The bundled MakeHuman head and its anchors scaled by `factor` about the
 /// origin, written into `dir`; the paths of the two files.
 fn scaled_makehuman(dir: &Path, factor: f64) -> (String, String) {
@@ -632,25 +648,18 @@ fn default_movements_scale_with_the_face_and_a_far_physical_size_is_warned() {
     let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
     let out = movemap(&["build-maps", "--size", "256", "-o", &p("maps.exr")]);
     assert!(out.status.success(), "{}", text(&out.stderr));
+    let maps = p("maps.exr");
     let rig = |head: &str, anchors: &str, name: &str, extra: &[&str]| {
         let (glb, report) = (p(&format!("{name}.glb")), p(&format!("{name}.json")));
-        let mut args = vec![
-            "rig",
-            "--maps",
-            p("maps.exr").leak(),
-            "--reference-anchors",
-            "assets/ict/anchors.json",
-            "--target",
-            head,
-            "--target-anchors",
-            anchors,
+        let mut args = rig_args(&maps, head, anchors);
+        args.extend_from_slice(&[
             "--channels",
             "jawOpen,eyeBlink_L",
             "-o",
-            glb.clone().leak(),
+            &glb,
             "--report",
-            report.clone().leak(),
-        ];
+            &report,
+        ]);
         args.extend_from_slice(extra);
         let out = movemap(&args);
         assert!(out.status.success(), "{}", text(&out.stderr));
@@ -712,18 +721,13 @@ fn rig_and_pose_a_target_of_other_topology() {
     let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
     let out = movemap(&["build-maps", "--size", "256", "-o", &p("maps.exr")]);
     assert!(out.status.success(), "{}", text(&out.stderr));
+    let maps = p("maps.exr");
     let rig = |extra: &[&str]| {
-        let mut args = vec![
-            "rig",
-            "--maps",
-            p("maps.exr").leak(),
-            "--reference-anchors",
-            "assets/ict/anchors.json",
-            "--target",
+        let mut args = rig_args(
+            &maps,
             "assets/makehuman/head.obj",
-            "--target-anchors",
             "assets/makehuman/anchors.json",
-        ];
+        );
         args.extend_from_slice(extra);
         movemap(&args)
     };

@@ -12,6 +12,9 @@
 
 #[path = "support/bundled_reference.rs"]
 mod bundled;
+#[path = "support/found_anchors.rs"]
+mod found_anchors;
+use found_anchors::found_on;
 #[path = "support/readme.rs"]
 mod readme;
 
@@ -233,23 +236,15 @@ fn setup() -> Setup {
         RbfTransform::fit(&pairs.target, &pairs.reference, Kernel::ThinPlate, 0.0).expect("fit")
     };
     let w110 = fit(&ref_px, &to_px(&target_model, &frame));
-    let found = {
+    let found_px = {
         let mut mesh = Mesh::from_triangles(positions.clone(), &remesh.triangles).expect("mesh");
         mesh.set_unit(LengthUnit::Millimetre);
-        let finder = movemap_detect::FaceFinder::shared().expect("models");
-        let face = movemap_detect::find_on_mesh(finder, &mesh, 512).expect("a face on the target");
-        movemap_detect::anchors::place_on_mesh(&mesh, &face).expect("anchors")
+        found_on(&mesh, &frame).unwrap_or_else(|e| panic!("the target: {e}"))
     };
-    let pairs_found = shared_pairs(&ref_px, &to_px(&found, &frame)).expect("pairs");
-    let reference_found = {
-        let finder = movemap_detect::FaceFinder::shared().expect("models");
-        let face =
-            movemap_detect::find_on_mesh(finder, &reference, 512).expect("a face on the reference");
-        movemap_detect::anchors::place_on_mesh(&reference, &face).expect("anchors")
-    };
-    let reference_found_px = to_px(&reference_found, &maps.frame);
-    let pairs_found_both =
-        shared_pairs(&reference_found_px, &to_px(&found, &frame)).expect("pairs");
+    let pairs_found = shared_pairs(&ref_px, &found_px).expect("pairs");
+    let reference_found_px =
+        found_on(&reference, &maps.frame).unwrap_or_else(|e| panic!("the reference: {e}"));
+    let pairs_found_both = shared_pairs(&reference_found_px, &found_px).expect("pairs");
     let pairs110 = shared_pairs(&ref_px, &to_px(&target_model, &frame)).expect("pairs");
     {
         let pairs = &pairs110;

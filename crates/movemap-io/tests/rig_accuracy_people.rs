@@ -14,6 +14,8 @@
 
 #[path = "support/bundled_reference.rs"]
 mod bundled;
+#[path = "support/found_anchors.rs"]
+mod found_anchors;
 #[path = "support/people.rs"]
 mod people;
 #[path = "support/readme.rs"]
@@ -23,6 +25,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use found_anchors::found_on;
 use movemap_core::align::anchors::shared_pairs;
 use movemap_core::align::placement::{filled_silhouette, inside_polygon, place_anchors};
 use movemap_core::align::warp::VectorMode;
@@ -105,25 +108,6 @@ struct Reference {
     anchors_px: BTreeMap<String, DVec2>,
     /// The anchors the face detector finds on the reference, its map pixels.
     found_px: BTreeMap<String, DVec2>,
-}
-
-/// The anchors `movemap anchors detect` finds on `mesh`, in `frame`'s pixels.
-fn found_on(
-    mesh: &movemap_core::Mesh,
-    frame: &MapFrame,
-) -> Result<BTreeMap<String, DVec2>, String> {
-    let finder = movemap_detect::FaceFinder::shared().map_err(|e| e.to_string())?;
-    let face = movemap_detect::find_on_mesh(finder, mesh, 512).map_err(|e| e.to_string())?;
-    let model = movemap_detect::anchors::place_on_mesh(mesh, &face).map_err(|e| e.to_string())?;
-    Ok(model
-        .iter()
-        .map(|(n, p)| {
-            (
-                n.clone(),
-                frame.pixel_from_model_point(p.as_vec2()).as_dvec2(),
-            )
-        })
-        .collect())
 }
 
 fn reference() -> Reference {
