@@ -58,13 +58,19 @@ pub struct MovementMaps {
 
 /// Displacement per pixel: the barycentric mix of the front triangle's
 /// per-vertex `deltas` (Gouraud-style), zero where uncovered.
+///
+/// The buffer comes zeroed from the allocator and only pixels that move are
+/// written: the pages of a channel that moves a small part of the face are
+/// never touched (most of a build's time was page faults and zero writes).
 pub fn mix_channel(raster: &Raster, triangles: &[[u32; 3]], deltas: &[Vec3]) -> Vec<Vec3> {
-    let mut out = vec![Vec3::ZERO; raster.triangle.len()];
+    let mut out = bytemuck::zeroed_vec::<Vec3>(raster.triangle.len());
     mix_channel_into(raster, triangles, deltas, &mut out);
     out
 }
 
-/// [`mix_channel`] into an existing buffer of one entry per pixel.
+/// [`mix_channel`] into a buffer of one entry per pixel that holds zero
+/// (+0.0 or −0.0) wherever the mix is zero: only pixels that move are
+/// written.
 pub fn mix_channel_into(
     raster: &Raster,
     triangles: &[[u32; 3]],
@@ -72,12 +78,15 @@ pub fn mix_channel_into(
     out: &mut [Vec3],
 ) {
     for ((o, &t), w) in out.iter_mut().zip(&raster.triangle).zip(&raster.weights) {
-        *o = if t == NO_TRIANGLE {
-            Vec3::ZERO
-        } else {
-            let [a, b, c] = triangles[t as usize];
-            deltas[a as usize] * w[0] + deltas[b as usize] * w[1] + deltas[c as usize] * w[2]
-        };
+        if t == NO_TRIANGLE {
+            continue;
+        }
+        let [a, b, c] = triangles[t as usize];
+        let mixed =
+            deltas[a as usize] * w[0] + deltas[b as usize] * w[1] + deltas[c as usize] * w[2];
+        if mixed != Vec3::ZERO {
+            *o = mixed;
+        }
     }
 }
 
