@@ -64,6 +64,14 @@ pub struct HeadFromModel {
 }
 
 impl HeadFromModel {
+    /// The record of `head = rotation · (model − centre) + centre`.
+    pub fn new(rotation: DMat3, centre: DVec3) -> HeadFromModel {
+        HeadFromModel {
+            rotation: rotation.transpose().to_cols_array_2d(),
+            centre: centre.to_array(),
+        }
+    }
+
     /// The rotation as a matrix.
     pub fn rotation(&self) -> DMat3 {
         DMat3::from_cols_array_2d(&self.rotation).transpose()
@@ -303,6 +311,17 @@ mod tests {
             let e = parse_head_from_model(forged.as_bytes(), &path).expect_err("not a rotation");
             assert!(e.to_string().contains("head_from_model"), "{e}");
         }
+    }
+
+    #[test]
+    fn a_head_frame_record_holds_the_rotations_rows() {
+        // 30° about x: row 1 is (0, cos, −sin).
+        let rotation = DMat3::from_rotation_x(30f64.to_radians());
+        let head = HeadFromModel::new(rotation, DVec3::new(1.0, 2.0, 3.0));
+        let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+        assert_eq!(head.rotation[1], [0.0, c, -s]);
+        assert_eq!(head.rotation(), rotation);
+        assert_eq!(head.centre(), DVec3::new(1.0, 2.0, 3.0));
     }
 
     #[test]

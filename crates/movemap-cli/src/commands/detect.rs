@@ -124,13 +124,8 @@ pub fn on_mesh(mesh: &Mesh, path: &Path, draw: Option<&Path>) -> Result<Detected
         t.render_ms,
         t.models_ms
     );
-    let head = (head != movemap_detect::HeadFrame::IDENTITY).then(|| {
-        let r = head.rotation.transpose().to_cols_array_2d();
-        movemap_io::anchors_json::HeadFromModel {
-            rotation: r,
-            centre: head.centre.to_array(),
-        }
-    });
+    let head = (head != movemap_detect::HeadFrame::IDENTITY)
+        .then(|| movemap_io::anchors_json::HeadFromModel::new(head.rotation, head.centre));
     Ok(Detected {
         set: AnchorSet {
             space: AnchorSpace::Model,

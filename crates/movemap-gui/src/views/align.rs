@@ -677,12 +677,8 @@ fn found_oriented(mesh: &movemap_core::Mesh, what: &str) -> Result<FoundTarget, 
             }
         })?;
     let head = found.frame;
-    let record = (head != movemap_detect::HeadFrame::IDENTITY).then(|| {
-        movemap_io::anchors_json::HeadFromModel {
-            rotation: head.rotation.transpose().to_cols_array_2d(),
-            centre: head.centre.to_array(),
-        }
-    });
+    let record = (head != movemap_detect::HeadFrame::IDENTITY)
+        .then(|| movemap_io::anchors_json::HeadFromModel::new(head.rotation, head.centre));
     Ok((
         record,
         model_set(mesh, points),
