@@ -11,7 +11,7 @@ use serde_json::Value;
 
 #[path = "support/run.rs"]
 mod run;
-use run::{movemap, repo_root, text};
+use run::{movemap, repo_root, small_maps, text};
 #[path = "../../movemap-io/tests/support/glb.rs"]
 mod glb;
 
@@ -57,8 +57,7 @@ fn node_tool(script: &str, args: &[&str]) -> Option<String> {
 fn a_character_comes_back_whole_with_every_head_part_moving() {
     let dir = tempfile::tempdir().expect("tempdir");
     let p = |name: &str| dir.path().join(name).display().to_string();
-    let out = movemap(&["build-maps", "--size", "256", "-o", &p("maps.exr")]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
+    small_maps(dir.path());
     let input = repo_root().join("assets/character/character.glb");
     let rig = |extra: &[&str], input: &str, output: &str| {
         let mut args = vec![
@@ -471,8 +470,7 @@ fn a_vrm0_avatar_facing_away_is_rigged_in_its_head_frame_with_no_clicks() {
     // VRM 1.0's (both with found anchors, so like is compared with like).
     let dir = tempfile::tempdir().expect("tempdir");
     let p = |name: &str| dir.path().join(name).display().to_string();
-    let out = movemap(&["build-maps", "--size", "256", "-o", &p("maps.exr")]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
+    small_maps(dir.path());
     let rig = |input: &str, output: &str| {
         let out = movemap(&[
             "rig",
@@ -611,8 +609,7 @@ fn a_draco_compressed_character_is_rigged_and_written_plain() {
     // quantization.
     let dir = tempfile::tempdir().expect("tempdir");
     let p = |name: &str| dir.path().join(name).display().to_string();
-    let out = movemap(&["build-maps", "--size", "256", "-o", &p("maps.exr")]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
+    small_maps(dir.path());
     for (input, output) in [
         ("assets/character/character-draco.glb", "draco.glb"),
         ("assets/character/character.glb", "plain.glb"),
@@ -694,8 +691,7 @@ fn a_part_named_as_a_mouth_socket_moves_its_floor_with_the_jaw() {
     // taking the jaw's motion times its height's share against the mouth line.
     let dir = tempfile::tempdir().expect("tempdir");
     let p = |name: &str| dir.path().join(name).display().to_string();
-    let out = movemap(&["build-maps", "--size", "256", "-o", &p("maps.exr")]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
+    small_maps(dir.path());
     let bytes = std::fs::read(repo_root().join("assets/character/character.glb")).expect("read");
     let renamed = glb::edit_glb_json(&bytes, |doc| {
         for m in doc["materials"].as_array_mut().expect("materials") {

@@ -7,7 +7,7 @@ use std::process::{Command, Output};
 
 #[path = "support/run.rs"]
 mod run;
-use run::{movemap, repo_root, text};
+use run::{movemap, repo_root, small_maps, text};
 #[path = "../../movemap-io/tests/support/glb.rs"]
 mod glb;
 use glb::edit_glb_json;
@@ -646,9 +646,7 @@ fn scaled_makehuman(dir: &Path, factor: f64) -> (String, String) {
 fn default_movements_scale_with_the_face_and_a_far_physical_size_is_warned() {
     let dir = tempfile::tempdir().expect("tempdir");
     let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
-    let out = movemap(&["build-maps", "--size", "256", "-o", &p("maps.exr")]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
-    let maps = p("maps.exr");
+    let maps = small_maps(dir.path());
     let rig = |head: &str, anchors: &str, name: &str, extra: &[&str]| {
         let (glb, report) = (p(&format!("{name}.glb")), p(&format!("{name}.json")));
         let mut args = rig_args(&maps, head, anchors);
@@ -719,9 +717,7 @@ fn default_movements_scale_with_the_face_and_a_far_physical_size_is_warned() {
 fn rig_and_pose_a_target_of_other_topology() {
     let dir = tempfile::tempdir().expect("tempdir");
     let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
-    let out = movemap(&["build-maps", "--size", "256", "-o", &p("maps.exr")]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
-    let maps = p("maps.exr");
+    let maps = small_maps(dir.path());
     let rig = |extra: &[&str]| {
         let mut args = rig_args(
             &maps,
@@ -1214,8 +1210,7 @@ fn photo_target_is_rigged_as_a_textured_grid_and_posed_over_the_photo() {
 fn rig_names_arkit_ict_and_au_channels() {
     let dir = tempfile::tempdir().expect("tempdir");
     let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
-    let out = movemap(&["build-maps", "--size", "256", "-o", &p("maps.exr")]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
+    small_maps(dir.path());
     let rig = |names: &str| {
         let out_name = format!("{names}.glb");
         let out = movemap(&[

@@ -22,3 +22,12 @@ pub fn repo_root() -> PathBuf {
 pub fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
 }
+
+/// Builds the default maps of the bundled reference at 256² (small and
+/// quick, for the tests' rigs) into `dir/maps.exr`; its path.
+pub fn small_maps(dir: &Path) -> String {
+    let maps = dir.join("maps.exr").display().to_string();
+    let out = movemap(&["build-maps", "--size", "256", "-o", &maps]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    maps
+}
