@@ -338,6 +338,14 @@ impl LineIn<'_> {
         self.bytes.len() / self.sample_type.bytes_per_sample()
     }
 
+    /// Whether every sample is stored as zero bits (+0.0, or 0).
+    pub(crate) fn is_zero(self) -> bool {
+        let (head, words, tail) = bytemuck::pod_align_to::<u8, u64>(self.bytes);
+        head.iter().all(|&b| b == 0)
+            && words.iter().all(|&w| w == 0)
+            && tail.iter().all(|&b| b == 0)
+    }
+
     /// The samples as f32 (unsigned ones converted), into `out[..len]`.
     pub(crate) fn to_f32(self, out: &mut [f32]) {
         let out = &mut out[..self.len()];

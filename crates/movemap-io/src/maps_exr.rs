@@ -43,6 +43,7 @@ use exr::meta::attribute::SampleType;
 use exr::meta::MetaData;
 use exr::prelude::*;
 use movemap_core::glam::Vec3;
+use movemap_core::maps::{VectorTiles, TILE_PX};
 use movemap_core::rig::{LinePixels, ReferenceMesh};
 use movemap_core::{LengthUnit, MapChannel, MapFrame, MovementMaps};
 use rayon::prelude::*;
@@ -264,23 +265,21 @@ fn bounds_of<T>(values: &[T], w: usize, set: impl Fn(&T) -> bool) -> Bounds {
 }
 
 /// The bounds of a channel's moving pixels and the bits of its largest
-/// component magnitude: each row's magnitudes reduced as integers (the
-/// bits of a finite non-negative float order as the float does), and only
-/// rows with one that moves searched for their ends.
-fn scan_channel(displacement: &[Vec3], w: usize) -> (Bounds, u32) {
-    let bits: &[u32] = bytemuck::cast_slice(displacement);
+/// component magnitude (the bits of a finite non-negative float order as
+/// the float does), over its stored tiles only.
+fn scan_channel(displacement: &VectorTiles) -> (Bounds, u32) {
     let mut b = NO_BOUNDS;
     let mut largest = 0u32;
-    for (y, row) in bits.chunks(3 * w).enumerate() {
-        let row_largest = row.iter().fold(0u32, |m, &v| m.max(v & 0x7fff_ffff));
-        if row_largest == 0 {
-            continue;
+    for ([x0, y0], tile) in displacement.moving_tiles() {
+        for (k, v) in tile.iter().enumerate() {
+            let bits: [u32; 3] = bytemuck::cast(*v);
+            let m = bits.iter().fold(0u32, |m, &v| m.max(v & 0x7fff_ffff));
+            if m != 0 {
+                largest = largest.max(m);
+                let (x, y) = (x0 + k % TILE_PX, y0 + k / TILE_PX);
+                b = union(b, (x, y, x + 1, y + 1));
+            }
         }
-        largest = largest.max(row_largest);
-        let moves = |v: &u32| v & 0x7fff_ffff != 0;
-        let first = row.iter().position(moves).unwrap_or(0) / 3;
-        let last = row.iter().rposition(moves).unwrap_or(0) / 3;
-        b = union(b, (first, y, last + 1, y + 1));
     }
     (b, largest)
 }
@@ -290,7 +289,7 @@ fn scan(maps: &MovementMaps, lines: Option<&LinePixels>) -> Scan {
     let (channels, largest) = maps
         .channels
         .par_iter()
-        .map(|c| scan_channel(&c.displacement, w))
+        .map(|c| scan_channel(&c.displacement))
         .reduce(|| (NO_BOUNDS, 0), |a, b| (union(a.0, b.0), a.1.max(b.1)));
     let mut b = union(
         channels,
@@ -448,7 +447,7 @@ fn check_for_writing(
     let pixels = maps.frame.pixel_count();
     for channel in &maps.channels {
         check_channel_name(&channel.name, path)?;
-        if channel.displacement.len() != pixels {
+        if channel.displacement.size_px() != maps.frame.size_px {
             return Err(FormatError::item(
                 path,
                 format!("channel {:?}", channel.name),
@@ -532,11 +531,11 @@ fn write_maps_to(
                 name: format!("{}.{axis}", channel.name),
                 sample_type: precision.sample_type(),
                 fill: Fill::Float(Box::new(move |y, line: &mut [f32]| {
-                    let pixels = line.iter_mut().zip(&d[span(y)]);
+                    let line = &mut line[..ww];
                     match k {
-                        0 => pixels.for_each(|(o, v)| *o = v.x),
-                        1 => pixels.for_each(|(o, v)| *o = v.y),
-                        _ => pixels.for_each(|(o, v)| *o = v.z),
+                        0 => d.row_map_into(y0 + y, x0, line, |v| v.x),
+                        1 => d.row_map_into(y0 + y, x0, line, |v| v.y),
+                        _ => d.row_map_into(y0 + y, x0, line, |v| v.z),
                     }
                 })),
             });
@@ -1159,11 +1158,18 @@ fn maps_in(
     let mut line_pixels = vec![false; if lines_channel.is_some() { w * h } else { 0 }];
     let mut covered = vec![false; w * h];
     let mut depth = vec![0.0f32; w * h];
-    let mut displacements: Vec<Vec<Vec3>> = wanted
-        .par_iter()
-        // Zeroed by the allocator: pages outside the window are never
-        // touched (`vec![Vec3::ZERO; n]` writes every element).
-        .map(|_| bytemuck::zeroed_vec::<Vec3>(w * h))
+    // Stored by tiles: a tile is stored where the file's pixels move, and
+    // room is made for every tile the data window touches (address space
+    // only: pages are touched as tiles are filled).
+    let window_tiles =
+        ((x0 + ww).div_ceil(TILE_PX) - x0 / TILE_PX) * ((y0 + wh).div_ceil(TILE_PX) - y0 / TILE_PX);
+    let mut displacements: Vec<VectorTiles> = wanted
+        .iter()
+        .map(|_| {
+            let mut field = VectorTiles::zeros(header.size_px);
+            field.reserve_tiles(window_tiles);
+            field
+        })
         .collect();
     // Where a run of the window's pixels lies in the frame.
     let at = move |x: usize, y: usize| (y0 + y) * w + x0 + x;
@@ -1182,26 +1188,24 @@ fn maps_in(
     });
     for (displacement, axes) in displacements.iter_mut().zip(axes) {
         let mut xyz = vec![0.0f32; 3 * ww];
+        let mut vectors = vec![Vec3::ZERO; ww];
         groups.push(Group {
             channels: axes,
             sink: Box::new(move |x, y, lines: &[LineIn<'_>]| {
+                // A run that does not move stores nothing, unconverted.
+                if lines.iter().all(|l| l.is_zero()) {
+                    return;
+                }
                 let n = lines[0].len();
                 let (xs, rest) = xyz.split_at_mut(ww);
                 let (ys, zs) = rest.split_at_mut(ww);
                 lines[0].to_f32(xs);
                 lines[1].to_f32(ys);
                 lines[2].to_f32(zs);
-                // A run that does not move is left as allocated (+0.0): the
-                // pages of a channel that moves a small part of the face
-                // are never touched.
-                let still = |v: &[f32]| v[..n].iter().all(|v| v.to_bits() == 0);
-                if still(xs) && still(ys) && still(zs) {
-                    return;
-                }
-                let start = at(x, y);
-                for (k, d) in displacement[start..start + n].iter_mut().enumerate() {
+                for (k, d) in vectors[..n].iter_mut().enumerate() {
                     *d = Vec3::new(xs[k], ys[k], zs[k]);
                 }
+                displacement.set_row(y0 + y, x0 + x, &vectors[..n]);
             }),
         });
     }
@@ -1262,11 +1266,16 @@ mod tests {
             channels: vec![
                 MapChannel {
                     name: "jawOpen".into(),
-                    displacement: (0..n).map(|i| Vec3::new(i as f32, -0.5, 1e-7)).collect(),
+                    displacement: VectorTiles::from_dense(
+                        frame.size_px,
+                        &(0..n)
+                            .map(|i| Vec3::new(i as f32, -0.5, 1e-7))
+                            .collect::<Vec<_>>(),
+                    ),
                 },
                 MapChannel {
                     name: "AU12".into(),
-                    displacement: vec![Vec3::new(0.25, 0.5, -0.75); n],
+                    displacement: VectorTiles::uniform(frame.size_px, Vec3::new(0.25, 0.5, -0.75)),
                 },
             ],
         }
@@ -1326,7 +1335,7 @@ mod tests {
     /// Maps where nothing moves or is covered.
     fn clear(maps: &mut MovementMaps) {
         for channel in &mut maps.channels {
-            channel.displacement.fill(Vec3::ZERO);
+            channel.displacement = VectorTiles::zeros(maps.frame.size_px);
         }
         maps.covered.fill(false);
         maps.depth.fill(0.0);
@@ -1346,7 +1355,9 @@ mod tests {
     #[test]
     fn half_precision_holds_each_component_within_its_bound() {
         let mut maps = sample_maps();
-        maps.channels[1].displacement[7] = Vec3::new(3.0e-6, -1234.5678, 0.1);
+        maps.channels[1]
+            .displacement
+            .set_at(7, Vec3::new(3.0e-6, -1234.5678, 0.1));
         let bytes =
             encode_maps_exr(&maps, serde_json::Value::Null, Path::new("m.exr")).expect("encode");
         let exact = encode_exact(&maps, None, serde_json::Value::Null).expect("encode");
@@ -1363,7 +1374,12 @@ mod tests {
         );
         let mut worst = 0.0f32;
         for (a, b) in maps.channels.iter().zip(&back.channels) {
-            for (u, v) in a.displacement.iter().zip(&b.displacement) {
+            for (u, v) in a
+                .displacement
+                .to_dense()
+                .iter()
+                .zip(&b.displacement.to_dense())
+            {
                 for k in 0..3 {
                     let bound = u[k].abs() * 2f32.powi(-11) + 3.0e-8;
                     assert!((u[k] - v[k]).abs() <= bound, "{} vs {}", u[k], v[k]);
@@ -1376,7 +1392,9 @@ mod tests {
             "half precision changed nothing: not stored as half"
         );
         // Beyond half precision's range the file is written in f32, exact.
-        maps.channels[0].displacement[3] = Vec3::new(1.0e5, 0.0, 0.0);
+        maps.channels[0]
+            .displacement
+            .set_at(3, Vec3::new(1.0e5, 0.0, 0.0));
         let bytes =
             encode_maps_exr(&maps, serde_json::Value::Null, Path::new("m.exr")).expect("encode");
         let (back, _) = decode_maps_exr(&bytes, Path::new("m.exr")).expect("decode");
@@ -1602,14 +1620,18 @@ mod tests {
             *d = if inside(i) { -2.5 } else { 0.0 };
         }
         for channel in &mut maps.channels {
-            for (i, d) in channel.displacement.iter_mut().enumerate() {
+            let mut dense = channel.displacement.to_dense();
+            for (i, d) in dense.iter_mut().enumerate() {
                 if !inside(i) {
                     *d = Vec3::ZERO;
                 }
             }
+            channel.displacement = VectorTiles::from_dense(maps.frame.size_px, &dense);
         }
         // One moving pixel outside the mask widens the window.
-        maps.channels[1].displacement[10 * w as usize + 12] = Vec3::new(0.0, 0.0, 1e-30);
+        maps.channels[1]
+            .displacement
+            .set_at(10 * w as usize + 12, Vec3::new(0.0, 0.0, 1e-30));
         let bytes = encode_exact(&maps, None, serde_json::Value::Null).expect("encode");
         let image = first_part(&bytes);
         assert_eq!(image.layer_data.attributes.layer_position, Vec2(3, 5));

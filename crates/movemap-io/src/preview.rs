@@ -23,8 +23,7 @@ pub fn magnitude_image(maps: &MovementMaps, channel: usize, full_scale: f32) -> 
         return GrayImage::new(w, h);
     };
     GrayImage::from_fn(w, h, |x, y| {
-        let at = (y * w + x) as usize;
-        let length = channel.displacement[at].length();
+        let length = channel.displacement.get(x as usize, y as usize).length();
         Luma([(length * scale).round().clamp(0.0, 255.0) as u8])
     })
 }

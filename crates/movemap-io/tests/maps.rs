@@ -120,7 +120,7 @@ fn every_covered_pixel_is_the_mix_of_the_front_triangle() {
             let want: movemap_core::glam::DVec3 = (0..3)
                 .map(|k| deltas[tri[k] as usize].as_dvec3() * w[k])
                 .sum();
-            let got = channel.displacement[at].as_dvec3();
+            let got = channel.displacement.at(at).as_dvec3();
             worst = worst.max((got - want).length() / scale);
             checked += 1;
         }
@@ -343,13 +343,15 @@ fn scan_depth_brings_wireframe_maps_closer_to_the_full_surface() {
             &neutral_scan,
             &shape_scan,
         );
-        let truth = &full.maps.channels[c].displacement;
+        let truth = full.maps.channels[c].displacement.to_dense();
+        let wire = wire_maps.channels[c].displacement.to_dense();
+        let with_scan = with_scan.to_dense();
         let (mut err_wire, mut err_scan, mut energy) = (0.0f64, 0.0f64, 0.0f64);
         for at in 0..truth.len() {
             if !(wire_maps.covered[at] && full.maps.covered[at]) {
                 continue;
             }
-            err_wire += ((wire_maps.channels[c].displacement[at].z - truth[at].z) as f64).powi(2);
+            err_wire += ((wire[at].z - truth[at].z) as f64).powi(2);
             err_scan += ((with_scan[at].z - truth[at].z) as f64).powi(2);
             energy += (truth[at].z as f64).powi(2);
         }
@@ -429,7 +431,7 @@ fn maps_file_opens_in_python_openexr() {
     )
     .expect("write");
     let jaw = built.maps.channel("jawOpen").expect("jawOpen");
-    let expected_sum: f64 = jaw.displacement.iter().map(|d| d.y as f64).sum();
+    let expected_sum: f64 = jaw.displacement.to_dense().iter().map(|d| d.y as f64).sum();
     let script = r#"
 import json, sys, OpenEXR, numpy as np
 f = OpenEXR.File(sys.argv[1])
@@ -520,7 +522,12 @@ print(json.dumps({
     assert_eq!(value["jaw_dtype"], "float16");
     assert_eq!(value["depth_dtype"], "float32");
     let sum = value["jaw_y_sum"].as_f64().expect("sum");
-    let magnitude: f64 = jaw.displacement.iter().map(|d| d.y.abs() as f64).sum();
+    let magnitude: f64 = jaw
+        .displacement
+        .to_dense()
+        .iter()
+        .map(|d| d.y.abs() as f64)
+        .sum();
     assert!(
         (sum - expected_sum).abs() <= magnitude * 2f64.powi(-11) + 1e-6,
         "{sum} vs {expected_sum}"

@@ -918,7 +918,13 @@ pub fn name_channels(
         .iter()
         .map(|(name, sources)| movemap_core::MapChannel {
             name: name.clone(),
-            displacement: sum(sources, |k| &maps.channels[k].displacement),
+            displacement: {
+                let mut total = maps.channels[sources[0]].displacement.clone();
+                for &k in &sources[1..] {
+                    total.add_assign(&maps.channels[k].displacement);
+                }
+                total
+            },
         })
         .collect();
     Ok((movemap_core::MovementMaps { channels, ..maps }, reference))

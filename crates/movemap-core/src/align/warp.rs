@@ -7,6 +7,7 @@ use rayon::prelude::*;
 
 use crate::align::rbf::RbfTransform;
 use crate::maps::sample_bilinear;
+use crate::maps::VectorTiles;
 use crate::{MapChannel, MapFrame, MovementMaps};
 
 /// How displacement vectors are carried from the reference to the target.
@@ -194,27 +195,23 @@ pub fn warp_maps(maps: &MovementMaps, field: &WarpField) -> MovementMaps {
             taps(size, &maps.covered, *p).map(|taps| (taps, t.determinant().abs().sqrt() as f32))
         })
         .collect();
-    let sample = |values: &[Vec3], taps: &Taps| -> Vec3 {
-        (0..4)
-            .map(|k| values[taps.index[k] as usize] * taps.weight[k])
-            .sum()
-    };
+    let out_w = field.frame.size_px[0] as usize;
     let channels = maps
         .channels
         .par_iter()
         .map(|channel| {
-            let displacement = per_pixel
-                .iter()
-                .zip(&field.vector_map)
-                .map(|(pixel, t)| {
-                    let Some((taps, z_scale)) = pixel else {
-                        return Vec3::ZERO;
-                    };
-                    let d = sample(&channel.displacement, taps);
-                    let xy = *t * DVec2::new(d.x as f64, d.y as f64);
-                    Vec3::new(xy.x as f32, xy.y as f32, d.z * z_scale)
-                })
-                .collect();
+            let values = &channel.displacement;
+            let displacement = VectorTiles::from_fn(field.frame.size_px, |x, y| {
+                let at = y * out_w + x;
+                let Some((taps, z_scale)) = &per_pixel[at] else {
+                    return Vec3::ZERO;
+                };
+                let d: Vec3 = (0..4)
+                    .map(|k| values.at(taps.index[k] as usize) * taps.weight[k])
+                    .sum();
+                let xy = field.vector_map[at] * DVec2::new(d.x as f64, d.y as f64);
+                Vec3::new(xy.x as f32, xy.y as f32, d.z * z_scale)
+            });
             MapChannel {
                 name: channel.name.clone(),
                 displacement,
@@ -320,8 +317,9 @@ mod tests {
         );
         for (a, b) in warped.channels[0]
             .displacement
+            .to_dense()
             .iter()
-            .zip(&maps.channels[0].displacement)
+            .zip(&maps.channels[0].displacement.to_dense())
         {
             assert!((*a - *b).length() < 1e-5);
         }
@@ -336,12 +334,14 @@ mod tests {
             &maps,
             &warp_field(&frame, mm, &identity, VectorMode::Jacobian, None),
         );
-        let d = warped.channels[0].displacement[64 * 32 + 32];
+        let d = warped.channels[0].displacement.at(64 * 32 + 32);
         assert!((d - Vec3::new(1.0, 2.0, 3.0)).length() < 1e-4, "{d}");
         let similar = warp_maps(
             &maps,
             &warp_field(&frame, mm, &identity, VectorMode::Similarity, None),
         );
-        assert!((similar.channels[0].displacement[100] - Vec3::new(1.0, 2.0, 3.0)).length() < 1e-4);
+        assert!(
+            (similar.channels[0].displacement.at(100) - Vec3::new(1.0, 2.0, 3.0)).length() < 1e-4
+        );
     }
 }

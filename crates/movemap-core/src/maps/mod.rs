@@ -20,9 +20,11 @@ pub mod normalise;
 pub mod raster;
 mod sample;
 mod scan_depth;
+pub mod tiles;
 
-pub use sample::{sample_bilinear, sample_bilinear_smooth};
+pub use sample::{sample_bilinear, sample_bilinear_smooth, sample_bilinear_with};
 pub use scan_depth::{apply_scan_depth, ScanDepth};
+pub use tiles::{TiledIndex, VectorTiles, TILE_PX};
 
 /// One channel's map: a displacement per pixel (model units; zero where the
 /// map has no coverage).
@@ -30,8 +32,8 @@ pub use scan_depth::{apply_scan_depth, ScanDepth};
 pub struct MapChannel {
     /// Channel name (`jawOpen`, `AU12`, …).
     pub name: String,
-    /// Row-major displacement vectors, one per pixel.
-    pub displacement: Vec<Vec3>,
+    /// The displacement vector of each pixel, stored by tiles.
+    pub displacement: VectorTiles,
 }
 
 /// Movement maps of several channels over one frame.
@@ -59,36 +61,33 @@ pub struct MovementMaps {
 /// Displacement per pixel: the barycentric mix of the front triangle's
 /// per-vertex `deltas` (Gouraud-style), zero where uncovered.
 ///
-/// The buffer comes zeroed from the allocator and only pixels that move are
-/// written: the pages of a channel that moves a small part of the face are
-/// never touched (a fifth of the 57 bundled channels' build went to page
-/// faults and writing zeros).
-pub fn mix_channel(raster: &Raster, triangles: &[[u32; 3]], deltas: &[Vec3]) -> Vec<Vec3> {
-    let mut out = bytemuck::zeroed_vec::<Vec3>(raster.triangle.len());
-    mix_channel_into(raster, triangles, deltas, &mut out);
-    out
-}
-
-/// [`mix_channel`] into a buffer of one entry per pixel that holds zero
-/// (+0.0 or −0.0) wherever the mix is zero: only pixels that move are
-/// written.
-pub fn mix_channel_into(
-    raster: &Raster,
-    triangles: &[[u32; 3]],
-    deltas: &[Vec3],
-    out: &mut [Vec3],
-) {
-    for ((o, &t), w) in out.iter_mut().zip(&raster.triangle).zip(&raster.weights) {
-        if t == NO_TRIANGLE {
-            continue;
+/// Built tile by tile ([`VectorTiles::from_fn`]): a tile where nothing
+/// moves is never stored (a fifth of the 57 bundled channels' build went to
+/// page faults and writing zeros when each channel was a dense buffer).
+pub fn mix_channel(raster: &Raster, triangles: &[[u32; 3]], deltas: &[Vec3]) -> VectorTiles {
+    let [w, h] = raster.size_px.map(|v| v as usize);
+    let mut field = VectorTiles::zeros(raster.size_px);
+    let mut row = vec![Vec3::ZERO; w];
+    for y in 0..h {
+        let at = y * w..(y + 1) * w;
+        let pixels = raster.triangle[at.clone()].iter().zip(&raster.weights[at]);
+        let mut moves = false;
+        for (o, (&t, weights)) in row.iter_mut().zip(pixels) {
+            *o = if t == NO_TRIANGLE {
+                Vec3::ZERO
+            } else {
+                let [a, b, c] = triangles[t as usize];
+                deltas[a as usize] * weights[0]
+                    + deltas[b as usize] * weights[1]
+                    + deltas[c as usize] * weights[2]
+            };
+            moves |= *o != Vec3::ZERO;
         }
-        let [a, b, c] = triangles[t as usize];
-        let mixed =
-            deltas[a as usize] * w[0] + deltas[b as usize] * w[1] + deltas[c as usize] * w[2];
-        if mixed != Vec3::ZERO {
-            *o = mixed;
+        if moves {
+            field.set_row(y, 0, &row);
         }
     }
+    field
 }
 
 /// Points of a mesh in the frame: (pixel x, pixel y, model z).
@@ -142,7 +141,7 @@ impl MovementMaps {
             depth: vec![0.0; n],
             channels: vec![MapChannel {
                 name: name.to_string(),
-                displacement: vec![displacement; n],
+                displacement: VectorTiles::uniform(frame.size_px, displacement),
             }],
         }
     }
@@ -155,18 +154,14 @@ impl MovementMaps {
     /// Bilinear, coverage-aware sample of channel `channel` at a pixel-space point.
     pub fn sample(&self, channel: usize, pixel: Vec2) -> Option<Vec3> {
         let values = &self.channels.get(channel)?.displacement;
-        sample_bilinear(self.frame.size_px, &self.covered, values, pixel)
+        sample_bilinear_with(self.frame.size_px, &self.covered, |at| values.at(at), pixel)
     }
 
     /// The largest displacement length over all pixels of a channel.
     pub fn max_length(&self, channel: usize) -> f32 {
-        self.channels.get(channel).map_or(0.0, |c| {
-            c.displacement
-                .iter()
-                .map(|d| d.length_squared())
-                .fold(0.0, f32::max)
-                .sqrt()
-        })
+        self.channels
+            .get(channel)
+            .map_or(0.0, |c| c.displacement.max_length())
     }
 }
 
@@ -210,7 +205,7 @@ mod tests {
                 .model_from_pixel_point(c)
                 .expect("invertible")
                 .extend(0.0);
-            assert!((maps.channels[0].displacement[at] - field(model)).length() < 1e-5);
+            assert!((maps.channels[0].displacement.at(at) - field(model)).length() < 1e-5);
             checked += 1;
         }
         assert!(checked > 64 * 64 / 2, "{checked}");

@@ -14,6 +14,20 @@ pub fn sample_bilinear<T>(
 where
     T: Copy + std::ops::Mul<f32, Output = T> + std::ops::Add<Output = T>,
 {
+    sample_bilinear_with(size_px, covered, |at| values[at], pixel)
+}
+
+/// [`sample_bilinear`] of values read by `value_at` (a row-major pixel
+/// index): for values not held in a slice, such as a channel's tiles.
+pub fn sample_bilinear_with<T>(
+    size_px: [u32; 2],
+    covered: &[bool],
+    value_at: impl Fn(usize) -> T,
+    pixel: Vec2,
+) -> Option<T>
+where
+    T: Copy + std::ops::Mul<f32, Output = T> + std::ops::Add<Output = T>,
+{
     let (w, h) = (size_px[0] as i64, size_px[1] as i64);
     let u = pixel.x - 0.5;
     let v = pixel.y - 0.5;
@@ -38,7 +52,7 @@ where
         if !covered[at] {
             continue;
         }
-        let term = values[at] * wk;
+        let term = value_at(at) * wk;
         sum = Some(match sum {
             Some(s) => s + term,
             None => term,

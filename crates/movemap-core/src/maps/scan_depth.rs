@@ -4,7 +4,7 @@
 use glam::{Vec2, Vec3};
 
 use super::raster::{rasterize, Raster, NO_TRIANGLE};
-use super::{project, sample_bilinear, sample_bilinear_smooth};
+use super::{project, sample_bilinear, sample_bilinear_smooth, VectorTiles};
 use crate::MapFrame;
 
 /// A depth image of a measured surface (a range scan of any topology) in the
@@ -55,6 +55,20 @@ impl ScanDepth {
 /// 3 pixels' worth apart: slopes above ~70°, silhouettes, the sides of the
 /// nose), keep the wireframe's z. Returns how many pixels took the scan's depth.
 pub fn apply_scan_depth(
+    maps_frame: &MapFrame,
+    covered: &[bool],
+    displacement: &mut VectorTiles,
+    neutral: &ScanDepth,
+    shape: &ScanDepth,
+) -> usize {
+    let mut dense = displacement.to_dense();
+    let replaced = apply_scan_depth_dense(maps_frame, covered, &mut dense, neutral, shape);
+    *displacement = VectorTiles::from_dense(displacement.size_px(), &dense);
+    replaced
+}
+
+/// [`apply_scan_depth`] on a dense channel, one vector per pixel.
+fn apply_scan_depth_dense(
     maps_frame: &MapFrame,
     covered: &[bool],
     displacement: &mut [Vec3],

@@ -1,6 +1,7 @@
 //! Lines where the maps jump between neighbouring pixels: two surfaces
 //! meeting in the frontal view (closed lips, eyelids).
 
+use glam::Vec3;
 use rayon::prelude::*;
 
 use super::RigOptions;
@@ -93,17 +94,33 @@ pub fn line_pixels(maps: &MovementMaps, guard_px: u32, jump: f32) -> Vec<bool> {
             return;
         };
         let last = covered.iter().rposition(|&c| c).unwrap_or(first);
+        // This row's pixels first..=last + 1 and the next row's
+        // first..=last, read from the tiles once per channel.
+        let end = (last + 2).min(w);
+        let mut here = vec![Vec3::ZERO; end - first];
+        let mut below = vec![Vec3::ZERO; end - first];
         for (channel, limit) in maps.channels.iter().zip(&limits) {
             let d = &channel.displacement;
+            d.row_into(j, first, &mut here);
+            if j + 1 < h {
+                d.row_into(j + 1, first, &mut below);
+            }
             for (i, e) in row.iter_mut().enumerate().take(last + 1).skip(first) {
                 let p = j * w + i;
                 if *e == 3 || !maps.covered[p] {
                     continue;
                 }
-                if i + 1 < w && maps.covered[p + 1] && (d[p] - d[p + 1]).length_squared() > *limit {
+                let k = i - first;
+                if i + 1 < w
+                    && maps.covered[p + 1]
+                    && (here[k] - here[k + 1]).length_squared() > *limit
+                {
                     *e |= 1;
                 }
-                if j + 1 < h && maps.covered[p + w] && (d[p] - d[p + w]).length_squared() > *limit {
+                if j + 1 < h
+                    && maps.covered[p + w]
+                    && (here[k] - below[k]).length_squared() > *limit
+                {
                     *e |= 2;
                 }
             }
@@ -148,12 +165,12 @@ mod tests {
             unit: LengthUnit::Centimetre,
         };
         let mut maps = MovementMaps::uniform(frame, "flat", Vec3::Y);
-        let step = (0..256)
+        let step: Vec<Vec3> = (0..256)
             .map(|p| if p % 16 < 8 { Vec3::ZERO } else { Vec3::Y })
             .collect();
         maps.channels.push(MapChannel {
             name: "step".into(),
-            displacement: step,
+            displacement: crate::maps::VectorTiles::from_dense([16, 16], &step),
         });
         maps
     }

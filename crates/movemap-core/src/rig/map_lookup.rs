@@ -18,6 +18,7 @@ use super::options::{RigOptions, VertexSource};
 use super::visibility::{visible_vertices, visible_vertices_in};
 use super::RigResult;
 use crate::maps::raster::Raster;
+use crate::maps::TiledIndex;
 
 /// Keeps, of each vertex's four bilinear taps, those whose reference depth
 /// agrees with the vertex's own: where the map's pixels hold another surface
@@ -330,26 +331,6 @@ impl MapSamples {
         debug_assert_eq!(channels.len(), out.len());
         const BLOCK: usize = 4096;
         let n = self.carried.len();
-        // One bit per pixel that moves, per channel: a vertex whose taps all
-        // read still pixels is still, without reading the map (most
-        // vertices, for a channel that moves one part of the face). Worth
-        // it only where the vertices' taps outnumber the pixels: for fewer,
-        // reading the taps costs less than finding the bits.
-        let pixels = channels.first().map_or(0, |c| c.displacement.len());
-        let moving: Option<Vec<Vec<u64>>> = (4 * n >= pixels).then(|| {
-            channels
-                .par_iter()
-                .map(|channel| {
-                    let mut bits = vec![0u64; channel.displacement.len().div_ceil(64)];
-                    for (i, d) in channel.displacement.iter().enumerate() {
-                        if *d != Vec3::ZERO {
-                            bits[i / 64] |= 1 << (i % 64);
-                        }
-                    }
-                    bits
-                })
-                .collect()
-        });
         let mut blocks: Vec<Vec<&mut [Vec3]>> =
             (0..n.div_ceil(BLOCK)).map(|_| Vec::new()).collect();
         for values in out.iter_mut() {
@@ -362,26 +343,38 @@ impl MapSamples {
             .enumerate()
             .for_each(|(k, mut parts)| {
                 let carried = &self.carried[k * BLOCK..(k * BLOCK + BLOCK).min(n)];
+                // Where each tap lies in the channels' tiles (one layout
+                // for all channels of the maps), found once for all of them.
+                let tiled: Vec<[TiledIndex; 4]> = match channels.first() {
+                    None => Vec::new(),
+                    Some(first) => carried
+                        .iter()
+                        .map(|r| match r {
+                            None => [0; 4],
+                            Some((taps, _, _)) => std::array::from_fn(|k| {
+                                first.displacement.tiled_index(taps.index[k] as usize)
+                            }),
+                        })
+                        .collect(),
+                };
                 for (c, channel) in channels.iter().enumerate() {
-                    let bits = moving.as_ref().map(|m| &m[c]);
-                    let moves =
-                        |i: u32| bits.is_none_or(|b| b[i as usize / 64] & (1 << (i % 64)) != 0);
-                    for (out, r) in parts[c].iter_mut().zip(carried) {
+                    let d = &channel.displacement;
+                    for ((out, r), at) in parts[c].iter_mut().zip(carried).zip(&tiled) {
                         *out = match r {
                             None => Vec3::ZERO,
+                            // A vertex whose taps all lie in still tiles is
+                            // still, without reading the map (most
+                            // vertices, for a channel that moves one part
+                            // of the face).
                             Some((taps, _, _))
                                 if !(0..4)
-                                    .any(|k| taps.weight[k] != 0.0 && moves(taps.index[k])) =>
+                                    .any(|k| taps.weight[k] != 0.0 && d.tile_moves(at[k])) =>
                             {
                                 Vec3::ZERO
                             }
                             Some((taps, map, z_scale)) => {
-                                let d: Vec3 = (0..4)
-                                    .map(|k| {
-                                        channel.displacement[taps.index[k] as usize]
-                                            * taps.weight[k]
-                                    })
-                                    .sum();
+                                let d: Vec3 =
+                                    (0..4).map(|k| d.at_tiled(at[k]) * taps.weight[k]).sum();
                                 (*map * d.truncate()).extend(d.z * z_scale) * self.units_factor
                             }
                         };

@@ -88,7 +88,7 @@ pub fn magnitude_image(
             if !maps.covered[k] {
                 return b.map(|c| (c as f32 * 0.45) as u8);
             }
-            let m = colour_of(d[k].length() / max, colours);
+            let m = colour_of(d.at(k).length() / max, colours);
             std::array::from_fn(|c| {
                 (b[c] as f32 * (1.0 - opacity) + m[c] as f32 * opacity).round() as u8
             })
@@ -171,7 +171,7 @@ fn show(view: &mut MapsView, ui: &mut egui::Ui, session: &Session) {
             let (i, j) = (p.x as usize, p.y as usize);
             let k = j * w as usize + i;
             Some(if maps.covered[k] {
-                let d = current.displacement[k];
+                let d = current.displacement.at(k);
                 format!(
                     "pixel ({i}, {j}): d = ({:+.3}, {:+.3}, {:+.3}) {u}, |d| = {:.3} {u}",
                     d.x,
