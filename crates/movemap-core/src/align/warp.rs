@@ -7,7 +7,8 @@ use rayon::prelude::*;
 
 use crate::align::rbf::RbfTransform;
 use crate::maps::sample_bilinear;
-use crate::maps::VectorTiles;
+use crate::maps::tiles::TILE_PIXELS;
+use crate::maps::{TiledIndex, VectorTiles, TILE_PX};
 use crate::{MapChannel, MapFrame, MovementMaps};
 
 /// How displacement vectors are carried from the reference to the target.
@@ -196,27 +197,85 @@ pub fn warp_maps(maps: &MovementMaps, field: &WarpField) -> MovementMaps {
         })
         .collect();
     let out_w = field.frame.size_px[0] as usize;
+    // Where each pixel's taps lie in the channels' tiles (one layout for
+    // every channel of the maps), found once for all of them.
+    let layout = VectorTiles::zeros(size);
+    let tiled: Vec<[TiledIndex; 4]> = per_pixel
+        .par_iter()
+        .map(|pixel| match pixel {
+            None => [0; 4],
+            Some((taps, _)) => std::array::from_fn(|k| layout.tiled_index(taps.index[k] as usize)),
+        })
+        .collect();
+    // Per run of the output's tiles (16 pixels of a row): the reference
+    // tiles its taps read, up to four (more: `None`, always evaluated). A
+    // channel still in all of them leaves the whole run still unread (most
+    // runs, for a channel that moves one part of the face).
+    let [ow, oh] = field.frame.size_px.map(|v| v as usize);
+    let runs_x = ow.div_ceil(TILE_PX);
+    let run_tiles: Vec<Option<([u32; 4], usize)>> = (0..oh * runs_x)
+        .into_par_iter()
+        .map(|run| {
+            let (y, x0) = (run / runs_x, (run % runs_x) * TILE_PX);
+            let mut found = ([0u32; 4], 0usize);
+            for at in y * ow + x0..y * ow + (x0 + TILE_PX).min(ow) {
+                if per_pixel[at].is_none() {
+                    continue;
+                }
+                for t in tiled[at].map(|t| t / TILE_PIXELS as u32) {
+                    if !found.0[..found.1].contains(&t) {
+                        if found.1 == 4 {
+                            return None;
+                        }
+                        found.0[found.1] = t;
+                        found.1 += 1;
+                    }
+                }
+            }
+            Some(found)
+        })
+        .collect();
+    // Each channel is read densely (its tiles laid out in a buffer of the
+    // thread's, reused from channel to channel): four taps per pixel read
+    // straight from it, not through the tiles.
+    let pixels = maps.frame.pixel_count();
     let channels = maps
         .channels
         .par_iter()
-        .map(|channel| {
-            let values = &channel.displacement;
-            let displacement = VectorTiles::from_fn(field.frame.size_px, |x, y| {
-                let at = y * out_w + x;
-                let Some((taps, z_scale)) = &per_pixel[at] else {
-                    return Vec3::ZERO;
-                };
-                let d: Vec3 = (0..4)
-                    .map(|k| values.at(taps.index[k] as usize) * taps.weight[k])
-                    .sum();
-                let xy = field.vector_map[at] * DVec2::new(d.x as f64, d.y as f64);
-                Vec3::new(xy.x as f32, xy.y as f32, d.z * z_scale)
-            });
-            MapChannel {
-                name: channel.name.clone(),
-                displacement,
-            }
-        })
+        .map_init(
+            || vec![Vec3::ZERO; pixels],
+            |dense, channel| {
+                let values = &channel.displacement;
+                let [rw, _] = size.map(|v| v as usize);
+                for (y, row) in dense.chunks_mut(rw.max(1)).enumerate() {
+                    values.row_into(y, 0, row);
+                }
+                let dense = &*dense;
+                let displacement = VectorTiles::from_runs(field.frame.size_px, |x0, y, out| {
+                    if let Some((tiles, n)) = run_tiles[y * runs_x + x0 / TILE_PX] {
+                        let first = |t: u32| t * TILE_PIXELS as u32;
+                        if !tiles[..n].iter().any(|&t| values.tile_moves(first(t))) {
+                            return;
+                        }
+                    }
+                    for (k, o) in out.iter_mut().enumerate() {
+                        let at = y * out_w + x0 + k;
+                        let Some((taps, z_scale)) = &per_pixel[at] else {
+                            continue;
+                        };
+                        let d: Vec3 = (0..4)
+                            .map(|k| dense[taps.index[k] as usize] * taps.weight[k])
+                            .sum();
+                        let xy = field.vector_map[at] * DVec2::new(d.x as f64, d.y as f64);
+                        *o = Vec3::new(xy.x as f32, xy.y as f32, d.z * z_scale);
+                    }
+                });
+                MapChannel {
+                    name: channel.name.clone(),
+                    displacement,
+                }
+            },
+        )
         .collect();
     let depth = per_pixel
         .iter()

@@ -65,29 +65,20 @@ pub struct MovementMaps {
 /// moves is never stored (a fifth of the 57 bundled channels' build went to
 /// page faults and writing zeros when each channel was a dense buffer).
 pub fn mix_channel(raster: &Raster, triangles: &[[u32; 3]], deltas: &[Vec3]) -> VectorTiles {
-    let [w, h] = raster.size_px.map(|v| v as usize);
-    let mut field = VectorTiles::zeros(raster.size_px);
-    let mut row = vec![Vec3::ZERO; w];
-    for y in 0..h {
-        let at = y * w..(y + 1) * w;
+    let w = raster.size_px[0] as usize;
+    VectorTiles::from_runs(raster.size_px, |x0, y, out| {
+        let at = y * w + x0..y * w + x0 + out.len();
         let pixels = raster.triangle[at.clone()].iter().zip(&raster.weights[at]);
-        let mut moves = false;
-        for (o, (&t, weights)) in row.iter_mut().zip(pixels) {
-            *o = if t == NO_TRIANGLE {
-                Vec3::ZERO
-            } else {
-                let [a, b, c] = triangles[t as usize];
-                deltas[a as usize] * weights[0]
-                    + deltas[b as usize] * weights[1]
-                    + deltas[c as usize] * weights[2]
-            };
-            moves |= *o != Vec3::ZERO;
+        for (o, (&t, weights)) in out.iter_mut().zip(pixels) {
+            if t == NO_TRIANGLE {
+                continue;
+            }
+            let [a, b, c] = triangles[t as usize];
+            *o = deltas[a as usize] * weights[0]
+                + deltas[b as usize] * weights[1]
+                + deltas[c as usize] * weights[2];
         }
-        if moves {
-            field.set_row(y, 0, &row);
-        }
-    }
-    field
+    })
 }
 
 /// Points of a mesh in the frame: (pixel x, pixel y, model z).

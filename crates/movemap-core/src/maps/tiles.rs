@@ -82,25 +82,23 @@ impl VectorTiles {
     ) -> VectorTiles {
         let mut field = VectorTiles::zeros(size_px);
         let [w, h] = size_px.map(|v| v as usize);
-        let mut run = [Vec3::ZERO; TILE_PX];
+        // A tile is made whole in this buffer (in the cache), then stored
+        // with one copy where it moves.
+        let mut tile = [Vec3::ZERO; TILE_PIXELS];
         for ty in 0..h.div_ceil(TILE_PX) {
             for tx in 0..field.tiles_x {
-                let slot = ty * field.tiles_x + tx;
                 let n = TILE_PX.min(w - tx * TILE_PX);
+                let mut moves = false;
                 for dy in 0..TILE_PX.min(h - ty * TILE_PX) {
-                    let run = &mut run[..n];
+                    let run = &mut tile[dy * TILE_PX..dy * TILE_PX + n];
                     fill(tx * TILE_PX, ty * TILE_PX + dy, run);
-                    if run.iter().all(|v| *v == Vec3::ZERO) {
-                        continue;
-                    }
-                    if field.slots[slot] == STILL {
-                        field.data.push(bytemuck::zeroed_box());
-                        field.slots[slot] = field.data.len() as u32;
-                    }
-                    let stored = &mut field.data[field.slots[slot] as usize - 1];
-                    stored[dy * TILE_PX..dy * TILE_PX + n].copy_from_slice(run);
-                    run.fill(Vec3::ZERO);
+                    moves = moves || run.iter().any(|v| *v != Vec3::ZERO);
                 }
+                if moves {
+                    field.data.push(Box::new(tile));
+                    field.slots[ty * field.tiles_x + tx] = field.data.len() as u32;
+                }
+                tile.fill(Vec3::ZERO);
             }
         }
         field
@@ -160,6 +158,16 @@ impl VectorTiles {
         match self.slots[at as usize / TILE_PIXELS] {
             STILL => Vec3::ZERO,
             slot => self.data[slot as usize - 1][at as usize % TILE_PIXELS],
+        }
+    }
+
+    /// The stored tile of a [`TiledIndex`] (`None`: still) and the index's
+    /// place in it: one lookup for a reader that sums several taps.
+    #[inline]
+    pub fn tile_at(&self, at: TiledIndex) -> Option<(&Tile, usize)> {
+        match self.slots[at as usize / TILE_PIXELS] {
+            STILL => None,
+            slot => Some((&self.data[slot as usize - 1], at as usize % TILE_PIXELS)),
         }
     }
 
