@@ -61,7 +61,7 @@ pub struct MovementMaps {
 /// Displacement per pixel: the barycentric mix of the front triangle's
 /// per-vertex `deltas` (Gouraud-style), zero where uncovered.
 ///
-/// Built tile by tile ([`VectorTiles::from_fn`]): a tile where nothing
+/// Built tile by tile ([`VectorTiles::from_runs`]): a tile where nothing
 /// moves is never stored (a fifth of the 57 bundled channels' build went to
 /// page faults and writing zeros when each channel was a dense buffer).
 pub fn mix_channel(raster: &Raster, triangles: &[[u32; 3]], deltas: &[Vec3]) -> VectorTiles {

@@ -161,16 +161,6 @@ impl VectorTiles {
         }
     }
 
-    /// The stored tile of a [`TiledIndex`] (`None`: still) and the index's
-    /// place in it: one lookup for a reader that sums several taps.
-    #[inline]
-    pub fn tile_at(&self, at: TiledIndex) -> Option<(&Tile, usize)> {
-        match self.slots[at as usize / TILE_PIXELS] {
-            STILL => None,
-            slot => Some((&self.data[slot as usize - 1], at as usize % TILE_PIXELS)),
-        }
-    }
-
     /// Whether anything moves in the tile of a [`TiledIndex`].
     #[inline]
     pub fn tile_moves(&self, at: TiledIndex) -> bool {
@@ -320,16 +310,6 @@ impl VectorTiles {
             }
         }
     }
-
-    /// Applies `f` to every pixel's vector where it moves; `f(ZERO)` must
-    /// be zero (still pixels stay still).
-    pub fn map_moving(&mut self, f: impl Fn(Vec3) -> Vec3) {
-        for v in self.data.iter_mut().flat_map(|tile| tile.iter_mut()) {
-            if *v != Vec3::ZERO {
-                *v = f(*v);
-            }
-        }
-    }
 }
 
 impl VectorTiles {
@@ -412,21 +392,52 @@ mod tests {
     }
 
     #[test]
-    fn sums_and_maps_by_pixel() {
+    fn sums_by_pixel_and_reads_tiles() {
         let (values, size) = scattered();
         let mut total = VectorTiles::from_dense(size, &values);
         total.add_assign(&VectorTiles::uniform(size, Vec3::ONE));
         for (i, v) in values.iter().enumerate() {
             assert_eq!(total.at(i), *v + Vec3::ONE);
         }
-        let mut doubled = VectorTiles::from_dense(size, &values);
-        doubled.map_moving(|v| 2.0 * v);
         let longest = values.iter().map(|v| v.length()).fold(0.0, f32::max);
-        assert_eq!(doubled.max_length(), 2.0 * longest);
+        assert_eq!(VectorTiles::from_dense(size, &values).max_length(), longest);
         let ones: usize = VectorTiles::uniform(size, Vec3::ONE)
             .moving_tiles()
             .map(|(_, tile)| tile.iter().filter(|v| **v == Vec3::ONE).count())
             .sum();
         assert_eq!(ones, 37 * 21);
+    }
+
+    proptest::proptest! {
+        /// Any frame size, any scattering of moving pixels: tiles built from
+        /// a dense field, or row runs written in any split, read back as it.
+        #[test]
+        fn tiles_hold_any_field(
+            w in 1usize..40,
+            h in 1usize..40,
+            seed in proptest::collection::vec((0usize..1600, -3.0f32..3.0), 0..60),
+            split in 0usize..40,
+        ) {
+            let mut values = vec![Vec3::ZERO; w * h];
+            for (at, v) in seed {
+                values[at % (w * h)] = Vec3::new(v, -v, 0.5 * v);
+            }
+            let size = [w as u32, h as u32];
+            let field = VectorTiles::from_dense(size, &values);
+            proptest::prop_assert_eq!(field.to_dense(), values.clone());
+            let mut rows = VectorTiles::zeros(size);
+            let cut = split.min(w);
+            for (y, row) in values.chunks(w).enumerate() {
+                rows.set_row(y, 0, &row[..cut]);
+                rows.set_row(y, cut, &row[cut..]);
+            }
+            proptest::prop_assert!(rows == field);
+            for (i, v) in values.iter().enumerate() {
+                proptest::prop_assert_eq!(field.at(i), *v);
+            }
+            let mut out = vec![Vec3::NAN; w - cut];
+            field.row_into(h - 1, cut, &mut out);
+            proptest::prop_assert_eq!(&out[..], &values[(h - 1) * w + cut..]);
+        }
     }
 }
