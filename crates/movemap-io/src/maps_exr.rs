@@ -1158,18 +1158,10 @@ fn maps_in(
     let mut line_pixels = vec![false; if lines_channel.is_some() { w * h } else { 0 }];
     let mut covered = vec![false; w * h];
     let mut depth = vec![0.0f32; w * h];
-    // Stored by tiles: a tile is stored where the file's pixels move, and
-    // room is made for every tile the data window touches (address space
-    // only: pages are touched as tiles are filled).
-    let window_tiles =
-        ((x0 + ww).div_ceil(TILE_PX) - x0 / TILE_PX) * ((y0 + wh).div_ceil(TILE_PX) - y0 / TILE_PX);
+    // Stored by tiles: a tile is stored where the file's pixels move.
     let mut displacements: Vec<VectorTiles> = wanted
         .iter()
-        .map(|_| {
-            let mut field = VectorTiles::zeros(header.size_px);
-            field.reserve_tiles(window_tiles);
-            field
-        })
+        .map(|_| VectorTiles::zeros(header.size_px))
         .collect();
     // Where a run of the window's pixels lies in the frame.
     let at = move |x: usize, y: usize| (y0 + y) * w + x0 + x;

@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use crate::align::rbf::RbfTransform;
 use crate::maps::sample_bilinear;
 use crate::maps::tiles::TILE_PIXELS;
-use crate::maps::{TiledIndex, VectorTiles, TILE_PX};
+use crate::maps::{VectorTiles, TILE_PX};
 use crate::{MapChannel, MapFrame, MovementMaps};
 
 /// How displacement vectors are carried from the reference to the target.
@@ -196,17 +196,8 @@ pub fn warp_maps(maps: &MovementMaps, field: &WarpField) -> MovementMaps {
             taps(size, &maps.covered, *p).map(|taps| (taps, t.determinant().abs().sqrt() as f32))
         })
         .collect();
-    let out_w = field.frame.size_px[0] as usize;
-    // Where each pixel's taps lie in the channels' tiles (one layout for
-    // every channel of the maps), found once for all of them.
+    // The channels' tiles (one layout for every channel of the maps).
     let layout = VectorTiles::zeros(size);
-    let tiled: Vec<[TiledIndex; 4]> = per_pixel
-        .par_iter()
-        .map(|pixel| match pixel {
-            None => [0; 4],
-            Some((taps, _)) => std::array::from_fn(|k| layout.tiled_index(taps.index[k] as usize)),
-        })
-        .collect();
     // Per run of the output's tiles (16 pixels of a row): the reference
     // tiles its taps read, up to four (more: `None`, always evaluated). A
     // channel still in all of them leaves the whole run still unread (most
@@ -218,11 +209,14 @@ pub fn warp_maps(maps: &MovementMaps, field: &WarpField) -> MovementMaps {
         .map(|run| {
             let (y, x0) = (run / runs_x, (run % runs_x) * TILE_PX);
             let mut found = ([0u32; 4], 0usize);
-            for at in y * ow + x0..y * ow + (x0 + TILE_PX).min(ow) {
-                if per_pixel[at].is_none() {
-                    continue;
-                }
-                for t in tiled[at].map(|t| t / TILE_PIXELS as u32) {
+            for (taps, _) in per_pixel[y * ow + x0..y * ow + (x0 + TILE_PX).min(ow)]
+                .iter()
+                .flatten()
+            {
+                for t in taps
+                    .index
+                    .map(|i| layout.tiled_index(i as usize) / TILE_PIXELS as u32)
+                {
                     if !found.0[..found.1].contains(&t) {
                         if found.1 == 4 {
                             return None;
@@ -259,7 +253,7 @@ pub fn warp_maps(maps: &MovementMaps, field: &WarpField) -> MovementMaps {
                         }
                     }
                     for (k, o) in out.iter_mut().enumerate() {
-                        let at = y * out_w + x0 + k;
+                        let at = y * ow + x0 + k;
                         let Some((taps, z_scale)) = &per_pixel[at] else {
                             continue;
                         };

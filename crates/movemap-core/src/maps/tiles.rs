@@ -184,60 +184,64 @@ impl VectorTiles {
         self.row_map_into(y, x0, out, |v| v);
     }
 
+    /// The runs of pixels `x0..x0 + len` of row `y` that lie in one tile
+    /// each: the tile's number, where the run starts in it, and the run's
+    /// pixels as offsets from `x0`.
+    /// (`tiles_x` tiles to a row of tiles).
+    fn runs_of_row(
+        tiles_x: usize,
+        y: usize,
+        x0: usize,
+        len: usize,
+    ) -> impl Iterator<Item = (usize, usize, std::ops::Range<usize>)> {
+        let (ty, dy) = (y / TILE_PX, y % TILE_PX);
+        let mut k = 0;
+        std::iter::from_fn(move || {
+            (k < len).then(|| {
+                let x = x0 + k;
+                let n = (TILE_PX - x % TILE_PX).min(len - k);
+                let run = (
+                    ty * tiles_x + x / TILE_PX,
+                    dy * TILE_PX + x % TILE_PX,
+                    k..k + n,
+                );
+                k += n;
+                run
+            })
+        })
+    }
+
     /// `f` of pixels `x0..x0 + out.len()` of row `y`, written into `out`
     /// (`f(ZERO)` where a tile is still).
     pub fn row_map_into<T: Copy>(&self, y: usize, x0: usize, out: &mut [T], f: impl Fn(Vec3) -> T) {
-        let (ty, dy) = (y / TILE_PX, y % TILE_PX);
         let still = f(Vec3::ZERO);
-        let mut x = x0;
-        let mut rest = out;
-        while !rest.is_empty() {
-            let (tx, dx) = (x / TILE_PX, x % TILE_PX);
-            let n = (TILE_PX - dx).min(rest.len());
-            let (part, after) = rest.split_at_mut(n);
-            match self.slots[ty * self.tiles_x + tx] {
+        for (tile, start, run) in Self::runs_of_row(self.tiles_x, y, x0, out.len()) {
+            let part = &mut out[run];
+            match self.slots[tile] {
                 STILL => part.fill(still),
                 slot => {
-                    let start = dy * TILE_PX + dx;
-                    let tile = &self.data[slot as usize - 1][start..start + n];
-                    for (o, v) in part.iter_mut().zip(tile) {
+                    let stored = &self.data[slot as usize - 1][start..start + part.len()];
+                    for (o, v) in part.iter_mut().zip(stored) {
                         *o = f(*v);
                     }
                 }
             }
-            rest = after;
-            x += n;
         }
-    }
-
-    /// Room for `tiles` stored tiles without growing (a reader that knows
-    /// how many tiles its data may touch).
-    pub fn reserve_tiles(&mut self, tiles: usize) {
-        // (Pointers only: each tile is allocated as it is stored.)
-        self.data.reserve(tiles.min(self.slots.len()));
     }
 
     /// Sets pixels `x0..x0 + values.len()` of row `y` to `values`: a tile
     /// is stored only where one of them is not zero (or it was already).
     pub fn set_row(&mut self, y: usize, x0: usize, values: &[Vec3]) {
-        let (ty, dy) = (y / TILE_PX, y % TILE_PX);
-        let mut x = x0;
-        let mut rest = values;
-        while !rest.is_empty() {
-            let (tx, dx) = (x / TILE_PX, x % TILE_PX);
-            let n = (TILE_PX - dx).min(rest.len());
-            let (part, after) = rest.split_at(n);
-            let slot = &mut self.slots[ty * self.tiles_x + tx];
+        for (tile, start, run) in Self::runs_of_row(self.tiles_x, y, x0, values.len()) {
+            let part = &values[run];
+            let slot = &mut self.slots[tile];
             if *slot == STILL && part.iter().any(|v| *v != Vec3::ZERO) {
                 self.data.push(bytemuck::zeroed_box());
                 *slot = self.data.len() as u32;
             }
             if *slot != STILL {
-                let start = dy * TILE_PX + dx;
-                self.data[*slot as usize - 1][start..start + n].copy_from_slice(part);
+                self.data[*slot as usize - 1][start..start + part.len()].copy_from_slice(part);
             }
-            rest = after;
-            x += n;
         }
     }
 
