@@ -30,7 +30,9 @@ cargo test --workspace --all-targets --locked --no-run
 step "fuzz targets type-check"
 # The fuzz targets are a workspace of their own (`cargo fuzz run` builds
 # them its own way): CI checks that they compile against today's API.
-(unset RUSTC_WORKSPACE_WRAPPER CLIPPY_ARGS; cargo check --manifest-path fuzz/Cargo.toml --locked)
+# Without libFuzzer's C++ (`link_libfuzzer`, a default feature of the
+# targets): a type-check links nothing.
+(unset RUSTC_WORKSPACE_WRAPPER CLIPPY_ARGS; cargo check --manifest-path fuzz/Cargo.toml --locked --no-default-features)
 if [ -n "${CI:-}" ] && [ -z "${CARGO_TARGET_DIR:-}" ]; then
   cargo clean --manifest-path fuzz/Cargo.toml
 fi
