@@ -428,12 +428,12 @@ impl MovemapApp {
                         self.errors
                             .push(format!("surface lookup: the anchors alone: {why}"));
                     }
-                    if let (movemap_io::project_json::Vectors::Similarity, Some(physical)) = (
+                    if let (movemap_io::project_json::Vectors::Similarity, Some(warning)) = (
                         session.project.settings.vectors,
-                        report.far_physical_scale(),
+                        report.far_physical_scale_warning(),
                     ) {
                         self.errors.push(format!(
-                            "by its anchors the face is {physical:.2}× the reference's in physical size, and every movement is scaled by that (a blink may cross the lids or leave them open): the vectors \"units (physical length)\" keep their length"
+                            "{warning}: the vectors \"units (physical length)\" keep their length"
                         ));
                     }
                     if let Some(share) = report.neck_left_out {

@@ -758,11 +758,12 @@ pub fn run(args: &Args) -> Result<()> {
     // The default vectors scale every movement by the faces' size ratio: far
     // from 1, a blink pushes the lids through each other or leaves them open
     // (docs/rig-accuracy-people.md).
-    if let (Vectors::Similarity, Some(physical)) = (args.vectors, report.far_physical_scale()) {
+    if let (Vectors::Similarity, Some(warning)) =
+        (args.vectors, report.far_physical_scale_warning())
+    {
         eprintln!(
-            "warning: {}: by its anchors the face is {:.2}× the reference's in physical size, and every movement is scaled by that (a blink may cross the lids or leave them open): --vectors units keeps the movements' physical length",
+            "warning: {}: {warning}: --vectors units keeps the movements' physical length",
             target_name.display(),
-            physical
         );
     }
     if report.folded_share > FOLD_WARNING_SHARE {

@@ -203,6 +203,17 @@ impl RigReport {
         let [lo, hi] = PHYSICAL_SCALE_RANGE;
         self.physical_scale().filter(|s| !(lo..=hi).contains(s))
     }
+
+    /// What the front ends say where [`RigReport::far_physical_scale`]
+    /// holds (each adds its own remedy: the vectors that keep physical
+    /// lengths).
+    pub fn far_physical_scale_warning(&self) -> Option<String> {
+        self.far_physical_scale().map(|physical| {
+            format!(
+                "by its anchors the face is {physical:.2}× the reference's in physical size, and every movement is scaled by that (a blink may cross the lids or leave them open)"
+            )
+        })
+    }
 }
 
 /// A rigged target: per channel of the maps one displacement per vertex,
