@@ -54,14 +54,28 @@ xvfb-run -a -s "-screen 0 1400x860x24" bash -c "
   target/release/movemap-gui --view synthesis '$work/split.movemap.json' 2> '$work/frames.log' &
   pid=\$!
   sleep \${GUI_WAIT_S:-25}
+  # The process's CPU time (all its threads: the app's, rayon's and the GL
+  # driver's, which share this machine's cores) and frames, before and after.
+  cpu() { awk '{print \$14 + \$15}' /proc/\$pid/stat; }
+  frames() { grep -c 'movemap-gui frame' '$work/frames.log' || true; }
+  c0=\$(cpu); n0=\$(frames)
   # The AU12 slider (Action Units, lower face) in the 1400×860 window.
   xdotool mousemove 45 446 mousedown 1
   for x in \$(seq 46 2 132) \$(seq 132 -2 46); do xdotool mousemove \$x 446; sleep 0.03; done
   xdotool mouseup 1
   sleep 1
+  c1=\$(cpu); n1=\$(frames)
+  echo \"\$((c1 - c0)) \$((n1 - n0)) \$(getconf CLK_TCK)\" > '$work/cpu'
   kill \$pid"
 grep 'movemap-gui frame' "$work/frames.log" | awk '{print $3}' | sort -n | awk '
   { t[NR] = $1 } END {
     if (NR == 0) { print "no frames logged"; exit 1 }
     printf "frames that redrew the viewport: %d; CPU time per frame: median %.1f ms, 90th percentile %.1f ms, max %.1f ms\n",
       NR, t[int((NR + 1) / 2)], t[int(NR * 0.9 + 0.5)], t[NR] }'
+# The whole process's CPU per redrawn frame of the drag: steadier than the
+# frame times on a loaded machine, and it counts the software GL driver's
+# threads, which the frame times leave out (they draw after the frame).
+read -r ticks drag_frames hz < "$work/cpu"
+if [ "$drag_frames" -gt 0 ]; then
+  echo "process CPU (all threads, GL driver included) per redrawn frame of the drag: $(echo "scale=1; 1000 * $ticks / $hz / $drag_frames" | bc) ms over $drag_frames frames"
+fi

@@ -53,9 +53,22 @@ pub enum Action {
 pub struct ImageSlot {
     handle: Option<TextureHandle>,
     stale: bool,
+    /// Sampled by nearest texel, not bilinearly ([`ImageSlot::pixel_exact`]).
+    nearest: bool,
 }
 
 impl ImageSlot {
+    /// A slot for an image drawn at its own size in pixels (the 3D
+    /// viewport): sampled by nearest texel, which shows the same pixels as
+    /// bilinear sampling there and is cheaper for a software GL driver to
+    /// draw every frame.
+    pub fn pixel_exact() -> ImageSlot {
+        ImageSlot {
+            nearest: true,
+            ..ImageSlot::default()
+        }
+    }
+
     /// Marks the texture for upload on next use.
     pub fn invalidate(&mut self) {
         self.stale = true;
@@ -66,22 +79,34 @@ impl ImageSlot {
         self.texture_with(ctx, name, || colour_image_of(image))
     }
 
-    /// The texture made by `make`, called only when new or stale.
+    /// The texture made by `make`, called only when new or stale. A stale
+    /// texture of the same size is written in place (a sub-image upload),
+    /// not made anew.
     pub fn texture_with(
         &mut self,
         ctx: &egui::Context,
         name: &str,
         make: impl FnOnce() -> egui::ColorImage,
     ) -> TextureHandle {
+        let options = if self.nearest {
+            TextureOptions::NEAREST
+        } else {
+            TextureOptions::LINEAR
+        };
         match &mut self.handle {
             Some(handle) if !self.stale => handle.clone(),
             Some(handle) => {
-                handle.set(make(), TextureOptions::LINEAR);
+                let image = make();
+                if handle.size() == image.size {
+                    handle.set_partial([0, 0], image, options);
+                } else {
+                    handle.set(image, options);
+                }
                 self.stale = false;
                 handle.clone()
             }
             None => {
-                let handle = ctx.load_texture(name, make(), TextureOptions::LINEAR);
+                let handle = ctx.load_texture(name, make(), options);
                 self.handle = Some(handle.clone());
                 self.stale = false;
                 handle
@@ -202,6 +227,49 @@ mod tests {
             fit(Vec2::new(300.0, 100.0), [512, 256]),
             Vec2::new(200.0, 100.0)
         );
+    }
+
+    #[test]
+    fn a_stale_texture_of_the_same_size_is_written_in_place() {
+        let ctx = egui::Context::default();
+        // The uploads asked for since the last call, of texture `id`.
+        let deltas = |id: egui::TextureId| -> Vec<egui::epaint::ImageDelta> {
+            let mut delta = ctx.tex_manager().write().take_delta();
+            let ours = delta.set.remove(&id).map(|d| d.into_vec());
+            delta.clear(); // the font atlas's, not looked at here
+            ours.unwrap_or_default()
+        };
+        let image = |w: usize, shade: u8| {
+            egui::ColorImage::new([w, 4], vec![egui::Color32::from_gray(shade); w * 4])
+        };
+        let mut slot = ImageSlot::pixel_exact();
+        let id = slot.texture_with(&ctx, "viewport", || image(8, 10)).id();
+        let made = deltas(id);
+        assert_eq!(made.len(), 1);
+        assert_eq!(made[0].pos, None);
+        assert_eq!(made[0].options, TextureOptions::NEAREST);
+        // Not stale: nothing uploaded, `make` not called.
+        let _ = slot.texture_with(&ctx, "viewport", || unreachable!("not stale"));
+        assert!(deltas(id).is_empty());
+        // Stale, same size: a sub-image of the whole texture, same id.
+        slot.invalidate();
+        let again = slot.texture_with(&ctx, "viewport", || image(8, 200));
+        let written = deltas(id);
+        assert_eq!(again.id(), id);
+        assert_eq!(written.len(), 1);
+        assert_eq!(written[0].pos, Some([0, 0]));
+        assert_eq!(written[0].image.size(), [8, 4]);
+        // Stale, another size: the texture is made anew.
+        slot.invalidate();
+        let _ = slot.texture_with(&ctx, "viewport", || image(16, 200));
+        let resized = deltas(id);
+        assert_eq!(resized.len(), 1);
+        assert_eq!(resized[0].pos, None);
+        assert_eq!(resized[0].image.size(), [16, 4]);
+        // Images drawn scaled keep bilinear sampling.
+        let mut scaled = ImageSlot::default();
+        let map = scaled.texture_with(&ctx, "map", || image(8, 10)).id();
+        assert_eq!(deltas(map)[0].options, TextureOptions::LINEAR);
     }
 
     #[test]

@@ -113,7 +113,7 @@ impl Default for SynthesisView {
             raster: Rasteriser::default(),
             rgba: Vec::new(),
             size_px: [0, 0],
-            slot: ImageSlot::default(),
+            slot: ImageSlot::pixel_exact(),
         }
     }
 }
