@@ -962,10 +962,13 @@ impl eframe::App for MovemapApp {
         if self.frame_log && self.drew_last_frame {
             if let Some(cpu) = frame.info().cpu_usage {
                 // eframe's CPU time of the previous frame: ui() and rendering.
+                // With the painted frame's number: frames painted between
+                // two that redrew the viewport redrew only the rest.
                 eprintln!(
-                    "movemap-gui frame: {:.2} ms (viewport draw {:.2} ms)",
+                    "movemap-gui frame: {:.2} ms (viewport draw {:.2} ms, frame {})",
                     cpu * 1e3,
-                    self.synthesis.last_draw_ms
+                    self.synthesis.last_draw_ms,
+                    ctx.cumulative_frame_nr().saturating_sub(1)
                 );
             }
         }
