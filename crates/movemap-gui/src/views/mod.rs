@@ -53,8 +53,9 @@ pub enum Action {
 pub struct ImageSlot {
     handle: Option<TextureHandle>,
     stale: bool,
-    /// Sampled by nearest texel, not bilinearly ([`ImageSlot::pixel_exact`]).
-    nearest: bool,
+    /// How the texture is sampled: bilinearly (egui's default), or by
+    /// nearest texel ([`ImageSlot::pixel_exact`]).
+    options: TextureOptions,
 }
 
 impl ImageSlot {
@@ -64,7 +65,7 @@ impl ImageSlot {
     /// draw every frame.
     pub fn pixel_exact() -> ImageSlot {
         ImageSlot {
-            nearest: true,
+            options: TextureOptions::NEAREST,
             ..ImageSlot::default()
         }
     }
@@ -88,11 +89,7 @@ impl ImageSlot {
         name: &str,
         make: impl FnOnce() -> egui::ColorImage,
     ) -> TextureHandle {
-        let options = if self.nearest {
-            TextureOptions::NEAREST
-        } else {
-            TextureOptions::LINEAR
-        };
+        let options = self.options;
         match &mut self.handle {
             Some(handle) if !self.stale => handle.clone(),
             Some(handle) => {
