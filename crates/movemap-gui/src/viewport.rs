@@ -2,7 +2,8 @@
 //! shading, optional wireframe) that draws a mesh into an RGBA image, which
 //! the UI shows as a texture. Measured faster here than GPU callbacks under
 //! a software driver, and it shows up in headless snapshots (see
-//! ARCHITECTURE.md). Bands of rows are drawn in parallel.
+//! ARCHITECTURE.md). Triangles that face the camera are binned into bands
+//! of rows, and the bands drawn, in parallel.
 //!
 //! Coordinates: model space is the mesh's own (x right, y up, z toward the
 //! viewer in the frontal view); the camera orbits the mesh's bounding-box
@@ -170,13 +171,35 @@ pub struct Scene<'a> {
     pub colours: Option<&'a [[u8; 3]]>,
 }
 
+/// Triangles are binned in this many runs of consecutive triangles, in
+/// parallel; each band draws the runs' bins in order, so the picture is the
+/// same as a serial binning's (a tie in depth goes to the earlier triangle).
+const BIN_RUNS: usize = 8;
+
 /// Reusable buffers of the rasteriser.
 #[derive(Default)]
 pub struct Rasteriser {
     screen: Vec<Vec3>,
     shade: Vec<f32>,
     normals: Vec<Vec3>,
-    bins: Vec<Vec<u32>>,
+    /// Per run of triangles ([`BIN_RUNS`]), per band of rows, the triangles
+    /// that face the camera and reach into the band.
+    bins: Vec<Vec<Vec<u32>>>,
+}
+
+/// The pixels `first..=end` whose centres (`i + 0.5`) lie in `lo..=hi`,
+/// clamped to `0..=last` (empty when `first > end`): `(ceil(lo − ½),
+/// floor(hi − ½))` without the library calls (the values are clamped at 0
+/// first, where truncation is the floor). `lo` and `hi` finite.
+fn pixel_span(lo: f32, hi: f32, last: usize) -> (usize, usize) {
+    let lo = (lo - 0.5).clamp(0.0, last as f32 + 1.0);
+    let first = lo as usize;
+    let first = first + usize::from((first as f32) < lo);
+    let hi = hi - 0.5;
+    if hi < 0.0 {
+        return (1, 0);
+    }
+    (first, (hi as usize).min(last))
 }
 
 impl Rasteriser {
@@ -238,29 +261,47 @@ impl Rasteriser {
             .unzip_into_vecs(&mut self.screen, &mut self.shade);
 
         let bands = h.div_ceil(BAND_ROWS);
-        self.bins.resize_with(bands, Vec::new);
-        for bin in &mut self.bins {
-            bin.clear();
-        }
         let screen = &self.screen;
-        for (k, t) in triangles.iter().enumerate() {
-            let [a, b, c] = t.map(|v| screen[v as usize]);
-            if !(a.is_finite() && b.is_finite() && c.is_finite()) {
-                continue;
-            }
-            let lo = a.y.min(b.y).min(c.y).max(0.0);
-            let hi = a.y.max(b.y).max(c.y).min(h as f32 - 1.0);
-            if lo > hi || a.x.max(b.x).max(c.x) < 0.0 || a.x.min(b.x).min(c.x) > w as f32 {
-                continue;
-            }
-            for band in (lo as usize / BAND_ROWS)..=(hi as usize / BAND_ROWS).min(bands - 1) {
-                self.bins[band].push(k as u32);
-            }
-        }
+        let cull = style.cull as f32;
+        let run_len = triangles.len().div_ceil(BIN_RUNS).max(1);
+        self.bins.resize_with(BIN_RUNS, Vec::new);
+        self.bins
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(run, bins)| {
+                bins.resize_with(bands, Vec::new);
+                bins.truncate(bands);
+                for bin in bins.iter_mut() {
+                    bin.clear();
+                }
+                let start = (run * run_len).min(triangles.len());
+                let end = ((run + 1) * run_len).min(triangles.len());
+                for (k, t) in triangles[start..end].iter().enumerate() {
+                    let [a, b, c] = t.map(|v| screen[v as usize]);
+                    if !(a.is_finite() && b.is_finite() && c.is_finite()) {
+                        continue;
+                    }
+                    let area = (b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y);
+                    // Screen y points down: a triangle facing the camera has a
+                    // negative area when it winds counter-clockwise from outside.
+                    if area.abs() < 1e-12 || area * cull > 0.0 {
+                        continue;
+                    }
+                    let (y_lo, y_hi) =
+                        pixel_span(a.y.min(b.y).min(c.y), a.y.max(b.y).max(c.y), h - 1);
+                    let (x_lo, x_hi) =
+                        pixel_span(a.x.min(b.x).min(c.x), a.x.max(b.x).max(c.x), w - 1);
+                    if y_lo > y_hi || x_lo > x_hi {
+                        continue;
+                    }
+                    for bin in &mut bins[y_lo / BAND_ROWS..=y_hi / BAND_ROWS] {
+                        bin.push((start + k) as u32);
+                    }
+                }
+            });
         let shade = &self.shade;
         let bins = &self.bins;
         let colour = style.colour.map(|c| c as f32);
-        let cull = style.cull as f32;
         rgba.par_chunks_mut(w * BAND_ROWS)
             .enumerate()
             .for_each(|(band, pixels)| {
@@ -269,15 +310,10 @@ impl Rasteriser {
                 let mut depth = vec![f32::INFINITY; pixels.len()];
                 let mut value = vec![f32::NAN; pixels.len()];
                 let mut tint = vec![Vec3::ZERO; if colours.is_some() { pixels.len() } else { 0 }];
-                for &k in &bins[band] {
+                for &k in bins.iter().flat_map(|run| &run[band]) {
                     let t = triangles[k as usize];
                     let [a, b, c] = t.map(|v| screen[v as usize]);
                     let area = (b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y);
-                    // Screen y points down: a triangle facing the camera has a
-                    // negative area when it winds counter-clockwise from outside.
-                    if area.abs() < 1e-12 || area * cull > 0.0 {
-                        continue;
-                    }
                     let inv_area = 1.0 / area;
                     let [sa, sb, sc] = t.map(|v| shade[v as usize]);
                     let [ta, tb, tc] = match colours {
@@ -290,10 +326,12 @@ impl Rasteriser {
                     } else {
                         [0.0; 3]
                     };
-                    let x_lo = a.x.min(b.x).min(c.x).floor().max(0.0) as usize;
-                    let x_hi = (a.x.max(b.x).max(c.x).ceil() as usize).min(w - 1);
-                    let y_lo = (a.y.min(b.y).min(c.y).floor().max(y0 as f32) as usize).max(y0);
-                    let y_hi = (a.y.max(b.y).max(c.y).ceil() as usize).min(y0 + rows - 1);
+                    // The pixels whose centres lie in the triangle's bounds.
+                    let (x_lo, x_hi) =
+                        pixel_span(a.x.min(b.x).min(c.x), a.x.max(b.x).max(c.x), w - 1);
+                    let (y_lo, y_hi) =
+                        pixel_span(a.y.min(b.y).min(c.y), a.y.max(b.y).max(c.y), h - 1);
+                    let (y_lo, y_hi) = (y_lo.max(y0), y_hi.min(y0 + rows - 1));
                     if x_lo > x_hi || y_lo > y_hi {
                         continue;
                     }
@@ -526,6 +564,27 @@ mod tests {
             &mut wrong,
         );
         assert_ne!(both, wrong);
+    }
+
+    #[test]
+    fn a_span_holds_the_pixels_whose_centres_lie_in_the_bounds() {
+        // Against the definition: pixel i is in when lo ≤ i + ½ ≤ hi.
+        let last = 9;
+        for lo10 in -30..130 {
+            for width10 in 0..60 {
+                let (lo, hi) = (lo10 as f32 / 10.0, (lo10 + width10) as f32 / 10.0);
+                let expected: Vec<usize> = (0..=last)
+                    .filter(|&i| lo <= i as f32 + 0.5 && i as f32 + 0.5 <= hi)
+                    .collect();
+                let (first, end) = pixel_span(lo, hi, last);
+                let got: Vec<usize> = (first..=end).collect();
+                assert_eq!(got, expected, "{lo}..={hi}");
+            }
+        }
+        // A vertex near the camera's plane lands far off the image.
+        assert_eq!(pixel_span(-1e30, 1e30, last), (0, last));
+        let (first, end) = pixel_span(1e30, 2e30, last);
+        assert!(first > end);
     }
 
     #[test]
