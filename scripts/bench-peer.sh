@@ -7,6 +7,8 @@
 # by `examples/large_target.rs`. Also checks that the peer does the same
 # work: its rig against movemap's on the front 40 % of the head's vertices
 # (the peer has no occlusion, fill or line guard, so the back differs).
+# build-maps also from the neutral and 57 expression OBJ files (the issue's
+# setting), written from the bundled GLB.
 # Python peer: pip install numpy scipy OpenEXR
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -28,7 +30,7 @@ best_ms() {
   for _ in 1 2 3; do
     local start end
     start=$(date +%s%N)
-    "$@" >/dev/null 2>&1
+    "$@" >/dev/null 2>&1 || { echo "failed: $*" >&2; exit 1; }
     end=$(date +%s%N)
     local ms=$(((end - start) / 1000000))
     ((ms < best)) && best=$ms
@@ -36,6 +38,30 @@ best_ms() {
   echo "$best"
 }
 
+# The issue's setting: the neutral and the 57 expressions as OBJ files,
+# trimmed to the mapped face, head and neck (the reference's first 11,248
+# vertices), written from the bundled GLB.
+python3 - "$work/obj" <<'PY'
+import pathlib, sys
+import numpy as np
+sys.path.insert(0, "scripts")
+from maps_numpy import read_glb
+out = pathlib.Path(sys.argv[1])
+(out / "shapes").mkdir(parents=True, exist_ok=True)
+positions, triangles, deltas, names = read_glb("assets/ict/reference.glb")
+keep = 11248
+triangles = np.asarray(triangles).reshape(-1, 3)
+triangles = triangles[(triangles < keep).all(1)]
+faces = "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in triangles)
+def write(path, p):
+    path.write_text("".join(f"v {x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in p[:keep]) + faces)
+write(out / "neutral.obj", positions)
+for name, d in zip(names, deltas):
+    write(out / "shapes" / f"{name}.obj", positions + d)
+PY
+ours_obj=$(best_ms "$movemap" build-maps --neutral "$work/obj/neutral.obj" "$work/obj/shapes" --unit cm --normalise none --channels shapes -o "$work/maps-obj.exr")
+peer_obj=$(best_ms $peer build-maps --neutral "$work/obj/neutral.obj" "$work/obj/shapes" -o "$work/peer-maps-obj.exr")
+echo "build-maps from 58 OBJ files (neutral + 57, 11,248 vertices each), 512²: movemap ${ours_obj} ms, numpy ${peer_obj} ms, $(echo "scale=1; $peer_obj / $ours_obj" | bc)×"
 ours_build=$(best_ms "$movemap" build-maps -o "$work/maps.exr" --channels shapes)
 peer_build=$(best_ms $peer build-maps assets/ict/reference.glb -o "$work/peer-maps.exr")
 echo "build-maps, 57 channels, 512²: movemap ${ours_build} ms, numpy ${peer_build} ms, $(echo "scale=1; $peer_build / $ours_build" | bc)×"
@@ -47,6 +73,7 @@ for target in t11k t100k; do
   echo "rig $target ($vertices vertices, 57 channels): movemap ${ours} ms, numpy ${theirs} ms, $(echo "scale=1; $theirs / $ours" | bc)×"
   if [ "$target" = t11k ]; then
     echo "build-maps + rig $target: movemap $((ours_build + ours)) ms, numpy $((peer_build + theirs)) ms, $(echo "scale=1; ($peer_build + $theirs) / ($ours_build + $ours)" | bc)×"
+    echo "build-maps from the OBJ files + rig $target: movemap $((ours_obj + ours)) ms, numpy $((peer_obj + theirs)) ms, $(echo "scale=1; ($peer_obj + $theirs) / ($ours_obj + $ours)" | bc)×"
   fi
 done
 python3 - "$work" <<'PY'

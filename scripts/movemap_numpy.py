@@ -3,6 +3,7 @@ version of `movemap build-maps` and `movemap rig --lookup map`, with the
 same files in and out, to be timed as whole commands beside movemap's.
 
     python3 scripts/movemap_numpy.py build-maps REFERENCE.glb -o maps.exr
+    python3 scripts/movemap_numpy.py build-maps --neutral N.obj EXPR.obj|DIR... -o maps.exr
     python3 scripts/movemap_numpy.py rig --maps maps.exr \\
         --reference-anchors REF.json --target T.ply --target-anchors T.json -o rig.glb
 
@@ -30,10 +31,42 @@ from maps_numpy import build, read_glb  # noqa: E402
 UNIT_M = {"mm": 1e-3, "cm": 1e-2, "dm": 1e-1, "m": 1.0}
 
 
+def read_obj(path, with_faces):
+    """An OBJ's positions (`v x y z`), and its faces fanned into triangles
+    (0-based) when asked for: a straight vectorised reader."""
+    lines = open(path, "rb").read().split(b"\n")
+    v = b" ".join(line[2:] for line in lines if line.startswith(b"v "))
+    positions = np.array(v.split(), dtype=np.float32).reshape(-1, 3)
+    if not with_faces:
+        return positions, None
+    triangles = []
+    for line in lines:
+        if line.startswith(b"f "):
+            ids = [int(t.split(b"/")[0]) - 1 for t in line.split()[1:]]
+            triangles.extend((ids[0], ids[k], ids[k + 1]) for k in range(1, len(ids) - 1))
+    return positions, np.array(triangles, dtype=np.int64)
+
+
+def read_expressions(neutral, inputs):
+    """The neutral OBJ and its expression OBJs (files, or folders of them;
+    channel name = file stem) as positions, triangles, deltas and names."""
+    import pathlib
+
+    positions, triangles = read_obj(neutral, True)
+    files = []
+    for item in map(pathlib.Path, inputs):
+        files += sorted(item.glob("*.obj")) if item.is_dir() else [item]
+    deltas = np.stack([read_obj(f, False)[0] - positions for f in files])
+    return positions, triangles, deltas, [f.stem for f in files]
+
+
 def build_maps(args):
     import OpenEXR
 
-    positions, triangles, deltas, names = read_glb(args.reference)
+    if args.neutral:
+        positions, triangles, deltas, names = read_expressions(args.neutral, args.inputs)
+    else:
+        positions, triangles, deltas, names = read_glb(args.inputs[0])
     size = 512
     A, pixel, maps = build(positions, triangles, deltas, size)
     mask = np.zeros(size * size, np.float32)
@@ -185,7 +218,8 @@ def main():
     parser = argparse.ArgumentParser()
     sub = parser.add_subparsers(dest="command", required=True)
     b = sub.add_parser("build-maps")
-    b.add_argument("reference")
+    b.add_argument("inputs", nargs="+", help="a GLB with morph targets, or with --neutral expression OBJs and folders")
+    b.add_argument("--neutral")
     b.add_argument("-o", "--out", required=True)
     r = sub.add_parser("rig")
     for flag in ["--maps", "--reference-anchors", "--target", "--target-anchors"]:
