@@ -20,6 +20,15 @@ use crate::FaceFinder;
 /// turned head is turned until its line leans so; people differ by a few
 /// degrees, so pitch is the least certain angle found (a test checks the
 /// three against [`FRONTAL_PITCH_DEG`]).
+///
+/// Tried and dropped: standing turned heads at the reference's own lean
+/// (ICT's 11.9°) instead, so that their frontal view is the one the maps
+/// were made from. The first evaluation subject turned (yaw 30°, pitch
+/// −10°, z up) then rigged 8.7 % against 10.1 % here (unturned, anchors
+/// found: 8.4 %), but MakeHuman turned came back 4.5° off its own pose and
+/// its rig moved away from its unturned rig's by 82 % RMS on eyeBlink_R
+/// (18 % here), 15–25 % on the others (7–18 % here): the rig follows the
+/// pitch so closely that no one lean serves heads that lean differently.
 pub const EYES_OVER_MOUTH_LEAN_DEG: f64 = 9.3;
 
 /// Within this yaw and roll (degrees), a head faces the camera.
