@@ -74,6 +74,15 @@ pub fn place_on_mesh_oriented(
 
 /// [`place_on_mesh`] with the mesh's vertices at `positions` (the positions
 /// the face was found at, e.g. the mesh turned into its head's frame).
+///
+/// The eye anchors are the rig's largest lever among the found ones: on the
+/// evaluation people's dev half, the exact landmarks' eye anchors in place
+/// of the found ones (on both faces) lower the median from 17.5 to 15.1 %
+/// (the brows', nose's, lips', face's or neck's: at most 0.4 points).
+/// Tried and dropped: the eye landmarks moved onto the mesh's eye openings
+/// (the boundary ringing each eye; ICT's lies 1–2 mm inside the lid
+/// margins): dev 17.5 → 17.2 % with the map lookup but 11.2 → 11.9 % with
+/// the registered one, and one more rig crossing its lids.
 pub fn place_on_mesh_at(
     mesh: &Mesh,
     positions: &[glam::Vec3],
