@@ -67,7 +67,7 @@ const NEAR_VIEW_TURNS_DEG: [(f64, f64); 4] = [(-30.0, 0.0), (30.0, 0.0), (0.0, -
 
 /// How far from a landmark's pixel its surface point is looked for (pixels
 /// of the 512² render around the face).
-const LIFT_REACH_PX: i64 = 12;
+pub const LIFT_REACH_PX: i64 = 12;
 
 /// A head's frame: `head = rotation · (model − centre) + centre` faces +z
 /// with y up.

@@ -406,7 +406,7 @@ pub struct Character {
     pub asset: GltfAsset,
     /// The turn into the head's frame (metres), for a character that does
     /// not face +z with y up (a VRM 0.x avatar faces −z): the rig works in
-    /// that frame and [`write`] turns every movement back into the scene's.
+    /// that frame and [`write()`] turns every movement back into the scene's.
     pub head_turn: Option<HeadFromModel>,
     /// Each part's role.
     pub roles: Vec<PartRole>,
@@ -471,7 +471,7 @@ impl SkinCavity {
         })
     }
 
-    /// [`SkinCavity::of`] a mesh target: `anchors` are the target's, in
+    /// `SkinCavity::of` a mesh target: `anchors` are the target's, in
     /// model space and the mesh's unit (for a turned head, in its frame, as
     /// `positions` are).
     pub fn find(

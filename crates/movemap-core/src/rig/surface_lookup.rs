@@ -116,7 +116,7 @@ fn carry_into_reference(
 /// normal agrees with its own ([`crate::rig::surface::SurfaceLookup`]), and takes
 /// the reference's displacement there exactly, scaled by the warp's overall
 /// scale (or by the change of units alone with [`VectorMode::Units`]).
-/// Vertices without a match keep [`rig_vertices`]'s result. `movemap rig
+/// Vertices without a match keep [`super::rig_vertices`]'s result. `movemap rig
 /// --lookup surface` fits `reference_from_target` on the anchors and the
 /// mouth line ([`super::rig_target`] with [`super::Lookup::Surface`]).
 pub fn rig_vertices_surface(
