@@ -73,17 +73,26 @@ impl LabelBuilder {
     }
 }
 
+/// A token as its error messages quote it.
+fn quoted(token: &[u8]) -> String {
+    format!("{:?}", String::from_utf8_lossy(token))
+}
+
 fn parse_f32(token: &[u8], path: &Path, line: usize, what: &str) -> FormatResult<f32> {
-    let text = std::str::from_utf8(token)
-        .map_err(|_| FormatError::line(path, line, format!("{what}: not UTF-8")))?;
-    let value: f32 = text
-        .parse()
-        .map_err(|_| FormatError::line(path, line, format!("{what}: {text:?} is not a number")))?;
+    // Straight from the bytes (no UTF-8 check first), correctly rounded as
+    // `str::parse` is.
+    let value: f32 = lexical_core::parse(token).map_err(|_| {
+        FormatError::line(
+            path,
+            line,
+            format!("{what}: {} is not a number", quoted(token)),
+        )
+    })?;
     if !value.is_finite() {
         return Err(FormatError::line(
             path,
             line,
-            format!("{what}: {text:?} is not finite"),
+            format!("{what}: {} is not finite", quoted(token)),
         ));
     }
     Ok(value)
@@ -124,12 +133,11 @@ fn resolve_index(
     line: usize,
     what: &str,
 ) -> FormatResult<u32> {
-    let text = std::str::from_utf8(token).unwrap_or("?");
-    let value: i64 = text.parse().map_err(|_| {
+    let value: i64 = lexical_core::parse(token).map_err(|_| {
         FormatError::line(
             path,
             line,
-            format!("{what} index {text:?} is not an integer"),
+            format!("{what} index {} is not an integer", quoted(token)),
         )
     })?;
     if value > 0 && value <= u32::MAX as i64 {
@@ -471,6 +479,65 @@ mod tests {
 
     fn read(text: &str) -> FormatResult<Mesh> {
         read_obj(text.as_bytes(), Path::new("test.obj"))
+    }
+
+    proptest::proptest! {
+        /// The numbers read are those `str::parse` gives, bit for bit,
+        /// however they are written.
+        #[test]
+        fn numbers_parse_as_std_does(bits in proptest::prelude::any::<u32>(), digits in 0usize..12) {
+            let x = f32::from_bits(bits);
+            proptest::prop_assume!(x.is_finite());
+            for text in [
+                format!("{x}"),
+                format!("{x:e}"),
+                format!("{x:.digits$}"),
+                format!("{:.digits$}", f64::from(x) * 1.000_000_1),
+                format!("{x:E}"),
+            ] {
+                let ours = parse_f32(text.as_bytes(), Path::new("t.obj"), 1, "vertex").ok();
+                let std: Option<f32> = text.parse().ok().filter(|v: &f32| v.is_finite());
+                proptest::prop_assert_eq!(ours.map(f32::to_bits), std.map(f32::to_bits), "{}", text);
+            }
+        }
+    }
+
+    #[test]
+    fn written_forms_of_numbers_read_as_std_reads_them() {
+        for text in [
+            "1",
+            "-1",
+            "+1.5",
+            ".5",
+            "5.",
+            "1e5",
+            "1E-5",
+            "-0",
+            "0.000001",
+            "3.4028235e38",
+            "1e39",
+            "1e-50",
+            "inf",
+            "-inf",
+            "NaN",
+            "infinity",
+            "1e",
+            "e5",
+            "--1",
+            "1.2.3",
+            "0x10",
+            "1,5",
+            "",
+            "1 ",
+        ] {
+            let ours = parse_f32(text.as_bytes(), Path::new("t.obj"), 1, "vertex").ok();
+            let std: Option<f32> = text.parse().ok().filter(|v: &f32| v.is_finite());
+            assert_eq!(ours.map(f32::to_bits), std.map(f32::to_bits), "{text:?}");
+        }
+        for text in ["1", "-3", "+2", "0", "12345678901", "1.0", "x", "", "-"] {
+            let ours = lexical_core::parse::<i64>(text.as_bytes()).ok();
+            assert_eq!(ours, text.parse::<i64>().ok(), "{text:?}");
+        }
     }
 
     #[test]

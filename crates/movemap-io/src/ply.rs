@@ -364,12 +364,12 @@ impl BodyReader for AsciiReader<'_> {
         if token.is_empty() {
             return Err(self.error("line ends before all properties of the item".into()));
         }
-        let text = std::str::from_utf8(token).unwrap_or("?");
-        let value: f64 = text
-            .parse()
-            .map_err(|_| self.error(format!("{text:?} is not a number")))?;
+        let text = || format!("{:?}", String::from_utf8_lossy(token));
+        // Straight from the bytes, correctly rounded as `str::parse` is.
+        let value: f64 = lexical_core::parse(token)
+            .map_err(|_| self.error(format!("{} is not a number", text())))?;
         if ty.is_integer() && value.fract() != 0.0 {
-            return Err(self.error(format!("{text:?} is not an integer")));
+            return Err(self.error(format!("{} is not an integer", text())));
         }
         Ok(value)
     }
