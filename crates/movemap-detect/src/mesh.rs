@@ -199,6 +199,10 @@ pub fn find_on_mesh_at(
     // anchors gains 0.5 point, a turned head 0.9; docs/rig-accuracy*.md).
     // A mirror image whose landmarks disagree by more than a tenth of the
     // eye distance on average found something else: the render's own alone.
+    // Tried and dropped: averaging more renders of the face (at 0.92× and
+    // 1.08× its size, and shifted by 3 %, each with its mirror image): the
+    // people's dev medians moved by 0.1–0.2 point for two to three times the
+    // models' time (what is left is the face mesh's bias, not its noise).
     let mut ibug68_px = landmarks.ibug68();
     let started = Instant::now();
     if let Some(mirrored) = mirrored_ibug68(finder, &image)? {
