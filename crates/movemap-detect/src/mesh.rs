@@ -203,6 +203,15 @@ pub fn find_on_mesh_at(
     // 1.08× its size, and shifted by 3 %, each with its mirror image): the
     // people's dev medians moved by 0.1–0.2 point for two to three times the
     // models' time (what is left is the face mesh's bias, not its noise).
+    // Also dropped: the lower jaw's landmarks (4–12) moved down their
+    // vertical lines onto the contour the render shows (the face's edge
+    // against the background, or a fall in depth of a tenth of the eyes'
+    // distance, in front of the neck). Against the templates the jaw's error
+    // fell (MediaPipe's canonical face 8.5 → 4.1 %, MakeHuman 7.0 → 5.9 %,
+    // ICT 8.8 → 8.6 %; moved along the line from the mouth instead: worse),
+    // but the rig with found anchors lost (people's dev half 17.5 → 19.0 %,
+    // registered 11.2 → 12.1 %): the placement rule bounds the face contour
+    // by the jaw line, and the detector's own line serves it better.
     let mut ibug68_px = landmarks.ibug68();
     let started = Instant::now();
     if let Some(mirrored) = mirrored_ibug68(finder, &image)? {
