@@ -143,3 +143,9 @@ impl FormatError {
         }
     }
 }
+
+/// A token of a text file as an error message quotes it (invalid UTF-8
+/// shown as U+FFFD).
+pub(crate) fn quoted(token: &[u8]) -> String {
+    format!("{:?}", String::from_utf8_lossy(token))
+}

@@ -19,6 +19,7 @@ use std::path::Path;
 use movemap_core::glam::{Vec2, Vec3};
 use movemap_core::{CornerAttribute, FaceLabels, LengthUnit, Mesh, MeshParts};
 
+use crate::error::quoted;
 use crate::{FormatError, FormatResult};
 
 const NONE: u32 = u32::MAX;
@@ -71,11 +72,6 @@ impl LabelBuilder {
             of_face: self.of_face,
         }
     }
-}
-
-/// A token as its error messages quote it.
-fn quoted(token: &[u8]) -> String {
-    format!("{:?}", String::from_utf8_lossy(token))
 }
 
 fn parse_f32(token: &[u8], path: &Path, line: usize, what: &str) -> FormatResult<f32> {
@@ -293,10 +289,7 @@ pub fn read_obj(bytes: &[u8], path: &Path) -> FormatResult<Mesh> {
                         return Err(FormatError::line(
                             path,
                             line_no,
-                            format!(
-                                "face corner {:?} has more than three fields",
-                                String::from_utf8_lossy(corner)
-                            ),
+                            format!("face corner {} has more than three fields", quoted(corner)),
                         ));
                     }
                     let p = resolve_index(p, positions.len(), path, line_no, "vertex")?;

@@ -16,6 +16,7 @@ use std::path::Path;
 use movemap_core::glam::{Vec2, Vec3};
 use movemap_core::{CornerAttribute, LengthUnit, Mesh, MeshParts};
 
+use crate::error::quoted;
 use crate::{FormatError, FormatResult};
 
 /// How a PLY body is encoded.
@@ -364,12 +365,11 @@ impl BodyReader for AsciiReader<'_> {
         if token.is_empty() {
             return Err(self.error("line ends before all properties of the item".into()));
         }
-        let text = || format!("{:?}", String::from_utf8_lossy(token));
         // Straight from the bytes, correctly rounded as `str::parse` is.
         let value: f64 = lexical_core::parse(token)
-            .map_err(|_| self.error(format!("{} is not a number", text())))?;
+            .map_err(|_| self.error(format!("{} is not a number", quoted(token))))?;
         if ty.is_integer() && value.fract() != 0.0 {
-            return Err(self.error(format!("{} is not an integer", text())));
+            return Err(self.error(format!("{} is not an integer", quoted(token))));
         }
         Ok(value)
     }
