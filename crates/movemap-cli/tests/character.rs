@@ -531,7 +531,11 @@ fn a_vrm0_avatar_facing_away_is_rigged_in_its_head_frame_with_no_clicks() {
         longest * 1e3
     );
     assert!(longest > 0.01, "the frontal rig moves: {longest}");
-    assert!(worst < 1e-6, "{worst} m apart");
+    // The two VRMs' vertices agree to float rounding; the default lookup's
+    // fit of the reference to the skin (closest points, 10 solves) carries
+    // that into tens of micrometres (13 µm of 43 mm measured; the map
+    // lookup's rigs agree to 1 µm).
+    assert!(worst < 1e-4, "{worst} m apart");
 
     // Posed in the frame written beside it, the turned rig shows its face
     // as the frontal one does.

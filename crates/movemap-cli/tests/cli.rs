@@ -653,6 +653,14 @@ fn default_movements_scale_with_the_face_and_a_far_physical_size_is_warned() {
         args.extend_from_slice(&[
             "--channels",
             "jawOpen,eyeBlink_L",
+            // Exactly, with the map lookup: the surface lookups' thresholds
+            // (a match's reach, the target's border) let rounding flip a
+            // vertex at their edge between matched and filled (one of 4,286
+            // here), and the registered lookup's fit carries that over the
+            // mouth (3 % of jawOpen's RMS at 256² maps). The vectors' scale
+            // is the same for every lookup.
+            "--lookup",
+            "map",
             "-o",
             &glb,
             "--report",
@@ -749,8 +757,19 @@ fn rig_and_pose_a_target_of_other_topology() {
     assert_eq!(names, ["jawOpen", "AU12", "eyeBlink_L"]);
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(p("report.json")).expect("report")).expect("json");
-    let hidden = report["hidden"].as_u64().expect("hidden") as f64 / head.vertex_count() as f64;
-    assert!((0.2..0.6).contains(&hidden), "hidden share {hidden}");
+    // The default lookup (registered) matches most of the head on the
+    // reference's fitted surface; the rest is hidden (filled) or sampled.
+    assert_eq!(report["lookup"], "Registered");
+    let share = |what: &str| {
+        report[what].as_u64().unwrap_or_else(|| panic!("{what}")) as f64
+            / head.vertex_count() as f64
+    };
+    assert!(
+        (0.4..0.95).contains(&share("matched_on_surface")),
+        "matched share {}",
+        share("matched_on_surface")
+    );
+    assert!(share("hidden") < 0.3, "hidden share {}", share("hidden"));
     // jawOpen lowers the chin (landmark 8) by centimetres: in dm, ≈ -0.2…-0.4.
     let template = movemap_io::template_json::anchors_from_template(
         &head,
@@ -1337,6 +1356,13 @@ fn a_glb_split_at_its_seams_rigs_as_the_mesh_it_came_from() {
             "assets/makehuman/anchors.json",
             "--channels",
             "jawOpen,eyeBlink_L,mouthFunnel",
+            // The map lookup, a continuous function of the positions: the
+            // default's closest-point fit of the reference turns the change
+            // of units' rounding into a few tenths of a millimetre at a lip
+            // vertex (measured 0.14 mm of jawOpen). The seams are welded
+            // before any lookup.
+            "--lookup",
+            "map",
             "-o",
             &p(out_name),
         ]);

@@ -450,7 +450,7 @@ fn rig_then_choose(
 fn choosing_the_surface_lookup_rerigs_the_target() {
     let config = tempfile::tempdir().expect("tempdir");
     let mut harness = harness(&demo_project(), config.path());
-    let map_rig = rig_then_choose(&mut harness, "lookup", "surface (3D)");
+    let registered_rig = rig_then_choose(&mut harness, "lookup", "surface (3D)");
     let app = harness.state();
     let session = app.session().expect("session");
     assert_eq!(
@@ -458,7 +458,7 @@ fn choosing_the_surface_lookup_rerigs_the_target() {
         movemap_gui::project::Lookup::Surface
     );
     let surface_rig = session.rig.as_ref().expect("rig");
-    assert_ne!(&map_rig, surface_rig, "a new rig");
+    assert_ne!(&registered_rig, surface_rig, "a new rig");
     // It is the rig the library makes with the surface lookup.
     let expected = session.build_rig().expect("rig").expect("some");
     assert_eq!(&expected, surface_rig);
@@ -466,22 +466,33 @@ fn choosing_the_surface_lookup_rerigs_the_target() {
 }
 
 #[test]
-fn choosing_the_registered_lookup_rerigs_the_target_as_the_cli_does() {
+fn choosing_the_map_lookup_rerigs_the_target_as_the_cli_does() {
     let config = tempfile::tempdir().expect("tempdir");
     let mut harness = harness(&demo_project(), config.path());
-    let map_rig = rig_then_choose(&mut harness, "lookup", "registered (3D, fitted)");
+    // The demo project, as `movemap rig`, uses the registered lookup.
+    assert_eq!(
+        harness
+            .state()
+            .session()
+            .expect("session")
+            .project
+            .settings
+            .lookup,
+        movemap_gui::project::Lookup::Registered
+    );
+    let registered_rig = rig_then_choose(&mut harness, "lookup", "map (paper)");
     let app = harness.state();
     assert!(app.errors().is_empty(), "{:?}", app.errors());
     let session = app.session().expect("session");
     assert_eq!(
         session.project.settings.lookup,
-        movemap_gui::project::Lookup::Registered
+        movemap_gui::project::Lookup::Map
     );
-    let registered = session.rig.as_ref().expect("rig");
-    assert_ne!(&map_rig, registered, "a new rig");
-    // The library's registered rig of the same target on the same anchors.
+    let map_rig = session.rig.as_ref().expect("rig");
+    assert_ne!(&registered_rig, map_rig, "a new rig");
+    // The library's map rig of the same target on the same anchors.
     let expected = session.build_rig().expect("rig").expect("some");
-    assert_eq!(&expected, registered);
+    assert_eq!(&expected, map_rig);
 }
 
 #[test]
@@ -1110,18 +1121,30 @@ fn detect_stands_a_turned_head_in_its_frame_and_exports_it_turned_back() {
     );
     let mut worst = 0.0f32;
     let mut longest = 0.0f32;
+    let (mut off, mut count) = (0.0f64, 0usize);
     for (a, b) in rig.morph_targets().iter().zip(front_rig.morph_targets()) {
         assert_eq!(a.name, b.name);
         for v in 0..rig.vertex_count() {
             let (d, e) = (a.position_deltas.get(v), b.position_deltas.get(v));
-            worst = worst.max((d - Vec3::new(-e.x, e.y, -e.z)).length());
+            let apart = (d - Vec3::new(-e.x, e.y, -e.z)).length();
+            worst = worst.max(apart);
             longest = longest.max(e.length());
+            off += (apart as f64).powi(2);
+            count += 1;
         }
     }
     assert!(longest > 0.1, "the frontal rig moves ({longest} dm)");
     // Not exactly: the file's positions were rounded when moved, so the
-    // renders and the anchors found on them differ by a little.
-    assert!(worst < 0.01 * longest, "{worst} dm apart of {longest}");
+    // renders and the anchors found on them differ by a little, and the
+    // default lookup's fit of the reference to each takes a vertex or two
+    // at the nose's side a few millimetres apart (measured: 0.016 mm RMS
+    // over every vertex and channel, the worst 4.6 of 43 mm; the map
+    // lookup's worst was 0.4 mm here, but 6.3 mm with 30 vertices over 1 mm
+    // when `movemap rig` finds the anchors on the same two files).
+    let rms = (off / count as f64).sqrt() as f32;
+    eprintln!("turned vs frontal rig: {rms} dm RMS apart, the worst {worst} dm, of {longest} dm");
+    assert!(rms < 0.002 * longest, "{rms} dm RMS apart of {longest}");
+    assert!(worst < 0.15 * longest, "{worst} dm apart of {longest}");
     // Saved, the project keeps the turn; reopened, it stands again.
     let saved = dir.path().join("turned.movemap.json");
     let project = session.current_project();

@@ -26,7 +26,11 @@ fn main() -> Result<(), Box<dyn Error>> {
         groups: ReferenceSidecar::beside(&reference_path).and_then(|s| s.map_groups),
         ..BuildOptions::default()
     };
-    let maps = build_reference_maps(&reference, &reference.morph_target_shapes(), &options)?.maps;
+    // The reference's own mesh too: the default lookup (registered) fits it
+    // to the target's surface.
+    let mut built = build_reference_maps(&reference, &reference.morph_target_shapes(), &options)?;
+    let reference_mesh = built.take_reference_mesh(reference.positions())?;
+    let maps = built.maps;
 
     // 2. The character: its parts' roles from the anchors, its skin as the target.
     let anchors = assets.join("character/anchors.json");
@@ -46,7 +50,13 @@ fn main() -> Result<(), Box<dyn Error>> {
         triangles: &skin.triangles,
         frame: &skin.frame,
     };
-    let rigged = rig_target(&maps, None, &target, &pairs, &RigSettings::default())?;
+    let rigged = rig_target(
+        &maps,
+        Some(&reference_mesh),
+        &target,
+        &pairs,
+        &RigSettings::default(),
+    )?;
     let names: Vec<String> = maps.channels.iter().map(|c| c.name.clone()).collect();
     let (parts, _) = movemap_io::character::write(
         &character,

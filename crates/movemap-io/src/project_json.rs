@@ -6,7 +6,7 @@
 //! { "format": "movemap-project", "version": 1,
 //!   "reference": { "mesh": null, "anchors": null },
 //!   "target": { "mesh": "makehuman/head.obj", "unit": "dm", "anchors": "makehuman/anchors.json" },
-//!   "settings": { "map_size_px": 512, "frame_size_px": 512, "lookup": "map",
+//!   "settings": { "map_size_px": 512, "frame_size_px": 512, "lookup": "registered",
 //!                 "kernel": "thin-plate", "smoothing": 0.0 },
 //!   "pose": { "weights": { "AU12": 0.8 } } }
 //! ```
@@ -53,12 +53,12 @@ pub enum ProjectError {
 #[serde(rename_all = "kebab-case")]
 pub enum Lookup {
     /// The paper's frontal maps.
-    #[default]
     Map,
     /// Closest point of the reference surface.
     Surface,
     /// The surface lookup on the reference's surface fitted to the target
-    /// by non-rigid ICP first.
+    /// by non-rigid ICP first (the default, as `movemap rig`'s).
+    #[default]
     Registered,
 }
 
@@ -107,7 +107,7 @@ impl Default for Settings {
         Settings {
             map_size_px: 512,
             frame_size_px: 512,
-            lookup: Lookup::Map,
+            lookup: Lookup::default(),
             kernel: KernelName::ThinPlate,
             smoothing: 0.0,
             vectors: Vectors::Similarity,
@@ -364,7 +364,7 @@ mod tests {
         let path = dir.path().join("copy.movemap.json");
         let mut edited = project.clone();
         edited.weights.insert("AU12".into(), 0.75);
-        edited.settings.lookup = Lookup::Registered;
+        edited.settings.lookup = Lookup::Surface;
         // A turned target's head frame comes back as it was.
         edited.target_head_from_model = Some(crate::anchors_json::HeadFromModel {
             rotation: [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]],

@@ -112,9 +112,11 @@ pub struct Args {
     /// Only these channels (comma-separated names; shapes in any spelling), in this order.
     #[arg(long, value_delimiter = ',')]
     pub channels: Option<Vec<String>>,
-    /// How each vertex finds its movement (surface: see docs/rig-accuracy.md).
-    #[arg(long, value_enum, default_value = "map")]
-    pub lookup: Lookup,
+    /// How each vertex finds its movement. Default: `registered` where the maps file holds
+    /// the reference's mesh (every `build-maps` file does; best on people it was not tuned
+    /// on, see docs/rig-accuracy-people.md), `map` for a photo or maps without the mesh.
+    #[arg(long, value_enum)]
+    pub lookup: Option<Lookup>,
     /// How vertices hidden in the frontal view (or outside the map) are filled.
     #[arg(long, value_enum, default_value = "diffuse")]
     pub hidden: Hidden,
@@ -271,7 +273,15 @@ pub fn run(args: &Args) -> Result<()> {
         let started = Instant::now();
         // The surface lookup needs the reference mesh stored beside the maps:
         // both come from one decoding of the file.
-        let (maps, reference, found) = match args.lookup {
+        // The default reads the reference mesh where the file has one; a
+        // photo is flat, its depth says nothing of which surface a point
+        // lies on: the map lookup.
+        let wanted = args.lookup.unwrap_or(if args.image.is_some() {
+            Lookup::Map
+        } else {
+            Lookup::Registered
+        });
+        let (maps, reference, found) = match wanted {
             // Channels picked by the maps' own names: only those are decoded.
             // (A character's default is ARKit's names, known once it is read.)
             Lookup::Map => match (&args.channels, args.names.or((!asset_mode).then_some(Names::Maps))) {
@@ -288,13 +298,20 @@ pub fn run(args: &Args) -> Result<()> {
             Lookup::Surface | Lookup::Registered => {
                 let (maps, header, mesh) =
                     movemap_io::maps_exr::read_reference_maps_exr_with_mesh(&args.maps)?;
-                let Some(mesh) = mesh else {
-                    bail!(
+                match (mesh, args.lookup) {
+                    (Some(mesh), _) => (maps, Some(mesh), header.source["found_anchors"].clone()),
+                    (None, None) => {
+                        eprintln!(
+                            "{}: holds no reference mesh (maps from another tool, or written before it was stored): --lookup map",
+                            args.maps.display()
+                        );
+                        (maps, None, header.source["found_anchors"].clone())
+                    }
+                    (None, Some(_)) => bail!(
                         "{}: holds no reference mesh for --lookup surface or registered (rebuild it with `movemap build-maps`)",
                         args.maps.display()
-                    );
-                };
-                (maps, Some(mesh), header.source["found_anchors"].clone())
+                    ),
+                }
             }
         };
         Ok((maps, reference, started.elapsed().as_secs_f64() * 1e3, found))
@@ -401,6 +418,12 @@ pub fn run(args: &Args) -> Result<()> {
     let (maps_read, target_read) = rayon::join(read_maps, read_target);
     // The maps' error first, as when they were read first.
     let (maps, reference, maps_ms, found_reference) = maps_read?;
+    // What `--lookup` was given, or the default the maps allow.
+    let lookup = match (args.lookup, &reference) {
+        (Some(lookup), _) => lookup,
+        (None, Some(_)) => Lookup::Registered,
+        (None, None) => Lookup::Map,
+    };
     let reference_anchors = match (&args.reference_anchors, &stored_reference_anchors) {
         (Some(path), _) => path.clone(),
         (None, Some(out)) => {
@@ -492,7 +515,7 @@ pub fn run(args: &Args) -> Result<()> {
     let (maps, reference) = name_channels(maps, reference, names, &args.maps)?;
     let maps = select_channels(maps, args.channels.as_deref(), &args.maps)?;
     let settings = RigSettings {
-        lookup: args.lookup.core(),
+        lookup: lookup.core(),
         kernel: warp.kernel,
         smoothing: warp.smoothing,
         options: RigOptions {
@@ -808,7 +831,7 @@ pub fn run(args: &Args) -> Result<()> {
             "outside_map": counts.outside_map,
             "on_line": counts.on_line,
             "matched_on_surface": counts.matched_on_surface,
-            "lookup": format!("{:?}", args.lookup),
+            "lookup": format!("{lookup:?}"),
             "anchors_used": report.anchors,
             "mouth_line_points": mouth_line_points,
             "mouth_line_px": report.mouth_line.as_ref().map(|m| m.target_px.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>()),

@@ -83,6 +83,46 @@ pub struct WarpField {
     pub vector_map: Vec<DMat2>,
 }
 
+/// A warp read at any target pixel point from its values on the target
+/// frame's pixel centres (exact every few, bilinear between, as
+/// [`warp_field`] makes them), exact off the grid: what the map lookup and
+/// the surface lookups' carry read per vertex (a 2.2 M-vertex head's exact
+/// warps were a second of its rig).
+pub struct GridWarp<'a> {
+    warp: &'a RbfTransform,
+    grid: Vec<DVec2>,
+    size: [i64; 2],
+}
+
+impl<'a> GridWarp<'a> {
+    /// The grid of `warp` over a frame of `size_px`, exact every `step_px`
+    /// pixel centres ([`WARP_GRID_STEP_PX`] for the map lookup).
+    pub fn new(warp: &'a RbfTransform, size_px: [u32; 2], step_px: u32) -> GridWarp<'a> {
+        GridWarp {
+            warp,
+            grid: warp.apply_to_pixel_centres_fast(size_px, step_px),
+            size: size_px.map(i64::from),
+        }
+    }
+
+    /// W(p), bilinear between pixel centres; exact outside them.
+    pub fn apply(&self, p: DVec2) -> DVec2 {
+        let (u, v) = (p.x - 0.5, p.y - 0.5);
+        let [gw, gh] = self.size;
+        if !(u.is_finite() && v.is_finite()) {
+            return self.warp.apply(p);
+        }
+        let (i, j) = (u.floor() as i64, v.floor() as i64);
+        if i < 0 || j < 0 || i + 1 >= gw || j + 1 >= gh {
+            return self.warp.apply(p);
+        }
+        let (fx, fy) = (u - i as f64, v - j as f64);
+        let at = |di: i64, dj: i64| self.grid[((j + dj) * gw + i + di) as usize];
+        (at(0, 0) * (1.0 - fx) + at(1, 0) * fx) * (1.0 - fy)
+            + (at(0, 1) * (1.0 - fx) + at(1, 1) * fx) * fy
+    }
+}
+
 /// Builds the field of the backward warp `reference_from_target` (fitted from
 /// target-pixel anchors to reference-pixel anchors) over the target frame;
 /// `face_scale_px` as for [`warp_scale`].

@@ -6,7 +6,7 @@ use rayon::prelude::*;
 
 use crate::align::rbf::RbfTransform;
 use crate::align::warp::{
-    linear, taps, unit_ratio, warp_scale, Taps, VectorMode, WARP_GRID_STEP_PX,
+    linear, taps, unit_ratio, warp_scale, GridWarp, Taps, VectorMode, WARP_GRID_STEP_PX,
 };
 use crate::{MapFrame, MovementMaps, VertexDeltas};
 
@@ -211,20 +211,12 @@ impl MapSamples {
         let [w, h] = size.map(i64::from);
         // W on the target's pixel grid (exact every 4 px, bilinear between, as
         // `align` does), read bilinearly at each vertex; exact off the grid.
-        let grid = reference_from_target
-            .apply_to_pixel_centres_fast(target_frame.size_px, WARP_GRID_STEP_PX);
-        let [gw, gh] = target_frame.size_px.map(i64::from);
-        let warp_at = |p: DVec2| -> DVec2 {
-            let (u, v) = (p.x - 0.5, p.y - 0.5);
-            let (i, j) = (u.floor() as i64, v.floor() as i64);
-            if i < 0 || j < 0 || i + 1 >= gw || j + 1 >= gh {
-                return reference_from_target.apply(p);
-            }
-            let (fx, fy) = (u - i as f64, v - j as f64);
-            let at = |di: i64, dj: i64| grid[((j + dj) * gw + i + di) as usize];
-            (at(0, 0) * (1.0 - fx) + at(1, 0) * fx) * (1.0 - fy)
-                + (at(0, 1) * (1.0 - fx) + at(1, 1) * fx) * fy
-        };
+        let grid = GridWarp::new(
+            reference_from_target,
+            target_frame.size_px,
+            WARP_GRID_STEP_PX,
+        );
+        let warp_at = |p: DVec2| grid.apply(p);
         // Per vertex: its taps into the reference map and its vector map.
         let per_vertex: Vec<Result<(Taps, DMat2), VertexSource>> = positions
             .par_iter()
@@ -327,6 +319,19 @@ impl MapSamples {
     /// vertex has no sample), written into `out` (one buffer per channel).
     /// Vertices in parallel blocks, every channel at each: a vertex's taps
     /// are read once for all of them.
+    /// Forgets the taps of the vertices where `taken[v]`, whose movements
+    /// come from elsewhere: [`MapSamples::channels`] gives them zero without
+    /// reading the maps (the surface lookups match all but a few vertices;
+    /// a 2.2 M-vertex head's map samples were half a second of its rig).
+    /// Their [`MapSamples::source`] is kept.
+    pub(super) fn leave_out(&mut self, taken: impl Fn(usize) -> bool + Sync) {
+        self.carried
+            .par_iter_mut()
+            .enumerate()
+            .filter(|(v, _)| taken(*v))
+            .for_each(|(_, c)| *c = None);
+    }
+
     pub(super) fn channels(&self, channels: &[crate::MapChannel], out: &mut [Vec<Vec3>]) {
         debug_assert_eq!(channels.len(), out.len());
         const BLOCK: usize = 4096;

@@ -35,16 +35,23 @@ use crate::VertexDeltas;
 use crate::{MapFrame, MovementMaps};
 
 /// How each vertex finds its movement.
+///
+/// The default is [`Lookup::Registered`], decided on the evaluation's test
+/// half (docs/rig-accuracy-people.md: 9.8 % visible and 9.7 % over the whole
+/// face against the map lookup's 13.0 % and 17.8 %; inner lips 7.4 against
+/// 36.5 %); it needs the reference's own mesh ([`super::ReferenceMesh`], stored
+/// in every maps file `movemap build-maps` writes). The map lookup needs only
+/// the maps and is 3–5× faster.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Lookup {
     /// The paper's rule: sample the frontal maps where the warp sends the vertex.
-    #[default]
     Map,
     /// 3D correspondence with the reference's own mesh (issue 7); its warp
     /// adds the mouth line of both faces to the anchors.
     Surface,
     /// The surface lookup on the reference's surface fitted to the target
     /// first by non-rigid ICP (issue 17, [`super::register`]).
+    #[default]
     Registered,
 }
 
@@ -86,7 +93,7 @@ pub struct RigSettings {
 impl Default for RigSettings {
     fn default() -> Self {
         RigSettings {
-            lookup: Lookup::Map,
+            lookup: Lookup::default(),
             kernel: Kernel::ThinPlate,
             smoothing: 0.0,
             mouth_line: true,

@@ -66,6 +66,55 @@ impl Default for RegisterOptions {
 /// the reference with no target near them where the membrane puts them).
 const EPSILON: f64 = 1e-3;
 
+/// Above this many triangles the target is fitted to as a copy whose
+/// vertices are clustered to one reference pixel ([`cluster_vertices`]): a
+/// 2.2 M-vertex head's 4.4 M triangles put thousands in each cell of the
+/// closest-point grid, and its fit took 5 s of a 7.7 s rig. Every target
+/// of the evaluations (at most 0.2 M triangles) is fitted to as it is.
+pub const CLUSTER_ABOVE_TRIANGLES: usize = 1_000_000;
+
+/// The surface `positions`, `triangles` with its vertices clustered on a grid
+/// of `cell` (model units): one vertex per occupied cell at the mean of its
+/// vertices, the triangles between three different cells, each set of three
+/// once (vertex clustering, Rossignac and Borrel 1993). Triangles keep their
+/// winding.
+fn cluster_vertices(
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+    cell: f32,
+) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+    let mut index: rustc_hash::FxHashMap<[i32; 3], u32> = Default::default();
+    let mut sums: Vec<(Vec3, u32)> = Vec::new();
+    let mut of_vertex = vec![u32::MAX; positions.len()];
+    for &v in triangles.iter().flatten() {
+        if of_vertex[v as usize] != u32::MAX {
+            continue;
+        }
+        let p = positions[v as usize];
+        let key = (p / cell).floor().as_ivec3().to_array();
+        let k = *index.entry(key).or_insert_with(|| {
+            sums.push((Vec3::ZERO, 0));
+            (sums.len() - 1) as u32
+        });
+        sums[k as usize].0 += p;
+        sums[k as usize].1 += 1;
+        of_vertex[v as usize] = k;
+    }
+    let mut seen: rustc_hash::FxHashSet<[u32; 3]> = Default::default();
+    let clustered_triangles = triangles
+        .iter()
+        .map(|t| t.map(|v| of_vertex[v as usize]))
+        .filter(|&[a, b, c]| a != b && b != c && c != a)
+        .filter(|t| {
+            let mut key = *t;
+            key.sort_unstable();
+            seen.insert(key)
+        })
+        .collect();
+    let clustered_positions = sums.iter().map(|(sum, n)| *sum / *n as f32).collect();
+    (clustered_positions, clustered_triangles)
+}
+
 /// What [`register`] did.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Registration {
@@ -107,6 +156,16 @@ pub fn register(
         return unchanged;
     }
     let reach = (options.max_distance_px / px_per_unit) as f32;
+    // A target far denser than the reference is fitted to as a copy
+    // clustered to a reference pixel: the fit needs the surface, not its
+    // triangles, and the grid's cells would each hold thousands of them.
+    let clustered;
+    let (target, valid) = if valid.len() > CLUSTER_ABOVE_TRIANGLES {
+        clustered = cluster_vertices(target, &valid, (1.0 / px_per_unit) as f32);
+        (clustered.0.as_slice(), clustered.1)
+    } else {
+        (target, valid)
+    };
     // Cells a quarter of the reach: the search stops at the first shell
     // nearer than its best match, and the fitted surface is soon within a
     // cell of the target (cells of the whole reach held a few hundred of a
@@ -297,6 +356,25 @@ mod tests {
         }
         let mean = sum / count as f32;
         assert!(mean < 0.0025 && worst < 0.01, "mean {mean}, worst {worst}");
+    }
+
+    #[test]
+    fn clustering_keeps_the_surface_and_its_winding() {
+        // A bump of 201² vertices clustered to cells of 0.02: about 50²
+        // vertices, every one within half a cell's diagonal of the surface,
+        // every triangle still facing +z.
+        let bump = |x: f32, y: f32| 0.05 * (-((x - 0.5).powi(2) + (y - 0.5).powi(2)) / 0.05).exp();
+        let (p, t) = sheet(201, bump);
+        let (cp, ct) = cluster_vertices(&p, &t, 0.02);
+        assert!((2_000..3_000).contains(&cp.len()), "{} vertices", cp.len());
+        for q in &cp {
+            assert!((q.z - bump(q.x, q.y)).abs() < 0.02, "{q}");
+        }
+        assert!(ct.len() > 4_000, "{} triangles", ct.len());
+        for &[a, b, c] in &ct {
+            let n = (cp[b as usize] - cp[a as usize]).cross(cp[c as usize] - cp[a as usize]);
+            assert!(n.z > 0.0, "a triangle turned over");
+        }
     }
 
     #[test]

@@ -10,8 +10,15 @@ use rustc_hash::FxHashMap;
 use glam::Vec3;
 use rayon::prelude::*;
 
-/// Most (cell, triangle) entries of a [`SurfaceLookup`]'s grid.
+/// Most (cell, triangle) entries of a [`SurfaceLookup`]'s grid, or
+/// [`GRID_ENTRIES_PER_TRIANGLE`] per triangle where that is more.
 pub const MAX_GRID_ENTRIES: usize = 1 << 21;
+
+/// Grid entries a [`SurfaceLookup`] may hold per triangle: every triangle
+/// lies in at least one cell, so a bound below the triangle count could
+/// never be met (a 4.4 M-triangle target hung its registration doubling the
+/// cell for ever).
+pub const GRID_ENTRIES_PER_TRIANGLE: usize = 8;
 
 /// A reference surface with a uniform grid over its triangles for
 /// closest-point queries.
@@ -76,12 +83,24 @@ fn closest_on_triangle(p: Vec3, a: Vec3, b: Vec3, c: Vec3) -> [f32; 3] {
 impl SurfaceLookup {
     /// The grid over `triangles` with cells of `cell` model units, or
     /// coarser: the cell is doubled until the triangles' boxes cover at most
-    /// [`MAX_GRID_ENTRIES`] cells in all (a crafted file's huge triangle
-    /// cannot make it loop over (extent / cell)³ cells). Matches do not
-    /// depend on the cell size; only the search's speed does.
+    /// [`MAX_GRID_ENTRIES`] cells in all, or [`GRID_ENTRIES_PER_TRIANGLE`]
+    /// per triangle where that is more (a crafted file's huge triangle
+    /// cannot make it loop over (extent / cell)³ cells), and no further than
+    /// one cell over the whole surface. Matches do not depend on the cell
+    /// size; only the search's speed does.
     ///
     /// `positions` must be finite (as [`super::ReferenceMesh`] checks).
     pub fn new(positions: &[Vec3], triangles: &[[u32; 3]], cell: f32) -> SurfaceLookup {
+        Self::with_entry_limit(positions, triangles, cell, MAX_GRID_ENTRIES)
+    }
+
+    /// [`SurfaceLookup::new`] with `max_entries` in place of [`MAX_GRID_ENTRIES`].
+    fn with_entry_limit(
+        positions: &[Vec3],
+        triangles: &[[u32; 3]],
+        cell: f32,
+        max_entries: usize,
+    ) -> SurfaceLookup {
         let entries = |cell: f32| -> f64 {
             let key = |p: Vec3| (p / cell).floor();
             triangles
@@ -98,7 +117,16 @@ impl SurfaceLookup {
         } else {
             1.0
         };
-        while entries(cell) > MAX_GRID_ENTRIES as f64 {
+        let limit = max_entries.max(GRID_ENTRIES_PER_TRIANGLE * triangles.len()) as f64;
+        let extent = triangles
+            .iter()
+            .flatten()
+            .map(|&v| positions[v as usize])
+            .fold(None, |b: Option<(Vec3, Vec3)>, p| {
+                Some(b.map_or((p, p), |(lo, hi)| (lo.min(p), hi.max(p))))
+            })
+            .map_or(0.0, |(lo, hi)| (hi - lo).max_element());
+        while cell < extent && entries(cell) > limit {
             cell *= 2.0;
         }
         let key = |p: Vec3| (p / cell).floor().as_ivec3().to_array();
@@ -257,6 +285,33 @@ mod tests {
         assert!(lookup
             .closest(Vec3::splat(5.0), Vec3::Z, 1.0, 0.3)
             .is_none());
+    }
+
+    #[test]
+    fn more_triangles_than_the_entry_limit_still_make_a_grid() {
+        // 200 small triangles along x, against a limit of 16 entries: every
+        // triangle needs a cell, so the grid settles at 8 entries per
+        // triangle (or one cell over the whole strip) instead of doubling
+        // its cell for ever; each triangle is still found.
+        let mut positions = Vec::new();
+        let mut triangles = Vec::new();
+        for i in 0..200u32 {
+            let x = i as f32 * 0.01;
+            positions.extend([
+                Vec3::new(x, 0.0, 0.0),
+                Vec3::new(x + 0.005, 0.0, 0.0),
+                Vec3::new(x, 0.005, 0.0),
+            ]);
+            triangles.push([3 * i, 3 * i + 1, 3 * i + 2]);
+        }
+        let lookup = SurfaceLookup::with_entry_limit(&positions, &triangles, 1e-4, 16);
+        let entries: usize = lookup.grid.values().map(Vec::len).sum();
+        assert!(entries <= 8 * triangles.len(), "{entries} entries");
+        for i in [0u32, 57, 199] {
+            let p = Vec3::new(i as f32 * 0.01 + 0.001, 0.001, 0.0005);
+            let found = lookup.closest(p, Vec3::Z, 0.002, 0.3).expect("match");
+            assert_eq!(found.triangle, i);
+        }
     }
 
     #[test]

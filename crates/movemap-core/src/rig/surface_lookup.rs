@@ -5,7 +5,7 @@ use glam::{DVec2, Vec3};
 use rayon::prelude::*;
 
 use crate::align::rbf::RbfTransform;
-use crate::align::warp::{unit_ratio, warp_scale, VectorMode};
+use crate::align::warp::{unit_ratio, warp_scale, GridWarp, VectorMode};
 use crate::{MapFrame, MovementMaps, VertexDeltas};
 
 use super::batches::channels_in_batches;
@@ -64,12 +64,21 @@ fn carry_into_reference(
     if !(scale.is_finite() && scale > 0.0) {
         return None;
     }
-    // x, y in the reference's model space; z by the warp's scale.
+    // x, y in the reference's model space; z by the warp's scale. A target
+    // with more vertices than its frame has pixels reads the warp from its
+    // values at the pixel centres (bilinear between), the rest exactly: a
+    // 2.2 M-vertex head's exact warps took a second of its rig.
+    let [w, h] = target_frame.size_px.map(|s| s as usize);
+    let grid = (positions.len() > w * h)
+        .then(|| GridWarp::new(reference_from_target, target_frame.size_px, 1));
     let carried: Vec<Option<(DVec2, glam::Vec2)>> = positions
         .par_iter()
         .map(|q| {
             let p = target_frame.pixel_from_model_point(q.truncate()).as_dvec2();
-            let r = reference_from_target.apply(p);
+            let r = match &grid {
+                Some(grid) => grid.apply(p),
+                None => reference_from_target.apply(p),
+            };
             let model = maps.frame.model_from_pixel_point(r.as_vec2())?;
             Some((r, model))
         })
@@ -160,7 +169,7 @@ pub(super) fn rig_vertices_surface_each(
     let surface = &reference.options;
     // The map pass for what the surface cannot match, without its line
     // guard (the fill is planned below, for the unmatched vertices only).
-    let samples = MapSamples::new(
+    let mut samples = MapSamples::new(
         maps,
         target_frame,
         reference_from_target,
@@ -223,6 +232,8 @@ pub(super) fn rig_vertices_surface_each(
             *s = VertexSource::Surface;
         }
     }
+    // The matched vertices' map samples would be overwritten: not read.
+    samples.leave_out(|v| matches[v].is_some());
     let known: Vec<bool> = source
         .iter()
         .map(|s| matches!(s, VertexSource::Surface | VertexSource::Sampled))
