@@ -1533,6 +1533,33 @@ fn jaw_open_separates_the_makehuman_lips_in_both_lookups() {
         text(&out.stderr)
     );
     assert!(!Path::new(&p("never.glb")).exists());
+    // Given no --lookup, the same maps rig with the map lookup, and say so.
+    let out = movemap(&[
+        "rig",
+        "--maps",
+        &p("bare.exr"),
+        "--reference-anchors",
+        "assets/ict/anchors.json",
+        "--target",
+        "assets/makehuman/head.obj",
+        "--target-anchors",
+        "assets/makehuman/anchors.json",
+        "--channels",
+        "jawOpen",
+        "--report",
+        &p("bare.json"),
+        "-o",
+        &p("bare.glb"),
+    ]);
+    let stderr = text(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("holds no reference mesh") && stderr.contains("--lookup map"),
+        "{stderr}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(p("bare.json")).expect("report")).expect("json");
+    assert_eq!(report["lookup"], "Map");
 }
 
 /// The MakeHuman head turned about the vertical axis by `yaw_deg` (about
