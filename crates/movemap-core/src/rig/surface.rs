@@ -30,7 +30,16 @@ pub struct SurfaceLookup {
     spheres: Vec<(Vec3, f32)>,
     cell: f32,
     grid: FxHashMap<[i32; 3], Vec<u32>>,
+    /// Cells of [`COARSE_CELLS`] × `cell` that some triangle's box touches:
+    /// a query with none of them within its reach has no match, found
+    /// without visiting each of its (2 reach / cell + 1)³ cells (the
+    /// registration's reference vertices beyond a face-only target made
+    /// most of its closest-point searches).
+    coarse: rustc_hash::FxHashSet<[i32; 3]>,
 }
+
+/// Side of a [`SurfaceLookup`]'s coarse cells, in its cells.
+const COARSE_CELLS: f32 = 4.0;
 
 /// A point found on the reference surface.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -144,9 +153,19 @@ impl SurfaceLookup {
                 (centre, radius)
             })
             .collect();
+        let coarse_key = |p: Vec3| (p / (cell * COARSE_CELLS)).floor().as_ivec3().to_array();
+        let mut coarse = rustc_hash::FxHashSet::default();
         for (t, tri) in triangles.iter().enumerate() {
             let [a, b, c] = tri.map(|v| positions[v as usize]);
             normals.push((b - a).cross(c - a).normalize_or_zero());
+            let (lo, hi) = (coarse_key(a.min(b).min(c)), coarse_key(a.max(b).max(c)));
+            for x in lo[0]..=hi[0] {
+                for y in lo[1]..=hi[1] {
+                    for z in lo[2]..=hi[2] {
+                        coarse.insert([x, y, z]);
+                    }
+                }
+            }
             let (lo, hi) = (key(a.min(b).min(c)), key(a.max(b).max(c)));
             for x in lo[0]..=hi[0] {
                 for y in lo[1]..=hi[1] {
@@ -163,7 +182,32 @@ impl SurfaceLookup {
             spheres,
             cell,
             grid,
+            coarse,
         }
+    }
+
+    /// Whether a coarse cell within `reach` of `p` (by boxes) holds a
+    /// triangle: where none does, no triangle is within `reach`.
+    fn anything_within(&self, p: Vec3, reach: f32) -> bool {
+        let size = self.cell * COARSE_CELLS;
+        let (lo, hi) = (
+            ((p - reach) / size).floor().as_ivec3(),
+            ((p + reach) / size).floor().as_ivec3(),
+        );
+        // A reach of many coarse cells: not worth the test.
+        if (hi - lo).max_element() > 8 {
+            return true;
+        }
+        for x in lo.x..=hi.x {
+            for y in lo.y..=hi.y {
+                for z in lo.z..=hi.z {
+                    if self.coarse.contains(&[x, y, z]) {
+                        return true;
+                    }
+                }
+            }
+        }
+        false
     }
 
     /// The closest point within `max_distance` of `p` on a triangle whose
@@ -176,6 +220,9 @@ impl SurfaceLookup {
         max_distance: f32,
         min_dot: f32,
     ) -> Option<SurfacePoint> {
+        if !self.anything_within(p, max_distance) {
+            return None;
+        }
         let reach = (max_distance / self.cell).ceil() as i32;
         let centre = (p / self.cell).floor().as_ivec3();
         let mut best: Option<SurfacePoint> = None;
@@ -285,6 +332,33 @@ mod tests {
         assert!(lookup
             .closest(Vec3::splat(5.0), Vec3::Z, 1.0, 0.3)
             .is_none());
+    }
+
+    #[test]
+    fn a_match_a_coarse_cell_away_is_found_and_one_beyond_reach_is_not() {
+        // A small triangle at the origin, cells of 0.1 (coarse cells 0.4):
+        // a point 0.39 above it lies in another coarse cell and still finds
+        // it within a reach of 0.4; at 0.41 it is out of reach.
+        let positions = vec![
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(0.1, 0.0, 0.0),
+            Vec3::new(0.0, 0.1, 0.0),
+        ];
+        let lookup = SurfaceLookup::new(&positions, &[[0, 1, 2]], 0.1);
+        for (z, found) in [(0.39f32, true), (-0.39, true), (0.41, false), (0.2, true)] {
+            let p = Vec3::new(0.02, 0.02, z);
+            let m = lookup.closest(p, Vec3::Z, 0.4, -2.0);
+            assert_eq!(m.is_some(), found, "z = {z}");
+            if let Some(m) = m {
+                assert!((m.distance - z.abs()).abs() < 1e-6);
+            }
+        }
+        // Sideways too, across several coarse cells.
+        let far = Vec3::new(0.45, 0.02, 0.0);
+        let m = lookup
+            .closest(far, Vec3::Z, 0.4, -2.0)
+            .expect("within reach");
+        assert!((m.distance - 0.35f32.hypot(0.02)).abs() < 1e-5, "{}", m.distance);
     }
 
     #[test]
