@@ -358,7 +358,11 @@ mod tests {
         let m = lookup
             .closest(far, Vec3::Z, 0.4, -2.0)
             .expect("within reach");
-        assert!((m.distance - 0.35f32.hypot(0.02)).abs() < 1e-5, "{}", m.distance);
+        assert!(
+            (m.distance - 0.35f32.hypot(0.02)).abs() < 1e-5,
+            "{}",
+            m.distance
+        );
     }
 
     #[test]
