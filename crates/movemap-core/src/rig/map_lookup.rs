@@ -315,14 +315,10 @@ impl MapSamples {
         }
     }
 
-    /// The displacements of `channels` at every vertex (zero where the
-    /// vertex has no sample), written into `out` (one buffer per channel).
-    /// Vertices in parallel blocks, every channel at each: a vertex's taps
-    /// are read once for all of them.
-    /// Forgets the taps of the vertices where `taken[v]`, whose movements
+    /// Forgets the taps of the vertices where `taken(v)`, whose movements
     /// come from elsewhere: [`MapSamples::channels`] gives them zero without
     /// reading the maps (the surface lookups match all but a few vertices;
-    /// a 2.2 M-vertex head's map samples were half a second of its rig).
+    /// a 2.2 M-vertex head's map samples were 0.7 s of its rig).
     /// Their [`MapSamples::source`] is kept.
     pub(super) fn leave_out(&mut self, taken: impl Fn(usize) -> bool + Sync) {
         self.carried
@@ -332,6 +328,10 @@ impl MapSamples {
             .for_each(|(_, c)| *c = None);
     }
 
+    /// The displacements of `channels` at every vertex (zero where the
+    /// vertex has no sample), written into `out` (one buffer per channel).
+    /// Vertices in parallel blocks, every channel at each: a vertex's taps
+    /// are read once for all of them.
     pub(super) fn channels(&self, channels: &[crate::MapChannel], out: &mut [Vec<Vec3>]) {
         debug_assert_eq!(channels.len(), out.len());
         const BLOCK: usize = 4096;

@@ -68,9 +68,9 @@ const EPSILON: f64 = 1e-3;
 
 /// Above this many triangles the target is fitted to as a copy whose
 /// vertices are clustered to one reference pixel ([`cluster_vertices`]): a
-/// 2.2 M-vertex head's 4.4 M triangles put thousands in each cell of the
-/// closest-point grid, and its fit took 5 s of a 7.7 s rig. Every target
-/// of the evaluations (at most 0.2 M triangles) is fitted to as it is.
+/// 2.2 M-vertex head's 4.4 M triangles crowd each cell of the closest-point
+/// grid, and the copy took its rig from 7.7 to 6.3 s. Every target of the
+/// evaluations (at most 0.2 M triangles) is fitted to as it is.
 pub const CLUSTER_ABOVE_TRIANGLES: usize = 1_000_000;
 
 /// The surface `positions`, `triangles` with its vertices clustered on a grid

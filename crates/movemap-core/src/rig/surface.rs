@@ -33,8 +33,8 @@ pub struct SurfaceLookup {
     /// Cells of [`COARSE_CELLS`] × `cell` that some triangle's box touches:
     /// a query with none of them within its reach has no match, found
     /// without visiting each of its (2 reach / cell + 1)³ cells (the
-    /// registration's reference vertices beyond a face-only target made
-    /// most of its closest-point searches).
+    /// registration's reference vertices beyond a face-only target:
+    /// MediaPipe's rig 635–764 → 449–466 ms, the same matches).
     coarse: rustc_hash::FxHashSet<[i32; 3]>,
 }
 
