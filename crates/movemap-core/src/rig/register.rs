@@ -67,7 +67,7 @@ impl Default for RegisterOptions {
 const EPSILON: f64 = 1e-3;
 
 /// Above this many triangles the target is fitted to as a copy whose
-/// vertices are clustered to one reference pixel ([`cluster_vertices`]): a
+/// vertices are clustered to one reference pixel (vertex clustering): a
 /// 2.2 M-vertex head's 4.4 M triangles crowd each cell of the closest-point
 /// grid, and the copy took its rig from 7.7 to 6.3 s. Every target of the
 /// evaluations (at most 0.2 M triangles) is fitted to as it is.
