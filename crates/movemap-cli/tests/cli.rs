@@ -1511,21 +1511,17 @@ fn jaw_open_separates_the_makehuman_lips_in_both_lookups() {
     let bare = movemap_io::maps_exr::read_maps_exr(Path::new(&p("maps.exr"))).expect("maps");
     movemap_io::maps_exr::write_maps_exr(Path::new(&p("bare.exr")), &bare.0, serde_json::json!({}))
         .expect("write");
-    let out = movemap(&[
-        "rig",
-        "--maps",
-        &p("bare.exr"),
-        "--reference-anchors",
-        "assets/ict/anchors.json",
-        "--target",
-        "assets/makehuman/head.obj",
-        "--target-anchors",
-        "assets/makehuman/anchors.json",
-        "--lookup",
-        "surface",
-        "-o",
-        &p("never.glb"),
-    ]);
+    let bare_maps = p("bare.exr");
+    let bare_rig = |extra: &[&str]| {
+        let mut args = rig_args(
+            &bare_maps,
+            "assets/makehuman/head.obj",
+            "assets/makehuman/anchors.json",
+        );
+        args.extend_from_slice(extra);
+        movemap(&args)
+    };
+    let out = bare_rig(&["--lookup", "surface", "-o", &p("never.glb")]);
     assert_eq!(out.status.code(), Some(1));
     assert!(
         text(&out.stderr).contains("holds no reference mesh"),
@@ -1534,16 +1530,7 @@ fn jaw_open_separates_the_makehuman_lips_in_both_lookups() {
     );
     assert!(!Path::new(&p("never.glb")).exists());
     // Given no --lookup, the same maps rig with the map lookup, and say so.
-    let out = movemap(&[
-        "rig",
-        "--maps",
-        &p("bare.exr"),
-        "--reference-anchors",
-        "assets/ict/anchors.json",
-        "--target",
-        "assets/makehuman/head.obj",
-        "--target-anchors",
-        "assets/makehuman/anchors.json",
+    let out = bare_rig(&[
         "--channels",
         "jawOpen",
         "--report",

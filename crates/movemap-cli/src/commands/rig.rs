@@ -262,6 +262,14 @@ pub fn run(args: &Args) -> Result<()> {
         crate::outputs::expect_extension(report, &["json"], "the report (JSON)")?;
     }
     let started = Instant::now();
+    // The lookup asked for, or the default: registered, which reads the
+    // reference mesh where the maps file has one; a photo is flat, its depth
+    // says nothing of which surface a point lies on: the map lookup.
+    let wanted = args.lookup.unwrap_or(if args.image.is_some() {
+        Lookup::Map
+    } else {
+        Lookup::Registered
+    });
     // The maps and the target are read side by side (the target's read is
     // mostly one thread's parsing; the maps' decoding takes what is left).
     let read_maps = || -> Result<(
@@ -271,16 +279,8 @@ pub fn run(args: &Args) -> Result<()> {
         serde_json::Value,
     )> {
         let started = Instant::now();
-        // The surface lookup needs the reference mesh stored beside the maps:
+        // The surface lookups need the reference mesh stored beside the maps:
         // both come from one decoding of the file.
-        // The default reads the reference mesh where the file has one; a
-        // photo is flat, its depth says nothing of which surface a point
-        // lies on: the map lookup.
-        let wanted = args.lookup.unwrap_or(if args.image.is_some() {
-            Lookup::Map
-        } else {
-            Lookup::Registered
-        });
         let (maps, reference, found) = match wanted {
             // Channels picked by the maps' own names: only those are decoded.
             // (A character's default is ARKit's names, known once it is read.)
@@ -418,11 +418,12 @@ pub fn run(args: &Args) -> Result<()> {
     let (maps_read, target_read) = rayon::join(read_maps, read_target);
     // The maps' error first, as when they were read first.
     let (maps, reference, maps_ms, found_reference) = maps_read?;
-    // What `--lookup` was given, or the default the maps allow.
-    let lookup = match (args.lookup, &reference) {
-        (Some(lookup), _) => lookup,
-        (None, Some(_)) => Lookup::Registered,
-        (None, None) => Lookup::Map,
+    // A surface lookup without the mesh was refused above unless it was the
+    // default, which then falls back to the map lookup.
+    let lookup = if reference.is_none() {
+        Lookup::Map
+    } else {
+        wanted
     };
     let reference_anchors = match (&args.reference_anchors, &stored_reference_anchors) {
         (Some(path), _) => path.clone(),
