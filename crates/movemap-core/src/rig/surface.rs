@@ -39,7 +39,7 @@ pub struct SurfaceLookup {
 }
 
 /// Side of a [`SurfaceLookup`]'s coarse cells, in its cells.
-const COARSE_CELLS: f32 = 4.0;
+const COARSE_CELLS: i32 = 4;
 
 /// A point found on the reference surface.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -153,19 +153,9 @@ impl SurfaceLookup {
                 (centre, radius)
             })
             .collect();
-        let coarse_key = |p: Vec3| (p / (cell * COARSE_CELLS)).floor().as_ivec3().to_array();
-        let mut coarse = rustc_hash::FxHashSet::default();
         for (t, tri) in triangles.iter().enumerate() {
             let [a, b, c] = tri.map(|v| positions[v as usize]);
             normals.push((b - a).cross(c - a).normalize_or_zero());
-            let (lo, hi) = (coarse_key(a.min(b).min(c)), coarse_key(a.max(b).max(c)));
-            for x in lo[0]..=hi[0] {
-                for y in lo[1]..=hi[1] {
-                    for z in lo[2]..=hi[2] {
-                        coarse.insert([x, y, z]);
-                    }
-                }
-            }
             let (lo, hi) = (key(a.min(b).min(c)), key(a.max(b).max(c)));
             for x in lo[0]..=hi[0] {
                 for y in lo[1]..=hi[1] {
@@ -175,6 +165,12 @@ impl SurfaceLookup {
                 }
             }
         }
+        // A coarse cell is COARSE_CELLS³ whole cells (both floored from the
+        // same origin): occupied where one of its cells is.
+        let coarse = grid
+            .keys()
+            .map(|k| k.map(|c| c.div_euclid(COARSE_CELLS)))
+            .collect();
         SurfaceLookup {
             positions: positions.to_vec(),
             triangles: triangles.to_vec(),
@@ -189,11 +185,15 @@ impl SurfaceLookup {
     /// Whether a coarse cell within `reach` of `p` (by boxes) holds a
     /// triangle: where none does, no triangle is within `reach`.
     fn anything_within(&self, p: Vec3, reach: f32) -> bool {
-        let size = self.cell * COARSE_CELLS;
-        let (lo, hi) = (
-            ((p - reach) / size).floor().as_ivec3(),
-            ((p + reach) / size).floor().as_ivec3(),
-        );
+        // Through the cells' own keys, as the coarse cells were made: a
+        // triangle's cell within the box is in a coarse cell within it.
+        let coarse = |q: Vec3| {
+            (q / self.cell)
+                .floor()
+                .as_ivec3()
+                .div_euclid(glam::IVec3::splat(COARSE_CELLS))
+        };
+        let (lo, hi) = (coarse(p - reach), coarse(p + reach));
         // A reach of many coarse cells: not worth the test.
         if (hi - lo).max_element() > 8 {
             return true;
