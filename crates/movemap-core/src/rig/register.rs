@@ -29,7 +29,7 @@ use faer::{Mat, Side};
 use glam::Vec3;
 use rayon::prelude::*;
 
-use super::surface::SurfaceLookup;
+use super::surface::{SurfaceLookup, SurfacePoint};
 
 /// Settings of [`register`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -228,6 +228,7 @@ pub fn register(
     let steps = options.steps.max(1);
     let mut fitted = positions.to_vec();
     let mut result = unchanged.clone();
+    let mut last_found: Vec<Option<SurfacePoint>> = vec![None; n];
     for step in 0..steps {
         let t = if steps == 1 {
             1.0
@@ -238,14 +239,24 @@ pub fn register(
             options.stiffness_start * (options.stiffness_end / options.stiffness_start).powf(t);
         for _ in 0..options.passes.max(1) {
             let normals = crate::vertex_normals(&fitted, triangles);
-            let matches: Vec<Option<(Vec3, f32)>> = fitted
+            // Each search starts from the vertex's match of the pass before
+            // (the fit moves little from one pass to the next).
+            let found: Vec<Option<SurfacePoint>> = fitted
                 .par_iter()
                 .zip(&normals)
-                .map(|(p, normal)| {
+                .zip(&last_found)
+                .map(|((p, normal), last)| {
                     if *normal == Vec3::ZERO {
                         return None;
                     }
-                    let m = lookup.closest(*p, *normal, reach, options.min_normal_dot)?;
+                    let hint = last.map(|m| m.triangle);
+                    lookup.closest_near(*p, *normal, reach, options.min_normal_dot, hint)
+                })
+                .collect();
+            let matches: Vec<Option<(Vec3, f32)>> = found
+                .par_iter()
+                .map(|m| {
+                    let m = (*m)?;
                     if on_border(m.triangle, m.weights) {
                         return None;
                     }
@@ -256,6 +267,7 @@ pub fn register(
                     ))
                 })
                 .collect();
+            last_found = found;
             let matched = matches.iter().flatten().count();
             if matched == 0 {
                 return result;

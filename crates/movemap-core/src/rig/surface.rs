@@ -91,7 +91,7 @@ fn closest_on_triangle(p: Vec3, a: Vec3, b: Vec3, c: Vec3) -> [f32; 3] {
 
 impl SurfaceLookup {
     /// The grid over `triangles` with cells of `cell` model units, or
-    /// coarser: the cell is doubled until the triangles' boxes cover at most
+    /// coarser: at least the median triangle's largest box side, then doubled until the triangles' boxes cover at most
     /// [`MAX_GRID_ENTRIES`] cells in all, or [`GRID_ENTRIES_PER_TRIANGLE`]
     /// per triangle where that is more (a crafted file's huge triangle
     /// cannot make it loop over (extent / cell)³ cells), and no further than
@@ -126,6 +126,24 @@ impl SurfaceLookup {
         } else {
             1.0
         };
+        // At least the median triangle's box side: a coarse target's
+        // triangle would otherwise be listed in, and tested from, a hundred
+        // cells (MakeHuman's head carried into the reference's pixels: rig
+        // 630 → 290 ms).
+        let mut sides: Vec<f32> = triangles
+            .iter()
+            .map(|tri| {
+                let [a, b, c] = tri.map(|v| positions[v as usize]);
+                (a.max(b).max(c) - a.min(b).min(c)).max_element()
+            })
+            .collect();
+        if !sides.is_empty() {
+            let middle = sides.len() / 2;
+            let (_, median, _) = sides.select_nth_unstable_by(middle, f32::total_cmp);
+            if median.is_finite() {
+                cell = cell.max(*median);
+            }
+        }
         let limit = max_entries.max(GRID_ENTRIES_PER_TRIANGLE * triangles.len()) as f64;
         let extent = triangles
             .iter()
@@ -212,7 +230,9 @@ impl SurfaceLookup {
 
     /// The closest point within `max_distance` of `p` on a triangle whose
     /// normal (by its winding) has a dot product of at least `min_dot` with
-    /// `normal`.
+    /// `normal`; of points equally close, the one on the triangle listed
+    /// first, so the match does not depend on the grid or on the order of
+    /// the search.
     pub fn closest(
         &self,
         p: Vec3,
@@ -220,15 +240,48 @@ impl SurfaceLookup {
         max_distance: f32,
         min_dot: f32,
     ) -> Option<SurfacePoint> {
+        self.closest_near(p, normal, max_distance, min_dot, None)
+    }
+
+    /// [`SurfaceLookup::closest`], tried first on triangle `hint` (the match
+    /// of a nearby or earlier query): a close hint bounds the search from
+    /// the start. The match is the same with any hint.
+    pub fn closest_near(
+        &self,
+        p: Vec3,
+        normal: Vec3,
+        max_distance: f32,
+        min_dot: f32,
+        hint: Option<u32>,
+    ) -> Option<SurfacePoint> {
         if !self.anything_within(p, max_distance) {
             return None;
         }
         let reach = (max_distance / self.cell).ceil() as i32;
         let centre = (p / self.cell).floor().as_ivec3();
         let mut best: Option<SurfacePoint> = None;
-        // Shells of cells nearest first: every point of a cell in shell
-        // r + 1 is at least r cells away, so once the best match is that
-        // close, no farther shell can hold a closer one.
+        let consider = |best: &mut Option<SurfacePoint>, t: u32| {
+            let [a, b, c] = self.triangles[t as usize].map(|v| self.positions[v as usize]);
+            let w = closest_on_triangle(p, a, b, c);
+            let d = (a * w[0] + b * w[1] + c * w[2] - p).length();
+            let better = best.is_none_or(|b| d < b.distance || (d == b.distance && t < b.triangle));
+            if d <= max_distance && better {
+                *best = Some(SurfacePoint {
+                    triangle: t,
+                    weights: w,
+                    distance: d,
+                });
+            }
+        };
+        if let Some(t) = hint.filter(|&t| (t as usize) < self.triangles.len()) {
+            if self.normals[t as usize].dot(normal) >= min_dot {
+                consider(&mut best, t);
+            }
+        }
+        // Shells of cells nearest first: every point outside shells 0..=r
+        // lies beyond a face of their box, so once the best match is nearer
+        // than the nearest face, no farther shell can hold a closer one
+        // (most of the registration's later passes end at shell 0).
         for r in 0..=reach {
             for x in -r..=r {
                 for y in -r..=r {
@@ -236,10 +289,17 @@ impl SurfaceLookup {
                         if x.abs().max(y.abs()).max(z.abs()) != r {
                             continue;
                         }
-                        let Some(cell) = self
-                            .grid
-                            .get(&(centre + glam::IVec3::new(x, y, z)).to_array())
-                        else {
+                        let key = centre + glam::IVec3::new(x, y, z);
+                        // A cell wholly beyond the best so far holds no
+                        // closer point (its triangles that reach nearer are
+                        // listed in the nearer cells too).
+                        let bound = best.map_or(max_distance, |b| b.distance);
+                        let lo = key.as_vec3() * self.cell;
+                        let gap = (lo - p).max(p - (lo + self.cell)).max(Vec3::ZERO);
+                        if gap.length_squared() > bound * bound {
+                            continue;
+                        }
+                        let Some(cell) = self.grid.get(&key.to_array()) else {
                             continue;
                         };
                         for &t in cell {
@@ -252,23 +312,15 @@ impl SurfaceLookup {
                             if (centre - p).length() - radius > bound {
                                 continue;
                             }
-                            let [a, b, c] =
-                                self.triangles[t as usize].map(|v| self.positions[v as usize]);
-                            let w = closest_on_triangle(p, a, b, c);
-                            let q = a * w[0] + b * w[1] + c * w[2];
-                            let d = (q - p).length();
-                            if d <= max_distance && best.is_none_or(|b| d < b.distance) {
-                                best = Some(SurfacePoint {
-                                    triangle: t,
-                                    weights: w,
-                                    distance: d,
-                                });
-                            }
+                            consider(&mut best, t);
                         }
                     }
                 }
             }
-            if best.is_some_and(|b| b.distance <= r as f32 * self.cell) {
+            let lo = (centre - r).as_vec3() * self.cell;
+            let hi = (centre + r + 1).as_vec3() * self.cell;
+            let margin = (p - lo).min(hi - p).min_element();
+            if best.is_some_and(|b| b.distance < margin) {
                 break;
             }
         }
@@ -408,5 +460,73 @@ mod tests {
         let found = fine.closest(p, Vec3::Z, 0.1, 0.3).expect("match");
         assert_eq!(found.triangle, 0);
         assert!((found.distance - 0.05).abs() < 1e-4, "{}", found.distance);
+    }
+
+    #[test]
+    fn the_match_depends_on_neither_the_grid_nor_the_hint() {
+        // A wavy sheet of 24 × 24 squares 0.1 across, each split in two, and
+        // queries above it, some straight above its vertices and edges
+        // (equally close to several triangles): grids of three cell sizes,
+        // with and without hints, give bit for bit the same matches.
+        let k = 24;
+        let positions: Vec<Vec3> = (0..=k)
+            .flat_map(|j| (0..=k).map(move |i| (i, j)))
+            .map(|(i, j)| {
+                let (x, y) = (i as f32 * 0.1, j as f32 * 0.1);
+                Vec3::new(x, y, 0.15 * (2.0 * x).sin() * (1.5 * y).cos())
+            })
+            .collect();
+        let at = |i: u32, j: u32| j * (k + 1) + i;
+        let triangles: Vec<[u32; 3]> = (0..k)
+            .flat_map(|j| (0..k).map(move |i| (i, j)))
+            .flat_map(|(i, j)| {
+                [
+                    [at(i, j), at(i + 1, j), at(i + 1, j + 1)],
+                    [at(i, j), at(i + 1, j + 1), at(i, j + 1)],
+                ]
+            })
+            .collect();
+        let mut state = 12345u64;
+        let mut random = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let queries: Vec<(Vec3, Vec3)> = (0..400)
+            .map(|q| {
+                let (x, y) = if q % 4 == 0 {
+                    // Straight above a vertex or an edge's midpoint.
+                    ((q % 23) as f32 * 0.1, (q % 19) as f32 * 0.05)
+                } else {
+                    (random() * 2.4, random() * 2.4)
+                };
+                let p = Vec3::new(x, y, random() * 0.4 - 0.2);
+                let normal = Vec3::new(random() - 0.5, random() - 0.5, 1.0).normalize();
+                (p, normal)
+            })
+            .collect();
+        let lookups: Vec<SurfaceLookup> = [0.1, 0.25, 0.7]
+            .iter()
+            .map(|&cell| SurfaceLookup::new(&positions, &triangles, cell))
+            .collect();
+        assert!(lookups[0].cell < lookups[1].cell && lookups[1].cell < lookups[2].cell);
+        let mut found = 0;
+        for (q, &(p, normal)) in queries.iter().enumerate() {
+            let first = lookups[0].closest(p, normal, 0.3, 0.5);
+            found += first.is_some() as usize;
+            for lookup in &lookups {
+                // Hints: none, far, and the match's neighbours (which
+                // share its edges, and its distance where it lies on one).
+                let near = first.map_or(0, |m| m.triangle);
+                let hints =
+                    [0, 1, 2, 47, 48, 49].map(|d| Some((near + d).saturating_sub(1).min(1151)));
+                for hint in [None, Some(q as u32 % 1152)].into_iter().chain(hints) {
+                    let other = lookup.closest_near(p, normal, 0.3, 0.5, hint);
+                    assert_eq!(other, first, "query {q} at {p}, cell {}", lookup.cell);
+                }
+            }
+        }
+        assert!(found > 300, "{found} of 400 queries found a match");
     }
 }
