@@ -3,7 +3,8 @@
 # commit's, built with CARGO_TARGET_DIR elsewhere), in one run, the two
 # alternated, best of 3 wall-clock runs each: build-maps (57 and 86
 # channels, each binary its own file), rig of the 11k and 100k targets with
-# the 57 shape channels (map lookup), and the demo; peak memory of
+# the 57 shape channels (map lookup, then the default registered lookup),
+# rig of scripts/bench-character.sh's character, and the demo; peak memory of
 # build-maps. Usage: scripts/bench-commands-against.sh OTHER_MOVEMAP LABEL [OUT.txt]
 # (LABEL names the other binary in the output, e.g. its commit).
 set -euo pipefail
@@ -64,4 +65,14 @@ for target in t11k t100k; do
     --reference-anchors assets/ict/anchors.json --lookup map --target "$work/$target.ply" \
     --target-anchors "$work/$target.anchors.json" -o "$work/@-$target.glb"
 done
+for target in t11k t100k; do
+  compare "rig $target, 57 channels, registered lookup (the default)" rig --maps "$work/@-shapes.exr" \
+    --reference-anchors assets/ict/anchors.json --target "$work/$target.ply" \
+    --target-anchors "$work/$target.anchors.json" -o "$work/@-$target.glb"
+done
+python3 scripts/subdivide_glb.py assets/character/character.glb "$work/character55k.glb" >/dev/null
+compare "rig the 55k-vertex character (scripts/bench-character.sh's), registered lookup (the default)" \
+  rig --maps "$work/@-both.exr" --reference-anchors assets/ict/anchors.json \
+  --target "$work/character55k.glb" --target-anchors assets/character/anchors.json \
+  --names arkit -o "$work/@-character.glb"
 compare "demo" demo --out "$work/@-demo"
