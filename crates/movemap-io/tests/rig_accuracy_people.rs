@@ -591,7 +591,13 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          matches within 12 reference pixels whose normals agree to 0.5, none on the target's \
          border; faer's sparse Cholesky). Its settings were varied on the dev half only (last \
          stiffness 0.3–5, reach 12–24 px, normal agreement 0.5–0.8): the dev median moved by \
-         less than 0.2 point, and the defaults were kept. *Anchors found on both faces*: MediaPipe's \
+         less than 0.2 point, and the defaults were kept. The surface and registered lookups turn \
+         every movement by the face's yaw and roll against the reference's (`movemap_core::rig::FaceTurn`: \
+         the similarity fitted to the matched pairs, its pitch left out, which is as much a face's \
+         shape as its pose: these people, all in ICT's pose, measure −5° to +4.6° of it); decided on \
+         the dev half (registered lookup 10.4 → 9.9 %, p04 and p08, turned 3–4°, 10.1 → 9.4 % and \
+         10.7 → 10.4 %), the test half agreeing (9.8 → 9.3 %); the full rotation helped the turned \
+         people more but cost the others up to 1.1 points. *Anchors found on both faces*: MediaPipe's \
          face detector and face mesh on a grey frontal render of the person and of the reference, \
          the 68 landmarks they give (the mean of those on the render and on its mirror image), then the same placement rule (what `movemap rig` does when \
          given no anchors, with the registered lookup); nothing of the detector was tuned on these people. Against the anchors \

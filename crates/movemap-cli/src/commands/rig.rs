@@ -707,7 +707,7 @@ pub fn run(args: &Args) -> Result<()> {
     let share = |k: usize| 100.0 * k as f64 / n as f64;
     let mouth_line_points = report.mouth_line.as_ref().map_or(0, |m| m.target_px.len());
     eprintln!(
-        "wrote {} ({} channels on {} vertices, {}; matched on the reference surface {:.1} %, sampled {:.1} %, hidden {:.1} %, outside the map {:.1} %, on a line of the map {:.1} %; {} anchors{}; rig {:.0} ms, write {:.0} ms, total {:.0} ms)",
+        "wrote {} ({} channels on {} vertices, {}; matched on the reference surface {:.1} %, sampled {:.1} %, hidden {:.1} %, outside the map {:.1} %, on a line of the map {:.1} %; {} anchors{}{}; rig {:.0} ms, write {:.0} ms, total {:.0} ms)",
         args.out.display(),
         channel_names.len(),
         n,
@@ -726,6 +726,13 @@ pub fn run(args: &Args) -> Result<()> {
             None => String::new(),
             Some(MouthLineFit { fallback: Some(why), .. }) => format!(" (anchors alone: {why})"),
             Some(m) => format!(" and {} mouth-line points", m.target_px.len()),
+        },
+        match report.face_turn {
+            Some(t) if t.yaw_deg.abs() >= 0.05 || t.roll_deg.abs() >= 0.05 => format!(
+                "; movements turned with the face (yaw {:.1}°, roll {:.1}°)",
+                t.yaw_deg, t.roll_deg
+            ),
+            _ => String::new(),
         },
         rig_ms,
         write_ms,
@@ -843,6 +850,7 @@ pub fn run(args: &Args) -> Result<()> {
             "face_scale": report.face_scale,
             "physical_face_scale": report.physical_scale(),
             "head_rotation_deg": report.head_rotation.map(|t| json!({"angle": t.angle_deg, "yaw": t.yaw_deg, "pitch": t.pitch_deg, "roll": t.roll_deg, "anchors": t.anchors})),
+            "face_turn_deg": report.face_turn.map(|t| json!({"yaw": t.yaw_deg, "roll": t.roll_deg, "pitch_not_used": t.pitch_deg, "pairs": t.pairs})),
             "flipped_winding": report.flipped_winding,
             "parts": part_summary.iter().map(|p| json!({"part": p.label, "role": p.role.name(), "vertices": p.vertices, "detail": p.detail})).collect::<Vec<_>>(),
             "hidden_fill": format!("{:?}", settings.options.hidden),

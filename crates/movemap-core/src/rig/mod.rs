@@ -25,6 +25,7 @@ use crate::VertexDeltas;
 mod batches;
 mod clusters;
 mod depth;
+pub mod face_turn;
 mod fill;
 mod lines;
 mod map_lookup;
@@ -40,6 +41,7 @@ mod surface_lookup;
 mod twins;
 mod visibility;
 
+pub use face_turn::FaceTurn;
 pub use lines::{keep_line_pixels, line_pixels, LinePixels};
 pub use map_lookup::rig_vertices;
 pub use options::{HiddenFill, RigOptions, VertexSource};

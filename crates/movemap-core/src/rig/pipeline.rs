@@ -174,6 +174,10 @@ pub struct RigReport {
     /// pose, from the feature anchors lifted onto both faces' depth (`None`
     /// where too few anchors have depth on both).
     pub head_rotation: Option<crate::align::pose::HeadRotation>,
+    /// The face's yaw and roll against the reference's by the surface
+    /// lookup's dense correspondence, which every movement was turned by
+    /// (`None` for the map lookup, or where it could not be fitted).
+    pub face_turn: Option<super::FaceTurn>,
     /// The target's triangles face away from the viewer in its frontal view
     /// (its winding is flipped); the rig took them the other way round.
     pub flipped_winding: bool,
@@ -451,7 +455,7 @@ pub fn rig_target_each(
             .or_else(|| pairs.face_scale_px()),
         ..settings.options
     };
-    let source = rig_with_warp_each(
+    let (source, face_turn) = rig_with_warp_each(
         maps,
         surface.as_ref(),
         target,
@@ -472,6 +476,7 @@ pub fn rig_target_each(
         folded_share,
         neck_left_out,
         head_rotation,
+        face_turn,
         flipped_winding,
         warp_ms,
         lookup_ms: lookup_started.elapsed().as_secs_f64() * 1e3,
@@ -502,7 +507,7 @@ pub fn rig_with_warp(
     options: &RigOptions,
 ) -> RigResult {
     RigResult::collect(|sink| {
-        rig_with_warp_each(
+        let (source, _) = rig_with_warp_each(
             maps,
             reference,
             target,
@@ -510,7 +515,8 @@ pub fn rig_with_warp(
             None,
             options,
             sink,
-        )
+        );
+        source
     })
 }
 
@@ -522,7 +528,7 @@ fn rig_with_warp_each(
     target_raster: Option<&Raster>,
     options: &RigOptions,
     sink: &mut dyn FnMut(usize, VertexDeltas),
-) -> Vec<VertexSource> {
+) -> (Vec<VertexSource>, Option<super::FaceTurn>) {
     // Vertices that share a position (seam copies) are rigged as one: the
     // welded mesh keeps the triangles' count and order, so the raster's
     // triangle ids still hold.
@@ -532,7 +538,7 @@ fn rig_with_warp_each(
             triangles: &twins.triangles,
             frame: target.frame,
         };
-        let source = rig_with_warp_each(
+        let (source, turn) = rig_with_warp_each(
             maps,
             reference,
             &welded,
@@ -541,18 +547,21 @@ fn rig_with_warp_each(
             options,
             &mut |c, deltas| sink(c, twins.expand_deltas(&deltas)),
         );
-        return twins.expand(&source);
+        return (twins.expand(&source), turn);
     }
     match reference {
-        None => super::map_lookup::rig_vertices_each(
-            maps,
-            target.frame,
-            reference_from_target,
-            target.positions,
-            target.triangles,
-            target_raster,
-            options,
-            sink,
+        None => (
+            super::map_lookup::rig_vertices_each(
+                maps,
+                target.frame,
+                reference_from_target,
+                target.positions,
+                target.triangles,
+                target_raster,
+                options,
+                sink,
+            ),
+            None,
         ),
         Some(surface) => super::surface_lookup::rig_vertices_surface_each(
             maps,

@@ -10,6 +10,7 @@ use crate::{MapFrame, MovementMaps, VertexDeltas};
 
 use super::batches::channels_in_batches;
 use super::depth::{DepthOffsets, SURFACE_DEPTH_CELL_PX, SURFACE_DEPTH_SPREAD_PX};
+use super::face_turn::FaceTurn;
 use super::fill::FillPlan;
 use super::map_lookup::MapSamples;
 use super::options::{RigOptions, VertexSource};
@@ -138,7 +139,7 @@ pub fn rig_vertices_surface(
     options: &RigOptions,
 ) -> RigResult {
     RigResult::collect(|sink| {
-        rig_vertices_surface_each(
+        let (source, _) = rig_vertices_surface_each(
             maps,
             target_frame,
             reference_from_target,
@@ -148,12 +149,14 @@ pub fn rig_vertices_surface(
             reference,
             options,
             sink,
-        )
+        );
+        source
     })
 }
 
 /// [`rig_vertices_surface`], handing each channel to `sink` as it is done
-/// (in channel order); returns where each vertex's displacement came from.
+/// (in channel order); returns where each vertex's displacement came from
+/// and the face's turn that every movement was turned by ([`FaceTurn`]).
 #[allow(clippy::too_many_arguments)]
 pub(super) fn rig_vertices_surface_each(
     maps: &MovementMaps,
@@ -165,7 +168,7 @@ pub(super) fn rig_vertices_surface_each(
     reference: &ReferenceSurface,
     options: &RigOptions,
     sink: &mut dyn FnMut(usize, VertexDeltas),
-) -> Vec<VertexSource> {
+) -> (Vec<VertexSource>, Option<FaceTurn>) {
     let surface = &reference.options;
     // The map pass for what the surface cannot match, without its line
     // guard (the fill is planned below, for the unmatched vertices only).
@@ -198,7 +201,7 @@ pub(super) fn rig_vertices_surface_each(
             |start, out| samples.channels(&maps.channels[start..start + out.len()], out),
             sink,
         );
-        return source;
+        return (source, None);
     };
     let normals = crate::vertex_normals(positions, triangles);
     let lookup_cell = (surface.max_distance_px / maps.frame.px_per_unit()) as f32;
@@ -227,6 +230,15 @@ pub(super) fn rig_vertices_surface_each(
         (VectorMode::Units, Some(ratio)) => ratio as f32,
         _ => scale as f32,
     };
+    // The face's yaw and roll against the reference's, by the matched
+    // pairs: every movement, matched, sampled or filled, is turned by it.
+    let (from, to): (Vec<Vec3>, Vec<Vec3>) = positions
+        .iter()
+        .zip(&matches)
+        .filter_map(|(p, m)| Some((lookup.interpolate(m.as_ref()?, reference.positions), *p)))
+        .unzip();
+    let turn = FaceTurn::fit(&from, &to);
+    let rotation = turn.map_or(glam::Mat3::IDENTITY, |t| t.rotation());
     for (s, m) in source.iter_mut().zip(&matches) {
         if m.is_some() {
             *s = VertexSource::Surface;
@@ -252,10 +264,11 @@ pub(super) fn rig_vertices_surface_each(
                     if let Some(m) = m {
                         *out = lookup.interpolate(m, reference_deltas) * vector_scale;
                     }
+                    *out = rotation * *out;
                 });
             }
         },
         sink,
     );
-    source
+    (source, turn)
 }
