@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Exactly what CI runs (.ci/run): formatting, clippy's lints on every target
-# (in the tests' build), the fuzz targets' type-check, then the README's test
+# (in the tests' build), rustdoc with its warnings denied, the fuzz targets'
+# type-check, then the README's test
 # command (scripts/test.sh: installs what the tests need, runs the whole
 # suite and the library example). Each step's start and the whole run's end
 # are stamped, so CI logs show where the time goes.
@@ -27,6 +28,8 @@ export RUSTC_WORKSPACE_WRAPPER
 RUSTC_WORKSPACE_WRAPPER=$(command -v clippy-driver)
 export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
 cargo test --workspace --all-targets --locked --no-run
+step "rustdoc: every crate's documentation, its warnings (broken links) denied"
+(unset RUSTC_WORKSPACE_WRAPPER CLIPPY_ARGS; RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked --quiet)
 step "fuzz targets type-check"
 # The fuzz targets are a workspace of their own (`cargo fuzz run` builds
 # them its own way): CI checks that they compile against today's API.
