@@ -18,14 +18,18 @@
 //! stiffness, is annealed from stiff to supple, as in optimal-step NICP
 //! (Amberg, Romdhani and Vetter, 2007), with displacements in place of its
 //! per-vertex affine maps. Each pass is one sparse symmetric positive
-//! definite solve (faer's sparse Cholesky, its ordering and symbolic
-//! factorisation computed once). Lips and eyelids stay apart by the normal
+//! definite solve (faer's sparse supernodal Cholesky, its ordering and
+//! symbolic factorisation computed once). Lips and eyelids stay apart by the normal
 //! test: the upper lip's underside faces down, the lower lip's top up.
 
-use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, SymmetricOrdering,
+};
+use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMat, Triplet};
-use faer::{Mat, Side};
+use faer::{Conj, Mat, Par, Side};
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -221,9 +225,26 @@ pub fn register(
     let Ok(first) = matrix(&vec![1.0; n], options.stiffness_start) else {
         return unchanged;
     };
-    let Ok(symbolic) = SymbolicLlt::try_new(first.symbolic(), Side::Lower) else {
+    // Supernodal, not faer's default pick (simplicial for this pattern):
+    // the ten factorisations and solves of an 11k-vertex rig took 133–222
+    // ms simplicial, 79–134 ms supernodal (the same rig to the bit).
+    let Ok(symbolic) = factorize_symbolic_cholesky(
+        first.symbolic(),
+        Side::Lower,
+        SymmetricOrdering::Amd,
+        CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+            ..Default::default()
+        },
+    ) else {
         return unchanged;
     };
+    let par = Par::Seq;
+    let mut workspace = MemBuffer::new(StackReq::any_of(&[
+        symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
+        symbolic.solve_in_place_scratch::<f64>(3, par),
+    ]));
+    let mut factor = vec![0.0f64; symbolic.len_val()];
 
     let steps = options.steps.max(1);
     let mut fitted = positions.to_vec();
@@ -279,15 +300,27 @@ pub fn register(
             let Ok(a) = matrix(&weights, alpha) else {
                 return result;
             };
-            let Ok(llt) = Llt::try_new_with_symbolic(symbolic.clone(), a.as_ref(), Side::Lower)
-            else {
+            let Ok(llt) = symbolic.factorize_numeric_llt(
+                &mut factor,
+                a.as_ref(),
+                Side::Lower,
+                LltRegularization::default(),
+                par,
+                MemStack::new(&mut workspace),
+                Default::default(),
+            ) else {
                 return result;
             };
             let mut rhs = Mat::<f64>::from_fn(n, 3, |i, axis| match matches[i] {
                 Some((u, _)) => (u - positions[i])[axis] as f64,
                 None => 0.0,
             });
-            llt.solve_in_place(rhs.as_mut());
+            llt.solve_in_place_with_conj(
+                Conj::No,
+                rhs.as_mut(),
+                par,
+                MemStack::new(&mut workspace),
+            );
             let next: Vec<Vec3> = (0..n)
                 .map(|i| {
                     positions[i]
