@@ -594,7 +594,7 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          less than 0.2 point, and the defaults were kept. The surface and registered lookups turn \
          every movement by the face's yaw and roll against the reference's (`movemap_core::rig::FaceTurn`: \
          the similarity fitted to the matched pairs, its pitch left out, which is as much a face's \
-         shape as its pose: these people, all in ICT's pose, measure −5° to +4.6° of it); decided on \
+         shape as its pose: the eight of these people not turned measure −4.9° to +3.5° of it); decided on \
          the dev half (registered lookup 10.4 → 9.9 %, p04 and p08, turned 3–4°, 10.1 → 9.4 % and \
          10.7 → 10.4 %), the test half agreeing (9.8 → 9.3 %); the full rotation helped the turned \
          people more but cost the others up to 1.1 points. *Anchors found on both faces*: MediaPipe's \

@@ -10,9 +10,9 @@
 //! its yaw (about y) and roll (about z) are used: they move the face's plane
 //! of symmetry, which the two faces' shapes do not (faces are symmetric),
 //! while its pitch (about x) trades depth against height and is as much the
-//! face's shape as its pose: twelve people made in the reference's exact
-//! pose measure −5° to +4.6° of pitch this way, and turning their movements
-//! by it cost up to a point; yaw and roll alone moved the people's medians
+//! face's shape as its pose: the eight evaluation people made in the
+//! reference's exact pose measure −4.9° to +3.5° of pitch this way, and
+//! turning their movements by it cost them up to 1.1 points; yaw and roll alone moved the people's medians
 //! by −0.5 points (docs/rig-accuracy-people.md: the dev half decided, the
 //! test half agreed), the untouched people's by at most +0.2.
 
