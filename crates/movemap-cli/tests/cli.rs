@@ -605,6 +605,48 @@ fn rig_args<'a>(maps: &'a str, target: &'a str, target_anchors: &'a str) -> Vec<
     ]
 }
 
+/// MediaPipe's canonical face has its lips a few millimetres apart, the lower
+/// set back 4 mm behind the upper, with a sheet of triangles between them:
+/// on jawOpen, with the demo's anchors and the default lookup, its whole
+/// inner lower lip drops with the jaw and its inner upper lip stays (the
+/// mouth line was found below the lower lip's middle vertices, 14 and 87,
+/// which stayed with the upper lip: two spikes in the demo's open mouths).
+#[test]
+fn both_inner_lips_of_the_mediapipe_face_part_on_jaw_open() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = |name: &str| dir.path().join(name).to_str().expect("utf8").to_string();
+    let maps = small_maps(dir.path());
+    let mut args = rig_args(
+        &maps,
+        "assets/mediapipe/canonical_face_model.obj",
+        "assets/mediapipe/anchors.json",
+    );
+    let rig = p("rig.glb");
+    args.extend_from_slice(&["--unit", "cm", "--channels", "jawOpen", "-o", &rig]);
+    let out = movemap(&args);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let mut face =
+        movemap_io::read_mesh(&repo_root().join("assets/mediapipe/canonical_face_model.obj"))
+            .expect("face");
+    face.set_unit(movemap_core::LengthUnit::Centimetre);
+    let mesh = read_glb_in(Path::new(&rig), face.unit());
+    assert!(same_positions(mesh.positions(), face.positions()));
+    let jaw = &mesh.morph_targets()[0].position_deltas;
+    // MediaPipe's inner lip vertices, centre and four either side.
+    let upper = [13, 82, 312, 81, 311, 80, 310];
+    let lower = [14, 87, 317, 178, 402, 88, 318];
+    let drop = lower
+        .iter()
+        .map(|&v| -jaw[v].y)
+        .fold(f32::INFINITY, f32::min);
+    let lift = upper.iter().map(|&v| -jaw[v].y).fold(0.0f32, f32::max);
+    assert!(
+        drop > 2.0,
+        "the inner lower lip drops by {drop} cm at least"
+    );
+    assert!(lift < 0.25 * drop, "the inner upper lip drops by {lift} cm");
+}
+
 /// The bundled MakeHuman head and its anchors scaled by `factor` about the
 /// origin, written into `dir`; the paths of the two files.
 fn scaled_makehuman(dir: &Path, factor: f64) -> (String, String) {

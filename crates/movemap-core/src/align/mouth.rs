@@ -110,19 +110,40 @@ pub fn mouth_line(
                     (s, depth(base + down * s))
                 })
                 .collect();
-            let front = samples
-                .iter()
-                .filter_map(|(_, d)| *d)
-                .fold(f32::NEG_INFINITY, f32::max);
+            // Each lip's front: the nearest surface above the corners' line
+            // and below it. The inside of an open mouth lies well behind
+            // both; a lip set back behind the other (MediaPipe's canonical
+            // face: the lower lip 4 mm behind the upper, with a sheet of
+            // triangles between them) is still a lip.
+            let front_of = |upper: bool| {
+                samples
+                    .iter()
+                    .filter(|(s, _)| (*s < 0.0) == upper)
+                    .filter_map(|(_, d)| *d)
+                    .fold(f32::NEG_INFINITY, f32::max)
+            };
+            let fronts = [front_of(true), front_of(false)];
+            let front = fronts
+                .into_iter()
+                .filter(|f| f.is_finite())
+                .fold(f32::INFINITY, f32::min);
             if !front.is_finite() {
                 return None;
             }
-            // An open mouth: the middle of the run with no lip in front.
-            let gap: Vec<f64> = samples
-                .iter()
-                .filter(|(_, d)| d.is_none_or(|d| d < front - gap_depth))
-                .map(|(s, _)| *s)
-                .collect();
+            // An open mouth: the middle of the longest run of samples with no
+            // lip in front, lips on both sides of it.
+            let is_gap = |d: Option<f32>| d.is_none_or(|d| d < front - gap_depth);
+            let mut gap: &[(f64, Option<f32>)] = &[];
+            let mut start = 0;
+            for i in 0..samples.len() {
+                if !is_gap(samples[i].1) {
+                    if start > 0 && i - start > gap.len() {
+                        gap = &samples[start..i];
+                    }
+                    start = i + 1;
+                }
+            }
+            let gap: Vec<f64> = gap.iter().map(|(s, _)| *s).collect();
             // Closed lips: the deepest point between the middles of the two
             // lips (away from the contour, where the lips fall back toward
             // the skin around them).
@@ -234,6 +255,32 @@ mod tests {
         // Open between y = 97 and 107: nothing there.
         let open = |p: DVec2| (!(97.0..107.0).contains(&p.y)).then_some(0.0f32);
         let line = mouth_line(corners, &contour, 5, 0.5, open).expect("line");
+        for p in &line {
+            assert!((p.y - 102.0).abs() < 0.3, "{p}");
+        }
+        // A lower lip set back 0.55 behind the upper, a sheet from the
+        // crease at y = 97 down to it (MediaPipe's canonical face): the
+        // crease, not the middle of everything behind the upper lip.
+        let set_back = |p: DVec2| {
+            let y = p.y as f32;
+            Some(if y <= 97.0 {
+                1.0 - 0.8 * (y - 88.0).max(0.0) / 9.0
+            } else if y <= 104.0 {
+                0.2 + 0.2 * (y - 97.0) / 7.0
+            } else {
+                0.4 + 0.05 * (y.min(108.0) - 104.0) / 4.0
+            })
+        };
+        let line = mouth_line(corners, &contour, 5, 0.5, set_back).expect("line");
+        for p in &line {
+            assert!((p.y - 97.0).abs() < 0.3, "{p}");
+        }
+        // Open, and the lower lip set back as far: the middle of the gap.
+        let open_set_back = |p: DVec2| {
+            let y = p.y as f32;
+            (!(97.0..107.0).contains(&y)).then_some(if y < 100.0 { 1.0 } else { 0.45 })
+        };
+        let line = mouth_line(corners, &contour, 5, 0.5, open_set_back).expect("line");
         for p in &line {
             assert!((p.y - 102.0).abs() < 0.3, "{p}");
         }
