@@ -622,9 +622,23 @@ fn both_inner_lips_of_the_mediapipe_face_part_on_jaw_open() {
         "assets/mediapipe/anchors.json",
     );
     let rig = p("rig.glb");
-    args.extend_from_slice(&["--unit", "cm", "--channels", "jawOpen", "-o", &rig]);
+    args.extend_from_slice(&[
+        "--unit",
+        "cm",
+        "--channels",
+        "jawOpen,eyeBlink_L",
+        "-o",
+        &rig,
+    ]);
     let out = movemap(&args);
     assert!(out.status.success(), "{}", text(&out.stderr));
+    // Its eyes are narrower than the reference's: the blink is held where
+    // the lids meet (it passed through them by up to 2.3 mm), and says so.
+    assert!(
+        text(&out.stderr).contains("lids held where they meet: eyeBlink_L ×"),
+        "{}",
+        text(&out.stderr)
+    );
     let mut face =
         movemap_io::read_mesh(&repo_root().join("assets/mediapipe/canonical_face_model.obj"))
             .expect("face");
@@ -645,6 +659,21 @@ fn both_inner_lips_of_the_mediapipe_face_part_on_jaw_open() {
         "the inner lower lip drops by {drop} cm at least"
     );
     assert!(lift < 0.25 * drop, "the inner upper lip drops by {lift} cm");
+    // MediaPipe's left eye: upper and lower lid vertices facing each other.
+    let blink = &mesh.morph_targets()[1].position_deltas;
+    let at = |v: usize| face.positions()[v];
+    for (upper, lower) in [(386, 374), (385, 380), (387, 373)] {
+        let gap = at(upper).y - at(lower).y;
+        let closure = blink[lower].y - blink[upper].y;
+        assert!(
+            closure > 0.8 * gap,
+            "{upper}/{lower}: closes {closure} of {gap} cm"
+        );
+        assert!(
+            closure < gap + 0.01,
+            "{upper}/{lower}: closes {closure} of {gap} cm"
+        );
+    }
 }
 
 /// The bundled MakeHuman head and its anchors scaled by `factor` about the

@@ -499,7 +499,16 @@ fn choosing_the_map_lookup_rerigs_the_target_as_the_cli_does() {
 fn unit_vectors_rescale_every_movement_by_the_units_over_the_face_scale() {
     let config = tempfile::tempdir().expect("tempdir");
     let mut harness = harness(&demo_project(), config.path());
+    // Channels whose lids were held where they meet (in either rig) scale
+    // about the eyes by the hold, not by the vectors alone.
+    let held = |harness: &Harness<'static, MovemapApp>| -> Vec<String> {
+        let session = harness.state().session().expect("session");
+        let report = session.rig_report.as_ref().expect("report");
+        report.lids_held.iter().map(|(n, _)| n.clone()).collect()
+    };
+    let mut lids_held = held(&harness);
     let face_scale_rig = rig_then_choose(&mut harness, "vectors", "units (physical length)");
+    lids_held.extend(held(&harness));
     let app = harness.state();
     let session = app.session().expect("session");
     assert_eq!(
@@ -530,6 +539,7 @@ fn unit_vectors_rescale_every_movement_by_the_units_over_the_face_scale() {
         // to the chin, whose turn does not scale with it exactly.
         if movemap_core::rig::parts::channel_motion(&a.name)
             == movemap_core::rig::parts::ChannelMotion::Jaw
+            || lids_held.contains(&a.name)
         {
             continue;
         }

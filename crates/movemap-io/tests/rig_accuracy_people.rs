@@ -591,7 +591,14 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          non-rigid ICP (`movemap_core::rig::register`: a membrane on the reference's \
          displacements, stiffness annealed from 200 to 5 in 5 steps of 2 closest-point passes, \
          matches within 12 reference pixels whose normals agree to 0.5, none on the target's \
-         border; faer's sparse Cholesky). Its settings were varied on the dev half only (last \
+         border but the reference's own border vertices', which take the closest point of the \
+         target's border at 5 times an inner match's weight (the eyes' openings are the lids' \
+         margins on both faces; weight decided on the dev half: 1, 2, 5, 10 gave hidden 9.1, \
+         8.8, 8.6, 8.6 % and, with anchors found, visible 10.8, 10.6, 10.3, 10.3 %, against \
+         9.9 and 11.0 % without, before the lid hold below); faer's sparse Cholesky). Every lookup holds a channel that would \
+         push a person's lids through each other where they meet (`movemap_core::rig::Lids`: \
+         pairs of lid vertices facing each other by the eye anchors, the movements about that \
+         eye scaled down, no further than the reference's own lids close). Its settings were varied on the dev half only (last \
          stiffness 0.3–5, reach 12–24 px, normal agreement 0.5–0.8): the dev median moved by \
          less than 0.2 point, and the defaults were kept. The surface and registered lookups turn \
          every movement by the face's yaw and roll against the reference's (`movemap_core::rig::FaceTurn`: \

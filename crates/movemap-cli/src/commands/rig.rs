@@ -738,6 +738,17 @@ pub fn run(args: &Args) -> Result<()> {
         write_ms,
         total_ms
     );
+    if !report.lids_held.is_empty() {
+        let held: Vec<String> = report
+            .lids_held
+            .iter()
+            .map(|(name, factor)| format!("{name} ×{factor:.2}"))
+            .collect();
+        eprintln!(
+            "  lids held where they meet: {} (at full weight they would have passed through each other)",
+            held.join(", ")
+        );
+    }
     if let Some(vrm) = &vrm_summary {
         eprintln!("  {}", super::rig_asset::vrm_line(vrm));
     }
@@ -851,6 +862,7 @@ pub fn run(args: &Args) -> Result<()> {
             "physical_face_scale": report.physical_scale(),
             "head_rotation_deg": report.head_rotation.map(|t| json!({"angle": t.angle_deg, "yaw": t.yaw_deg, "pitch": t.pitch_deg, "roll": t.roll_deg, "anchors": t.anchors})),
             "face_turn_deg": report.face_turn.map(|t| json!({"yaw": t.yaw_deg, "roll": t.roll_deg, "pitch_not_used": t.pitch_deg, "pairs": t.pairs})),
+            "lids_held": report.lids_held.iter().map(|(channel, factor)| json!({"channel": channel, "factor": factor})).collect::<Vec<_>>(),
             "flipped_winding": report.flipped_winding,
             "parts": part_summary.iter().map(|p| json!({"part": p.label, "role": p.role.name(), "vertices": p.vertices, "detail": p.detail})).collect::<Vec<_>>(),
             "hidden_fill": format!("{:?}", settings.options.hidden),

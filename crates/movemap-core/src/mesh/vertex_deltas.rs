@@ -231,6 +231,32 @@ impl VertexDeltas {
         self.values.iter_mut().for_each(|d| *d *= factor);
     }
 
+    /// The displacements of the vertices in `factors` (vertex, factor;
+    /// ascending by vertex, each once) multiplied by their factors; the rest
+    /// as they are.
+    pub fn scale_vertices(&mut self, factors: &[(u32, f32)]) {
+        match &self.indices {
+            None => {
+                for &(v, f) in factors {
+                    if let Some(d) = self.values.get_mut(v as usize) {
+                        *d *= f;
+                    }
+                }
+            }
+            Some(indices) => {
+                let mut k = 0;
+                for &(v, f) in factors {
+                    while k < indices.len() && indices[k] < v {
+                        k += 1;
+                    }
+                    if k < indices.len() && indices[k] == v {
+                        self.values[k] *= f;
+                    }
+                }
+            }
+        }
+    }
+
     /// Every stored displacement replaced by `f` of it (`f` must keep zero
     /// at zero, as a change of unit does).
     pub fn map_stored(&mut self, f: impl Fn(Vec3) -> Vec3) {
@@ -298,6 +324,22 @@ mod tests {
         assert_eq!(all, VertexDeltas::dense(dense.clone()));
         assert_ne!(kept, VertexDeltas::dense(dense.clone()));
         assert_eq!(kept.select(&[4, 1]).to_dense(), vec![Vec3::ZERO, Vec3::X]);
+        // Scaling some vertices: the same on either storage.
+        let factors = [(0, 5.0), (1, 2.0), (4, 0.5), (7, 3.0)];
+        let mut scaled = [all.clone(), VertexDeltas::dense(dense.clone())];
+        for d in &mut scaled {
+            d.scale_vertices(&factors);
+            assert_eq!(
+                d.to_dense(),
+                vec![
+                    Vec3::ZERO,
+                    2.0 * Vec3::X,
+                    Vec3::ZERO,
+                    Vec3::ZERO,
+                    0.5 * dense[4]
+                ]
+            );
+        }
         // Mostly moving: dense.
         let busy = vec![Vec3::X; 4];
         assert!(!VertexDeltas::keeping_longer_than(&busy, 0.0).is_sparse());

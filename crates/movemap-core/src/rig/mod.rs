@@ -27,6 +27,7 @@ mod clusters;
 mod depth;
 pub mod face_turn;
 mod fill;
+pub mod lids;
 mod lines;
 mod map_lookup;
 mod mesh_graph;
@@ -42,6 +43,7 @@ mod twins;
 mod visibility;
 
 pub use face_turn::FaceTurn;
+pub use lids::{EyeLids, LidPair, Lids};
 pub use lines::{keep_line_pixels, line_pixels, LinePixels};
 pub use map_lookup::rig_vertices;
 pub use options::{HiddenFill, RigOptions, VertexSource};

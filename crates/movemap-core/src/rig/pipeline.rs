@@ -178,6 +178,11 @@ pub struct RigReport {
     /// lookup's dense correspondence, which every movement was turned by
     /// (`None` for the map lookup, or where it could not be fitted).
     pub face_turn: Option<super::FaceTurn>,
+    /// Channels that would have pushed an eye's lids through each other
+    /// (the target's lids found from its eye anchors, [`super::Lids`]), each
+    /// with the smallest factor its movements about an eye were scaled by
+    /// so that the lids just meet.
+    pub lids_held: Vec<(String, f32)>,
     /// The target's triangles face away from the viewer in its frontal view
     /// (its winding is flipped); the rig took them the other way round.
     pub flipped_winding: bool,
@@ -455,6 +460,53 @@ pub fn rig_target_each(
             .or_else(|| pairs.face_scale_px()),
         ..settings.options
     };
+    // A channel that would push an eye's lids through each other is held
+    // where they meet.
+    let lids = super::Lids::find(
+        pairs,
+        target.frame,
+        target.positions,
+        target.triangles,
+        &raster,
+        options.depth_tolerance_px,
+    );
+    // The reference's own lids, where its mesh is there: a channel may close
+    // the target's as far as it closes the reference's.
+    let reference_lids = reference.map(|mesh| {
+        let swapped = AnchorPairs {
+            names: pairs.names.clone(),
+            reference: pairs.target.clone(),
+            target: pairs.reference.clone(),
+        };
+        let raster = rasterize(
+            &project(&maps.frame, mesh.positions()),
+            mesh.triangles(),
+            maps.frame.size_px,
+        );
+        let lids = super::Lids::find(
+            &swapped,
+            &maps.frame,
+            mesh.positions(),
+            mesh.triangles(),
+            &raster,
+            options.depth_tolerance_px,
+        );
+        (mesh, lids)
+    });
+    let allowed = |c: usize, group: &str| -> f64 {
+        reference_lids
+            .as_ref()
+            .and_then(|(mesh, lids)| {
+                let k = mesh
+                    .channels()
+                    .iter()
+                    .position(|n| *n == maps.channels[c].name)?;
+                let deltas = &mesh.deltas()[k];
+                lids.closure(group, &|v| deltas[v])
+            })
+            .unwrap_or(0.0)
+    };
+    let mut lids_held = Vec::new();
     let (source, face_turn) = rig_with_warp_each(
         maps,
         surface.as_ref(),
@@ -462,7 +514,12 @@ pub fn rig_target_each(
         &warp,
         Some(&raster),
         &options,
-        sink,
+        &mut |c, mut deltas| {
+            if let Some(factor) = lids.hold(&mut deltas, &|group| allowed(c, group)) {
+                lids_held.push((maps.channels[c].name.clone(), factor));
+            }
+            sink(c, deltas)
+        },
     );
     let result = RigResult {
         deltas: Vec::new(),
@@ -477,6 +534,7 @@ pub fn rig_target_each(
         neck_left_out,
         head_rotation,
         face_turn,
+        lids_held,
         flipped_winding,
         warp_ms,
         lookup_ms: lookup_started.elapsed().as_secs_f64() * 1e3,

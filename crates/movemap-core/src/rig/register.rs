@@ -12,7 +12,11 @@
 //!
 //! where uᵢ is the closest point of the carried target to vᵢ + dᵢ whose
 //! normal agrees with the reference's there (wᵢ = 1; 0 where there is none
-//! within reach, or where it lies on the target's border), the second sum
+//! within reach, or where it lies on the target's border); for a vertex on
+//! the reference's border, the closest point of the target's border within
+//! reach where there is one (wᵢ = [`RegisterOptions::border_weight`]): the
+//! eyes' openings are the lids' margins on both faces, which the anchors
+//! found by a face detector place a millimetre or two off. The second sum
 //! runs over the reference's edges (a membrane on the displacements: the
 //! reference keeps its own shape details while it slides), and α, the
 //! stiffness, is annealed from stiff to supple, as in optimal-step NICP
@@ -51,6 +55,11 @@ pub struct RegisterOptions {
     /// Least dot product between the reference's normal and the target
     /// triangle's.
     pub min_normal_dot: f32,
+    /// Weight of a match between the two borders (a reference vertex on
+    /// its border and the closest point of the target's border within
+    /// reach: the eyes' and lips' openings), against an inner match's 1; 0
+    /// leaves the borders to the membrane.
+    pub border_weight: f64,
 }
 
 impl Default for RegisterOptions {
@@ -62,6 +71,7 @@ impl Default for RegisterOptions {
             passes: 2,
             max_distance_px: 12.0,
             min_normal_dot: 0.5,
+            border_weight: 5.0,
         }
     }
 }
@@ -198,6 +208,38 @@ pub fn register(
         })
     };
 
+    // The borders' matches: the target's border edges (`border` holds each
+    // as its two vertices' key), the reference's vertices on its own.
+    let border_weight = options.border_weight;
+    let border_segments: Vec<([u32; 2], Vec3)> = valid
+        .iter()
+        .flat_map(|&[a, b, c]| {
+            let normal = (target[b as usize] - target[a as usize])
+                .cross(target[c as usize] - target[a as usize])
+                .normalize_or_zero();
+            [[a, b], [b, c], [c, a]]
+                .into_iter()
+                .filter(|&[p, q]| border.binary_search(&edge_key(p, q)).is_ok())
+                .map(move |e| (e, normal))
+        })
+        .collect();
+    let target_border = BorderSegments::new(target, border_segments, reach);
+    let reference_border: Vec<bool> = {
+        let mut keys: Vec<u64> = triangles
+            .iter()
+            .flat_map(|&[a, b, c]| [edge_key(a, b), edge_key(b, c), edge_key(c, a)])
+            .collect();
+        keys.sort_unstable();
+        let mut on = vec![false; n];
+        for run in keys.chunk_by(|a, b| a == b) {
+            if run.len() == 1 {
+                on[(run[0] >> 32) as usize] = true;
+                on[(run[0] & 0xffff_ffff) as usize] = true;
+            }
+        }
+        on
+    };
+
     // The reference's edges and the matrix pattern: diagonal and edges.
     let mut edges: Vec<[u32; 2]> = triangles
         .iter()
@@ -289,14 +331,36 @@ pub fn register(
                 })
                 .collect();
             last_found = found;
+            let mut matches = matches;
+            let mut weights: Vec<f64> = matches
+                .iter()
+                .map(|m| if m.is_some() { 1.0 } else { 0.0 })
+                .collect();
+            // A reference vertex on its border takes the closest point of the
+            // target's border, where one is within reach.
+            if border_weight > 0.0 {
+                let on_border: Vec<Option<(Vec3, f32)>> = fitted
+                    .par_iter()
+                    .enumerate()
+                    .zip(&normals)
+                    .map(|((i, p), normal)| {
+                        if !reference_border[i] || *normal == Vec3::ZERO {
+                            return None;
+                        }
+                        target_border.closest(*p, *normal, reach, options.min_normal_dot)
+                    })
+                    .collect();
+                for (i, b) in on_border.into_iter().enumerate() {
+                    if let Some(b) = b {
+                        matches[i] = Some(b);
+                        weights[i] = border_weight;
+                    }
+                }
+            }
             let matched = matches.iter().flatten().count();
             if matched == 0 {
                 return result;
             }
-            let weights: Vec<f64> = matches
-                .iter()
-                .map(|m| if m.is_some() { 1.0 } else { 0.0 })
-                .collect();
             let Ok(a) = matrix(&weights, alpha) else {
                 return result;
             };
@@ -312,7 +376,7 @@ pub fn register(
                 return result;
             };
             let mut rhs = Mat::<f64>::from_fn(n, 3, |i, axis| match matches[i] {
-                Some((u, _)) => (u - positions[i])[axis] as f64,
+                Some((u, _)) => weights[i] * (u - positions[i])[axis] as f64,
                 None => 0.0,
             });
             llt.solve_in_place_with_conj(
@@ -340,6 +404,73 @@ pub fn register(
         }
     }
     result
+}
+
+/// The target's border edges (each with its triangle's normal) on a grid of
+/// cells of one reach: the closest point of any of them to a point, within
+/// that reach, whose triangle faces the way the point's surface does.
+struct BorderSegments<'a> {
+    points: &'a [Vec3],
+    segments: Vec<([u32; 2], Vec3)>,
+    cell: f32,
+    cells: rustc_hash::FxHashMap<[i32; 3], Vec<u32>>,
+}
+
+impl<'a> BorderSegments<'a> {
+    fn new(points: &'a [Vec3], segments: Vec<([u32; 2], Vec3)>, cell: f32) -> Self {
+        let mut cells: rustc_hash::FxHashMap<[i32; 3], Vec<u32>> = Default::default();
+        let key = |p: Vec3| (p / cell).floor().as_ivec3();
+        for (k, &([a, b], _)) in segments.iter().enumerate() {
+            let (p, q) = (points[a as usize], points[b as usize]);
+            let (lo, hi) = (key(p.min(q)), key(p.max(q)));
+            // An edge longer than 64 reaches is no lid's or lip's.
+            if (hi - lo).max_element() > 64 {
+                continue;
+            }
+            for z in lo.z..=hi.z {
+                for y in lo.y..=hi.y {
+                    for x in lo.x..=hi.x {
+                        cells.entry([x, y, z]).or_default().push(k as u32);
+                    }
+                }
+            }
+        }
+        BorderSegments {
+            points,
+            segments,
+            cell,
+            cells,
+        }
+    }
+
+    fn closest(&self, p: Vec3, normal: Vec3, reach: f32, min_dot: f32) -> Option<(Vec3, f32)> {
+        let c = (p / self.cell).floor().as_ivec3();
+        let mut best: Option<(Vec3, f32)> = None;
+        for z in -1..=1 {
+            for y in -1..=1 {
+                for x in -1..=1 {
+                    let Some(list) = self.cells.get(&[c.x + x, c.y + y, c.z + z]) else {
+                        continue;
+                    };
+                    for &k in list {
+                        let ([a, b], facing) = self.segments[k as usize];
+                        if facing.dot(normal) < min_dot {
+                            continue;
+                        }
+                        let (a, b) = (self.points[a as usize], self.points[b as usize]);
+                        let e = b - a;
+                        let t = ((p - a).dot(e) / e.length_squared().max(1e-20)).clamp(0.0, 1.0);
+                        let q = a + e * t;
+                        let d = (p - q).length();
+                        if d <= reach && best.is_none_or(|(_, bd)| d < bd) {
+                            best = Some((q, d));
+                        }
+                    }
+                }
+            }
+        }
+        best
+    }
 }
 
 #[cfg(test)]
@@ -401,6 +532,71 @@ mod tests {
         }
         let mean = sum / count as f32;
         assert!(mean < 0.0025 && worst < 0.01, "mean {mean}, worst {worst}");
+    }
+
+    #[test]
+    fn a_hole_slides_onto_the_targets_hole() {
+        // Two flat sheets, each with a hole (an eye's opening); the
+        // target's lies 0.03 higher. The reference's hole border ends on
+        // the target's; without the borders' matches it stays where the
+        // flat sheet below it put it.
+        let holed = |k: u32, lift: f32| {
+            let (p, t) = sheet(k, |_, _| 0.0);
+            let inside =
+                |q: Vec3| (0.4..=0.6).contains(&q.x) && (0.45 + lift..=0.55 + lift).contains(&q.y);
+            let kept: Vec<[u32; 3]> = t
+                .into_iter()
+                .filter(|tri| {
+                    let c = tri.iter().map(|&v| p[v as usize]).sum::<Vec3>() / 3.0;
+                    !inside(c)
+                })
+                .collect();
+            (p, kept)
+        };
+        let (reference, triangles) = holed(21, 0.0);
+        let (target, target_triangles) = holed(41, 0.03);
+        // The hole's upper and lower edges: how far each of the
+        // reference's vertices there lies from the target's edge above or
+        // below it (the target's hole as its triangles' centroids cut it:
+        // y from 0.475 to 0.575).
+        let edges: Vec<(usize, f32)> = (0..reference.len())
+            .filter(|&v| reference[v].x > 0.41 && reference[v].x < 0.59)
+            .filter_map(|v| match reference[v].y {
+                y if (y - 0.45).abs() < 1e-4 => Some((v, 0.475)),
+                y if (y - 0.55).abs() < 1e-4 => Some((v, 0.575)),
+                _ => None,
+            })
+            .collect();
+        assert!(edges.len() >= 6, "{}", edges.len());
+        let off = |border_weight: f64| {
+            let options = RegisterOptions {
+                border_weight,
+                ..RegisterOptions::default()
+            };
+            let fit = register(
+                &reference,
+                &triangles,
+                &target,
+                &target_triangles,
+                100.0,
+                &options,
+            );
+            edges
+                .iter()
+                .map(|&(v, y)| (fit.positions[v].y - y).abs())
+                .sum::<f32>()
+                / edges.len() as f32
+        };
+        // Most of the way against the membrane, in ten passes (0.025 → 0.009).
+        let (with, without) = (off(RegisterOptions::default().border_weight), off(0.0));
+        assert!(
+            without > 0.02,
+            "no border matches: {without} off the target's hole"
+        );
+        assert!(
+            with < 0.4 * without,
+            "border matches: {with} off the target's hole"
+        );
     }
 
     #[test]

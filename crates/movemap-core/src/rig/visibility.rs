@@ -63,44 +63,53 @@ fn visible_in(
     triangles: &[[u32; 3]],
     tolerance_px: f64,
 ) -> Vec<bool> {
+    (0..points.len())
+        .into_par_iter()
+        .map(|v| is_visible(raster, points, frame, triangles, v, tolerance_px))
+        .collect()
+}
+
+/// Whether the frontal view shows vertex `v` (`points`: every vertex
+/// projected, [`project`]), as [`visible_vertices`] judges it.
+pub(crate) fn is_visible(
+    raster: &Raster,
+    points: &[Vec3],
+    frame: &MapFrame,
+    triangles: &[[u32; 3]],
+    v: usize,
+    tolerance_px: f64,
+) -> bool {
     let tolerance = tolerance_px / frame.px_per_unit();
     let [w, h] = frame.size_px.map(i64::from);
-    points
-        .par_iter()
-        .enumerate()
-        .map(|(v, p)| {
-            let at = DVec2::new(p.x as f64, p.y as f64);
-            let (i, j) = ((at.x - 0.5).round() as i64, (at.y - 0.5).round() as i64);
-            // The nearest pixel centre first, then its neighbours.
-            let mut front: Option<f64> = None;
-            'search: for (di, dj) in [
-                (0, 0),
-                (-1, 0),
-                (1, 0),
-                (0, -1),
-                (0, 1),
-                (-1, -1),
-                (1, -1),
-                (-1, 1),
-                (1, 1),
-            ] {
-                let (x, y) = (i + di, j + dj);
-                if x < 0 || y < 0 || x >= w || y >= h {
-                    continue;
-                }
-                if let Some((t, z)) =
-                    front_depth(raster, points, triangles, (y * w + x) as usize, at)
-                {
-                    if triangles[t as usize].contains(&(v as u32)) {
-                        return true;
-                    }
-                    front = Some(z);
-                    break 'search;
-                }
+    let p = points[v];
+    let at = DVec2::new(p.x as f64, p.y as f64);
+    let (i, j) = ((at.x - 0.5).round() as i64, (at.y - 0.5).round() as i64);
+    // The nearest pixel centre first, then its neighbours.
+    let mut front: Option<f64> = None;
+    for (di, dj) in [
+        (0, 0),
+        (-1, 0),
+        (1, 0),
+        (0, -1),
+        (0, 1),
+        (-1, -1),
+        (1, -1),
+        (-1, 1),
+        (1, 1),
+    ] {
+        let (x, y) = (i + di, j + dj);
+        if x < 0 || y < 0 || x >= w || y >= h {
+            continue;
+        }
+        if let Some((t, z)) = front_depth(raster, points, triangles, (y * w + x) as usize, at) {
+            if triangles[t as usize].contains(&(v as u32)) {
+                return true;
             }
-            front.is_none_or(|z| (p.z as f64) >= z - tolerance)
-        })
-        .collect()
+            front = Some(z);
+            break;
+        }
+    }
+    front.is_none_or(|z| (p.z as f64) >= z - tolerance)
 }
 
 /// Whether the surface a mesh's frontal view shows is wound to face the
