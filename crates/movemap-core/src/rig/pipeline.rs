@@ -180,8 +180,9 @@ pub struct RigReport {
     pub face_turn: Option<super::FaceTurn>,
     /// Channels that would have pushed an eye's lids through each other
     /// (the target's lids found from its eye anchors, [`super::Lids`]), each
-    /// with the smallest factor its movements about an eye were scaled by
-    /// so that the lids just meet.
+    /// with the smallest factor its movements about an eye were scaled by,
+    /// so that the lids close no further than where they meet, or than the
+    /// reference's own lids close under the channel where that is further.
     pub lids_held: Vec<(String, f32)>,
     /// The target's triangles face away from the viewer in its frontal view
     /// (its winding is flipped); the rig took them the other way round.
@@ -461,7 +462,7 @@ pub fn rig_target_each(
         ..settings.options
     };
     // A channel that would push an eye's lids through each other is held
-    // where they meet.
+    // where they meet (or as far as it closes the reference's own).
     let lids = super::Lids::find(
         pairs,
         target.frame,
