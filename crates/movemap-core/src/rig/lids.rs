@@ -357,22 +357,11 @@ mod tests {
     /// A flat sheet over [-2, 2]² (z = 0), 81² vertices; anchors of one eye
     /// on an ellipse about the origin, 1.6 wide and 0.6 high.
     fn sheet() -> (Vec<Vec3>, Vec<[u32; 3]>, MapFrame, AnchorPairs) {
-        let k = 81;
-        let mut positions = Vec::new();
-        for j in 0..k {
-            for i in 0..k {
-                let (x, y) = (i as f32 / 20.0 - 2.0, j as f32 / 20.0 - 2.0);
-                positions.push(Vec3::new(x, y, 0.0));
-            }
-        }
-        let mut triangles = Vec::new();
-        for j in 0..k - 1 {
-            for i in 0..k - 1 {
-                let v = j * k + i;
-                triangles.push([v, v + 1, v + k]);
-                triangles.push([v + 1, v + k + 1, v + k]);
-            }
-        }
+        let (unit, triangles) = crate::rig::test_sheet::sheet(81, |_, _| 0.0);
+        let positions: Vec<Vec3> = unit
+            .iter()
+            .map(|p| *p * 4.0 - Vec3::new(2.0, 2.0, 0.0))
+            .collect();
         let frame =
             MapFrame::fit_to_triangles(&positions, &triangles, 256, 0.05, LengthUnit::Centimetre)
                 .expect("frame");

@@ -40,6 +40,31 @@ mod storage;
 pub mod surface;
 mod surface_lookup;
 mod twins;
+#[cfg(test)]
+pub(crate) mod test_sheet {
+    //! A sheet of triangles for the rig's unit tests.
+    use glam::Vec3;
+
+    /// A grid of `k`² vertices over [0, 1]², z = f(x, y), facing +z.
+    pub(crate) fn sheet(k: u32, f: impl Fn(f32, f32) -> f32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+        let mut p = Vec::new();
+        for j in 0..k {
+            for i in 0..k {
+                let (x, y) = (i as f32 / (k - 1) as f32, j as f32 / (k - 1) as f32);
+                p.push(Vec3::new(x, y, f(x, y)));
+            }
+        }
+        let mut t = Vec::new();
+        for j in 0..k - 1 {
+            for i in 0..k - 1 {
+                let v = j * k + i;
+                t.push([v, v + 1, v + k]);
+                t.push([v + 1, v + k + 1, v + k]);
+            }
+        }
+        (p, t)
+    }
+}
 mod visibility;
 
 pub use face_turn::FaceTurn;

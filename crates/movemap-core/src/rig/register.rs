@@ -476,26 +476,7 @@ impl<'a> BorderSegments<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// A grid of `k`² vertices over [0, 1]², z = f(x, y), facing +z.
-    fn sheet(k: u32, f: impl Fn(f32, f32) -> f32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
-        let mut p = Vec::new();
-        for j in 0..k {
-            for i in 0..k {
-                let (x, y) = (i as f32 / (k - 1) as f32, j as f32 / (k - 1) as f32);
-                p.push(Vec3::new(x, y, f(x, y)));
-            }
-        }
-        let mut t = Vec::new();
-        for j in 0..k - 1 {
-            for i in 0..k - 1 {
-                let v = j * k + i;
-                t.push([v, v + 1, v + k]);
-                t.push([v + 1, v + k + 1, v + k]);
-            }
-        }
-        (p, t)
-    }
+    use crate::rig::test_sheet::sheet;
 
     #[test]
     fn a_flat_sheet_takes_the_shape_of_a_bump_below_it() {
