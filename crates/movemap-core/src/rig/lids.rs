@@ -9,9 +9,9 @@
 //! Where a channel would push a pair through each other (close it further
 //! than the reference's own lids close under it, and past their meeting),
 //! its movements about that eye are scaled down until the pair closes that
-//! far: by a factor
-//! that follows the lids from corner to corner (interpolated between the
-//! pairs) and fades to none a lid's height above and below the eye.
+//! far: by a factor that follows the lids from corner to corner
+//! (interpolated between the pairs) and fades to none a lid's height above
+//! and below the eye.
 
 use glam::{DVec2, Vec3};
 
@@ -43,10 +43,10 @@ const VERTEX_REACH: f64 = 0.1;
 const MIN_GAP_SHARE: f32 = 0.3;
 
 /// How far a pair's lids may close, in shares of their open gap, before
-/// they are held, where the reference's own lids close less far (its blink
-/// passes a little: the bundled reference rigged onto itself closes its
-/// lids to 1.07 of their gap at these pairs, which lie a little inside the
-/// margins).
+/// they are held: where they meet, or as far as the reference's own lids
+/// close under the same channel at their pairs where that is further (a
+/// blink may bring two margins a millimetre thick a little past each
+/// other; what the reference does, a target may).
 pub const MAX_CLOSURE: f64 = 1.0;
 
 /// A hold fades out over this share of the eye's width beyond its corners.
@@ -161,7 +161,7 @@ impl Lids {
                 continue;
             }
             let points = points.get_or_insert_with(|| project(frame, positions));
-            let skin = skin.get_or_insert_with(|| largest_piece(positions.len(), triangles));
+            let skin = skin.get_or_insert_with(|| largest_piece(positions, triangles));
             let shown: Vec<usize> = near
                 .into_iter()
                 .filter(|&v| skin[v])
@@ -316,8 +316,10 @@ impl Lids {
 }
 
 /// Which vertices belong to the mesh's largest connected piece (by its
-/// vertices, joined by triangles).
-fn largest_piece(vertices: usize, triangles: &[[u32; 3]]) -> Vec<bool> {
+/// vertices, joined by triangles and where they share a position: a seam's
+/// copies, as glTF exports split them, hold the skin together).
+fn largest_piece(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<bool> {
+    let vertices = positions.len();
     let mut parent: Vec<u32> = (0..vertices as u32).collect();
     fn root(parent: &mut [u32], mut v: u32) -> u32 {
         while parent[v as usize] != v {
@@ -337,6 +339,15 @@ fn largest_piece(vertices: usize, triangles: &[[u32; 3]]) -> Vec<bool> {
             if a != b {
                 parent[b as usize] = a;
             }
+        }
+    }
+    let mut first_at: rustc_hash::FxHashMap<[u32; 3], u32> = Default::default();
+    for (v, p) in positions.iter().enumerate() {
+        let key = p.to_array().map(f32::to_bits);
+        let first = *first_at.entry(key).or_insert(v as u32);
+        let (a, b) = (root(&mut parent, first), root(&mut parent, v as u32));
+        if a != b {
+            parent[b as usize] = a;
         }
     }
     let roots: Vec<u32> = (0..vertices as u32).map(|v| root(&mut parent, v)).collect();
@@ -476,6 +487,33 @@ mod tests {
             8.0,
         );
         assert_eq!(seen.eyes[0].pairs, lids.eyes[0].pairs);
+        // The sheet cut along a seam (its upper half's triangles on copies
+        // of the vertices there, as glTF exports split UV seams): the lids
+        // are still one piece with the rest of the skin.
+        let mut seamed = positions.clone();
+        let copies: Vec<u32> = (0..positions.len() as u32)
+            .map(|v| {
+                if positions[v as usize].y.abs() < 1e-6 {
+                    seamed.push(positions[v as usize]);
+                    (seamed.len() - 1) as u32
+                } else {
+                    v
+                }
+            })
+            .collect();
+        let seamed_triangles: Vec<[u32; 3]> = triangles
+            .iter()
+            .map(|t| {
+                let upper = t.iter().any(|&v| positions[v as usize].y > 1e-6);
+                if upper {
+                    t.map(|v| copies[v as usize])
+                } else {
+                    *t
+                }
+            })
+            .collect();
+        let piece = largest_piece(&seamed, &seamed_triangles);
+        assert!(piece.iter().all(|&p| p), "one piece across the seam");
         // No eye anchors: no lids, nothing held.
         let none = Lids::find(
             &pairs.without_group("eye_l"),
