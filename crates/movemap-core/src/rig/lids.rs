@@ -18,6 +18,7 @@ use glam::{DVec2, Vec3};
 use crate::align::anchors::AnchorPairs;
 use crate::maps::project;
 use crate::maps::raster::Raster;
+use crate::rig::twins::Twins;
 use crate::rig::visibility::is_visible;
 use crate::{MapFrame, VertexDeltas};
 
@@ -97,12 +98,14 @@ impl Lids {
     /// pixels; groups `eye_l`, `eye_r`) are there: each anchor's nearest
     /// vertex the frontal view shows (`raster`: the target's frontal raster
     /// in `frame`), an upper and a lower anchor paired where they face each
-    /// other along the corners' line.
-    pub fn find(
+    /// other along the corners' line. `twins`: the mesh's seam copies
+    /// welded ([`Twins::of`]), where it has any.
+    pub(crate) fn find(
         pairs: &AnchorPairs,
         frame: &MapFrame,
         positions: &[Vec3],
         triangles: &[[u32; 3]],
+        twins: Option<&Twins>,
         raster: &Raster,
         tolerance_px: f64,
     ) -> Lids {
@@ -161,7 +164,7 @@ impl Lids {
                 continue;
             }
             let points = points.get_or_insert_with(|| project(frame, positions));
-            let skin = skin.get_or_insert_with(|| largest_piece(positions, triangles));
+            let skin = skin.get_or_insert_with(|| largest_piece(positions.len(), triangles, twins));
             let shown: Vec<usize> = near
                 .into_iter()
                 .filter(|&v| skin[v])
@@ -316,10 +319,21 @@ impl Lids {
 }
 
 /// Which vertices belong to the mesh's largest connected piece (by its
-/// vertices, joined by triangles and where they share a position: a seam's
-/// copies, as glTF exports split them, hold the skin together).
-fn largest_piece(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<bool> {
-    let vertices = positions.len();
+/// vertices, joined by triangles, a seam's copies as one: `twins`, where
+/// the mesh has any; glTF exports split UV seams, which would cut the skin
+/// into pieces).
+fn largest_piece(vertices: usize, triangles: &[[u32; 3]], twins: Option<&Twins>) -> Vec<bool> {
+    let Some(twins) = twins else {
+        return largest_by_triangles(vertices, triangles);
+    };
+    twins.expand(&largest_by_triangles(
+        twins.positions.len(),
+        &twins.triangles,
+    ))
+}
+
+/// [`largest_piece`] of `vertices` joined by `triangles` alone.
+fn largest_by_triangles(vertices: usize, triangles: &[[u32; 3]]) -> Vec<bool> {
     let mut parent: Vec<u32> = (0..vertices as u32).collect();
     fn root(parent: &mut [u32], mut v: u32) -> u32 {
         while parent[v as usize] != v {
@@ -339,15 +353,6 @@ fn largest_piece(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<bool> {
             if a != b {
                 parent[b as usize] = a;
             }
-        }
-    }
-    let mut first_at: rustc_hash::FxHashMap<[u32; 3], u32> = Default::default();
-    for (v, p) in positions.iter().enumerate() {
-        let key = p.to_array().map(f32::to_bits);
-        let first = *first_at.entry(key).or_insert(v as u32);
-        let (a, b) = (root(&mut parent, first), root(&mut parent, v as u32));
-        if a != b {
-            parent[b as usize] = a;
         }
     }
     let roots: Vec<u32> = (0..vertices as u32).map(|v| root(&mut parent, v)).collect();
@@ -396,7 +401,7 @@ mod tests {
     fn a_blink_that_pushes_the_lids_through_is_held_where_they_meet() {
         let (positions, triangles, frame, pairs) = sheet();
         let raster = rasterize(&project(&frame, &positions), &triangles, frame.size_px);
-        let lids = Lids::find(&pairs, &frame, &positions, &triangles, &raster, 8.0);
+        let lids = Lids::find(&pairs, &frame, &positions, &triangles, None, &raster, 8.0);
         assert_eq!(lids.eyes.len(), 1);
         let eye = &lids.eyes[0];
         assert!(eye.pairs.len() >= 3, "{} pairs", eye.pairs.len());
@@ -483,6 +488,7 @@ mod tests {
             &frame,
             &with_eyeball,
             &eyeball_triangles,
+            None,
             &raster2,
             8.0,
         );
@@ -512,7 +518,11 @@ mod tests {
                 }
             })
             .collect();
-        let piece = largest_piece(&seamed, &seamed_triangles);
+        let twins = Twins::of(&seamed, &seamed_triangles);
+        assert!(!largest_piece(seamed.len(), &seamed_triangles, None)
+            .iter()
+            .all(|&p| p));
+        let piece = largest_piece(seamed.len(), &seamed_triangles, twins.as_ref());
         assert!(piece.iter().all(|&p| p), "one piece across the seam");
         // No eye anchors: no lids, nothing held.
         let none = Lids::find(
@@ -520,6 +530,7 @@ mod tests {
             &frame,
             &positions,
             &triangles,
+            None,
             &raster,
             8.0,
         );

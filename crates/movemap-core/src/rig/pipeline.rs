@@ -463,11 +463,14 @@ pub fn rig_target_each(
     };
     // A channel that would push an eye's lids through each other is held
     // where they meet (or as far as it closes the reference's own).
+    // Seam copies, welded once for the lids and the lookup.
+    let twins = super::twins::Twins::of(target.positions, target.triangles);
     let lids = super::Lids::find(
         pairs,
         target.frame,
         target.positions,
         target.triangles,
+        twins.as_ref(),
         &raster,
         options.depth_tolerance_px,
     );
@@ -489,6 +492,7 @@ pub fn rig_target_each(
             &maps.frame,
             mesh.positions(),
             mesh.triangles(),
+            super::twins::Twins::of(mesh.positions(), mesh.triangles()).as_ref(),
             &raster,
             options.depth_tolerance_px,
         );
@@ -512,6 +516,7 @@ pub fn rig_target_each(
         maps,
         surface.as_ref(),
         target,
+        twins.as_ref(),
         &warp,
         Some(&raster),
         &options,
@@ -570,6 +575,7 @@ pub fn rig_with_warp(
             maps,
             reference,
             target,
+            super::twins::Twins::of(target.positions, target.triangles).as_ref(),
             reference_from_target,
             None,
             options,
@@ -579,19 +585,22 @@ pub fn rig_with_warp(
     })
 }
 
+#[allow(clippy::too_many_arguments)]
 fn rig_with_warp_each(
     maps: &MovementMaps,
     reference: Option<&ReferenceSurface>,
     target: &RigTarget,
+    twins: Option<&super::twins::Twins>,
     reference_from_target: &RbfTransform,
     target_raster: Option<&Raster>,
     options: &RigOptions,
     sink: &mut dyn FnMut(usize, VertexDeltas),
 ) -> (Vec<VertexSource>, Option<super::FaceTurn>) {
-    // Vertices that share a position (seam copies) are rigged as one: the
-    // welded mesh keeps the triangles' count and order, so the raster's
-    // triangle ids still hold.
-    if let Some(twins) = super::twins::Twins::of(target.positions, target.triangles) {
+    // Vertices that share a position (seam copies, `twins`: the target's
+    // welded by the caller, where it has any) are rigged as one: the welded
+    // mesh keeps the triangles' count and order, so the raster's triangle
+    // ids still hold.
+    if let Some(twins) = twins {
         let welded = RigTarget {
             positions: &twins.positions,
             triangles: &twins.triangles,
@@ -601,6 +610,7 @@ fn rig_with_warp_each(
             maps,
             reference,
             &welded,
+            None,
             reference_from_target,
             target_raster,
             options,
