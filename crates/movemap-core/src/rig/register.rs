@@ -187,17 +187,7 @@ pub fn register(
     let lookup = SurfaceLookup::new(target, &valid, reach / 4.0);
     // Target edges used by one triangle: a match there is the target's end,
     // not a point of it.
-    let edge_key = |p: u32, q: u32| (p.min(q) as u64) << 32 | p.max(q) as u64;
-    let mut target_edges: Vec<u64> = valid
-        .par_iter()
-        .flat_map_iter(|&[a, b, c]| [edge_key(a, b), edge_key(b, c), edge_key(c, a)])
-        .collect();
-    target_edges.par_sort_unstable();
-    let border: Vec<u64> = target_edges
-        .chunk_by(|a, b| a == b)
-        .filter(|run| run.len() == 1)
-        .map(|run| run[0])
-        .collect();
+    let border = border_edge_keys(&valid);
     let on_border = |t: u32, w: [f32; 3]| {
         let tri = valid[t as usize];
         (0..3).any(|k| {
@@ -225,17 +215,10 @@ pub fn register(
         .collect();
     let target_border = BorderSegments::new(target, border_segments, reach);
     let reference_border: Vec<bool> = {
-        let mut keys: Vec<u64> = triangles
-            .iter()
-            .flat_map(|&[a, b, c]| [edge_key(a, b), edge_key(b, c), edge_key(c, a)])
-            .collect();
-        keys.sort_unstable();
         let mut on = vec![false; n];
-        for run in keys.chunk_by(|a, b| a == b) {
-            if run.len() == 1 {
-                on[(run[0] >> 32) as usize] = true;
-                on[(run[0] & 0xffff_ffff) as usize] = true;
-            }
+        for key in border_edge_keys(triangles) {
+            on[(key >> 32) as usize] = true;
+            on[(key & 0xffff_ffff) as usize] = true;
         }
         on
     };
@@ -316,7 +299,7 @@ pub fn register(
                     lookup.closest_near(*p, *normal, reach, options.min_normal_dot, hint)
                 })
                 .collect();
-            let matches: Vec<Option<(Vec3, f32)>> = found
+            let mut matches: Vec<Option<(Vec3, f32)>> = found
                 .par_iter()
                 .map(|m| {
                     let m = (*m)?;
@@ -331,7 +314,6 @@ pub fn register(
                 })
                 .collect();
             last_found = found;
-            let mut matches = matches;
             let mut weights: Vec<f64> = matches
                 .iter()
                 .map(|m| if m.is_some() { 1.0 } else { 0.0 })
@@ -404,6 +386,26 @@ pub fn register(
         }
     }
     result
+}
+
+/// The key of the edge between vertices `p` and `q`, either way round.
+fn edge_key(p: u32, q: u32) -> u64 {
+    (p.min(q) as u64) << 32 | p.max(q) as u64
+}
+
+/// The keys ([`edge_key`]) of the edges used by one triangle alone,
+/// ascending.
+fn border_edge_keys(triangles: &[[u32; 3]]) -> Vec<u64> {
+    let mut edges: Vec<u64> = triangles
+        .par_iter()
+        .flat_map_iter(|&[a, b, c]| [edge_key(a, b), edge_key(b, c), edge_key(c, a)])
+        .collect();
+    edges.par_sort_unstable();
+    edges
+        .chunk_by(|a, b| a == b)
+        .filter(|run| run.len() == 1)
+        .map(|run| run[0])
+        .collect()
 }
 
 /// The target's border edges (each with its triangle's normal) on a grid of
