@@ -46,3 +46,42 @@ fn mediapipe_landmarks_are_mirror_images_of_their_partners() {
     }
     assert!((0..17).all(|k| p(8).y <= p(k).y));
 }
+
+/// The placement rule runs in the face's own axes: the same head drawn
+/// rolled gets the anchors of the head upright, rolled with it (its brows',
+/// face's (and neck's) extremes were found along the frame's horizontal and
+/// vertical lines, which slid them along their contours: a head rolled 6°
+/// moved the chin by 8.6 % of the face's width).
+#[test]
+fn the_placement_rule_rolls_with_the_face() {
+    use movemap_core::align::placement::{filled_silhouette, place_anchors};
+    use movemap_core::glam::DVec2;
+    let root = repo_root();
+    let mesh = movemap_io::read_mesh(&root.join("assets/mediapipe/canonical_face_model.obj"))
+        .expect("canonical face");
+    let vertices = template_vertices("assets/mediapipe/landmarks68.template.json");
+    let lm: [DVec2; 68] =
+        std::array::from_fn(|k| mesh.positions()[vertices[k] as usize].truncate().as_dvec2());
+    let silhouette =
+        filled_silhouette(mesh.positions(), &mesh.triangles(), mesh.unit()).expect("outline");
+    let upright = place_anchors(&lm, &silhouette, None).expect("upright anchors");
+    let width = (upright["face.00"] - upright["face.02"]).length();
+    for roll_deg in [-6.0f64, 6.0] {
+        let (pivot, turn) = (lm[30], DVec2::from_angle(roll_deg.to_radians()));
+        let roll = |p: DVec2| pivot + turn.rotate(p - pivot);
+        let unroll = |p: DVec2| pivot + DVec2::new(turn.x, -turn.y).rotate(p - pivot);
+        let rolled_lm = lm.map(roll);
+        let rolled_outline = |p: DVec2| silhouette(unroll(p));
+        let rolled = place_anchors(&rolled_lm, &rolled_outline, None).expect("rolled");
+        assert_eq!(rolled.len(), upright.len());
+        let (worst, name) = upright
+            .iter()
+            .map(|(name, p)| ((rolled[name] - roll(*p)).length() / width, name))
+            .fold((0.0, ""), |a, (d, n)| if d > a.0 { (d, n) } else { a });
+        assert!(
+            worst < 0.002,
+            "rolled {roll_deg}°: {name} moved {:.2} % of the face's width",
+            100.0 * worst
+        );
+    }
+}

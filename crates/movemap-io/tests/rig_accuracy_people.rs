@@ -537,7 +537,12 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          *test* (never tuned on). No threshold of the rig was tuned on any of them; the rig's \
          settings were chosen on the first subject (docs/rig-accuracy.md). **Anchors**: the \
          placement rule on the person's exact landmarks (ICT's 68 landmark vertices of the \
-         person) and its mesh's silhouettes. **Rig**: `movemap rig` (`rig_target`) from the \
+         person) and its mesh's silhouettes, the rule run in the face's own axes (x along its \
+         eye line: a rolled face gets its upright anchors rolled with it; before, the brows', \
+         face's and neck's extremes slid along their contours with a roll: decided on the dev \
+         half, registered lookup 9.8 → 9.4 %, its turned people p04 9.5 → 9.0 % and p08 10.2 → \
+         9.8 %, the others within 0.2 point; the test half agreeing, 9.2 → 8.6 %, p05 9.3 → \
+         8.4 %, p09 9.1 → 8.8 %). **Rig**: `movemap rig` (`rig_target`) from the \
          bundled reference's maps of its 57 shapes.\n\n\
          **Error**: per channel, relative RMS ‖predicted − true‖ / ‖true‖ over a set of the \
          person's vertices, averaged over the channels that move the face by ≥ 0.5 mm (for inner \

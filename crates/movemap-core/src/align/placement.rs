@@ -135,7 +135,47 @@ fn march(inside: &dyn Fn(DVec2) -> bool, from: DVec2, dir: DVec2, reach: f64) ->
 /// 68 landmarks `lm` (model x, y, iBUG order), a face silhouette test and
 /// optionally a neck silhouette test (both in model x, y; silhouettes are
 /// outlines, so holes such as eye and mouth openings must count as inside).
+///
+/// The rule runs in the face's own axes: its x along the line from the
+/// right eye's centre to the left's (landmarks 36–41, 42–47), so that a
+/// face drawn a few degrees rolled gets the anchors of the same face
+/// upright, rolled with it (the brows', face's and neck's extremes are
+/// found along horizontal and vertical lines, which a roll would otherwise
+/// slide along their contours).
 pub fn place_anchors(
+    lm: &[DVec2; 68],
+    face: &dyn Fn(DVec2) -> bool,
+    neck: Option<&dyn Fn(DVec2) -> bool>,
+) -> Result<BTreeMap<String, DVec2>, PlacementError> {
+    let centre_of = |range: std::ops::Range<usize>| {
+        let n = range.len() as f64;
+        range.map(|i| lm[i]).sum::<DVec2>() / n
+    };
+    let (right_eye, left_eye) = (centre_of(36..42), centre_of(42..48));
+    let eye_line = left_eye - right_eye;
+    // Upright: turned by −roll about the eyes' midpoint; back: by +roll.
+    let pivot = (left_eye + right_eye) * 0.5;
+    let roll = if eye_line.length() > 0.0 && eye_line.is_finite() {
+        eye_line.normalize()
+    } else {
+        DVec2::X
+    };
+    let unroll = DVec2::new(roll.x, -roll.y);
+    let upright = |p: DVec2| pivot + unroll.rotate(p - pivot);
+    let back = |p: DVec2| pivot + roll.rotate(p - pivot);
+    let lm_upright: [DVec2; 68] = std::array::from_fn(|i| upright(lm[i]));
+    let face_upright = |p: DVec2| face(back(p));
+    let neck_upright = neck.map(|neck| move |p: DVec2| neck(back(p)));
+    let placed = place_anchors_upright(
+        &lm_upright,
+        &face_upright,
+        neck_upright.as_ref().map(|n| n as &dyn Fn(DVec2) -> bool),
+    )?;
+    Ok(placed.into_iter().map(|(k, p)| (k, back(p))).collect())
+}
+
+/// [`place_anchors`] on a face whose eye line is horizontal.
+fn place_anchors_upright(
     lm: &[DVec2; 68],
     face: &dyn Fn(DVec2) -> bool,
     neck: Option<&dyn Fn(DVec2) -> bool>,
