@@ -581,7 +581,12 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
         doc,
         "\n*Unit vectors* (`--vectors units`) carry each movement by the change of units alone, \
          keeping its physical length; the default scales it by the ratio of the two faces' sizes \
-         (the spread of their feature anchors: eyes, brows, nose, lips). **The default vectors \
+         by their feature anchors (eyes, brows, nose, lips): the geometric mean of their layout's \
+         ratio (the anchors' spread about their centroid) and their own sizes' (the median over \
+         the groups of each group's spread ratio; `AnchorPairs::face_scale_px`). Decided on the \
+         dev half: the layout alone 9.4 % visible (worst p10 21.4 %), the sizes alone 10.0 % \
+         (18.7 %), the two 9.1 % (20.0 %), and with them hidden 8.4 → 8.3 %, inner lips \
+         7.7 → 6.8 %; on the test half the layout alone gave 8.6 % (worst p11 26.2 %). **The default vectors \
          stay the face's scale**: on the test half they beat unit vectors with every lookup \
          (medians above), and they do not depend on the target's unit at all (a ratio of pixels), \
          where unit vectors need it known (`rig` refuses them without). Until this stop the \

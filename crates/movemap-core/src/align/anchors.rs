@@ -193,13 +193,23 @@ pub const FEATURE_GROUPS: [&str; 6] = ["eye_l", "eye_r", "brow_l", "brow_r", "no
 
 impl AnchorPairs {
     /// How much larger the reference's face is than the target's, in
-    /// reference pixels per target pixel: the ratio of the spreads (RMS
-    /// distance from the centroid) of the feature anchors ([`FEATURE_GROUPS`])
-    /// on the two faces; of all anchors where fewer than 6 are features.
-    /// `None` without 3 anchors that spread on both faces.
+    /// reference pixels per target pixel, from the feature anchors
+    /// ([`FEATURE_GROUPS`]; all anchors where fewer than 6 are features):
+    /// the geometric mean of two measures of a face's size, the *layout*
+    /// (the ratio of the feature anchors' spreads, RMS distance from their
+    /// centroid: how far apart eyes, brows, nose and lips lie) and the
+    /// *features* (the median over the groups with at least 3 anchors of
+    /// each group's own spread ratio: how large each feature is), the layout
+    /// alone where no group counts. Faces differ from each other in both, and
+    /// not together: on the evaluation people's dev half the layout alone
+    /// judged them 0.88–1.28× against their true 0.9–1.1× (an extreme face's
+    /// features spread wider than its size), the features alone 0.86–1.24×,
+    /// the two together gave the dev half's best rigs
+    /// (docs/rig-accuracy-people.md). `None` without 3 anchors that spread
+    /// on both faces.
     pub fn face_scale_px(&self) -> Option<f64> {
-        let is_feature =
-            |name: &String| FEATURE_GROUPS.contains(&name.split('.').next().unwrap_or_default());
+        let group_of = |name: &String| name.split('.').next().unwrap_or_default().to_string();
+        let is_feature = |name: &String| FEATURE_GROUPS.contains(&group_of(name).as_str());
         let features = self.names.iter().filter(|n| is_feature(n)).count();
         let chosen: Vec<usize> = (0..self.names.len())
             .filter(|&i| features < 6 || is_feature(&self.names[i]))
@@ -207,15 +217,42 @@ impl AnchorPairs {
         if chosen.len() < 3 {
             return None;
         }
-        let spread = |points: &[DVec2]| {
-            let centroid = chosen.iter().map(|&i| points[i]).sum::<DVec2>() / chosen.len() as f64;
-            chosen
-                .iter()
-                .map(|&i| (points[i] - centroid).length_squared())
-                .sum::<f64>()
+        let ratio_of = |set: &[usize]| {
+            let spread = |points: &[DVec2]| {
+                let centroid = set.iter().map(|&i| points[i]).sum::<DVec2>() / set.len() as f64;
+                set.iter()
+                    .map(|&i| (points[i] - centroid).length_squared())
+                    .sum::<f64>()
+            };
+            let ratio = (spread(&self.reference) / spread(&self.target)).sqrt();
+            (ratio.is_finite() && ratio > 0.0).then_some(ratio)
         };
-        let ratio = (spread(&self.reference) / spread(&self.target)).sqrt();
-        (ratio.is_finite() && ratio > 0.0).then_some(ratio)
+        let layout = ratio_of(&chosen)?;
+        if features < 6 {
+            return Some(layout);
+        }
+        let mut per_group: Vec<f64> = FEATURE_GROUPS
+            .iter()
+            .filter_map(|group| {
+                let members: Vec<usize> = chosen
+                    .iter()
+                    .copied()
+                    .filter(|&i| group_of(&self.names[i]) == *group)
+                    .collect();
+                (members.len() >= 3).then(|| ratio_of(&members)).flatten()
+            })
+            .collect();
+        per_group.sort_by(f64::total_cmp);
+        let n = per_group.len();
+        if n == 0 {
+            return Some(layout);
+        }
+        let sizes = if n % 2 == 1 {
+            per_group[n / 2]
+        } else {
+            (per_group[n / 2 - 1] * per_group[n / 2]).sqrt()
+        };
+        Some((layout * sizes).sqrt())
     }
 
     /// The pairs without those of `group` (names `group.NN`).
@@ -418,5 +455,51 @@ mod tests {
             target: vec![DVec2::ONE; 3],
         };
         assert_eq!(flat.face_scale_px(), None);
+    }
+
+    #[test]
+    fn face_scale_weighs_the_features_own_sizes_with_their_layout() {
+        // Two eyes of three anchors each, as large on both faces, but twice
+        // as far apart on the reference: the layout says 2×, the features
+        // 1×, the scale their geometric mean.
+        let eye = [
+            DVec2::new(1.0, 0.0),
+            DVec2::new(-1.0, 0.0),
+            DVec2::new(0.0, 1.0),
+        ];
+        let face = |apart: f64| -> Vec<DVec2> {
+            eye.iter()
+                .map(|p| *p + DVec2::new(apart, 0.0))
+                .chain(eye.iter().map(|p| *p - DVec2::new(apart, 0.0)))
+                .collect()
+        };
+        let names: Vec<String> = ["eye_l.00", "eye_l.01", "eye_l.02"]
+            .into_iter()
+            .chain(["eye_r.00", "eye_r.01", "eye_r.02"])
+            .map(String::from)
+            .collect();
+        let pairs = AnchorPairs {
+            names,
+            reference: face(20.0),
+            target: face(10.0),
+        };
+        let spread = |points: &[DVec2]| {
+            let c = points.iter().copied().sum::<DVec2>() / points.len() as f64;
+            points
+                .iter()
+                .map(|p| (*p - c).length_squared())
+                .sum::<f64>()
+        };
+        let layout = (spread(&pairs.reference) / spread(&pairs.target)).sqrt();
+        assert!((layout - 2.0).abs() < 0.01, "{layout}");
+        let scale = pairs.face_scale_px().expect("scale");
+        assert!((scale - layout.sqrt()).abs() < 1e-12, "{scale} vs {layout}");
+        // Features half as large as well: 2× both ways.
+        let halved = AnchorPairs {
+            target: pairs.reference.iter().map(|p| *p * 0.5).collect(),
+            ..pairs.clone()
+        };
+        let both = halved.face_scale_px().expect("scale");
+        assert!((both - 2.0).abs() < 1e-12, "{both}");
     }
 }
