@@ -525,31 +525,24 @@ fn a_vrm0_avatar_facing_away_is_rigged_in_its_head_frame_with_no_clicks() {
             longest = longest.max(e.length());
         }
     }
-    // The two VRMs' vertices agree to float rounding; the default lookup's
-    // fit of the reference to the skin (closest points, 10 solves) carries
-    // that into tens of micrometres (13 µm of 43 mm measured; the map
-    // lookup's rigs agree to 1 µm), except where a vertex lies where two
-    // parts of the reference's surface meet and the rounding tips it to one
-    // side or the other: it moves as its neighbours on one side do, and the
-    // fill carries that to a few around it (measured: a vertex under the
-    // nose, 4.2 mm apart on noseSneerRight between neighbours moving 3.7 and
-    // 8.1 mm, and 21 more within 2 cm of it by 0.1–1.3 mm; the
-    // other 14495 within 0.1 mm).
+    // The two VRMs' vertices agree to float rounding, and so do their rigs:
+    // the default lookup's fit of the reference to the skin (closest points,
+    // each slid along the skin by its relief, 10 solves) carries that into
+    // micrometres (1.3 µm of 43 mm measured; the map lookup's rigs agree to
+    // 1 µm). A slide by a gradient constant over each triangle tipped 209
+    // vertices by 0.1–4 mm with the rounding, and before the relief a vertex
+    // under the nose, where two parts of the reference meet, tipped so too.
     let apart: Vec<usize> = (0..worst.len()).filter(|&v| worst[v] >= 1e-4).collect();
-    let inner = (0..worst.len())
-        .filter(|v| !apart.contains(v))
-        .map(|v| worst[v])
-        .fold(0.0f32, f32::max);
+    let largest = worst.iter().copied().fold(0.0f32, f32::max);
     eprintln!(
-        "turned vs frontal rig: {} vertices apart by ≥ 0.1 mm, the others within {:.4} mm (largest move {:.1} mm)",
-        apart.len(),
-        inner * 1e3,
+        "turned vs frontal rig: worst {:.4} mm apart (largest move {:.1} mm)",
+        largest * 1e3,
         longest * 1e3
     );
     assert!(longest > 0.01, "the frontal rig moves: {longest}");
     assert!(
-        apart.len() <= worst.len() / 500,
-        "{} vertices apart by ≥ 0.1 mm: {apart:?}",
+        apart.is_empty(),
+        "{} vertices apart by ≥ 0.1 mm (worst {largest} m): {apart:?}",
         apart.len()
     );
 

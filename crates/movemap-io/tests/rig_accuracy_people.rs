@@ -605,7 +605,15 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          target's border at 5 times an inner match's weight (the eyes' openings are the lids' \
          margins on both faces; weight decided on the dev half: 1, 2, 5, 10 gave hidden 9.1, \
          8.8, 8.6, 8.6 % and, with anchors found, visible 10.8, 10.6, 10.3, 10.3 %, against \
-         9.9 and 11.0 % without, before the lid hold below); faer's sparse Cholesky). Every lookup holds a channel that would \
+         9.9 and 11.0 % without, before the lid hold below), each inner match slid along the \
+         target (at most 1 px) to where the target's relief (a vertex's height above the mean \
+         of the surface within 6 px, its gradient interpolated from the vertices) is its \
+         reference vertex's (decided on the dev half, radius/slide 4/2, 6/1, 6/2, 9/2 px: \
+         visible 9.0, 8.9, 8.9, 8.8 % against 9.1 % without, hidden 8.5, 8.4, 8.6, 8.5 % against \
+         8.3 %, inner lips 6.9, 6.8, 7.3, 7.2 % against 6.8 %, eyelids 13.0, 12.1, 11.9, 11.3 % \
+         against 13.0 %, with anchors found 9.4, 9.6, 9.5, 9.7 % against 9.9 %; the gradient \
+         constant over each triangle tipped a rig with its input's rounding, 209 of the turned \
+         VRM's vertices 0.1 mm from the frontal one's, interpolated none); faer's sparse Cholesky). Every lookup holds a channel that would \
          push a person's lids through each other where they meet (`movemap_core::rig::Lids`: \
          pairs of lid vertices facing each other by the eye anchors, the movements about that \
          eye scaled down, no further than the reference's own lids close). Its settings were varied on the dev half only (last \

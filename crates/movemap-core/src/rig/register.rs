@@ -16,7 +16,16 @@
 //! the reference's border, the closest point of the target's border within
 //! reach where there is one (wᵢ = [`RegisterOptions::border_weight`]): the
 //! eyes' openings are the lids' margins on both faces, which the anchors
-//! found by a face detector place a millimetre or two off. The second sum
+//! found by a face detector place a millimetre or two off. An inner match
+//! then slides along the target (at most [`RegisterOptions::relief_slide_px`])
+//! to where the target's *relief* equals the reference vertex's: each
+//! vertex's height along its normal above the mean of the surface within
+//! [`RegisterOptions::relief_radius_px`], positive on a ridge, negative in a
+//! fold. The closest point says how far a vertex lies from the target, not
+//! where along it; the relief gives folds, ridges and the lids' and lips'
+//! rolls a pull along the surface that the anchors alone leave to the
+//! membrane (on the evaluation people the anchors' own correspondence is
+//! 1–2 mm off, and the dense one was no better). The second sum
 //! runs over the reference's edges (a membrane on the displacements: the
 //! reference keeps its own shape details while it slides), and α, the
 //! stiffness, is annealed from stiff to supple, as in optimal-step NICP
@@ -60,6 +69,13 @@ pub struct RegisterOptions {
     /// reach: the eyes' and lips' openings), against an inner match's 1; 0
     /// leaves the borders to the membrane.
     pub border_weight: f64,
+    /// Radius, in reference pixels, of the relief that slides a match along
+    /// the target's surface ([`RELIEF_KAPPA`]); 0 leaves matches at their
+    /// closest points.
+    pub relief_radius_px: f64,
+    /// Farthest a match slides along the target's surface to the point whose
+    /// relief is the reference vertex's, in reference pixels.
+    pub relief_slide_px: f64,
 }
 
 impl Default for RegisterOptions {
@@ -72,9 +88,18 @@ impl Default for RegisterOptions {
             max_distance_px: 12.0,
             min_normal_dot: 0.5,
             border_weight: 5.0,
+            relief_radius_px: 6.0,
+            relief_slide_px: 1.0,
         }
     }
 }
+
+/// A match's slide toward the relief of its reference vertex fades below
+/// a relief gradient of about this (a rise of a tenth of the distance
+/// along the surface): Δh ∇h / (|∇h|² + κ²), so that a flat stretch, whose
+/// relief says nothing about where along it a point lies, keeps its
+/// closest points.
+pub const RELIEF_KAPPA: f32 = 0.1;
 
 /// Weight ε of the pull of every displacement towards zero (keeps parts of
 /// the reference with no target near them where the membrane puts them).
@@ -185,6 +210,56 @@ pub fn register(
     // cell of the target (cells of the whole reach held a few hundred of a
     // dense target's triangles each: two thirds of a 100k-vertex rig).
     let lookup = SurfaceLookup::new(target, &valid, reach / 4.0);
+    // The relief of both surfaces at one scale, and its gradient over each
+    // target triangle: a match slides along the target to where the relief
+    // is its reference vertex's (a fold to a fold, a ridge to a ridge).
+    let reliefs = (options.relief_radius_px > 0.0 && options.relief_slide_px > 0.0).then(|| {
+        let radius = (options.relief_radius_px / px_per_unit) as f32;
+        let reference_normals = crate::vertex_normals(positions, triangles);
+        let target_normals = crate::vertex_normals(target, &valid);
+        let h_ref = relief(positions, triangles, &reference_normals, radius);
+        let h_tgt = relief(target, &valid, &target_normals, radius);
+        // Per target triangle, the gradient of its relief in its plane.
+        let gradients: Vec<Vec3> = valid
+            .iter()
+            .map(|&[a, b, c]| {
+                let [pa, pb, pc] = [a, b, c].map(|v| target[v as usize]);
+                let [ha, hb, hc] = [a, b, c].map(|v| h_tgt[v as usize]);
+                let n = (pb - pa).cross(pc - pa);
+                let area2 = n.length_squared();
+                if area2 <= 0.0 {
+                    return Vec3::ZERO;
+                }
+                // ∇h = Σ h_i (n × e_i) / |n|², e_i the edge opposite i.
+                (n.cross(pc - pb) * ha + n.cross(pa - pc) * hb + n.cross(pb - pa) * hc) / area2
+            })
+            .collect();
+        // Per target vertex, the area-weighted mean of its triangles'
+        // gradients: a field that matches read barycentrically, continuous
+        // from one triangle to the next.
+        let mut at_vertex = vec![Vec3::ZERO; target.len()];
+        for (t, &[a, b, c]) in valid.iter().enumerate() {
+            let [pa, pb, pc] = [a, b, c].map(|v| target[v as usize]);
+            let area = (pb - pa).cross(pc - pa).length();
+            for v in [a, b, c] {
+                at_vertex[v as usize] += gradients[t] * area;
+            }
+        }
+        let mut area_at = vec![0.0f32; target.len()];
+        for &[a, b, c] in &valid {
+            let [pa, pb, pc] = [a, b, c].map(|v| target[v as usize]);
+            let area = (pb - pa).cross(pc - pa).length();
+            for v in [a, b, c] {
+                area_at[v as usize] += area;
+            }
+        }
+        for (g, area) in at_vertex.iter_mut().zip(&area_at) {
+            if *area > 0.0 {
+                *g /= *area;
+            }
+        }
+        (h_ref, h_tgt, at_vertex)
+    });
     // Target edges used by one triangle: a match there is the target's end,
     // not a point of it.
     let border = border_edge_keys(&valid);
@@ -313,6 +388,24 @@ pub fn register(
                     ))
                 })
                 .collect();
+            if let Some((h_ref, h_tgt, gradients)) = reliefs.as_ref() {
+                let max_slide = (options.relief_slide_px / px_per_unit) as f32;
+                for (i, (m, f)) in matches.iter_mut().zip(&found).enumerate() {
+                    let (Some((u, _)), Some(f)) = (m.as_mut(), f) else {
+                        continue;
+                    };
+                    let tri = valid[f.triangle as usize];
+                    let h_u: f32 = (0..3).map(|k| h_tgt[tri[k] as usize] * f.weights[k]).sum();
+                    let g: Vec3 = (0..3)
+                        .map(|k| gradients[tri[k] as usize] * f.weights[k])
+                        .sum();
+                    let step =
+                        g * ((h_ref[i] - h_u) / (g.length_squared() + RELIEF_KAPPA * RELIEF_KAPPA));
+                    if step.is_finite() {
+                        *u += step.clamp_length_max(max_slide);
+                    }
+                }
+            }
             last_found = found;
             let mut weights: Vec<f64> = matches
                 .iter()
@@ -386,6 +479,60 @@ pub fn register(
         }
     }
     result
+}
+
+/// Per vertex, its height along its normal above the area-weighted mean of
+/// the surface's vertices within `radius` (model units): the relief of the
+/// surface at that scale (positive on a ridge, negative in a fold).
+fn relief(positions: &[Vec3], triangles: &[[u32; 3]], normals: &[Vec3], radius: f32) -> Vec<f32> {
+    let mut area = vec![0.0f32; positions.len()];
+    for &[a, b, c] in triangles {
+        let [pa, pb, pc] = [a, b, c].map(|v| positions[v as usize]);
+        let third = (pb - pa).cross(pc - pa).length() / 6.0;
+        for v in [a, b, c] {
+            area[v as usize] += third;
+        }
+    }
+    let key = |p: Vec3| (p / radius).floor().as_ivec3().to_array();
+    let mut cells: rustc_hash::FxHashMap<[i32; 3], Vec<u32>> = Default::default();
+    for (v, p) in positions.iter().enumerate() {
+        if area[v] > 0.0 && p.is_finite() {
+            cells.entry(key(*p)).or_default().push(v as u32);
+        }
+    }
+    let r2 = radius * radius;
+    positions
+        .par_iter()
+        .enumerate()
+        .map(|(v, p)| {
+            if area[v] == 0.0 || !p.is_finite() {
+                return 0.0;
+            }
+            let c = key(*p);
+            let (mut sum, mut weight) = (Vec3::ZERO, 0.0f32);
+            for x in -1..=1 {
+                for y in -1..=1 {
+                    for z in -1..=1 {
+                        let Some(list) = cells.get(&[c[0] + x, c[1] + y, c[2] + z]) else {
+                            continue;
+                        };
+                        for &u in list {
+                            let q = positions[u as usize];
+                            if (q - *p).length_squared() <= r2 {
+                                sum += q * area[u as usize];
+                                weight += area[u as usize];
+                            }
+                        }
+                    }
+                }
+            }
+            if weight > 0.0 {
+                (*p - sum / weight).dot(normals[v])
+            } else {
+                0.0
+            }
+        })
+        .collect()
 }
 
 /// The key of the edge between vertices `p` and `q`, either way round.
@@ -579,6 +726,49 @@ mod tests {
         assert!(
             with < 0.4 * without,
             "border matches: {with} off the target's hole"
+        );
+    }
+
+    #[test]
+    fn a_ridge_slides_onto_the_targets_ridge() {
+        // Two sheets with a ridge along y; the target's lies 0.03 further
+        // along x. The closest points leave the reference's ridge on the
+        // target's flank (measured: at 0.455); its relief slides it most of
+        // the way (to 0.473).
+        let ridge = |at: f32| move |x: f32, _: f32| 0.02 * (-(x - at).powi(2) / 0.0015).exp();
+        let (reference, triangles) = sheet(61, ridge(0.45));
+        let (target, target_triangles) = sheet(81, ridge(0.48));
+        let crest: Vec<usize> = (0..reference.len())
+            .filter(|&v| (reference[v].x - 0.45).abs() < 1e-4)
+            .filter(|&v| (0.2..=0.8).contains(&reference[v].y))
+            .collect();
+        assert!(crest.len() > 20, "{}", crest.len());
+        let crest_x = |relief_radius_px: f64| {
+            let options = RegisterOptions {
+                relief_radius_px,
+                ..RegisterOptions::default()
+            };
+            let fit = register(
+                &reference,
+                &triangles,
+                &target,
+                &target_triangles,
+                100.0,
+                &options,
+            );
+            crest.iter().map(|&v| fit.positions[v].x).sum::<f32>() / crest.len() as f32
+        };
+        let (with, without) = (
+            crest_x(RegisterOptions::default().relief_radius_px),
+            crest_x(0.0),
+        );
+        assert!(
+            (without - 0.48).abs() > 0.015,
+            "closest points alone: the crest at {without}"
+        );
+        assert!(
+            (with - 0.48).abs() < 0.5 * (without - 0.48).abs(),
+            "with the relief: the crest at {with} (without {without})"
         );
     }
 
