@@ -238,18 +238,12 @@ pub fn register(
         // gradients: a field that matches read barycentrically, continuous
         // from one triangle to the next.
         let mut at_vertex = vec![Vec3::ZERO; target.len()];
+        let mut area_at = vec![0.0f32; target.len()];
         for (t, &[a, b, c]) in valid.iter().enumerate() {
             let [pa, pb, pc] = [a, b, c].map(|v| target[v as usize]);
             let area = (pb - pa).cross(pc - pa).length();
             for v in [a, b, c] {
                 at_vertex[v as usize] += gradients[t] * area;
-            }
-        }
-        let mut area_at = vec![0.0f32; target.len()];
-        for &[a, b, c] in &valid {
-            let [pa, pb, pc] = [a, b, c].map(|v| target[v as usize]);
-            let area = (pb - pa).cross(pc - pa).length();
-            for v in [a, b, c] {
                 area_at[v as usize] += area;
             }
         }
@@ -627,6 +621,22 @@ mod tests {
     use super::*;
     use crate::rig::test_sheet::sheet;
 
+    /// [`register`] of one test sheet onto another at 100 pixels per unit.
+    fn fit_sheets(
+        (reference, triangles): (&[Vec3], &[[u32; 3]]),
+        (target, target_triangles): (&[Vec3], &[[u32; 3]]),
+        options: RegisterOptions,
+    ) -> Registration {
+        register(
+            reference,
+            triangles,
+            target,
+            target_triangles,
+            100.0,
+            &options,
+        )
+    }
+
     #[test]
     fn a_flat_sheet_takes_the_shape_of_a_bump_below_it() {
         // The reference flat; the target a bump of height 0.05 over it.
@@ -699,17 +709,13 @@ mod tests {
             .collect();
         assert!(edges.len() >= 6, "{}", edges.len());
         let off = |border_weight: f64| {
-            let options = RegisterOptions {
-                border_weight,
-                ..RegisterOptions::default()
-            };
-            let fit = register(
-                &reference,
-                &triangles,
-                &target,
-                &target_triangles,
-                100.0,
-                &options,
+            let fit = fit_sheets(
+                (&reference, &triangles),
+                (&target, &target_triangles),
+                RegisterOptions {
+                    border_weight,
+                    ..RegisterOptions::default()
+                },
             );
             edges
                 .iter()
@@ -744,17 +750,13 @@ mod tests {
             .collect();
         assert!(crest.len() > 20, "{}", crest.len());
         let crest_x = |relief_radius_px: f64| {
-            let options = RegisterOptions {
-                relief_radius_px,
-                ..RegisterOptions::default()
-            };
-            let fit = register(
-                &reference,
-                &triangles,
-                &target,
-                &target_triangles,
-                100.0,
-                &options,
+            let fit = fit_sheets(
+                (&reference, &triangles),
+                (&target, &target_triangles),
+                RegisterOptions {
+                    relief_radius_px,
+                    ..RegisterOptions::default()
+                },
             );
             crest.iter().map(|&v| fit.positions[v].x).sum::<f32>() / crest.len() as f32
         };
