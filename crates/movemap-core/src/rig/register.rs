@@ -507,7 +507,12 @@ fn relief(positions: &[Vec3], triangles: &[[u32; 3]], normals: &[Vec3], radius: 
             for x in -1..=1 {
                 for y in -1..=1 {
                     for z in -1..=1 {
-                        let Some(list) = cells.get(&[c[0] + x, c[1] + y, c[2] + z]) else {
+                        let near = [
+                            c[0].wrapping_add(x),
+                            c[1].wrapping_add(y),
+                            c[2].wrapping_add(z),
+                        ];
+                        let Some(list) = cells.get(&near) else {
                             continue;
                         };
                         for &u in list {
