@@ -47,7 +47,9 @@ pub(super) fn morton_code(q: glam::UVec3) -> u64 {
     spread_21(q.x) | (spread_21(q.y) << 1) | (spread_21(q.z) << 2)
 }
 
-fn find(parent: &mut [u32], mut v: u32) -> u32 {
+/// The root of `v` in the disjoint-set forest `parent` (each entry its
+/// parent, a root its own), halving the path on the way.
+pub(super) fn find(parent: &mut [u32], mut v: u32) -> u32 {
     while parent[v as usize] != v {
         let up = parent[parent[v as usize] as usize];
         parent[v as usize] = up;

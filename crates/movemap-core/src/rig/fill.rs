@@ -378,15 +378,7 @@ mod tests {
         let positions = (0..side * side)
             .map(|v| Vec3::new((v % side) as f32, (v / side) as f32, 0.0))
             .collect();
-        let mut triangles = Vec::new();
-        for j in 0..side - 1 {
-            for i in 0..side - 1 {
-                let v = j * side + i;
-                triangles.push([v, v + 1, v + side]);
-                triangles.push([v + 1, v + side + 1, v + side]);
-            }
-        }
-        (positions, triangles)
+        (positions, crate::rig::test_sheet::grid_triangles(side))
     }
 
     #[test]

@@ -71,6 +71,18 @@ pub struct LidPair {
     pub up: DVec2,
 }
 
+impl LidPair {
+    /// How far `delta` (a displacement per vertex) closes the pair: the
+    /// lower lid's movement up against the upper's (model units; the gap
+    /// when they just meet).
+    fn travel(&self, delta: &dyn Fn(usize) -> Vec3) -> f64 {
+        (delta(self.lower as usize) - delta(self.upper as usize))
+            .truncate()
+            .as_dvec2()
+            .dot(self.up)
+    }
+}
+
 /// One eye's lids, and the vertices about it that a hold scales.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct EyeLids {
@@ -252,13 +264,7 @@ impl Lids {
         let eye = self.eyes.iter().find(|e| e.group == group)?;
         eye.pairs
             .iter()
-            .map(|p| {
-                (deltas(p.lower as usize) - deltas(p.upper as usize))
-                    .truncate()
-                    .as_dvec2()
-                    .dot(p.up)
-                    / p.gap as f64
-            })
+            .map(|p| p.travel(deltas) / p.gap as f64)
             .reduce(f64::max)
     }
 
@@ -277,10 +283,7 @@ impl Lids {
                 .pairs
                 .iter()
                 .map(|p| {
-                    let travel = (deltas.get(p.lower as usize) - deltas.get(p.upper as usize))
-                        .truncate()
-                        .as_dvec2()
-                        .dot(p.up);
+                    let travel = p.travel(&|v| deltas.get(v));
                     let most = allowed * p.gap as f64;
                     if travel > most {
                         most / travel
@@ -334,15 +337,8 @@ fn largest_piece(vertices: usize, triangles: &[[u32; 3]], twins: Option<&Twins>)
 
 /// [`largest_piece`] of `vertices` joined by `triangles` alone.
 fn largest_by_triangles(vertices: usize, triangles: &[[u32; 3]]) -> Vec<bool> {
+    use crate::rig::clusters::find as root;
     let mut parent: Vec<u32> = (0..vertices as u32).collect();
-    fn root(parent: &mut [u32], mut v: u32) -> u32 {
-        while parent[v as usize] != v {
-            let up = parent[parent[v as usize] as usize];
-            parent[v as usize] = up;
-            v = up;
-        }
-        v
-    }
     for t in triangles {
         if t.iter().any(|&v| v as usize >= vertices) {
             continue;

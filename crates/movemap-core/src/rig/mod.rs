@@ -54,6 +54,12 @@ pub(crate) mod test_sheet {
                 p.push(Vec3::new(x, y, f(x, y)));
             }
         }
+        (p, grid_triangles(k))
+    }
+
+    /// The triangles of a grid of `k`² vertices numbered row by row, two
+    /// a square, facing +z where y grows with the row.
+    pub(crate) fn grid_triangles(k: u32) -> Vec<[u32; 3]> {
         let mut t = Vec::new();
         for j in 0..k - 1 {
             for i in 0..k - 1 {
@@ -62,7 +68,7 @@ pub(crate) mod test_sheet {
                 t.push([v + 1, v + k + 1, v + k]);
             }
         }
-        (p, t)
+        t
     }
 }
 mod visibility;
