@@ -6,7 +6,7 @@
 use glam::{DMat3, DQuat, DVec2, DVec3, EulerRot, Vec3};
 use movemap_core::align::ibug68;
 use movemap_core::maps::project;
-use movemap_core::maps::raster::{rasterize, NO_TRIANGLE};
+use movemap_core::maps::raster::{rasterize, Raster, NO_TRIANGLE};
 use movemap_core::Mesh;
 
 use crate::mesh::{find_on_mesh_at, MeshFace, MeshFaceError};
@@ -190,8 +190,9 @@ fn turned(positions: &[Vec3], frame: &HeadFrame) -> Vec<Vec3> {
 
 /// The 68 landmarks of `face` (found on `positions`) lifted onto the
 /// surface: the front triangle under each landmark's pixel (or the nearest
-/// covered pixel within [`LIFT_REACH_PX`]: an eye corner over an empty eye
-/// socket). `None` for a landmark off the mesh.
+/// pixel within [`LIFT_REACH_PX`] whose front triangle faces the viewer: a
+/// lid's landmark over an empty eye socket, which shows the inside of the
+/// back of the head). `None` for a landmark off the mesh.
 pub fn lifted(mesh: &Mesh, positions: &[Vec3], face: &MeshFace) -> [Option<DVec3>; ibug68::COUNT] {
     let triangles = mesh.triangles();
     let [w, h] = face.frame.size_px;
@@ -200,6 +201,7 @@ pub fn lifted(mesh: &Mesh, positions: &[Vec3], face: &MeshFace) -> [Option<DVec3
         &triangles,
         face.frame.size_px,
     );
+    let usable = facing_pixels(&raster, positions, &triangles);
     let lm = face.landmarks.ibug68();
     std::array::from_fn(|k| {
         let p = lm[k];
@@ -211,7 +213,7 @@ pub fn lifted(mesh: &Mesh, positions: &[Vec3], face: &MeshFace) -> [Option<DVec3
                     continue;
                 }
                 let at = (y as usize) * w as usize + x as usize;
-                if raster.triangle[at] == NO_TRIANGLE {
+                if !usable[at] {
                     continue;
                 }
                 let d = (DVec2::new(x as f64 + 0.5, y as f64 + 0.5) - p).length_squared();
@@ -228,6 +230,29 @@ pub fn lifted(mesh: &Mesh, positions: &[Vec3], face: &MeshFace) -> [Option<DVec3
                 .sum::<DVec3>()
         })
     })
+}
+
+/// Per pixel of `raster`, whether its front triangle faces the viewer (+z):
+/// where the front surface faces away, the view goes through a hole (an
+/// eye socket without an eyeball, a parted mouth) onto the inside of the
+/// head, 15–20 cm behind the face on the evaluation people's ICT skin. A
+/// mesh whose covered pixels mostly face away is wound inside out, and its
+/// facing is taken the other way.
+fn facing_pixels(raster: &Raster, positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<bool> {
+    let toward: Vec<Option<bool>> = raster
+        .triangle
+        .iter()
+        .map(|&t| {
+            (t != NO_TRIANGLE).then(|| {
+                let [a, b, c] = triangles[t as usize].map(|v| positions[v as usize]);
+                (b - a).cross(c - a).z > 0.0
+            })
+        })
+        .collect();
+    let front = toward.iter().filter(|f| **f == Some(true)).count();
+    let back = toward.iter().filter(|f| **f == Some(false)).count();
+    let sense = front >= back;
+    toward.iter().map(|f| *f == Some(sense)).collect()
 }
 
 /// The rotation that turns the head whose landmarks (lifted, in the frame

@@ -195,3 +195,42 @@ fn frontal_heads_lean_as_the_constant_says() {
         assert_eq!(lm3.len(), ibug68::COUNT);
     }
 }
+
+#[test]
+fn landmarks_over_empty_eye_sockets_lift_onto_the_lids() {
+    // The first evaluation subject is ICT's skin alone: its eyes are holes,
+    // through which the frontal view sees the inside of the back of the head.
+    let finder = FaceFinder::shared().expect("models");
+    let head = mesh(
+        "assets/eval/identity_skin.obj",
+        Some(LengthUnit::Centimetre),
+    );
+    let face = movemap_detect::find_on_mesh(finder, &head, 512).expect("face");
+    let lm3 = movemap_detect::orient::lifted(&head, head.positions(), &face);
+    for (corners, lids) in [([36, 39], [37, 38, 40, 41]), ([42, 45], [43, 44, 46, 47])] {
+        let depth = corners.map(|k| lm3[k].expect("an eye corner on the skin").z);
+        let corner_depth = (depth[0] + depth[1]) * 0.5;
+        for k in lids {
+            let z = lm3[k].expect("a lid landmark on the skin").z;
+            // A lid lies in front of its corners by a few millimetres (the
+            // hole's far side was 15–20 cm behind them).
+            assert!(
+                (z - corner_depth).abs() < 1.5,
+                "landmark {k}: {:.2} cm from its eye corners' depth",
+                z - corner_depth
+            );
+        }
+    }
+    // Wound inside out, the same points: facing is taken from the majority.
+    let reversed: Vec<[u32; 3]> = head
+        .triangles()
+        .iter()
+        .map(|&[a, b, c]| [a, c, b])
+        .collect();
+    let inside_out = Mesh::from_triangles(head.positions().to_vec(), &reversed).expect("mesh");
+    let again = movemap_detect::orient::lifted(&inside_out, inside_out.positions(), &face);
+    assert_eq!(
+        again, lm3,
+        "the same landmarks on the mesh wound inside out"
+    );
+}
