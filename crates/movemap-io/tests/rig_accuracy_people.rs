@@ -579,7 +579,15 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
     }
     writeln!(
         doc,
-        "\n*Unit vectors* (`--vectors units`) carry each movement by the change of units alone, \
+        "\n*Map lookup*: each vertex samples the maps where the warp sends it, moved to the point \
+         of the maps' frontal surface (their x, y and depth) nearest it in 3D within 2 reference \
+         pixels (`RigOptions::nearest_px`; its depth is the vertex's registered into the \
+         reference's): where the face is steep (a lid, the side of the nose) the frontal \
+         projection's neighbour lies far along the surface. Decided on the dev half: 2, 3, 4, 6 px \
+         gave 12.5, 12.3, 12.3, 12.3 % visible against 13.3 % (the paper's sampling), with \
+         anchors found 15.9, 16.2, 16.5, 16.9 % against 17.5 %; the test half agreeing (12.8 → \
+         11.8 %, with anchors found 16.8 → 14.4 %).\n\n\
+         *Unit vectors* (`--vectors units`) carry each movement by the change of units alone, \
          keeping its physical length; the default scales it by the ratio of the two faces' sizes \
          by their feature anchors (eyes, brows, nose, lips): the geometric mean of their layout's \
          ratio (the anchors' spread about their centroid) and their own sizes' (the median over \

@@ -29,7 +29,8 @@ pub enum Hidden {
 /// How each vertex finds its movement.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Lookup {
-    /// The paper's rule: sample the frontal maps where the warp sends the vertex.
+    /// The paper's rule: sample the frontal maps where the warp sends the
+    /// vertex (moved to the nearest point of the maps' surface within 2 px).
     Map,
     /// 3D correspondence: the closest point of the reference surface with a
     /// compatible normal (the reference mesh stored in the maps file); the

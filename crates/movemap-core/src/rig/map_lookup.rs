@@ -1,5 +1,7 @@
 //! The paper's lookup (§4): each vertex samples the frontal maps where the
-//! anchor warp sends it, with the depth and line guards.
+//! anchor warp sends it, moved to the nearest point of the maps' surface in
+//! 3D (within [`super::RigOptions::nearest_px`]), with the depth and line
+//! guards.
 
 use glam::{DMat2, DVec2, Vec3};
 use rayon::prelude::*;
@@ -20,6 +22,77 @@ use super::RigResult;
 use crate::maps::raster::Raster;
 use crate::maps::TiledIndex;
 
+/// Gauss–Newton steps of [`nearest_on_map`] at most (on the people's dev
+/// half, none: map lookup 12.7 % visible, four: 12.3 %, at a reach of 4 px).
+const NEAREST_STEPS: usize = 4;
+
+/// The point of the maps' frontal surface, as (x, y) reference pixels and
+/// [`MovementMaps::depth`], nearest in 3D to `at_px` at `depth` within
+/// `reach_px` of it: the nearer of the point itself and the covered pixel
+/// centres in reach, then Gauss–Newton
+/// steps on the bilinear depth (its gradient by half-pixel differences).
+fn nearest_on_map(maps: &MovementMaps, at_px: DVec2, depth: f64, reach_px: f64) -> Option<DVec2> {
+    let size = maps.frame.size_px;
+    let [w, h] = size.map(i64::from);
+    // Squared pixel lengths as squared depths.
+    let px2 = 1.0 / (maps.frame.px_per_unit() * maps.frame.px_per_unit());
+    let depth_at = |q: DVec2| {
+        let t = crate::align::warp::taps(size, &maps.covered, q)?;
+        Some(
+            (0..4)
+                .map(|k| maps.depth[t.index[k] as usize] as f64 * t.weight[k] as f64)
+                .sum::<f64>(),
+        )
+    };
+    // The start: the point itself, or a covered pixel centre nearer in 3D.
+    let mut best: Option<(f64, DVec2)> = depth_at(at_px).map(|d| ((d - depth).powi(2), at_px));
+    let reach = reach_px.ceil() as i64;
+    let (ci, cj) = (at_px.x.floor() as i64, at_px.y.floor() as i64);
+    for j in (cj - reach).max(0)..=(cj + reach).min(h - 1) {
+        for i in (ci - reach).max(0)..=(ci + reach).min(w - 1) {
+            let at = (j * w + i) as usize;
+            let centre = DVec2::new(i as f64 + 0.5, j as f64 + 0.5);
+            if !maps.covered[at] || (centre - at_px).length() > reach_px {
+                continue;
+            }
+            let d =
+                (centre - at_px).length_squared() * px2 + (maps.depth[at] as f64 - depth).powi(2);
+            if best.is_none_or(|(b, _)| d < b) {
+                best = Some((d, centre));
+            }
+        }
+    }
+    let mut p = best?.1;
+    for _ in 0..NEAREST_STEPS {
+        let (Some(d), Some(x0), Some(x1), Some(y0), Some(y1)) = (
+            depth_at(p),
+            depth_at(p - DVec2::X * 0.5),
+            depth_at(p + DVec2::X * 0.5),
+            depth_at(p - DVec2::Y * 0.5),
+            depth_at(p + DVec2::Y * 0.5),
+        ) else {
+            break;
+        };
+        // Minimise |p − at|² px2 + (D(p) − depth)²: J = [√px2 I; ∇D].
+        let g = DVec2::new(x1 - x0, y1 - y0);
+        let normal = DMat2::from_cols(
+            DVec2::new(px2 + g.x * g.x, g.x * g.y),
+            DVec2::new(g.x * g.y, px2 + g.y * g.y),
+        );
+        let step = normal.inverse() * -((p - at_px) * px2 + g * (d - depth));
+        if !step.is_finite() {
+            break;
+        }
+        let next = at_px + (p + step.clamp_length_max(1.0) - at_px).clamp_length_max(reach_px);
+        let moved = (next - p).length();
+        p = next;
+        if moved < 0.01 {
+            break;
+        }
+    }
+    Some(p)
+}
+
 /// Keeps, of each vertex's four bilinear taps, those whose reference depth
 /// agrees with the vertex's own: where the map's pixels hold another surface
 /// (the inside of the head seen through an eye opening, a fold), that
@@ -35,6 +108,7 @@ fn keep_consistent_taps(
     target_frame: &MapFrame,
     positions: &[Vec3],
     tolerance_px: f64,
+    nearest: Option<(&[DVec2], f64)>,
 ) {
     // Per sampled vertex: reference depth minus its own depth in reference units.
     let offsets: Vec<Option<f32>> = per_vertex
@@ -62,7 +136,8 @@ fn keep_consistent_taps(
         .par_iter_mut()
         .zip(positions)
         .zip(&offsets)
-        .for_each(|((r, q), o)| {
+        .enumerate()
+        .for_each(|(v, ((r, q), o))| {
             let (Some(_), Ok((taps, map))) = (o, r.as_mut()) else {
                 return;
             };
@@ -70,6 +145,20 @@ fn keep_consistent_taps(
                 return;
             };
             let expected = (q.z as f64 / map.determinant().abs().sqrt()) as f32 + m;
+            let consistent = |t: &Taps| {
+                (0..4).any(|k| {
+                    t.weight[k] > 0.0
+                        && (maps.depth[t.index[k] as usize] - expected).abs() <= tolerance
+                })
+            };
+            if let Some((warped, reach_px)) = nearest {
+                let moved = nearest_on_map(maps, warped[v], expected as f64, reach_px)
+                    .and_then(|p| crate::align::warp::taps(maps.frame.size_px, &maps.covered, p))
+                    .filter(|t| consistent(t));
+                if let Some(t) = moved {
+                    *taps = t;
+                }
+            }
             let mut total = 0.0;
             for k in 0..4 {
                 if taps.weight[k] > 0.0
@@ -243,6 +332,21 @@ impl MapSamples {
             })
             .collect();
         let mut per_vertex = per_vertex;
+        // Jacobian vectors scale depth by the warp's local stretch, which
+        // leaves the registered depth too uneven to measure 3D distances by
+        // (the first subject's map lookup with them: 9.9 → 12.2 % visible).
+        let nearest_px = match options.vectors {
+            VectorMode::Jacobian => 0.0,
+            _ => options.nearest_px,
+        };
+        let warped: Vec<DVec2> = if nearest_px > 0.0 {
+            positions
+                .par_iter()
+                .map(|q| warp_at(target_frame.pixel_from_model_point(q.truncate()).as_dvec2()))
+                .collect()
+        } else {
+            Vec::new()
+        };
         if options.occlusion_px > 0.0 {
             keep_consistent_taps(
                 &mut per_vertex,
@@ -250,6 +354,7 @@ impl MapSamples {
                 target_frame,
                 positions,
                 options.occlusion_px,
+                (nearest_px > 0.0).then_some((warped.as_slice(), nearest_px)),
             );
         }
         if options.line_guard_px > 0 {
@@ -403,6 +508,43 @@ mod tests {
             unit: crate::LengthUnit::Centimetre,
         };
         MovementMaps::uniform(frame, "up", Vec3::new(1.0, 2.0, 3.0))
+    }
+
+    #[test]
+    fn the_nearest_point_of_a_steep_ramp_is_found_along_its_normal() {
+        // Depth rising 2 units per unit of x (63° from the view): a point in
+        // front of the ramp lies nearest to it along its normal, not below
+        // it along the view.
+        let mut maps = flat_maps();
+        let frame = maps.frame;
+        let slope = 2.0f64;
+        let ppu = frame.px_per_unit();
+        for j in 0..64 {
+            for i in 0..64 {
+                let x = (i as f64 + 0.5 - 32.0) / ppu;
+                maps.depth[j * 64 + i] = (slope * x) as f32;
+            }
+        }
+        let at = DVec2::new(32.0, 32.0);
+        let depth = 0.1;
+        // The plane z = s x and the point (0, d): x* = s d / (1 + s²).
+        let x_nearest = slope * depth / (1.0 + slope * slope);
+        let p = nearest_on_map(&maps, at, depth, 4.0).expect("a point");
+        assert!(
+            (p.x - (32.0 + x_nearest * ppu)).abs() < 1e-3 && (p.y - 32.0).abs() < 1e-3,
+            "{p:?}, want x {}",
+            32.0 + x_nearest * ppu
+        );
+        // No further than the reach.
+        let far = nearest_on_map(&maps, at, 2.0, 0.5).expect("a point");
+        assert!((far - at).length() <= 0.5 + 1e-9, "{far:?}");
+        // On a flat map the point stays where it is.
+        let flat = flat_maps();
+        let still = nearest_on_map(&flat, DVec2::new(20.3, 40.7), 0.0, 4.0).expect("a point");
+        assert!(
+            (still - DVec2::new(20.3, 40.7)).length() < 1e-6,
+            "{still:?}"
+        );
     }
 
     fn grid(n: usize, z: impl Fn(f32, f32) -> f32) -> (Vec<Vec3>, Vec<[u32; 3]>) {

@@ -66,6 +66,19 @@ pub struct RigOptions {
     /// they show another surface, e.g. the inside of the head through an
     /// eye opening.
     pub occlusion_px: f64,
+    /// How far, in reference pixels, a vertex's sample moves on the maps to
+    /// the point of the reference's frontal surface (the map's x, y and
+    /// depth) nearest the vertex in 3D (its warped x, y and registered
+    /// depth); 0 samples where the warp sends it, as the paper does. The
+    /// warp registers the faces in the frontal view only: where the surface
+    /// is steep (a lid, the side of the nose, the lips' roll) the frontal
+    /// projection's neighbour is a point far along the surface. Decided on
+    /// the people's dev half (docs/rig-accuracy-people.md): 2, 3, 4, 6 px
+    /// gave the map lookup 12.5, 12.3, 12.3, 12.3 % visible against 13.3 %,
+    /// and with anchors found 15.9, 16.2, 16.5, 16.9 % against 17.5 %.
+    /// It needs the depth registration of [`RigOptions::occlusion_px`] and
+    /// is off with it (a photo's flat depth), and off with Jacobian vectors.
+    pub nearest_px: f64,
     /// Lines where the maps jump between neighbouring pixels (two surfaces
     /// meeting in the frontal view: closed lips, eyelids) are widened by
     /// this many reference pixels; a vertex whose taps touch one steps off
@@ -97,6 +110,7 @@ impl Default for RigOptions {
             depth_tolerance_px: 2.0,
             diffuse_sweeps: 12,
             occlusion_px: 8.0,
+            nearest_px: 2.0,
             line_guard_px: 1,
             line_jump: 0.6,
             line_side_min: 0.2,

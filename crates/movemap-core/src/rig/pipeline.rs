@@ -44,7 +44,9 @@ use crate::{MapFrame, MovementMaps};
 /// the maps and is 3–5× faster.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Lookup {
-    /// The paper's rule: sample the frontal maps where the warp sends the vertex.
+    /// The paper's rule: sample the frontal maps where the warp sends the
+    /// vertex (moved to the nearest point of the maps' surface within
+    /// [`super::RigOptions::nearest_px`]).
     Map,
     /// 3D correspondence with the reference's own mesh (issue 7); its warp
     /// adds the mouth line of both faces to the anchors.

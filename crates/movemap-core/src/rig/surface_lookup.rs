@@ -181,6 +181,11 @@ pub(super) fn rig_vertices_surface_each(
         target_raster,
         &RigOptions {
             line_guard_px: 0,
+            // Where the warp sends them: the vertices left to the maps here
+            // lie at the surface's ends, and moved to the nearest point of
+            // the maps' surface the people's hidden vertices lost (dev
+            // half 8.4 → 8.6 %).
+            nearest_px: 0.0,
             ..*options
         },
     );
