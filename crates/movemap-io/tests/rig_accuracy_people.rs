@@ -632,7 +632,10 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          shape as its pose: the eight of these people not turned measure −4.9° to +3.5° of it); decided on \
          the dev half (registered lookup 10.4 → 9.9 %, p04 and p08, turned 3–4°, 10.1 → 9.4 % and \
          10.7 → 10.4 %), the test half agreeing (9.8 → 9.3 %); the full rotation helped the turned \
-         people more but cost the others up to 1.1 points. *Anchors found on both faces*: MediaPipe's \
+         people more but cost the others up to 1.1 points. The map lookup turns its movements \
+         the same way, fitted to each sampled vertex and the point of the maps' surface it \
+         samples (decided on the dev half: 12.5 → 11.9 %, p04 11.6 → 10.9 %, p08 13.3 → 12.9 %, \
+         the others within 0.1 point; the test half 11.8 → 11.6 %). *Anchors found on both faces*: MediaPipe's \
          face detector and face mesh on a grey frontal render of the person and of the reference, \
          the 68 landmarks they give (the mean of those on the render and on its mirror image), then the same placement rule (what `movemap rig` does when \
          given no anchors, with the registered lookup); nothing of the detector was tuned on these people. Against the anchors \

@@ -1,11 +1,13 @@
-//! The target face's yaw and roll against the reference's, from the surface
-//! lookup's dense correspondence, by which every movement is turned (beyond
-//! the paper, whose maps move a face as the reference faces).
+//! The target face's yaw and roll against the reference's, from a lookup's
+//! dense correspondence, by which every movement is turned (beyond the
+//! paper, whose maps move a face as the reference faces).
 //!
 //! A face modelled a few degrees off the reference's pose gets the
 //! reference's movements in the reference's directions: a jaw that drops
-//! straight down on a face turned 3° is 5 % off its own. The surface lookup
-//! pairs each matched target vertex with a reference point; the rotation of
+//! straight down on a face turned 3° is 5 % off its own. The surface lookups
+//! pair each matched target vertex with a reference point, the map lookup
+//! each sampled vertex with the point of the maps' surface it samples (its
+//! pixel and depth); the rotation of
 //! the similarity fitted to those pairs (Umeyama) is the face's turn. Only
 //! its yaw (about y) and roll (about z) are used: they move the face's plane
 //! of symmetry, which the two faces' shapes do not (faces are symmetric),

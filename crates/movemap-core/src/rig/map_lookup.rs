@@ -14,6 +14,7 @@ use crate::{MapFrame, MovementMaps, VertexDeltas};
 
 use super::batches::channels_in_batches;
 use super::depth::{DepthOffsets, DEPTH_CELL_PX};
+use super::face_turn::FaceTurn;
 use super::fill::FillPlan;
 use super::lines::lines_for;
 use super::options::{RigOptions, VertexSource};
@@ -200,12 +201,15 @@ pub fn rig_vertices(
             options,
             sink,
         )
+        .0
     })
 }
 
 /// [`rig_vertices`], handing each channel to `sink` as it is done (in
 /// channel order) instead of holding them all; returns where each vertex's
-/// displacement came from.
+/// displacement came from and the face's turn every movement was turned by
+/// ([`FaceTurn`]: fitted to the sampled vertices and the points of the
+/// maps' surface they sample).
 #[allow(clippy::too_many_arguments)]
 pub(super) fn rig_vertices_each(
     maps: &MovementMaps,
@@ -216,7 +220,7 @@ pub(super) fn rig_vertices_each(
     target_raster: Option<&Raster>,
     options: &RigOptions,
     sink: &mut dyn FnMut(usize, VertexDeltas),
-) -> Vec<VertexSource> {
+) -> (Vec<VertexSource>, Option<FaceTurn>) {
     let samples = MapSamples::new(
         maps,
         target_frame,
@@ -231,16 +235,28 @@ pub(super) fn rig_vertices_each(
         .iter()
         .map(|s| *s == VertexSource::Sampled)
         .collect();
+    // Turned as the surface lookups turn (decided on the people's dev half:
+    // map lookup 12.5 → 11.9 % visible, its turned people p04 11.6 → 10.9 %
+    // and p08 13.3 → 12.9 %, the others within 0.1 point).
+    let turn = samples.face_turn(maps, positions);
+    let rotation = turn.map(|t| t.rotation());
     let fade = (options.fade_px / target_frame.px_per_unit()) as f32;
     channels_in_batches(
         maps.channels.len(),
         positions.len(),
         options.still_fraction,
         || FillPlan::new(positions, triangles, &sampled, fade, options),
-        |start, out| samples.channels(&maps.channels[start..start + out.len()], out),
+        |start, out| {
+            samples.channels(&maps.channels[start..start + out.len()], out);
+            if let Some(rotation) = rotation {
+                for values in out.iter_mut() {
+                    values.par_iter_mut().for_each(|d| *d = rotation * *d);
+                }
+            }
+        },
         sink,
     );
-    samples.source
+    (samples.source, turn)
 }
 
 /// Per target vertex, what the map lookup reads: its four taps into the
@@ -420,6 +436,32 @@ impl MapSamples {
         }
     }
 
+    /// The face's yaw and roll against the reference's ([`FaceTurn`]),
+    /// fitted to each sampled vertex and the point of the maps' surface it
+    /// samples (the taps' mean pixel and depth, in the reference's model
+    /// space).
+    pub(super) fn face_turn(&self, maps: &MovementMaps, positions: &[Vec3]) -> Option<FaceTurn> {
+        let w = maps.frame.size_px[0] as usize;
+        let (from, to): (Vec<Vec3>, Vec<Vec3>) = self
+            .carried
+            .iter()
+            .zip(positions)
+            .filter_map(|(c, q)| {
+                let (taps, _, _) = c.as_ref()?;
+                let (mut px, mut depth) = (glam::Vec2::ZERO, 0.0f32);
+                for k in 0..4 {
+                    let i = taps.index[k] as usize;
+                    let centre = glam::Vec2::new((i % w) as f32 + 0.5, (i / w) as f32 + 0.5);
+                    px += centre * taps.weight[k];
+                    depth += maps.depth[i] * taps.weight[k];
+                }
+                let xy = maps.frame.model_from_pixel_point(px)?;
+                Some((xy.extend(depth), *q))
+            })
+            .unzip();
+        FaceTurn::fit(&from, &to)
+    }
+
     /// Forgets the taps of the vertices where `taken(v)`, whose movements
     /// come from elsewhere: [`MapSamples::channels`] gives them zero without
     /// reading the maps (the surface lookups match all but a few vertices;
@@ -545,6 +587,65 @@ mod tests {
             (still - DVec2::new(20.3, 40.7)).length() < 1e-6,
             "{still:?}"
         );
+    }
+
+    #[test]
+    fn a_turned_face_gets_its_movements_turned_with_it() {
+        // The maps of a lumpy, asymmetric surface moving straight forward;
+        // the target is that surface turned 4° about y: its forward is
+        // turned so too.
+        let height =
+            |x: f32, y: f32| 0.4 * (-(x * x + 1.5 * y * y)).exp() + 0.1 * (2.0 * x + y).sin();
+        let (reference, triangles) = grid(41, height);
+        let frame = MapFrame {
+            size_px: [128, 128],
+            pixel_from_model: [[48.0, 0.0, 64.0], [0.0, -48.0, 64.0]],
+            unit: crate::LengthUnit::Centimetre,
+        };
+        let forward = vec![Vec3::Z; reference.len()];
+        let maps = crate::maps::build_movement_maps(
+            frame,
+            &reference,
+            &triangles,
+            &[("forward".to_string(), forward)],
+        );
+        let turn = glam::Mat3::from_rotation_y(4f32.to_radians());
+        let target: Vec<Vec3> = reference.iter().map(|p| turn * *p).collect();
+        let warp = identity_warp(&frame);
+        let options = RigOptions {
+            face_scale_px: Some(1.0),
+            ..RigOptions::default()
+        };
+        let mut deltas = Vec::new();
+        let (source, found) = rig_vertices_each(
+            &maps,
+            &frame,
+            &warp,
+            &target,
+            &triangles,
+            None,
+            &options,
+            &mut |_, d| deltas.push(d.to_dense()),
+        );
+        let found = found.expect("a turn");
+        assert!((found.yaw_deg - 4.0).abs() < 0.5, "{found:?}");
+        assert!(found.roll_deg.abs() < 0.5, "{found:?}");
+        let want = turn * Vec3::Z;
+        let sampled: Vec<usize> = (0..target.len())
+            .filter(|&v| source[v] == VertexSource::Sampled)
+            .collect();
+        assert!(
+            sampled.len() > target.len() / 2,
+            "{} sampled",
+            sampled.len()
+        );
+        for &v in &sampled {
+            assert!(
+                (deltas[0][v] - want).length() < 0.01,
+                "{v}: {}",
+                deltas[0][v]
+            );
+        }
     }
 
     fn grid(n: usize, z: impl Fn(f32, f32) -> f32) -> (Vec<Vec3>, Vec<[u32; 3]>) {

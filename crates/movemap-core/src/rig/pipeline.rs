@@ -621,18 +621,15 @@ fn rig_with_warp_each(
         return (twins.expand(&source), turn);
     }
     match reference {
-        None => (
-            super::map_lookup::rig_vertices_each(
-                maps,
-                target.frame,
-                reference_from_target,
-                target.positions,
-                target.triangles,
-                target_raster,
-                options,
-                sink,
-            ),
-            None,
+        None => super::map_lookup::rig_vertices_each(
+            maps,
+            target.frame,
+            reference_from_target,
+            target.positions,
+            target.triangles,
+            target_raster,
+            options,
+            sink,
         ),
         Some(surface) => super::surface_lookup::rig_vertices_surface_each(
             maps,
