@@ -23,6 +23,33 @@ use super::RigResult;
 use crate::maps::raster::Raster;
 use crate::maps::TiledIndex;
 
+/// The maps' depth at `p` (reference pixels) and its gradient per pixel,
+/// bilinear between the four pixel centres around it; `None` unless all
+/// four are covered.
+fn bilinear_depth(maps: &MovementMaps, p: DVec2) -> Option<(f64, DVec2)> {
+    let [w, h] = maps.frame.size_px.map(i64::from);
+    let (u, v) = (p.x - 0.5, p.y - 0.5);
+    if !(u.is_finite() && v.is_finite()) {
+        return None;
+    }
+    let (i, j) = (u.floor() as i64, v.floor() as i64);
+    if i < 0 || j < 0 || i + 1 >= w || j + 1 >= h {
+        return None;
+    }
+    let at = |di: i64, dj: i64| {
+        let k = ((j + dj) * w + i + di) as usize;
+        maps.covered[k].then(|| maps.depth[k] as f64)
+    };
+    let (d00, d10, d01, d11) = (at(0, 0)?, at(1, 0)?, at(0, 1)?, at(1, 1)?);
+    let (fx, fy) = (u - i as f64, v - j as f64);
+    let depth = (d00 * (1.0 - fx) + d10 * fx) * (1.0 - fy) + (d01 * (1.0 - fx) + d11 * fx) * fy;
+    let gradient = DVec2::new(
+        (d10 - d00) * (1.0 - fy) + (d11 - d01) * fy,
+        (d01 - d00) * (1.0 - fx) + (d11 - d10) * fx,
+    );
+    Some((depth, gradient))
+}
+
 /// Gauss–Newton steps of [`nearest_on_map`] at most (on the people's dev
 /// half, none: map lookup 12.7 % visible, four: 12.3 %, at a reach of 4 px).
 const NEAREST_STEPS: usize = 4;
@@ -31,7 +58,8 @@ const NEAREST_STEPS: usize = 4;
 /// [`MovementMaps::depth`], nearest in 3D to `at_px` at `depth` within
 /// `reach_px` of it: the nearer of the point itself and the covered pixel
 /// centres in reach, then Gauss–Newton
-/// steps on the bilinear depth (its gradient by half-pixel differences).
+/// steps on the bilinear depth (its gradient exact within each
+/// cell of four pixel centres).
 fn nearest_on_map(maps: &MovementMaps, at_px: DVec2, depth: f64, reach_px: f64) -> Option<DVec2> {
     let size = maps.frame.size_px;
     let [w, h] = size.map(i64::from);
@@ -48,16 +76,17 @@ fn nearest_on_map(maps: &MovementMaps, at_px: DVec2, depth: f64, reach_px: f64) 
     // The start: the point itself, or a covered pixel centre nearer in 3D.
     let mut best: Option<(f64, DVec2)> = depth_at(at_px).map(|d| ((d - depth).powi(2), at_px));
     let reach = reach_px.ceil() as i64;
+    let reach2 = reach_px * reach_px;
     let (ci, cj) = (at_px.x.floor() as i64, at_px.y.floor() as i64);
     for j in (cj - reach).max(0)..=(cj + reach).min(h - 1) {
         for i in (ci - reach).max(0)..=(ci + reach).min(w - 1) {
             let at = (j * w + i) as usize;
             let centre = DVec2::new(i as f64 + 0.5, j as f64 + 0.5);
-            if !maps.covered[at] || (centre - at_px).length() > reach_px {
+            let apart = (centre - at_px).length_squared();
+            if apart > reach2 || !maps.covered[at] {
                 continue;
             }
-            let d =
-                (centre - at_px).length_squared() * px2 + (maps.depth[at] as f64 - depth).powi(2);
+            let d = apart * px2 + (maps.depth[at] as f64 - depth).powi(2);
             if best.is_none_or(|(b, _)| d < b) {
                 best = Some((d, centre));
             }
@@ -65,17 +94,10 @@ fn nearest_on_map(maps: &MovementMaps, at_px: DVec2, depth: f64, reach_px: f64) 
     }
     let mut p = best?.1;
     for _ in 0..NEAREST_STEPS {
-        let (Some(d), Some(x0), Some(x1), Some(y0), Some(y1)) = (
-            depth_at(p),
-            depth_at(p - DVec2::X * 0.5),
-            depth_at(p + DVec2::X * 0.5),
-            depth_at(p - DVec2::Y * 0.5),
-            depth_at(p + DVec2::Y * 0.5),
-        ) else {
+        let Some((d, g)) = bilinear_depth(maps, p) else {
             break;
         };
         // Minimise |p − at|² px2 + (D(p) − depth)²: J = [√px2 I; ∇D].
-        let g = DVec2::new(x1 - x0, y1 - y0);
         let normal = DMat2::from_cols(
             DVec2::new(px2 + g.x * g.x, g.x * g.y),
             DVec2::new(g.x * g.y, px2 + g.y * g.y),
