@@ -56,13 +56,17 @@ const NEAREST_STEPS: usize = 4;
 
 /// The point of the maps' frontal surface, as (x, y) reference pixels and
 /// [`MovementMaps::depth`], nearest in 3D to `at_px` at `depth` within
-/// `reach_px` of it: the nearer of the point itself and the covered pixel
-/// centres in reach, then Gauss–Newton
-/// steps on the bilinear depth (its gradient exact within each
-/// cell of four pixel centres).
+/// `reach_px` of it (at most the maps' size): the nearer of the point itself
+/// and the covered pixel centres in reach, then Gauss–Newton steps on the
+/// bilinear depth (its gradient exact within each cell of four pixel
+/// centres).
 fn nearest_on_map(maps: &MovementMaps, at_px: DVec2, depth: f64, reach_px: f64) -> Option<DVec2> {
     let size = maps.frame.size_px;
     let [w, h] = size.map(i64::from);
+    let reach_px = reach_px.min(w.max(h) as f64);
+    if !(reach_px >= 0.0 && at_px.is_finite() && depth.is_finite()) {
+        return None;
+    }
     // Squared pixel lengths as squared depths.
     let px2 = 1.0 / (maps.frame.px_per_unit() * maps.frame.px_per_unit());
     let depth_at = |q: DVec2| {
@@ -260,7 +264,10 @@ pub(super) fn rig_vertices_each(
     // Turned as the surface lookups turn (decided on the people's dev half:
     // map lookup 12.5 → 11.9 % visible, its turned people p04 11.6 → 10.9 %
     // and p08 13.3 → 12.9 %, the others within 0.1 point).
-    let turn = samples.face_turn(maps, positions);
+    // A photo's flat depth (no occlusion test) says nothing of its yaw.
+    let turn = (options.occlusion_px > 0.0)
+        .then(|| samples.face_turn(maps, positions))
+        .flatten();
     let rotation = turn.map(|t| t.rotation());
     let fade = (options.fade_px / target_frame.px_per_unit()) as f32;
     channels_in_batches(
