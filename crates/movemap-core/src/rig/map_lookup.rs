@@ -130,7 +130,7 @@ fn nearest_on_map(maps: &MovementMaps, at_px: DVec2, depth: f64, reach_px: f64) 
 /// reference pixels (as a depth) away are dropped, and a vertex left without
 /// taps is hidden.
 fn keep_consistent_taps(
-    per_vertex: &mut [Result<(Taps, DMat2), VertexSource>],
+    per_vertex: &mut [Sample],
     maps: &MovementMaps,
     target_frame: &MapFrame,
     positions: &[Vec3],
@@ -288,6 +288,9 @@ pub(super) fn rig_vertices_each(
     (samples.source, turn)
 }
 
+/// A vertex's taps into the maps and its vector map, or why it has none.
+type Sample = Result<(Taps, DMat2), VertexSource>;
+
 /// Per target vertex, what the map lookup reads: its four taps into the
 /// reference maps and its vector map (x, y rows and the z scale), or why it
 /// has none.
@@ -352,19 +355,21 @@ impl MapSamples {
         );
         let warp_at = |p: DVec2| grid.apply(p);
         // Per vertex: its taps into the reference map and its vector map.
-        let per_vertex: Vec<Result<(Taps, DMat2), VertexSource>> = positions
+        // Per vertex also where the warp sends it (NaN where hidden), for
+        // the nearest point of the maps' surface below.
+        let (mut per_vertex, warped): (Vec<Sample>, Vec<DVec2>) = positions
             .par_iter()
             .zip(&visible)
             .map(|(q, visible)| {
                 if !visible {
-                    return Err(VertexSource::Hidden);
+                    return (Err(VertexSource::Hidden), DVec2::NAN);
                 }
                 let p = target_frame.pixel_from_model_point(q.truncate()).as_dvec2();
                 let r = warp_at(p);
                 let (i, j) = (r.x.floor() as i64, r.y.floor() as i64);
                 let on = i >= 0 && j >= 0 && i < w && j < h && maps.covered[(j * w + i) as usize];
                 let Some(taps) = on.then(|| taps(size, &maps.covered, r)).flatten() else {
-                    return Err(VertexSource::Uncovered);
+                    return (Err(VertexSource::Uncovered), r);
                 };
                 let map = match options.vectors {
                     VectorMode::None => DMat2::IDENTITY,
@@ -373,24 +378,15 @@ impl MapSamples {
                         lt_inv * reference_from_target.jacobian(p).inverse() * lr
                     }
                 };
-                Ok((taps, map))
+                (Ok((taps, map)), r)
             })
-            .collect();
-        let mut per_vertex = per_vertex;
+            .unzip();
         // Jacobian vectors scale depth by the warp's local stretch, which
         // leaves the registered depth too uneven to measure 3D distances by
         // (the first subject's map lookup with them: 9.9 → 12.2 % visible).
         let nearest_px = match options.vectors {
             VectorMode::Jacobian => 0.0,
             _ => options.nearest_px,
-        };
-        let warped: Vec<DVec2> = if nearest_px > 0.0 {
-            positions
-                .par_iter()
-                .map(|q| warp_at(target_frame.pixel_from_model_point(q.truncate()).as_dvec2()))
-                .collect()
-        } else {
-            Vec::new()
         };
         if options.occlusion_px > 0.0 {
             keep_consistent_taps(
