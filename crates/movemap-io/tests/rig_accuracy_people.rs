@@ -29,7 +29,7 @@ use found_anchors::found_on;
 use movemap_core::align::anchors::shared_pairs;
 use movemap_core::align::placement::{filled_silhouette, inside_polygon, place_anchors};
 use movemap_core::align::warp::VectorMode;
-use movemap_core::glam::{DVec2, Vec3};
+use movemap_core::glam::{DVec2, Mat3, Vec3};
 use movemap_core::rig::{
     rig_target, visible_vertices, Lookup, ReferenceMesh, RigOptions, RigSettings, RigTarget,
 };
@@ -165,6 +165,10 @@ struct Subject {
     lid_pairs: [[(usize, usize); 2]; 2],
     /// The head's up direction (the person's turn applied to +y).
     up: Vec3,
+    /// The person's turn and its scale about the nose tip (its truth is
+    /// ICT's movements turned and scaled so).
+    turn: Mat3,
+    scale: f64,
 }
 
 /// Each eye's blink channel and its lid landmarks (ICT's, iBUG's 68-point
@@ -371,6 +375,8 @@ fn subject(r: &Reference, p: &people::Person) -> Subject {
         anchors,
         lid_pairs,
         up: turn * Vec3::Y,
+        turn,
+        scale: p.scale as f64,
     }
 }
 
@@ -387,6 +393,8 @@ fn relative_rms(predicted: &[Vec3], truth: &[Vec3], set: &[u32]) -> f64 {
 /// channel moves no vertex of the set by 0.5 mm.
 struct Scores {
     per_channel: Vec<[Option<f64>; 6]>,
+    /// For the default rig, what its scale and turn alone lose.
+    parts: Option<Parts>,
     /// Per eye ([`BLINKS`]), the lid gap at a full blink, mm.
     lid_gap_mm: [f64; 2],
 }
@@ -409,6 +417,69 @@ fn median(mut v: Vec<f64>) -> f64 {
         v[n / 2]
     } else {
         (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
+}
+
+/// The rig of [`RIGS`] that `movemap rig` makes by default.
+const DEFAULT_RIG: usize = 4;
+
+/// What [`scale_and_turn_errors`] measures, in its order.
+const PARTS: [&str; 3] = [
+    "its scale and turn",
+    "its scale alone (the true turn)",
+    "its turn alone (the true scale)",
+];
+
+/// What a rig's scale and turn alone lose on a person.
+struct Parts {
+    /// Per [`PARTS`], visible and all face: the error of the exact
+    /// movements carried by the rig's scale and turn.
+    errors: [[f64; 2]; 3],
+    /// The rig's face scale over the units' ratio.
+    physical_scale: f64,
+    /// The rig's face turn.
+    turn: Option<movemap_core::rig::FaceTurn>,
+}
+
+/// The errors that a rig's scale and turn alone would give on `s`, with
+/// every vertex's movement taken from its true point of the reference (an
+/// exact correspondence): the person's truth turned back and unscaled, then
+/// carried by the rig's face scale and face turn ([`RigReport`]), or by one
+/// of them and the truth's other. Per [`PARTS`], the mean over the
+/// channels scored (`per_channel`'s) of the visible and all-face errors.
+fn scale_and_turn_errors(
+    s: &Subject,
+    report: &movemap_core::rig::RigReport,
+    per_channel: &[[Option<f64>; 6]],
+) -> Parts {
+    let ratio = report.unit_ratio.expect("the people's units are known");
+    // Target units per reference unit: the rig's and the truth's.
+    let scale = (report.face_scale / (s.scale * ratio)) as f32;
+    let rig_turn = report.face_turn.map_or(Mat3::IDENTITY, |t| t.rotation());
+    let undo = s.turn.transpose();
+    let carried = [
+        rig_turn * undo * scale,
+        Mat3::from_diagonal(Vec3::splat(scale)),
+        rig_turn * undo,
+    ];
+    let errors = carried.map(|m| {
+        [0, 2].map(|set| {
+            let errors: Vec<f64> = per_channel
+                .iter()
+                .enumerate()
+                .filter(|(_, scored)| scored[set].is_some())
+                .map(|(c, _)| {
+                    let moved: Vec<Vec3> = s.truth[c].iter().map(|t| m * *t).collect();
+                    relative_rms(&moved, &s.truth[c], &s.sets[set])
+                })
+                .collect();
+            errors.iter().sum::<f64>() / errors.len().max(1) as f64
+        })
+    });
+    Parts {
+        errors,
+        physical_scale: report.face_scale / ratio,
+        turn: report.face_turn,
     }
 }
 
@@ -472,7 +543,7 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
                 };
                 let rigged = rig_target(&r.maps, Some(&r.mesh), &target, pairs, &settings(k))
                     .unwrap_or_else(|e| panic!("{}: {e}", s.name));
-                let per_channel = (0..r.names.len())
+                let per_channel: Vec<[Option<f64>; 6]> = (0..r.names.len())
                     .map(|c| {
                         let predicted = rigged.result.deltas[c].to_dense();
                         std::array::from_fn(|set| {
@@ -493,8 +564,11 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
                     lid_gap(&s.positions, &|v| d.get(v), &s.lid_pairs[eye], s.up)
                         / unit_per_mm as f64
                 });
+                let parts = (k == DEFAULT_RIG)
+                    .then(|| scale_and_turn_errors(s, &rigged.report, &per_channel));
                 Scores {
                     per_channel,
+                    parts,
                     lid_gap_mm,
                 }
             })
@@ -576,6 +650,82 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
             }
             writeln!(doc, " {} ({name}) | {:.2} |", pct(w), w / med(k, 0, who)).ok();
         }
+    }
+    // Where the default's error lies: what its scale and turn alone give.
+    writeln!(
+        doc,
+        "\n## Where the default's error lies\n\n\
+         The error that the {rig}'s own face scale and face turn would give with an exact \
+         correspondence: every vertex's movement taken from its true point of the reference \
+         (the truth turned back and unscaled), carried by the scale and turn the rig found \
+         (`RigReport::face_scale`, `RigReport::face_turn`), or by one of them and the truth's \
+         other. What the rig loses beyond these is its correspondence (the registration, the \
+         lids' hold, the fill). Not a rig: a floor that no registration can go below while the \
+         scale and the turn are found as they are: the scale from the feature anchors' sizes, \
+         which an extreme face's own proportions sway (ICT's movements do not grow with a \
+         face's features, only with the scale a person was made at), and the turn without its \
+         pitch (a turned person's pitch is lost with the people's shaped pitch, see above). \
+         Median visible / all face:\n\n\
+         | half | the rig | {a} | {b} | {c} |\n|---|---|---|---|---|",
+        rig = RIGS[DEFAULT_RIG],
+        a = PARTS[0],
+        b = PARTS[1],
+        c = PARTS[2],
+    )
+    .ok();
+    let part = |i: usize, part: usize, set: usize| -> f64 {
+        scores[i][DEFAULT_RIG]
+            .parts
+            .as_ref()
+            .expect("the default's parts")
+            .errors[part][set]
+    };
+    for (half, who) in [("dev", &dev), ("test", &test)] {
+        write!(
+            doc,
+            "| {half} | {} / {} |",
+            pct(med(DEFAULT_RIG, 0, who)),
+            pct(med(DEFAULT_RIG, 2, who))
+        )
+        .ok();
+        for k in 0..PARTS.len() {
+            let m = |set: usize| median(who.iter().map(|&i| part(i, k, set)).collect());
+            write!(doc, " {} / {} |", pct(m(0)), pct(m(1))).ok();
+        }
+        writeln!(doc).ok();
+    }
+    writeln!(
+        doc,
+        "\n| person | half | the rig | {} | {} | {} | its physical scale (truth) | its turn yaw / pitch / roll (truth) |\n|---|---|---|---|---|---|---|---|",
+        PARTS[0], PARTS[1], PARTS[2]
+    )
+    .ok();
+    for (i, s) in subjects.iter().enumerate() {
+        write!(
+            doc,
+            "| {} | {} | {} |",
+            s.name,
+            s.half,
+            pct(scores[i][DEFAULT_RIG].mean(0))
+        )
+        .ok();
+        for k in 0..PARTS.len() {
+            write!(doc, " {} |", pct(part(i, k, 0))).ok();
+        }
+        let parts = scores[i][DEFAULT_RIG].parts.as_ref().expect("parts");
+        let turn = parts.turn.map_or("none".to_string(), |t| {
+            format!(
+                "{:.1}° / {:.1}° / {:.1}°",
+                t.yaw_deg, t.pitch_deg, t.roll_deg
+            )
+        });
+        let [yaw, pitch, roll] = people[i].rotation_deg;
+        writeln!(
+            doc,
+            " {:.3} ({:.2}) | {turn} ({yaw:.0}° / {pitch:.0}° / {roll:.0}°) |",
+            parts.physical_scale, s.scale
+        )
+        .ok();
     }
     writeln!(
         doc,
