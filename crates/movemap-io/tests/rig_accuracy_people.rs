@@ -782,7 +782,12 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          shape as its pose: the eight of these people not turned measure −4.9° to +3.5° of it); decided on \
          the dev half (registered lookup 10.4 → 9.9 %, p04 and p08, turned 3–4°, 10.1 → 9.4 % and \
          10.7 → 10.4 %), the test half agreeing (9.8 → 9.3 %); the full rotation helped the turned \
-         people more but cost the others up to 1.1 points. The map lookup turns its movements \
+         people more but cost the others up to 1.1 points. The yaw and roll are then taken from \
+         the two faces' planes of symmetry (`FaceTurn::by_symmetry`: mirror ICP, point to \
+         plane, on the matched pairs' two sides), which the correspondence's errors do not tip \
+         towards the reference's pose (p04, turned 3° and 2°: 1.9° and 0.9° by the pairs, 3.2° \
+         and 1.5° by the planes): decided on the dev half (registered lookup 8.9 → 8.8 %, the \
+         turn's share below 1.2 → 0.6 %), the test half agreeing (8.9 → 8.8 %, 2.4 → 0.9 %). The map lookup turns its movements \
          the same way, fitted to each sampled vertex and the point of the maps' surface it \
          samples (decided on the dev half: 12.5 → 11.9 %, p04 11.6 → 10.9 %, p08 13.3 → 12.9 %, \
          the others within 0.1 point; the test half 11.8 → 11.6 %). *Anchors found on both faces*: MediaPipe's \

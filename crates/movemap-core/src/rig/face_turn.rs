@@ -17,9 +17,22 @@
 //! turning their movements by it cost them up to 1.1 points; yaw and roll alone moved the people's medians
 //! by −0.5 points (docs/rig-accuracy-people.md: the dev half decided, the
 //! test half agreed), the untouched people's by at most +0.2.
+//!
+//! The surface lookups then take the yaw and roll from the two faces'
+//! planes of symmetry instead ([`FaceTurn::by_symmetry`], [`SymmetryPlane`]:
+//! mirror ICP, point to plane): the correspondence's own errors tip the
+//! similarity towards the reference's pose (the people turned 3° of yaw and
+//! 2° of roll measured 1.9° and 0.9° by it, 3.2° and 1.5° by the planes;
+//! the first subject turned 30° and stood back up by its frame found, a
+//! residual 1.38° of yaw and −0.12° of roll, 1.06° and 0.16° by it, 1.38°
+//! and −0.12° by the planes). On the people's dev half the turn's share of
+//! the registered lookup's error went 1.2 → 0.6 % and the rig 8.9 → 8.8 %
+//! (the test half 2.4 → 0.9 %, 8.9 → 8.8 %): what the turn still loses is
+//! its pitch.
 
 use glam::{DMat3, DQuat, EulerRot, Mat3, Vec3};
 
+use super::surface::SurfaceLookup;
 use crate::Similarity;
 
 /// Largest yaw or roll turned by: past it the correspondence is more likely
@@ -64,6 +77,60 @@ impl FaceTurn {
         (within(turn.yaw_deg) && within(turn.roll_deg)).then_some(turn)
     }
 
+    /// This turn with its yaw and roll taken from the two faces' planes of
+    /// symmetry ([`SymmetryPlane::fit`], each over its points and their
+    /// normals on its surface, with its own reach), the target's started
+    /// from this turn's plane; itself where either plane is not found or the
+    /// result is past [`MAX_FACE_TURN_DEG`]. Its pitch (measured, unused)
+    /// stays the similarity's: a plane of symmetry says nothing of it.
+    pub fn by_symmetry(
+        self,
+        (target, target_points, target_normals): (&SurfaceLookup, &[Vec3], &[Vec3]),
+        target_reach: f32,
+        (reference, reference_points, reference_normals): (&SurfaceLookup, &[Vec3], &[Vec3]),
+        reference_reach: f32,
+    ) -> FaceTurn {
+        let start = |points: &[Vec3], normal: glam::DVec3| {
+            let mut along: Vec<f64> = points.iter().map(|p| normal.dot(p.as_dvec3())).collect();
+            along.sort_by(f64::total_cmp);
+            SymmetryPlane {
+                normal,
+                offset: along.get(along.len() / 2).copied().unwrap_or(0.0),
+                pairs: 0,
+            }
+        };
+        let Some(reference_plane) = SymmetryPlane::fit(
+            reference,
+            reference_points,
+            reference_normals,
+            start(reference_points, glam::DVec3::X),
+            reference_reach,
+        ) else {
+            return self;
+        };
+        let guess = self.rotation().as_dmat3() * reference_plane.normal;
+        let Some(target_plane) = SymmetryPlane::fit(
+            target,
+            target_points,
+            target_normals,
+            start(target_points, guess),
+            target_reach,
+        ) else {
+            return self;
+        };
+        let (yaw_deg, roll_deg) = target_plane.yaw_roll_from(&reference_plane);
+        let within = |a: f64| a.is_finite() && a.abs() <= MAX_FACE_TURN_DEG;
+        if within(yaw_deg) && within(roll_deg) {
+            FaceTurn {
+                yaw_deg,
+                roll_deg,
+                ..self
+            }
+        } else {
+            self
+        }
+    }
+
     /// The rotation movements are turned by: yaw, then roll about the view
     /// axis before it (`Ry · Rz`), no pitch.
     pub fn rotation(&self) -> Mat3 {
@@ -74,6 +141,154 @@ impl FaceTurn {
             self.roll_deg.to_radians(),
         )
         .as_mat3()
+    }
+}
+
+/// A plane `normal · p = offset` (unit normal, model units).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SymmetryPlane {
+    /// Unit normal, pointing towards +x of the start.
+    pub normal: glam::DVec3,
+    /// Signed distance of the plane from the origin along `normal`.
+    pub offset: f64,
+    /// Pairs of mirror partners it was fitted on at the last pass.
+    pub pairs: usize,
+}
+
+/// Passes of [`SymmetryPlane::fit`].
+const SYMMETRY_PASSES: usize = 30;
+
+/// A pass of [`SymmetryPlane::fit`] turning the mirror by less than this
+/// (radians) ends the fit.
+const SYMMETRY_CONVERGED_RAD: f64 = 2e-5;
+
+/// Share of the pairs, the farthest from mirroring each other, that
+/// [`SymmetryPlane::fit`] leaves out of each pass.
+const SYMMETRY_TRIM: f64 = 0.2;
+
+impl SymmetryPlane {
+    /// The plane that mirrors the surface `lookup` onto itself best, over
+    /// the points `points` (with their normals) of it: mirror ICP from the
+    /// plane `start` (each point mirrored, its partner the closest point of
+    /// the surface within `reach` whose normal agrees with the mirrored
+    /// normal; the plane refitted to the partners: its normal the mean of
+    /// their differences, its offset the median of their midpoints', the
+    /// fifth of the pairs farthest from mirror images left out). `None` with
+    /// fewer than [`MIN_FACE_TURN_PAIRS`] partners.
+    pub fn fit(
+        lookup: &SurfaceLookup,
+        points: &[Vec3],
+        normals: &[Vec3],
+        start: SymmetryPlane,
+        reach: f32,
+    ) -> Option<SymmetryPlane> {
+        use glam::{DMat3, DVec3};
+        use rayon::prelude::*;
+        // The mirror map x -> A x + b, refined by rigid fits of each point's
+        // image onto its partner.
+        let n0 = start.normal;
+        let mut a = DMat3::IDENTITY - 2.0 * DMat3::from_cols(n0 * n0.x, n0 * n0.y, n0 * n0.z);
+        let mut b = n0 * (2.0 * start.offset);
+        let mut count = 0;
+        for _ in 0..SYMMETRY_PASSES {
+            let pairs: Vec<(Vec3, Vec3, f64, Vec3)> = points
+                .par_iter()
+                .zip(normals)
+                .filter_map(|(p, normal)| {
+                    let image = a * p.as_dvec3() + b;
+                    let m = lookup.closest(
+                        image.as_vec3(),
+                        (a * normal.as_dvec3()).as_vec3(),
+                        reach,
+                        0.5,
+                    )?;
+                    let partner = lookup.point(&m);
+                    Some((
+                        image.as_vec3(),
+                        partner,
+                        m.distance as f64,
+                        lookup.normal(&m),
+                    ))
+                })
+                .collect();
+            if pairs.len() < MIN_FACE_TURN_PAIRS {
+                return None;
+            }
+            let mut order: Vec<usize> = (0..pairs.len()).collect();
+            order.sort_by(|&i, &j| pairs[i].2.total_cmp(&pairs[j].2));
+            order.truncate(((pairs.len() as f64 * (1.0 - SYMMETRY_TRIM)) as usize).max(3));
+            // Point-to-plane: the small rotation ω and shift t that bring
+            // each image onto its partner's tangent plane (about the images'
+            // centroid).
+            let centre =
+                order.iter().map(|&i| pairs[i].0.as_dvec3()).sum::<DVec3>() / order.len() as f64;
+            let mut normal_matrix = nalgebra::Matrix6::<f64>::zeros();
+            let mut rhs = nalgebra::Vector6::<f64>::zeros();
+            for &i in &order {
+                let (x, q, _, n) = pairs[i];
+                let (x, q, n) = (x.as_dvec3() - centre, q.as_dvec3() - centre, n.as_dvec3());
+                let c = x.cross(n);
+                let j = nalgebra::Vector6::new(c.x, c.y, c.z, n.x, n.y, n.z);
+                normal_matrix += j * j.transpose();
+                rhs += j * (q - x).dot(n);
+            }
+            let step = normal_matrix.cholesky().map(|c| c.solve(&rhs))?;
+            let omega = DVec3::new(step[0], step[1], step[2]);
+            let shift = DVec3::new(step[3], step[4], step[5]);
+            let rotation = if omega.length() > 0.0 {
+                DMat3::from_axis_angle(omega.normalize(), omega.length())
+            } else {
+                DMat3::IDENTITY
+            };
+            // x -> R (x - c) + c + t.
+            let translation = centre - rotation * centre + shift;
+            a = rotation * a;
+            b = rotation * b + translation;
+            count = pairs.len();
+            // Converged: a step below a thousandth of a degree.
+            if omega.length() < SYMMETRY_CONVERGED_RAD {
+                break;
+            }
+        }
+        // The plane: A's direction reversed (nn^T = (I - A_sym) / 2), its
+        // offset the median of each point's and its image's midpoint.
+        let sym = (a + a.transpose()) * 0.5;
+        let mut normal = (0..3)
+            .map(|k| (DMat3::IDENTITY - sym).col(k))
+            .max_by(|u, v| u.length_squared().total_cmp(&v.length_squared()))
+            .unwrap_or(DVec3::X);
+        let flip = DMat3::IDENTITY - sym;
+        for _ in 0..8 {
+            normal = (flip * normal).normalize_or_zero();
+        }
+        if normal == DVec3::ZERO {
+            return None;
+        }
+        if normal.dot(n0) < 0.0 {
+            normal = -normal;
+        }
+        let mut middles: Vec<f64> = points
+            .iter()
+            .map(|p| {
+                let p = p.as_dvec3();
+                normal.dot((p + a * p + b) / 2.0)
+            })
+            .collect();
+        middles.sort_by(f64::total_cmp);
+        Some(SymmetryPlane {
+            normal,
+            offset: middles[middles.len() / 2],
+            pairs: count,
+        })
+    }
+
+    /// The yaw (about y) and roll (about z) that turn `reference`'s normal
+    /// onto this one's, degrees (the convention of [`FaceTurn`]).
+    pub fn yaw_roll_from(&self, reference: &SymmetryPlane) -> (f64, f64) {
+        let angles = |n: glam::DVec3| ((-n.z).atan2(n.x), n.y.clamp(-1.0, 1.0).asin());
+        let (yaw_t, roll_t) = angles(self.normal);
+        let (yaw_r, roll_r) = angles(reference.normal);
+        ((yaw_t - yaw_r).to_degrees(), (roll_t - roll_r).to_degrees())
     }
 }
 
@@ -119,6 +334,92 @@ mod tests {
         assert!((moved.as_dvec3() - expected * glam::DVec3::Y).length() < 1e-6);
         // The view axis keeps its height: no pitch.
         assert!((turn.rotation() * Vec3::Z).y.abs() < 1e-6);
+    }
+
+    /// A sheet symmetric about x = 0.5 with features that pin its plane of
+    /// symmetry (two bumps mirrored, a ridge along the middle, a dimple
+    /// below), centred on the origin and turned by `yaw`, `roll` (degrees).
+    fn symmetric_sheet(yaw: f64, roll: f64) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+        let (flat, triangles) = crate::rig::test_sheet::sheet(61, |x, y| {
+            let u = (x - 0.5).abs();
+            let bump =
+                |cx: f32, cy: f32, r: f32| (-((u - cx).powi(2) + (y - cy).powi(2)) / r).exp();
+            0.1 * bump(0.25, 0.65, 0.01) + 0.05 * bump(0.0, 0.5, 0.02)
+                - 0.04 * bump(0.0, 0.2, 0.005)
+                + 0.03 * bump(0.3, 0.25, 0.008)
+        });
+        let turn = DMat3::from_euler(EulerRot::YXZ, yaw.to_radians(), 0.0, roll.to_radians());
+        let turned = flat
+            .iter()
+            .map(|p| (turn * (*p - Vec3::new(0.5, 0.5, 0.0)).as_dvec3()).as_vec3())
+            .collect();
+        (turned, triangles)
+    }
+
+    fn plane_of(positions: &[Vec3], triangles: &[[u32; 3]], start: glam::DVec3) -> SymmetryPlane {
+        let lookup = SurfaceLookup::new(positions, triangles, 0.05);
+        let normals = crate::vertex_normals(positions, triangles);
+        SymmetryPlane::fit(
+            &lookup,
+            positions,
+            &normals,
+            SymmetryPlane {
+                normal: start,
+                offset: 0.0,
+                pairs: 0,
+            },
+            0.1,
+        )
+        .expect("a plane")
+    }
+
+    #[test]
+    fn the_plane_of_symmetry_of_a_turned_sheet_gives_its_yaw_and_roll() {
+        let (upright, triangles) = symmetric_sheet(0.0, 0.0);
+        let reference = plane_of(&upright, &triangles, glam::DVec3::X);
+        assert!(
+            (reference.normal - glam::DVec3::X).length() < 1e-6,
+            "{reference:?}"
+        );
+        assert!(reference.offset.abs() < 1e-4, "{reference:?}");
+        // Turned 4° and 3°, fitted from the unturned plane: found to within
+        // a hundredth of a degree.
+        let (turned, _) = symmetric_sheet(4.0, 3.0);
+        let plane = plane_of(&turned, &triangles, glam::DVec3::X);
+        let (yaw, roll) = plane.yaw_roll_from(&reference);
+        assert!(
+            (yaw - 4.0).abs() < 0.01 && (roll - 3.0).abs() < 0.01,
+            "{yaw} {roll}"
+        );
+        // A turn that the correspondence underestimated gets the planes' yaw
+        // and roll, and keeps its pitch.
+        let lookup = |p: &[Vec3]| SurfaceLookup::new(p, &triangles, 0.05);
+        let (t, r) = (lookup(&turned), lookup(&upright));
+        let normals = |p: &[Vec3]| crate::vertex_normals(p, &triangles);
+        let rough = FaceTurn {
+            yaw_deg: 2.0,
+            roll_deg: 0.5,
+            pitch_deg: -1.0,
+            pairs: 500,
+        };
+        let refined = rough.by_symmetry(
+            (&t, &turned, &normals(&turned)),
+            0.1,
+            (&r, &upright, &normals(&upright)),
+            0.1,
+        );
+        assert!((refined.yaw_deg - 4.0).abs() < 0.01, "{refined:?}");
+        assert!((refined.roll_deg - 3.0).abs() < 0.01, "{refined:?}");
+        assert_eq!((refined.pitch_deg, refined.pairs), (-1.0, 500));
+        // No partner within reach: the turn as it was.
+        let far: Vec<Vec3> = turned.iter().map(|p| *p + Vec3::X * 10.0).collect();
+        let kept = rough.by_symmetry(
+            (&t, &far, &normals(&turned)),
+            0.1,
+            (&r, &upright, &normals(&upright)),
+            0.1,
+        );
+        assert_eq!(kept, rough);
     }
 
     #[test]

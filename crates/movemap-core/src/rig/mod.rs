@@ -73,7 +73,7 @@ pub(crate) mod test_sheet {
 }
 mod visibility;
 
-pub use face_turn::FaceTurn;
+pub use face_turn::{FaceTurn, SymmetryPlane};
 pub use lids::{EyeLids, LidPair, Lids};
 pub use lines::{keep_line_pixels, line_pixels, LinePixels};
 pub use map_lookup::rig_vertices;

@@ -15,7 +15,18 @@ use super::fill::FillPlan;
 use super::map_lookup::MapSamples;
 use super::options::{RigOptions, VertexSource};
 use super::reference::ReferenceSurface;
+use super::surface::SurfaceLookup;
 use super::RigResult;
+
+/// At most about this many of the matched pairs (every k-th) fit each
+/// face's plane of symmetry for its turn ([`FaceTurn::by_symmetry`]): 2000
+/// found the same turns as 4000 on the evaluation people, in a fifth of the
+/// time.
+const SYMMETRY_POINTS: usize = 2000;
+
+/// How far a point's mirror image may lie from the surface when its partner
+/// is sought, in reference pixels (as a length; the registration's reach).
+const SYMMETRY_REACH_PX: f64 = 12.0;
 
 /// Settings of the surface lookup.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -223,7 +234,7 @@ pub(super) fn rig_vertices_surface_each(
         )
         .positions
     });
-    let lookup = crate::rig::surface::SurfaceLookup::new(
+    let lookup = SurfaceLookup::new(
         fitted.as_deref().unwrap_or(reference.positions),
         reference.triangles,
         lookup_cell,
@@ -242,7 +253,39 @@ pub(super) fn rig_vertices_surface_each(
         .zip(&matches)
         .filter_map(|(p, m)| Some((lookup.interpolate(m.as_ref()?, reference.positions), *p)))
         .unzip();
-    let turn = FaceTurn::fit(&from, &to);
+    // Its yaw and roll from the two faces' planes of symmetry, which the
+    // correspondence's own errors do not tip.
+    let turn = FaceTurn::fit(&from, &to).map(|turn| {
+        let step = (from.len() / SYMMETRY_POINTS).max(1);
+        let matched = || matches.iter().enumerate().filter(|(_, m)| m.is_some());
+        let target_points: Vec<Vec3> = to.iter().step_by(step).copied().collect();
+        let target_normals: Vec<Vec3> = matched().map(|(v, _)| normals[v]).step_by(step).collect();
+        let reference_points: Vec<Vec3> = from.iter().step_by(step).copied().collect();
+        let reference_normals: Vec<Vec3> = matched()
+            .filter_map(|(_, m)| m.as_ref())
+            .step_by(step)
+            .map(|m| {
+                let [a, b, c] = reference.triangles[m.triangle as usize]
+                    .map(|v| reference.positions[v as usize]);
+                (b - a).cross(c - a).normalize_or_zero()
+            })
+            .collect();
+        let target_lookup = SurfaceLookup::new(positions, triangles, lookup_cell * scale as f32);
+        let unfitted;
+        let reference_lookup = if fitted.is_some() {
+            unfitted = SurfaceLookup::new(reference.positions, reference.triangles, lookup_cell);
+            &unfitted
+        } else {
+            &lookup
+        };
+        let reach = (SYMMETRY_REACH_PX / maps.frame.px_per_unit()) as f32;
+        turn.by_symmetry(
+            (&target_lookup, &target_points, &target_normals),
+            reach * scale as f32,
+            (reference_lookup, &reference_points, &reference_normals),
+            reach,
+        )
+    });
     let rotation = turn.map_or(glam::Mat3::IDENTITY, |t| t.rotation());
     for (s, m) in source.iter_mut().zip(&matches) {
         if m.is_some() {
