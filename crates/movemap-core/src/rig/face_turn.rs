@@ -32,7 +32,6 @@
 
 use glam::{DMat3, DQuat, EulerRot, Mat3, Vec3};
 
-use super::surface::SurfaceLookup;
 use crate::Similarity;
 
 /// Largest yaw or roll turned by: past it the correspondence is more likely
@@ -78,16 +77,17 @@ impl FaceTurn {
     }
 
     /// This turn with its yaw and roll taken from the two faces' planes of
-    /// symmetry ([`SymmetryPlane::fit`], each over its points and their
-    /// normals on its surface, with its own reach), the target's started
+    /// symmetry ([`SymmetryPlane::fit`], each face as a cloud of its
+    /// surface's points and the points of it mirrored, with their normals,
+    /// and its own reach), the target's started
     /// from this turn's plane; itself where either plane is not found or the
     /// result is past [`MAX_FACE_TURN_DEG`]. Its pitch (measured, unused)
     /// stays the similarity's: a plane of symmetry says nothing of it.
     pub fn by_symmetry(
         self,
-        (target, target_points, target_normals): (&SurfaceLookup, &[Vec3], &[Vec3]),
+        (target, target_points, target_normals): (&OrientedPoints, &[Vec3], &[Vec3]),
         target_reach: f32,
-        (reference, reference_points, reference_normals): (&SurfaceLookup, &[Vec3], &[Vec3]),
+        (reference, reference_points, reference_normals): (&OrientedPoints, &[Vec3], &[Vec3]),
         reference_reach: f32,
     ) -> FaceTurn {
         let start = |points: &[Vec3], normal: glam::DVec3| {
@@ -144,6 +144,84 @@ impl FaceTurn {
     }
 }
 
+/// Points of a surface with their unit normals, gridded for the nearest
+/// one: what [`SymmetryPlane::fit`] seeks mirror partners among (a sample
+/// of a face's vertices stands for its surface: the partner's tangent plane
+/// does the rest).
+#[derive(Clone, Debug)]
+pub struct OrientedPoints {
+    points: Vec<Vec3>,
+    normals: Vec<Vec3>,
+    cell: f32,
+    grid: rustc_hash::FxHashMap<[i32; 3], Vec<u32>>,
+}
+
+impl OrientedPoints {
+    /// The points (those finite, with a finite nonzero normal, which is
+    /// normalised) on a grid of `cell` model units: a search within at most
+    /// `cell` visits 27 cells.
+    pub fn new(points: &[Vec3], normals: &[Vec3], cell: f32) -> OrientedPoints {
+        let cell = if cell.is_finite() && cell > 0.0 {
+            cell
+        } else {
+            1.0
+        };
+        let (points, normals): (Vec<Vec3>, Vec<Vec3>) = points
+            .iter()
+            .zip(normals)
+            .filter(|(p, n)| p.is_finite() && n.is_finite() && n.length_squared() > 0.0)
+            .map(|(p, n)| (*p, n.normalize()))
+            .unzip();
+        let mut grid: rustc_hash::FxHashMap<[i32; 3], Vec<u32>> = Default::default();
+        for (i, p) in points.iter().enumerate() {
+            grid.entry(Self::key(*p, cell)).or_default().push(i as u32);
+        }
+        OrientedPoints {
+            points,
+            normals,
+            cell,
+            grid,
+        }
+    }
+
+    fn key(p: Vec3, cell: f32) -> [i32; 3] {
+        (p / cell).floor().as_ivec3().to_array()
+    }
+
+    /// The nearest point within `reach` (at most the grid's cell) of `p`
+    /// whose normal has a dot product of at least `min_dot` with `normal`:
+    /// its position, normal and distance.
+    pub fn nearest(
+        &self,
+        p: Vec3,
+        normal: Vec3,
+        reach: f32,
+        min_dot: f32,
+    ) -> Option<(Vec3, Vec3, f32)> {
+        if !p.is_finite() {
+            return None;
+        }
+        let reach = reach.min(self.cell);
+        let [x, y, z] = Self::key(p, self.cell);
+        let mut best: Option<(f32, u32)> = None;
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    let near = [x.wrapping_add(dx), y.wrapping_add(dy), z.wrapping_add(dz)];
+                    for &i in self.grid.get(&near).into_iter().flatten() {
+                        let d = (self.points[i as usize] - p).length();
+                        let better = best.is_none_or(|(bd, bi)| d < bd || (d == bd && i < bi));
+                        if d <= reach && better && self.normals[i as usize].dot(normal) >= min_dot {
+                            best = Some((d, i));
+                        }
+                    }
+                }
+            }
+        }
+        best.map(|(d, i)| (self.points[i as usize], self.normals[i as usize], d))
+    }
+}
+
 /// A plane `normal · p = offset` (unit normal, model units).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SymmetryPlane {
@@ -167,22 +245,23 @@ const SYMMETRY_CONVERGED_RAD: f64 = 2e-5;
 const SYMMETRY_TRIM: f64 = 0.2;
 
 impl SymmetryPlane {
-    /// The plane that mirrors the surface `lookup` onto itself best, over
-    /// the points `points` (with their normals) of it: mirror ICP from the
-    /// plane `start` (each point mirrored, its partner the closest point of
-    /// the surface within `reach` whose normal agrees with the mirrored
-    /// normal; the plane refitted to the partners: its normal the mean of
-    /// their differences, its offset the median of their midpoints', the
-    /// fifth of the pairs farthest from mirror images left out). `None` with
-    /// fewer than [`MIN_FACE_TURN_PAIRS`] partners.
+    /// The plane that mirrors the surface sampled by `cloud` onto itself
+    /// best, over the points `points` (with their normals) of it: mirror ICP
+    /// from the plane `start` (each point mirrored, its partner the nearest
+    /// point of the cloud within `reach` whose normal agrees with the
+    /// mirrored normal; per pass the rigid step that brings the images onto
+    /// their partners' tangent planes, point to plane, the fifth of the
+    /// pairs farthest apart left out, until a pass turns the mirror by less
+    /// than a thousandth of a degree). `None` with fewer than
+    /// [`MIN_FACE_TURN_PAIRS`] partners.
     pub fn fit(
-        lookup: &SurfaceLookup,
+        cloud: &OrientedPoints,
         points: &[Vec3],
         normals: &[Vec3],
         start: SymmetryPlane,
         reach: f32,
     ) -> Option<SymmetryPlane> {
-        use glam::{DMat3, DVec3};
+        use glam::DVec3;
         use rayon::prelude::*;
         // The mirror map x -> A x + b, refined by rigid fits of each point's
         // image onto its partner.
@@ -195,20 +274,11 @@ impl SymmetryPlane {
                 .par_iter()
                 .zip(normals)
                 .filter_map(|(p, normal)| {
-                    let image = a * p.as_dvec3() + b;
-                    let m = lookup.closest(
-                        image.as_vec3(),
-                        (a * normal.as_dvec3()).as_vec3(),
-                        reach,
-                        0.5,
-                    )?;
-                    let partner = lookup.point(&m);
-                    Some((
-                        image.as_vec3(),
-                        partner,
-                        m.distance as f64,
-                        lookup.normal(&m),
-                    ))
+                    let image = (a * p.as_dvec3() + b).as_vec3();
+                    let mirrored = (a * normal.as_dvec3()).as_vec3();
+                    let (partner, partner_normal, distance) =
+                        cloud.nearest(image, mirrored, reach, 0.5)?;
+                    Some((image, partner, distance as f64, partner_normal))
                 })
                 .collect();
             if pairs.len() < MIN_FACE_TURN_PAIRS {
@@ -357,10 +427,10 @@ mod tests {
     }
 
     fn plane_of(positions: &[Vec3], triangles: &[[u32; 3]], start: glam::DVec3) -> SymmetryPlane {
-        let lookup = SurfaceLookup::new(positions, triangles, 0.05);
         let normals = crate::vertex_normals(positions, triangles);
+        let cloud = OrientedPoints::new(positions, &normals, 0.1);
         SymmetryPlane::fit(
-            &lookup,
+            &cloud,
             positions,
             &normals,
             SymmetryPlane {
@@ -393,9 +463,9 @@ mod tests {
         );
         // A turn that the correspondence underestimated gets the planes' yaw
         // and roll, and keeps its pitch.
-        let lookup = |p: &[Vec3]| SurfaceLookup::new(p, &triangles, 0.05);
-        let (t, r) = (lookup(&turned), lookup(&upright));
         let normals = |p: &[Vec3]| crate::vertex_normals(p, &triangles);
+        let cloud = |p: &[Vec3]| OrientedPoints::new(p, &normals(p), 0.1);
+        let (t, r) = (cloud(&turned), cloud(&upright));
         let rough = FaceTurn {
             yaw_deg: 2.0,
             roll_deg: 0.5,

@@ -10,7 +10,7 @@ use crate::{MapFrame, MovementMaps, VertexDeltas};
 
 use super::batches::channels_in_batches;
 use super::depth::{DepthOffsets, SURFACE_DEPTH_CELL_PX, SURFACE_DEPTH_SPREAD_PX};
-use super::face_turn::FaceTurn;
+use super::face_turn::{FaceTurn, OrientedPoints};
 use super::fill::FillPlan;
 use super::map_lookup::MapSamples;
 use super::options::{RigOptions, VertexSource};
@@ -23,6 +23,10 @@ use super::RigResult;
 /// found the same turns as 4000 on the evaluation people, in a fifth of the
 /// time.
 const SYMMETRY_POINTS: usize = 2000;
+
+/// At most about this many of the matched pairs (every k-th) stand for
+/// each face's surface, among which the mirror partners are sought.
+const SYMMETRY_CLOUD_POINTS: usize = 20_000;
 
 /// How far a point's mirror image may lie from the surface when its partner
 /// is sought, in reference pixels (as a length; the registration's reach).
@@ -256,33 +260,54 @@ pub(super) fn rig_vertices_surface_each(
     // Its yaw and roll from the two faces' planes of symmetry, which the
     // correspondence's own errors do not tip.
     let turn = FaceTurn::fit(&from, &to).map(|turn| {
-        let step = (from.len() / SYMMETRY_POINTS).max(1);
-        let matched = || matches.iter().enumerate().filter(|(_, m)| m.is_some());
-        let target_points: Vec<Vec3> = to.iter().step_by(step).copied().collect();
-        let target_normals: Vec<Vec3> = matched().map(|(v, _)| normals[v]).step_by(step).collect();
-        let reference_points: Vec<Vec3> = from.iter().step_by(step).copied().collect();
-        let reference_normals: Vec<Vec3> = matched()
-            .filter_map(|(_, m)| m.as_ref())
-            .step_by(step)
+        // Every k-th matched pair stands for each face's surface, every
+        // k'-th of those is mirrored.
+        let reference_normals: Vec<Vec3> = matches
+            .iter()
+            .filter_map(|m| m.as_ref())
             .map(|m| {
                 let [a, b, c] = reference.triangles[m.triangle as usize]
                     .map(|v| reference.positions[v as usize]);
                 (b - a).cross(c - a).normalize_or_zero()
             })
             .collect();
-        let target_lookup = SurfaceLookup::new(positions, triangles, lookup_cell * scale as f32);
-        let unfitted;
-        let reference_lookup = if fitted.is_some() {
-            unfitted = SurfaceLookup::new(reference.positions, reference.triangles, lookup_cell);
-            &unfitted
-        } else {
-            &lookup
+        let target_normals: Vec<Vec3> = matches
+            .iter()
+            .zip(&normals)
+            .filter(|(m, _)| m.is_some())
+            .map(|(_, n)| *n)
+            .collect();
+        let sample = |values: &[Vec3], count: usize| -> Vec<Vec3> {
+            values
+                .iter()
+                .step_by((values.len() / count).max(1))
+                .copied()
+                .collect()
         };
         let reach = (SYMMETRY_REACH_PX / maps.frame.px_per_unit()) as f32;
+        let target_reach = reach * scale as f32;
+        let target_cloud = OrientedPoints::new(
+            &sample(&to, SYMMETRY_CLOUD_POINTS),
+            &sample(&target_normals, SYMMETRY_CLOUD_POINTS),
+            target_reach,
+        );
+        let reference_cloud = OrientedPoints::new(
+            &sample(&from, SYMMETRY_CLOUD_POINTS),
+            &sample(&reference_normals, SYMMETRY_CLOUD_POINTS),
+            reach,
+        );
+        let (target_points, target_normals) = (
+            sample(&to, SYMMETRY_POINTS),
+            sample(&target_normals, SYMMETRY_POINTS),
+        );
+        let (reference_points, reference_normals) = (
+            sample(&from, SYMMETRY_POINTS),
+            sample(&reference_normals, SYMMETRY_POINTS),
+        );
         turn.by_symmetry(
-            (&target_lookup, &target_points, &target_normals),
-            reach * scale as f32,
-            (reference_lookup, &reference_points, &reference_normals),
+            (&target_cloud, &target_points, &target_normals),
+            target_reach,
+            (&reference_cloud, &reference_points, &reference_normals),
             reach,
         )
     });
