@@ -493,6 +493,38 @@ mod tests {
     }
 
     #[test]
+    fn the_nearest_oriented_point_keeps_to_its_reach_and_its_normal() {
+        let points = [
+            Vec3::ZERO,
+            Vec3::new(0.5, 0.0, 0.0),
+            Vec3::new(0.0, 0.3, 0.0),
+            Vec3::NAN,
+        ];
+        let normals = [Vec3::Z, Vec3::Z * 2.0, -Vec3::Z, Vec3::Z];
+        let cloud = OrientedPoints::new(&points, &normals, 1.0);
+        // The nearest whose normal agrees (the point at 0.3 faces away).
+        let (p, n, d) = cloud
+            .nearest(Vec3::new(0.0, 0.2, 0.1), Vec3::Z, 1.0, 0.5)
+            .expect("a point");
+        assert_eq!((p, n), (Vec3::ZERO, Vec3::Z));
+        assert!((d - 0.05f32.sqrt()).abs() < 1e-6);
+        // Normals are normalised; the reach bounds the search.
+        let (p, n, _) = cloud
+            .nearest(Vec3::new(0.45, 0.0, 0.0), Vec3::Z, 0.1, 0.5)
+            .expect("a point");
+        assert_eq!((p, n), (Vec3::new(0.5, 0.0, 0.0), Vec3::Z));
+        assert!(cloud
+            .nearest(Vec3::new(0.25, 0.0, 0.0), Vec3::Z, 0.2, 0.5)
+            .is_none());
+        // A reach past the grid's cell is the cell's; a non-finite query has
+        // no match.
+        assert!(cloud
+            .nearest(Vec3::new(3.0, 0.0, 0.0), Vec3::Z, 5.0, 0.5)
+            .is_none());
+        assert!(cloud.nearest(Vec3::NAN, Vec3::Z, 1.0, 0.5).is_none());
+    }
+
+    #[test]
     fn an_unturned_copy_has_no_turn_and_a_wild_one_is_refused() {
         let reference = cloud();
         let scaled: Vec<Vec3> = reference.iter().map(|p| *p * 0.1).collect();
