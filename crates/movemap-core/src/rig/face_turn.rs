@@ -225,7 +225,7 @@ impl OrientedPoints {
 /// A plane `normal · p = offset` (unit normal, model units).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SymmetryPlane {
-    /// Unit normal, pointing towards +x of the start.
+    /// Unit normal (a fitted plane's points the way its start's did).
     pub normal: glam::DVec3,
     /// Signed distance of the plane from the origin along `normal`.
     pub offset: f64,
@@ -265,7 +265,7 @@ impl SymmetryPlane {
         use rayon::prelude::*;
         // The mirror map x -> A x + b, refined by rigid fits of each point's
         // image onto its partner.
-        let n0 = start.normal;
+        let n0 = start.normal.normalize_or(DVec3::X);
         let mut a = DMat3::IDENTITY - 2.0 * DMat3::from_cols(n0 * n0.x, n0 * n0.y, n0 * n0.z);
         let mut b = n0 * (2.0 * start.offset);
         let mut count = 0;
