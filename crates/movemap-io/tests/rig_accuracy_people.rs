@@ -785,8 +785,8 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          people more but cost the others up to 1.1 points. The yaw and roll are then taken from \
          the two faces' planes of symmetry (`FaceTurn::by_symmetry`: mirror ICP, point to \
          plane, on the matched pairs' two sides), which the correspondence's errors do not tip \
-         towards the reference's pose (p04, turned 3° and 2°: 1.9° and 0.9° by the pairs, 3.2° \
-         and 1.5° by the planes): decided on the dev half (registered lookup 8.9 → 8.8 %, the \
+         towards the reference's pose (p04, turned 3° and 2°: 1.9° and 0.9° by the pairs, 3.0° \
+         and 1.7° by the planes): decided on the dev half (registered lookup 8.9 → 8.8 %, the \
          turn's share below 1.2 → 0.6 %), the test half agreeing (8.9 → 8.8 %, 2.4 → 0.9 %). The map lookup turns its movements \
          the same way, fitted to each sampled vertex and the point of the maps' surface it \
          samples (decided on the dev half: 12.5 → 11.9 %, p04 11.6 → 10.9 %, p08 13.3 → 12.9 %, \

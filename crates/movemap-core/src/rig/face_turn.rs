@@ -22,7 +22,7 @@
 //! planes of symmetry instead ([`FaceTurn::by_symmetry`], [`SymmetryPlane`]:
 //! mirror ICP, point to plane): the correspondence's own errors tip the
 //! similarity towards the reference's pose (the people turned 3° of yaw and
-//! 2° of roll measured 1.9° and 0.9° by it, 3.2° and 1.5° by the planes;
+//! 2° of roll measured 1.9° and 0.9° by it, 3.0° and 1.7° by the planes;
 //! the first subject turned 30° and stood back up by its frame found, a
 //! residual 1.38° of yaw and −0.12° of roll, 1.06° and 0.16° by it, 1.38°
 //! and −0.12° by the planes). On the people's dev half the turn's share of
