@@ -727,6 +727,15 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
         )
         .ok();
     }
+    // The pitch the default's turn measures (and leaves out) on the people
+    // made in the reference's pose.
+    let unturned_pitch: Vec<f64> = (0..subjects.len())
+        .filter(|&i| people[i].rotation_deg == [0.0; 3])
+        .filter_map(|i| {
+            let parts = scores[i][DEFAULT_RIG].parts.as_ref()?;
+            Some(parts.turn?.pitch_deg)
+        })
+        .collect();
     writeln!(
         doc,
         "\n*Map lookup*: each vertex samples the maps where the warp sends it, moved to the point \
@@ -779,7 +788,7 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          less than 0.2 point, and the defaults were kept. The surface and registered lookups turn \
          every movement by the face's yaw and roll against the reference's (`movemap_core::rig::FaceTurn`: \
          the similarity fitted to the matched pairs, its pitch left out, which is as much a face's \
-         shape as its pose: the eight of these people not turned measure −4.9° to +3.5° of it); decided on \
+         shape as its pose: the {unturned} of these people not turned measure {pitch_lo:+.1}° to {pitch_hi:+.1}° of it); decided on \
          the dev half (registered lookup 10.4 → 9.9 %, p04 and p08, turned 3–4°, 10.1 → 9.4 % and \
          10.7 → 10.4 %), the test half agreeing (9.8 → 9.3 %); the full rotation helped the turned \
          people more but cost the others up to 1.1 points. The yaw and roll are then taken from \
@@ -797,6 +806,9 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          placed on the person's exact landmarks, test half, visible: map lookup {found_map} vs \
          {exact_map}, registered lookup {found_registered} vs {exact_registered}.\n\n\
          ## Each person (visible / all face)\n",
+        unturned = unturned_pitch.len(),
+        pitch_lo = unturned_pitch.iter().copied().fold(f64::MAX, f64::min),
+        pitch_hi = unturned_pitch.iter().copied().fold(f64::MIN, f64::max),
         found_map = pct(med(6, 0, &test)),
         exact_map = pct(med(0, 0, &test)),
         found_registered = pct(med(7, 0, &test)),
