@@ -20,8 +20,7 @@ use super::RigResult;
 
 /// At most about this many of the matched pairs (every k-th) fit each
 /// face's plane of symmetry for its turn ([`FaceTurn::by_symmetry`]): 2000
-/// found the same turns as 4000 on the evaluation people, in a fifth of the
-/// time.
+/// found the same turns as 4000 on the evaluation people.
 const SYMMETRY_POINTS: usize = 2000;
 
 /// At most about this many of the matched pairs (every k-th) stand for
