@@ -163,10 +163,8 @@ struct Subject {
     /// Per eye ([`BLINKS`]), the two pairs of vertices nearest the upper and
     /// lower lid landmarks.
     lid_pairs: [[(usize, usize); 2]; 2],
-    /// The head's up direction (the person's turn applied to +y).
-    up: Vec3,
-    /// The person's turn and its scale about the nose tip (its truth is
-    /// ICT's movements turned and scaled so).
+    /// The person's turn (its up direction is this turn's +y) and its scale
+    /// about the nose tip (its truth is ICT's movements turned and scaled so).
     turn: Mat3,
     scale: f64,
 }
@@ -374,7 +372,6 @@ fn subject(r: &Reference, p: &people::Person) -> Subject {
         ],
         anchors,
         lid_pairs,
-        up: turn * Vec3::Y,
         turn,
         scale: p.scale as f64,
     }
@@ -561,8 +558,12 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
                 let lid_gap_mm = std::array::from_fn(|eye| {
                     let c = channel_of(BLINKS[eye].0);
                     let d = &rigged.result.deltas[c];
-                    lid_gap(&s.positions, &|v| d.get(v), &s.lid_pairs[eye], s.up)
-                        / unit_per_mm as f64
+                    lid_gap(
+                        &s.positions,
+                        &|v| d.get(v),
+                        &s.lid_pairs[eye],
+                        s.turn * Vec3::Y,
+                    ) / unit_per_mm as f64
                 });
                 let parts = (k == DEFAULT_RIG)
                     .then(|| scale_and_turn_errors(s, &rigged.report, &per_channel));
@@ -861,8 +862,18 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
     let unit_mm = |s: &Subject| LengthUnit::Millimetre.scale_to(s.unit).expect("unit");
     let gaps = |s: &Subject, eye: usize| -> (f64, f64) {
         let c = channel_of(BLINKS[eye].0);
-        let open = lid_gap(&s.positions, &|_| Vec3::ZERO, &s.lid_pairs[eye], s.up) / unit_mm(s);
-        let shut = lid_gap(&s.positions, &|v| s.truth[c][v], &s.lid_pairs[eye], s.up) / unit_mm(s);
+        let open = lid_gap(
+            &s.positions,
+            &|_| Vec3::ZERO,
+            &s.lid_pairs[eye],
+            s.turn * Vec3::Y,
+        ) / unit_mm(s);
+        let shut = lid_gap(
+            &s.positions,
+            &|v| s.truth[c][v],
+            &s.lid_pairs[eye],
+            s.turn * Vec3::Y,
+        ) / unit_mm(s);
         (open, shut)
     };
     let reference_shut: Vec<f64> = BLINKS

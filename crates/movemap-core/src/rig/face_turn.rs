@@ -32,6 +32,7 @@
 
 use glam::{DMat3, DQuat, EulerRot, Mat3, Vec3};
 
+use super::point_grid::PointGrid;
 use crate::Similarity;
 
 /// Largest yaw or roll turned by: past it the correspondence is more likely
@@ -152,8 +153,7 @@ impl FaceTurn {
 pub struct OrientedPoints {
     points: Vec<Vec3>,
     normals: Vec<Vec3>,
-    cell: f32,
-    grid: rustc_hash::FxHashMap<[i32; 3], Vec<u32>>,
+    grid: PointGrid,
 }
 
 impl OrientedPoints {
@@ -172,20 +172,12 @@ impl OrientedPoints {
             .filter(|(p, n)| p.is_finite() && n.is_finite() && n.length_squared() > 0.0)
             .map(|(p, n)| (*p, n.normalize()))
             .unzip();
-        let mut grid: rustc_hash::FxHashMap<[i32; 3], Vec<u32>> = Default::default();
-        for (i, p) in points.iter().enumerate() {
-            grid.entry(Self::key(*p, cell)).or_default().push(i as u32);
-        }
+        let grid = PointGrid::new(&points, cell, |_| true);
         OrientedPoints {
             points,
             normals,
-            cell,
             grid,
         }
-    }
-
-    fn key(p: Vec3, cell: f32) -> [i32; 3] {
-        (p / cell).floor().as_ivec3().to_array()
     }
 
     /// The nearest point within `reach` (at most the grid's cell) of `p`
@@ -201,23 +193,15 @@ impl OrientedPoints {
         if !p.is_finite() {
             return None;
         }
-        let reach = reach.min(self.cell);
-        let [x, y, z] = Self::key(p, self.cell);
+        let reach = reach.min(self.grid.cell());
         let mut best: Option<(f32, u32)> = None;
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                for dz in -1..=1 {
-                    let near = [x.wrapping_add(dx), y.wrapping_add(dy), z.wrapping_add(dz)];
-                    for &i in self.grid.get(&near).into_iter().flatten() {
-                        let d = (self.points[i as usize] - p).length();
-                        let better = best.is_none_or(|(bd, bi)| d < bd || (d == bd && i < bi));
-                        if d <= reach && better && self.normals[i as usize].dot(normal) >= min_dot {
-                            best = Some((d, i));
-                        }
-                    }
-                }
+        self.grid.for_each_near(p, |i| {
+            let d = (self.points[i as usize] - p).length();
+            let better = best.is_none_or(|(bd, bi)| d < bd || (d == bd && i < bi));
+            if d <= reach && better && self.normals[i as usize].dot(normal) >= min_dot {
+                best = Some((d, i));
             }
-        }
+        });
         best.map(|(d, i)| (self.points[i as usize], self.normals[i as usize], d))
     }
 }

@@ -34,6 +34,7 @@ mod mesh_graph;
 mod options;
 pub mod parts;
 mod pipeline;
+mod point_grid;
 mod reference;
 pub mod register;
 mod storage;

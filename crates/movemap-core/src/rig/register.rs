@@ -487,13 +487,9 @@ fn relief(positions: &[Vec3], triangles: &[[u32; 3]], normals: &[Vec3], radius: 
             area[v as usize] += third;
         }
     }
-    let key = |p: Vec3| (p / radius).floor().as_ivec3().to_array();
-    let mut cells: rustc_hash::FxHashMap<[i32; 3], Vec<u32>> = Default::default();
-    for (v, p) in positions.iter().enumerate() {
-        if area[v] > 0.0 && p.is_finite() {
-            cells.entry(key(*p)).or_default().push(v as u32);
-        }
-    }
+    let grid = super::point_grid::PointGrid::new(positions, radius, |v| {
+        area[v] > 0.0 && positions[v].is_finite()
+    });
     let r2 = radius * radius;
     positions
         .par_iter()
@@ -502,29 +498,14 @@ fn relief(positions: &[Vec3], triangles: &[[u32; 3]], normals: &[Vec3], radius: 
             if area[v] == 0.0 || !p.is_finite() {
                 return 0.0;
             }
-            let c = key(*p);
             let (mut sum, mut weight) = (Vec3::ZERO, 0.0f32);
-            for x in -1..=1 {
-                for y in -1..=1 {
-                    for z in -1..=1 {
-                        let near = [
-                            c[0].wrapping_add(x),
-                            c[1].wrapping_add(y),
-                            c[2].wrapping_add(z),
-                        ];
-                        let Some(list) = cells.get(&near) else {
-                            continue;
-                        };
-                        for &u in list {
-                            let q = positions[u as usize];
-                            if (q - *p).length_squared() <= r2 {
-                                sum += q * area[u as usize];
-                                weight += area[u as usize];
-                            }
-                        }
-                    }
+            grid.for_each_near(*p, |u| {
+                let q = positions[u as usize];
+                if (q - *p).length_squared() <= r2 {
+                    sum += q * area[u as usize];
+                    weight += area[u as usize];
                 }
-            }
+            });
             if weight > 0.0 {
                 (*p - sum / weight).dot(normals[v])
             } else {

@@ -342,16 +342,6 @@ impl SurfaceLookup {
             .collect()
     }
 
-    /// Where a surface point lies.
-    pub fn point(&self, point: &SurfacePoint) -> Vec3 {
-        self.interpolate(point, &self.positions)
-    }
-
-    /// The unit normal (by its winding) of a surface point's triangle.
-    pub fn normal(&self, point: &SurfacePoint) -> Vec3 {
-        self.normals[point.triangle as usize]
-    }
-
     /// The value of per-vertex `values` at a surface point.
     pub fn interpolate(&self, point: &SurfacePoint, values: &[Vec3]) -> Vec3 {
         let [a, b, c] = self.triangles[point.triangle as usize];
