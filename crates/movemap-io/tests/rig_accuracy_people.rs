@@ -32,6 +32,7 @@ use movemap_core::align::warp::VectorMode;
 use movemap_core::glam::{DVec2, Mat3, Vec3};
 use movemap_core::rig::{
     rig_target, visible_vertices, Lookup, ReferenceMesh, RigOptions, RigSettings, RigTarget,
+    RiggedTarget,
 };
 use movemap_core::{LengthUnit, MapFrame, MovementMaps};
 use people::{noise, read_people, rotation, tessellate, Tessellate};
@@ -392,6 +393,8 @@ struct Scores {
     per_channel: Vec<[Option<f64>; 6]>,
     /// For the default rig, what its scale and turn alone lose.
     parts: Option<Parts>,
+    /// For the no-click rig, what the found anchors' face scale loses.
+    found_parts: Option<FoundParts>,
     /// Per eye ([`BLINKS`]), the lid gap at a full blink, mm.
     lid_gap_mm: [f64; 2],
 }
@@ -436,6 +439,18 @@ struct Parts {
     physical_scale: f64,
     /// The rig's face turn.
     turn: Option<movemap_core::rig::FaceTurn>,
+}
+
+/// The rig of [`RIGS`] that `movemap rig` makes given no anchors.
+const NO_CLICK_RIG: usize = 7;
+
+/// What the found anchors' face scale costs the no-click rig on a person.
+struct FoundParts {
+    /// Visible and all face: the same rig given the face scale of the
+    /// person's exact anchors (`RigOptions::face_scale_px`).
+    with_exact_scale: [f64; 2],
+    /// The rig's face scale over the units' ratio.
+    physical_scale: f64,
 }
 
 /// The errors that a rig's scale and turn alone would give on `s`, with
@@ -522,6 +537,7 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
             frame: &frame,
         };
         let pairs = shared_pairs(&r.anchors_px, &s.anchors).expect("pairs");
+        let pairs_exact = &pairs;
         let found_pairs = {
             let mut mesh = movemap_core::Mesh::from_triangles(s.positions.clone(), &s.triangles)
                 .expect("mesh");
@@ -531,6 +547,25 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
             shared_pairs(&r.found_px, &found).expect("pairs")
         };
         let unit_per_mm = LengthUnit::Millimetre.scale_to(s.unit).expect("unit") as f32;
+        // Per channel, per set: the rig's error, where the channel moves the
+        // face (and, for the regions, that region) by 0.5 mm.
+        let score = |rigged: &RiggedTarget| -> Vec<[Option<f64>; 6]> {
+            (0..r.names.len())
+                .map(|c| {
+                    let predicted = rigged.result.deltas[c].to_dense();
+                    std::array::from_fn(|set| {
+                        let moves = s.sets[set]
+                            .iter()
+                            .any(|&v| s.truth[c][v as usize].length() >= 0.5 * unit_per_mm);
+                        let scored_face = s.sets[2]
+                            .iter()
+                            .any(|&v| s.truth[c][v as usize].length() >= 0.5 * unit_per_mm);
+                        (scored_face && (set < 3 || moves))
+                            .then(|| relative_rms(&predicted, &s.truth[c], &s.sets[set]))
+                    })
+                })
+                .collect()
+        };
         let per_rig = (0..RIGS.len())
             .map(|k| {
                 let pairs = if found_anchors(k) {
@@ -540,21 +575,7 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
                 };
                 let rigged = rig_target(&r.maps, Some(&r.mesh), &target, pairs, &settings(k))
                     .unwrap_or_else(|e| panic!("{}: {e}", s.name));
-                let per_channel: Vec<[Option<f64>; 6]> = (0..r.names.len())
-                    .map(|c| {
-                        let predicted = rigged.result.deltas[c].to_dense();
-                        std::array::from_fn(|set| {
-                            let moves = s.sets[set]
-                                .iter()
-                                .any(|&v| s.truth[c][v as usize].length() >= 0.5 * unit_per_mm);
-                            let scored_face = s.sets[2]
-                                .iter()
-                                .any(|&v| s.truth[c][v as usize].length() >= 0.5 * unit_per_mm);
-                            (scored_face && (set < 3 || moves))
-                                .then(|| relative_rms(&predicted, &s.truth[c], &s.sets[set]))
-                        })
-                    })
-                    .collect();
+                let per_channel = score(&rigged);
                 let lid_gap_mm = std::array::from_fn(|eye| {
                     let c = channel_of(BLINKS[eye].0);
                     let d = &rigged.result.deltas[c];
@@ -567,9 +588,30 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
                 });
                 let parts = (k == DEFAULT_RIG)
                     .then(|| scale_and_turn_errors(s, &rigged.report, &per_channel));
+                let found_parts = (k == NO_CLICK_RIG).then(|| {
+                    let mut exact_scale = settings(k);
+                    exact_scale.options.face_scale_px = pairs_exact.face_scale_px();
+                    let again = rig_target(&r.maps, Some(&r.mesh), &target, pairs, &exact_scale)
+                        .unwrap_or_else(|e| panic!("{}: {e}", s.name));
+                    let scores = Scores {
+                        per_channel: score(&again),
+                        parts: None,
+                        found_parts: None,
+                        lid_gap_mm: [0.0; 2],
+                    };
+                    let ratio = rigged
+                        .report
+                        .unit_ratio
+                        .expect("the people's units are known");
+                    FoundParts {
+                        with_exact_scale: [scores.mean(0), scores.mean(2)],
+                        physical_scale: rigged.report.face_scale / ratio,
+                    }
+                });
                 Scores {
                     per_channel,
                     parts,
+                    found_parts,
                     lid_gap_mm,
                 }
             })
@@ -725,6 +767,85 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
             doc,
             " {:.3} ({:.2}) | {turn} ({yaw:.0}° / {pitch:.0}° / {roll:.0}°) |",
             parts.physical_scale, s.scale
+        )
+        .ok();
+    }
+    // Where the no-click rig's error lies: what the found anchors' scale
+    // loses against the exact anchors'.
+    let found_part = |i: usize| {
+        scores[i][NO_CLICK_RIG]
+            .found_parts
+            .as_ref()
+            .expect("found parts")
+    };
+    writeln!(
+        doc,
+        "\n## Where the no-click rig's error lies\n\n\
+         The {found} beside the same rig given the face scale of the person's exact anchors \
+         (`RigOptions::face_scale_px` set to what `AnchorPairs::face_scale_px` gives on the anchors \
+         placed on its exact landmarks; the warp, the registration's start and the lids' pairs \
+         still from the found anchors), and the {default} on the exact anchors. The found \
+         anchors' feature sizes are not the exact anchors' (the face mesh's landmarks keep to a \
+         mean face's proportions more than a person's own do): their scale is further from the \
+         truth than the exact anchors' on {further} of the {people} people, and it is part of what \
+         the found anchors cost; the rest is the warp's start and the lids. Tried and dropped \
+         (dev half): the person's anchors moved to where the registration puts the reference's \
+         (the rig run again from them) took the found rig from 9.6 to 11.6 %: the eye anchors of \
+         the turned people slid 4–5 px along the lids (p04 9.3 → 11.1 %, p08 9.6 → 12.0 %); the \
+         scale alone from those anchors, 9.6 → 9.5 % (p10's 1.354× only to 1.33×). Median \
+         visible / all face:\n\n\
+         | half | anchors found | found, with the exact anchors' scale | the exact anchors |\n\
+         |---|---|---|---|",
+        found = RIGS[NO_CLICK_RIG],
+        default = RIGS[DEFAULT_RIG],
+        people = subjects.len(),
+        further = (0..subjects.len())
+            .filter(|&i| {
+                let exact = scores[i][DEFAULT_RIG].parts.as_ref().expect("parts");
+                (found_part(i).physical_scale - subjects[i].scale).abs()
+                    > (exact.physical_scale - subjects[i].scale).abs()
+            })
+            .count(),
+    )
+    .ok();
+    for (half, who) in [("dev", &dev), ("test", &test)] {
+        let m = |set: usize| {
+            median(
+                who.iter()
+                    .map(|&i| found_part(i).with_exact_scale[usize::from(set == 2)])
+                    .collect(),
+            )
+        };
+        writeln!(
+            doc,
+            "| {half} | {} / {} | {} / {} | {} / {} |",
+            pct(med(NO_CLICK_RIG, 0, who)),
+            pct(med(NO_CLICK_RIG, 2, who)),
+            pct(m(0)),
+            pct(m(2)),
+            pct(med(DEFAULT_RIG, 0, who)),
+            pct(med(DEFAULT_RIG, 2, who)),
+        )
+        .ok();
+    }
+    writeln!(
+        doc,
+        "\n| person | half | anchors found | found, with the exact anchors' scale | the exact anchors | physical scale: found / exact anchors (truth) |\n|---|---|---|---|---|---|"
+    )
+    .ok();
+    for (i, s) in subjects.iter().enumerate() {
+        let exact = scores[i][DEFAULT_RIG].parts.as_ref().expect("parts");
+        writeln!(
+            doc,
+            "| {} | {} | {} | {} | {} | {:.3} / {:.3} ({:.2}) |",
+            s.name,
+            s.half,
+            pct(scores[i][NO_CLICK_RIG].mean(0)),
+            pct(found_part(i).with_exact_scale[0]),
+            pct(scores[i][DEFAULT_RIG].mean(0)),
+            found_part(i).physical_scale,
+            exact.physical_scale,
+            s.scale
         )
         .ok();
     }
