@@ -537,6 +537,7 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
             frame: &frame,
         };
         let pairs = shared_pairs(&r.anchors_px, &s.anchors).expect("pairs");
+        // The exact anchors, for the no-click rig's scale (below).
         let pairs_exact = &pairs;
         let found_pairs = {
             let mut mesh = movemap_core::Mesh::from_triangles(s.positions.clone(), &s.triangles)
@@ -809,10 +810,11 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
     )
     .ok();
     for (half, who) in [("dev", &dev), ("test", &test)] {
-        let m = |set: usize| {
+        // Visible (0) or all face (1).
+        let m = |which: usize| {
             median(
                 who.iter()
-                    .map(|&i| found_part(i).with_exact_scale[usize::from(set == 2)])
+                    .map(|&i| found_part(i).with_exact_scale[which])
                     .collect(),
             )
         };
@@ -822,7 +824,7 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
             pct(med(NO_CLICK_RIG, 0, who)),
             pct(med(NO_CLICK_RIG, 2, who)),
             pct(m(0)),
-            pct(m(2)),
+            pct(m(1)),
             pct(med(DEFAULT_RIG, 0, who)),
             pct(med(DEFAULT_RIG, 2, who)),
         )
