@@ -395,6 +395,9 @@ struct Scores {
     parts: Option<Parts>,
     /// For the no-click rig, what the found anchors' face scale loses.
     found_parts: Option<FoundParts>,
+    /// For the default rig, per set: the mean over the channels scored of
+    /// the RMS error and the RMS true movement over the set, mm.
+    millimetres: Option<[[f64; 2]; 6]>,
     /// Per eye ([`BLINKS`]), the lid gap at a full blink, mm.
     lid_gap_mm: [f64; 2],
 }
@@ -598,6 +601,7 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
                         per_channel: score(&again),
                         parts: None,
                         found_parts: None,
+                        millimetres: None,
                         lid_gap_mm: [0.0; 2],
                     };
                     let ratio = rigged
@@ -609,10 +613,38 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
                         physical_scale: rigged.report.face_scale / ratio,
                     }
                 });
+                let millimetres = (k == DEFAULT_RIG).then(|| {
+                    std::array::from_fn(|set| {
+                        let set_vertices = &s.sets[set];
+                        let per: Vec<[f64; 2]> = per_channel
+                            .iter()
+                            .enumerate()
+                            .filter(|(_, scored)| scored[set].is_some())
+                            .map(|(c, _)| {
+                                let predicted = rigged.result.deltas[c].to_dense();
+                                let rms = |f: &dyn Fn(usize) -> f64| {
+                                    let sum: f64 =
+                                        set_vertices.iter().map(|&v| f(v as usize)).sum();
+                                    (sum / set_vertices.len().max(1) as f64).sqrt()
+                                        / f64::from(unit_per_mm)
+                                };
+                                [
+                                    rms(&|v| {
+                                        f64::from((predicted[v] - s.truth[c][v]).length_squared())
+                                    }),
+                                    rms(&|v| f64::from(s.truth[c][v].length_squared())),
+                                ]
+                            })
+                            .collect();
+                        let n = per.len().max(1) as f64;
+                        [0, 1].map(|i| per.iter().map(|p| p[i]).sum::<f64>() / n)
+                    })
+                });
                 Scores {
                     per_channel,
                     parts,
                     found_parts,
+                    millimetres,
                     lid_gap_mm,
                 }
             })
@@ -694,6 +726,34 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
             }
             writeln!(doc, " {} ({name}) | {:.2} |", pct(w), w / med(k, 0, who)).ok();
         }
+    }
+    // The default's error in millimetres, beside the movement it is of.
+    writeln!(
+        doc,
+        "\nThe {rig} in millimetres: per person and set, the mean over the channels scored of \
+         the RMS error over the set's vertices, beside the RMS of the true movement it is an error \
+         of; the median over each half. A region whose channels barely move it (the eye channels \
+         spill a few tenths of a millimetre onto the under-eye cheek) takes a large relative \
+         error from a small one in millimetres.\n\n\
+         | half | {} |\n|---|{}",
+        SETS.join(" | "),
+        "---|".repeat(SETS.len()),
+        rig = RIGS[DEFAULT_RIG],
+    )
+    .ok();
+    for (half, who) in [("dev", &dev), ("test", &test)] {
+        write!(doc, "| {half} |").ok();
+        for set in 0..SETS.len() {
+            let m = |i: usize| {
+                median(
+                    who.iter()
+                        .map(|&p| scores[p][DEFAULT_RIG].millimetres.expect("millimetres")[set][i])
+                        .collect(),
+                )
+            };
+            write!(doc, " {:.2} of {:.2} mm |", m(0), m(1)).ok();
+        }
+        writeln!(doc).ok();
     }
     // Where the default's error lies: what its scale and turn alone give.
     writeln!(
