@@ -378,12 +378,19 @@ fn subject(r: &Reference, p: &people::Person) -> Subject {
     }
 }
 
-fn relative_rms(predicted: &[Vec3], truth: &[Vec3], set: &[u32]) -> f64 {
+/// Over `set`, the sums of the squared errors and of the squared true
+/// movements.
+fn squared_sums(predicted: &[Vec3], truth: &[Vec3], set: &[u32]) -> (f64, f64) {
     let (mut e, mut t) = (0.0f64, 0.0f64);
     for &v in set {
         e += (predicted[v as usize] - truth[v as usize]).length_squared() as f64;
         t += truth[v as usize].length_squared() as f64;
     }
+    (e, t)
+}
+
+fn relative_rms(predicted: &[Vec3], truth: &[Vec3], set: &[u32]) -> f64 {
+    let (e, t) = squared_sums(predicted, truth, set);
     (e / t.max(1e-30)).sqrt()
 }
 
@@ -405,9 +412,14 @@ struct Scores {
 impl Scores {
     /// The mean over the channels counted for `set`.
     fn mean(&self, set: usize) -> f64 {
-        let v: Vec<f64> = self.per_channel.iter().filter_map(|c| c[set]).collect();
-        v.iter().sum::<f64>() / v.len().max(1) as f64
+        mean_over_channels(&self.per_channel, set)
     }
+}
+
+/// The mean of `per_channel`'s errors over the channels counted for `set`.
+fn mean_over_channels(per_channel: &[[Option<f64>; 6]], set: usize) -> f64 {
+    let v: Vec<f64> = per_channel.iter().filter_map(|c| c[set]).collect();
+    v.iter().sum::<f64>() / v.len().max(1) as f64
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -540,8 +552,6 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
             frame: &frame,
         };
         let pairs = shared_pairs(&r.anchors_px, &s.anchors).expect("pairs");
-        // The exact anchors, for the no-click rig's scale (below).
-        let pairs_exact = &pairs;
         let found_pairs = {
             let mut mesh = movemap_core::Mesh::from_triangles(s.positions.clone(), &s.triangles)
                 .expect("mesh");
@@ -572,12 +582,12 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
         };
         let per_rig = (0..RIGS.len())
             .map(|k| {
-                let pairs = if found_anchors(k) {
+                let rig_pairs = if found_anchors(k) {
                     &found_pairs
                 } else {
                     &pairs
                 };
-                let rigged = rig_target(&r.maps, Some(&r.mesh), &target, pairs, &settings(k))
+                let rigged = rig_target(&r.maps, Some(&r.mesh), &target, rig_pairs, &settings(k))
                     .unwrap_or_else(|e| panic!("{}: {e}", s.name));
                 let per_channel = score(&rigged);
                 let lid_gap_mm = std::array::from_fn(|eye| {
@@ -594,51 +604,42 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
                     .then(|| scale_and_turn_errors(s, &rigged.report, &per_channel));
                 let found_parts = (k == NO_CLICK_RIG).then(|| {
                     let mut exact_scale = settings(k);
-                    exact_scale.options.face_scale_px = pairs_exact.face_scale_px();
-                    let again = rig_target(&r.maps, Some(&r.mesh), &target, pairs, &exact_scale)
-                        .unwrap_or_else(|e| panic!("{}: {e}", s.name));
-                    let scores = Scores {
-                        per_channel: score(&again),
-                        parts: None,
-                        found_parts: None,
-                        millimetres: None,
-                        lid_gap_mm: [0.0; 2],
-                    };
+                    exact_scale.options.face_scale_px = pairs.face_scale_px();
+                    let again =
+                        rig_target(&r.maps, Some(&r.mesh), &target, rig_pairs, &exact_scale)
+                            .unwrap_or_else(|e| panic!("{}: {e}", s.name));
+                    let again = score(&again);
                     let ratio = rigged
                         .report
                         .unit_ratio
                         .expect("the people's units are known");
                     FoundParts {
-                        with_exact_scale: [scores.mean(0), scores.mean(2)],
+                        with_exact_scale: [
+                            mean_over_channels(&again, 0),
+                            mean_over_channels(&again, 2),
+                        ],
                         physical_scale: rigged.report.face_scale / ratio,
                     }
                 });
                 let millimetres = (k == DEFAULT_RIG).then(|| {
-                    std::array::from_fn(|set| {
-                        let set_vertices = &s.sets[set];
-                        let per: Vec<[f64; 2]> = per_channel
-                            .iter()
-                            .enumerate()
-                            .filter(|(_, scored)| scored[set].is_some())
-                            .map(|(c, _)| {
-                                let predicted = rigged.result.deltas[c].to_dense();
-                                let rms = |f: &dyn Fn(usize) -> f64| {
-                                    let sum: f64 =
-                                        set_vertices.iter().map(|&v| f(v as usize)).sum();
-                                    (sum / set_vertices.len().max(1) as f64).sqrt()
-                                        / f64::from(unit_per_mm)
-                                };
-                                [
-                                    rms(&|v| {
-                                        f64::from((predicted[v] - s.truth[c][v]).length_squared())
-                                    }),
-                                    rms(&|v| f64::from(s.truth[c][v].length_squared())),
-                                ]
-                            })
-                            .collect();
-                        let n = per.len().max(1) as f64;
-                        [0, 1].map(|i| per.iter().map(|p| p[i]).sum::<f64>() / n)
-                    })
+                    // Per set, the sums over the channels scored of the RMS
+                    // error and movement (mm), and their count.
+                    let mut sums = [[0.0f64; 3]; 6];
+                    for (c, scored) in per_channel.iter().enumerate() {
+                        let predicted = rigged.result.deltas[c].to_dense();
+                        for (set, sum) in sums.iter_mut().enumerate() {
+                            if scored[set].is_none() {
+                                continue;
+                            }
+                            let (e, t) = squared_sums(&predicted, &s.truth[c], &s.sets[set]);
+                            let n = s.sets[set].len().max(1) as f64;
+                            let mm = |x: f64| (x / n).sqrt() / f64::from(unit_per_mm);
+                            sum[0] += mm(e);
+                            sum[1] += mm(t);
+                            sum[2] += 1.0;
+                        }
+                    }
+                    sums.map(|[e, t, n]| [e / n.max(1.0), t / n.max(1.0)])
                 });
                 Scores {
                     per_channel,

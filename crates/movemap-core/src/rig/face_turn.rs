@@ -306,12 +306,11 @@ impl SymmetryPlane {
         }
         // The plane: A's direction reversed (nn^T = (I - A_sym) / 2), its
         // offset the median of each point's and its image's midpoint.
-        let sym = (a + a.transpose()) * 0.5;
+        let flip = DMat3::IDENTITY - (a + a.transpose()) * 0.5;
         let mut normal = (0..3)
-            .map(|k| (DMat3::IDENTITY - sym).col(k))
+            .map(|k| flip.col(k))
             .max_by(|u, v| u.length_squared().total_cmp(&v.length_squared()))
             .unwrap_or(DVec3::X);
-        let flip = DMat3::IDENTITY - sym;
         for _ in 0..8 {
             normal = (flip * normal).normalize_or_zero();
         }
