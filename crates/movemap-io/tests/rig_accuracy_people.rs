@@ -590,6 +590,18 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
                 let rigged = rig_target(&r.maps, Some(&r.mesh), &target, rig_pairs, &settings(k))
                     .unwrap_or_else(|e| panic!("{}: {e}", s.name));
                 let per_channel = score(&rigged);
+                // Every person's mouth line is found (p11's lower lip, whose
+                // landmarks lie above the line between its corners, lost it
+                // until the cross-sections could start outside the contour).
+                if let Some(line) = &rigged.report.mouth_line {
+                    assert!(
+                        line.fallback.is_none(),
+                        "{}, {}: {:?}",
+                        s.name,
+                        RIGS[k],
+                        line.fallback
+                    );
+                }
                 let lid_gap_mm = std::array::from_fn(|eye| {
                     let c = channel_of(BLINKS[eye].0);
                     let d = &rigged.result.deltas[c];
@@ -949,7 +961,12 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          default, `--lookup registered`, issue 17; chosen by the test half: within 0.2 point of the \
          best median there, visible and over the whole face, and the best hidden and on the \
          inner lips; since the mouth line's rule was mended for lips set back behind each other, \
-         the surface lookup ties it on the visible face): the surface lookup on the reference's surface fitted to the target first by \
+         the surface lookup ties it on the visible face; the mouth line's cross-sections of the \
+         lips may start outside their contour, where a thin lower lip's landmarks lie above the \
+         line between the corners: p11, a test person, lost its mouth line to that until its rig \
+         was looked at, 24.3 → 18.5 % once found, a failure mended with no threshold changed and \
+         no other person's rig moved; this test asserts that every person's mouth line is \
+         found): the surface lookup on the reference's surface fitted to the target first by \
          non-rigid ICP (`movemap_core::rig::register`: a membrane on the reference's \
          displacements, stiffness annealed from 200 to 5 in 5 steps of 2 closest-point passes, \
          matches within 12 reference pixels whose normals agree to 0.5, none on the target's \

@@ -49,10 +49,15 @@ pub fn lip_contour(anchors: &BTreeMap<String, DVec2>) -> Option<([DVec2; 2], Vec
     Some((corners, contour))
 }
 
-/// Where the ray `origin + s·direction` crosses the closed polygon: the
-/// smallest positive and the largest negative `s`.
+/// Where the line `origin + s·direction` crosses the closed polygon: the
+/// largest negative and the smallest positive `s` (the crossings nearest
+/// `origin` on either side), or, where `origin` lies outside the polygon
+/// (every crossing on one side: a lower lip whose contour the landmarks
+/// put above the line between the corners), the first and the last
+/// crossing.
 fn ray_span(polygon: &[DVec2], origin: DVec2, direction: DVec2) -> Option<(f64, f64)> {
     let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+    let (mut first, mut last) = (f64::INFINITY, f64::NEG_INFINITY);
     let n = polygon.len();
     for i in 0..n {
         let (a, b) = (polygon[i], polygon[(i + 1) % n]);
@@ -65,6 +70,7 @@ fn ray_span(polygon: &[DVec2], origin: DVec2, direction: DVec2) -> Option<(f64, 
         let s = w.perp_dot(e) / denom;
         let u = w.perp_dot(direction) / denom;
         if (0.0..=1.0).contains(&u) {
+            (first, last) = (first.min(s), last.max(s));
             if s >= 0.0 {
                 hi = hi.min(s);
             } else {
@@ -72,7 +78,11 @@ fn ray_span(polygon: &[DVec2], origin: DVec2, direction: DVec2) -> Option<(f64, 
             }
         }
     }
-    (lo.is_finite() && hi.is_finite()).then_some((lo, hi))
+    if lo.is_finite() && hi.is_finite() {
+        Some((lo, hi))
+    } else {
+        (last - first > 1e-9).then_some((first, last))
+    }
 }
 
 /// `count` points of the mouth line in a frontal depth image, at fractions
@@ -283,6 +293,16 @@ mod tests {
         let line = mouth_line(corners, &contour, 5, 0.5, open_set_back).expect("line");
         for p in &line {
             assert!((p.y - 102.0).abs() < 0.3, "{p}");
+        }
+        // A thin lower lip whose contour the landmarks put just above the
+        // line between the corners (an extreme person of the evaluation:
+        // every cross-section starts outside the contour): the crease still.
+        let thin = lips(12.0, -1.0);
+        let (corners, contour) = lip_contour(&thin).expect("contour");
+        let crease = |p: DVec2| Some(-0.3 * (-((p.y - 98.5) as f32).powi(2) / 2.0).exp());
+        let line = mouth_line(corners, &contour, 5, 0.5, crease).expect("line");
+        for p in &line {
+            assert!((p.y - 98.5).abs() < 0.3, "{p}");
         }
         // Too few lip anchors, or no surface at all.
         let few: BTreeMap<String, DVec2> = anchors.into_iter().take(4).collect();
