@@ -9,7 +9,9 @@
 //! (origin top-left, y down, pixel centres at +0.5).
 //!
 //! The 68 iBUG landmarks follow from the 468 points by
-//! [`movemap_core::align::ibug68::FROM_MEDIAPIPE468`].
+//! [`movemap_core::align::ibug68::from_mediapipe468`]: the table
+//! [`movemap_core::align::ibug68::FROM_MEDIAPIPE468`], the jaw evenly along
+//! MediaPipe's contour in the image.
 #![warn(missing_docs)]
 
 pub mod anchors;
@@ -83,9 +85,13 @@ pub struct FaceLandmarks {
 }
 
 impl FaceLandmarks {
-    /// The 68 iBUG landmarks, image pixels.
+    /// The 68 iBUG landmarks, image pixels ([`ibug68::from_mediapipe468`]:
+    /// the jaw evenly along MediaPipe's contour).
     pub fn ibug68(&self) -> [DVec2; ibug68::COUNT] {
-        ibug68::FROM_MEDIAPIPE468.map(|v| self.points_px[v as usize].truncate())
+        let points: Vec<DVec2> = self.points_px.iter().map(|p| p.truncate()).collect();
+        ibug68::from_mediapipe468(&points).unwrap_or_else(|| {
+            ibug68::FROM_MEDIAPIPE468.map(|v| points.get(v as usize).copied().unwrap_or_default())
+        })
     }
 }
 

@@ -133,7 +133,14 @@ fn landmarks_on_renders_and_a_photo_match_the_templates() {
          on a 512² grey frontal render of the whole mesh, renders again around the face (its box \
          45 % of the side), and takes MediaPipe's 468 face-mesh points on that render (cropped by \
          the detector's eyes, nose and mouth, then again by the points' own); the 68 iBUG \
-         landmarks are 68 of them (`movemap_core::align::ibug68::FROM_MEDIAPIPE468`), on a mesh \
+         landmarks are 68 of them (`movemap_core::align::ibug68::FROM_MEDIAPIPE468`) but for the \
+         jaw, which is placed evenly along MediaPipe's contour in the image, as the 68-point \
+         markup places it (`ibug68::from_mediapipe468`: the table's jaw vertices, even steps \
+         along the canonical face in 3D, which a frontal view foreshortens towards the ears, put \
+         landmarks 5–7 and 9–11 a tenth to a fifth of the outer-eye distance further from the \
+         chin than ICT's, MakeHuman's and the photo's landmarks, which lie at nearly even steps \
+         in the image: jaw 8.8 → 5.5 %, 7.0 → 5.4 % and 9.6 → 7.6 %; the canonical face, whose \
+         template is that table, 8.5 → 9.9 %), on a mesh \
          the mean of those on the render and on its mirror image (taken back and each given its \
          mirror partner's name). **Error**: the mean distance to the template's landmark, per region, in % of the \
          template's outer-eye distance (landmarks 36–45). The templates are other people's \

@@ -90,6 +90,69 @@ pub const FROM_MEDIAPIPE468: [u32; COUNT] = [
     78, 82, 13, 312, 308, 317, 14, 87, // inner lips
 ];
 
+/// MediaPipe's face-oval vertices along the subject's right jaw, from the
+/// ear's level (landmark 0) down to the chin (landmark 8).
+pub const JAW_RIGHT_MEDIAPIPE468: [u32; 12] =
+    [127, 234, 93, 132, 58, 172, 136, 150, 149, 176, 148, 152];
+
+/// The mirror image of [`JAW_RIGHT_MEDIAPIPE468`]: the left jaw, from the
+/// ear's level (landmark 16) down to the chin (landmark 8).
+pub const JAW_LEFT_MEDIAPIPE468: [u32; 12] =
+    [356, 454, 323, 361, 288, 397, 365, 379, 378, 400, 377, 152];
+
+/// The 68 landmarks of MediaPipe's 468 points on an image (`points`, image
+/// pixels): [`FROM_MEDIAPIPE468`], but the jaw placed as the 68-point
+/// markup places it, evenly along the jaw's contour in the image: each half
+/// of MediaPipe's contour ([`JAW_RIGHT_MEDIAPIPE468`],
+/// [`JAW_LEFT_MEDIAPIPE468`]) from its end to the chin, landmarks 0–8 and
+/// 16–8 at equal steps of its length there. The table's vertices are equal
+/// steps along the canonical face in 3D, which its frontal view
+/// foreshortens towards the ears: the jaw landmarks 5–7 and 9–11 came out
+/// a tenth to a fifth of the outer-eye distance further from the chin than
+/// ICT's, MakeHuman's and a photo's hand-placed landmarks, which lie at
+/// nearly equal steps in the image (docs/landmark-accuracy.md).
+pub fn from_mediapipe468(points: &[DVec2]) -> Option<[DVec2; COUNT]> {
+    if points.len() < 468 {
+        return None;
+    }
+    let mut out = FROM_MEDIAPIPE468.map(|v| points[v as usize]);
+    for (half, chin_first) in [
+        (JAW_RIGHT_MEDIAPIPE468, false),
+        (JAW_LEFT_MEDIAPIPE468, true),
+    ] {
+        let line: Vec<DVec2> = half.iter().map(|&v| points[v as usize]).collect();
+        for (k, p) in along_evenly(&line, 9).into_iter().enumerate() {
+            out[if chin_first { 16 - k } else { k }] = p;
+        }
+    }
+    Some(out)
+}
+
+/// `count` points along the polyline `line` at equal steps of its length,
+/// its ends included (its first point `count` times where it has no length).
+fn along_evenly(line: &[DVec2], count: usize) -> Vec<DVec2> {
+    let lengths: Vec<f64> = line.windows(2).map(|w| (w[1] - w[0]).length()).collect();
+    let total: f64 = lengths.iter().sum();
+    let mut out = Vec::with_capacity(count);
+    let (mut segment, mut before) = (0, 0.0);
+    for k in 0..count {
+        let at = total * k as f64 / (count - 1).max(1) as f64;
+        while segment + 1 < lengths.len() && before + lengths[segment] < at {
+            before += lengths[segment];
+            segment += 1;
+        }
+        let point = match lengths.get(segment) {
+            Some(&l) if l > 0.0 => {
+                let t = ((at - before) / l).clamp(0.0, 1.0);
+                line[segment].lerp(line[segment + 1], t)
+            }
+            _ => line.get(segment).copied().unwrap_or_default(),
+        };
+        out.push(point);
+    }
+    out
+}
+
 /// The distance between the outer eye corners (36 and 45), the usual unit
 /// of landmark errors.
 pub fn outer_eye_distance(landmarks: &[DVec2; COUNT]) -> f64 {
@@ -122,5 +185,35 @@ mod tests {
         }
         assert!(seen.iter().all(|&n| n == 1));
         assert!(FROM_MEDIAPIPE468.iter().all(|&v| v < 468));
+    }
+
+    #[test]
+    fn the_jaw_lies_evenly_along_the_contour() {
+        // Every point on a parabola, the jaw's halves its two sides, their
+        // vertices bunched towards the ears.
+        let mut points = vec![DVec2::ZERO; 468];
+        for (half, side) in [(JAW_RIGHT_MEDIAPIPE468, -1.0), (JAW_LEFT_MEDIAPIPE468, 1.0)] {
+            for (i, &v) in half.iter().enumerate() {
+                let x = side * 100.0 * (1.0 - (i as f64 / 11.0).sqrt());
+                points[v as usize] = DVec2::new(x, 200.0 - x * x / 100.0);
+            }
+        }
+        let lm = from_mediapipe468(&points).expect("468 points");
+        assert_eq!(lm[0], points[127]);
+        assert_eq!(lm[8], points[152]);
+        assert_eq!(lm[16], points[356]);
+        let steps: Vec<f64> = (0..16).map(|k| (lm[k + 1] - lm[k]).length()).collect();
+        for k in 0..16 {
+            // Equal steps along the polyline; its chords a little shorter.
+            assert!((steps[k] / steps[0] - 1.0).abs() < 0.05, "{k}: {steps:?}");
+            // Mirror partners mirrored.
+            let m = MIRROR[k];
+            assert!((lm[k].x + lm[m].x).abs() < 1e-9 && (lm[k].y - lm[m].y).abs() < 1e-9);
+        }
+        assert!(from_mediapipe468(&points[..467]).is_none());
+        assert_eq!(
+            along_evenly(&[DVec2::ONE, DVec2::ONE], 3),
+            vec![DVec2::ONE; 3]
+        );
     }
 }
