@@ -10,8 +10,9 @@
 //!
 //! The 68 iBUG landmarks follow from the 468 points by
 //! [`movemap_core::align::ibug68::from_mediapipe468`]: the table
-//! [`movemap_core::align::ibug68::FROM_MEDIAPIPE468`], the jaw evenly along
-//! MediaPipe's contour in the image.
+//! [`movemap_core::align::ibug68::FROM_MEDIAPIPE468`], the jaw, the nose's
+//! bridge and base and the inner lips evenly along MediaPipe's contours in
+//! the image.
 #![warn(missing_docs)]
 
 pub mod anchors;
@@ -86,11 +87,22 @@ pub struct FaceLandmarks {
 
 impl FaceLandmarks {
     /// The 68 iBUG landmarks, image pixels ([`ibug68::from_mediapipe468`]:
-    /// the jaw evenly along MediaPipe's contour).
+    /// the jaw, nose and inner lips evenly along MediaPipe's contours).
     pub fn ibug68(&self) -> [DVec2; ibug68::COUNT] {
         let points: Vec<DVec2> = self.points_px.iter().map(|p| p.truncate()).collect();
-        ibug68::from_mediapipe468(&points).unwrap_or_else(|| {
-            ibug68::FROM_MEDIAPIPE468.map(|v| points.get(v as usize).copied().unwrap_or_default())
+        ibug68::from_mediapipe468(&points).unwrap_or_else(|| self.table68())
+    }
+
+    /// The 68 iBUG landmarks by [`ibug68::FROM_MEDIAPIPE468`] alone, image
+    /// pixels: MediaPipe's own vertices, which a head's turn is found from
+    /// ([`orient`]: its mirror pairs and lean were measured on them; the
+    /// nostrils spaced evenly moved the turns found by up to 0.7°, the
+    /// turned first subject's rig 5.4 → 5.7 %).
+    pub fn table68(&self) -> [DVec2; ibug68::COUNT] {
+        ibug68::FROM_MEDIAPIPE468.map(|v| {
+            self.points_px
+                .get(v as usize)
+                .map_or(DVec2::ZERO, |p| p.truncate())
         })
     }
 }

@@ -188,8 +188,8 @@ fn turned(positions: &[Vec3], frame: &HeadFrame) -> Vec<Vec3> {
         .collect()
 }
 
-/// The 68 landmarks of `face` (found on `positions`) lifted onto the
-/// surface: the front triangle under each landmark's pixel (or the nearest
+/// The 68 landmarks of `face` (found on `positions`; MediaPipe's own
+/// vertices, [`crate::FaceLandmarks::table68`]) lifted onto the surface: the front triangle under each landmark's pixel (or the nearest
 /// pixel within [`LIFT_REACH_PX`] whose front triangle faces the viewer: a
 /// lid's landmark over an empty eye socket, which shows the inside of the
 /// back of the head). `None` for a landmark off the mesh.
@@ -202,7 +202,7 @@ pub fn lifted(mesh: &Mesh, positions: &[Vec3], face: &MeshFace) -> [Option<DVec3
         face.frame.size_px,
     );
     let usable = facing_pixels(&raster, positions, &triangles);
-    let lm = face.landmarks.ibug68();
+    let lm = face.landmarks.table68();
     std::array::from_fn(|k| {
         let p = lm[k];
         let mut best: Option<(f64, usize)> = None;
@@ -391,7 +391,7 @@ pub fn find_oriented(
     for _ in 0..MAX_REFINEMENTS {
         let here = turned(positions, &frame);
         let lm3 = lifted(mesh, &here, &face);
-        let image_x = face.landmarks.ibug68().map(|p| p.x);
+        let image_x = face.landmarks.table68().map(|p| p.x);
         let Some(correction) = correction_from_landmarks(&lm3, &image_x) else {
             break;
         };

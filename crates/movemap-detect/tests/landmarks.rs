@@ -133,20 +133,32 @@ fn landmarks_on_renders_and_a_photo_match_the_templates() {
          on a 512² grey frontal render of the whole mesh, renders again around the face (its box \
          45 % of the side), and takes MediaPipe's 468 face-mesh points on that render (cropped by \
          the detector's eyes, nose and mouth, then again by the points' own); the 68 iBUG \
-         landmarks are 68 of them (`movemap_core::align::ibug68::FROM_MEDIAPIPE468`) but for the \
-         jaw, which is placed evenly along MediaPipe's contour in the image, as the 68-point \
-         markup places it (`ibug68::from_mediapipe468`: the table's jaw vertices, even steps \
-         along the canonical face in 3D, which a frontal view foreshortens towards the ears, put \
-         landmarks 5–7 and 9–11 a tenth to a fifth of the outer-eye distance further from the \
-         chin than ICT's, MakeHuman's and the photo's landmarks, which lie at nearly even steps \
-         in the image: jaw 8.8 → 5.5 %, 7.0 → 5.4 % and 9.6 → 7.6 %; the canonical face, whose \
-         template is that table, 8.5 → 9.9 %), on a mesh \
+         landmarks are 68 of them (`movemap_core::align::ibug68::FROM_MEDIAPIPE468`), on a mesh \
          the mean of those on the render and on its mirror image (taken back and each given its \
-         mirror partner's name). **Error**: the mean distance to the template's landmark, per region, in % of the \
+         mirror partner's name), but for the contours the 68-point markup spaces its landmarks \
+         evenly along (the jaw, the bridge and base of the nose, the inner lips): these are \
+         placed at equal steps along MediaPipe's vertices of the contour in the image, by halves \
+         where it crosses the face, its middle on MediaPipe's vertex of the centre line \
+         (`ibug68::from_mediapipe468`). The table's jaw lies at equal steps along the canonical \
+         face in 3D, which a frontal view foreshortens towards the ears: it put landmarks 5–7 \
+         and 9–11 a tenth to a fifth of the outer-eye distance further from the chin than ICT's, \
+         MakeHuman's and the photo's landmarks, which lie at nearly equal steps in the image; \
+         its bridge's middle points bunch towards the tip, its nostrils' towards the wings and \
+         its inner lips' towards their middles. Spaced evenly, ICT, MakeHuman, the photo and the \
+         canonical face (whose template is that table): jaw 8.8 → 5.5, 7.0 → 5.4, 9.6 → 7.6, \
+         8.5 → 9.9 %; nose 4.8 → 2.6, 7.0 → 4.8, 5.3 → 3.7, 3.9 → 3.7 %; mouth 3.5 → 2.8, \
+         5.5 → 4.5, 5.4 → 4.6, 4.4 → 5.2 %. The anchors move with the jaw only (by the face \
+         contour's lower bound; the people's rigs within 0.2 point); a head's turn is still \
+         found from MediaPipe's own vertices, whose nostrils its constants were measured on. \
+         The brows spaced so too came nearer (6.9 → 6.0, 6.9 → 4.3, 6.4 → 4.7, 3.2 → 2.2 %), \
+         but the no-click rig's brow anchors moved with them and the people's dev half lost \
+         9.6 → 11.2 %: not taken. \
+         **Error**: the mean distance to the template's landmark, per region, in % of the \
          template's outer-eye distance (landmarks 36–45). The templates are other people's \
          conventions (ICT's and MakeHuman's jaw lines follow the mesh, MediaPipe's the \
          silhouette; the brows' upper edge differs), so part of each figure is definition, not \
-         error. None of these subjects was used to tune anything.\n\n\
+         error. Nothing was fitted to these subjects: the even steps are the markup's own rule, \
+         which they showed the table departs from.\n\n\
          | subject | detector | landmarks | jaw | brows | nose | eyes | mouth |\n\
          |---|---|---|---|---|---|---|---|\n",
     );
@@ -169,9 +181,9 @@ fn landmarks_on_renders_and_a_photo_match_the_templates() {
     }
     doc += "\nThe issue's goals are 2.5 % for eyes and mouth and 4 % for nose, brows and jaw; \
             the bounds the test holds are the figures above with a margin (eyes 5 %, mouth and \
-            nose 9 %, brows 10 %, jaw 12 %).\n";
+            nose 7 %, brows 8 %, jaw 11 %).\n";
     // Bounds: measured figures with a margin (see the doc).
-    let bounds = [12.0, 10.0, 9.0, 5.0, 9.0];
+    let bounds = [11.0, 8.0, 7.0, 5.0, 7.0];
     for c in &cases {
         for (k, r) in Region::ALL.iter().enumerate() {
             assert!(

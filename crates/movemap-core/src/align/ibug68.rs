@@ -90,39 +90,101 @@ pub const FROM_MEDIAPIPE468: [u32; COUNT] = [
     78, 82, 13, 312, 308, 317, 14, 87, // inner lips
 ];
 
-/// MediaPipe's face-oval vertices along the subject's right jaw, from the
-/// ear's level (landmark 0) down to the chin (landmark 8).
-pub const JAW_RIGHT_MEDIAPIPE468: [u32; 12] =
-    [127, 234, 93, 132, 58, 172, 136, 150, 149, 176, 148, 152];
+/// A contour of the 68-point markup whose landmarks lie evenly along it
+/// between its ends, and MediaPipe's vertices that trace it.
+#[derive(Clone, Copy, Debug)]
+pub struct EvenContour {
+    /// The landmarks, from one end to the other.
+    pub landmarks: &'static [usize],
+    /// MediaPipe's 468-point vertices along the contour, in the same order,
+    /// the landmarks' ends its ends.
+    pub mediapipe: &'static [u32],
+}
 
-/// The mirror image of [`JAW_RIGHT_MEDIAPIPE468`]: the left jaw, from the
-/// ear's level (landmark 16) down to the chin (landmark 8).
-pub const JAW_LEFT_MEDIAPIPE468: [u32; 12] =
-    [356, 454, 323, 361, 288, 397, 365, 379, 378, 400, 377, 152];
+/// The contours the 68-point markup spaces its landmarks evenly along, by
+/// halves where they cross the face (the jaw from the ears' level down to
+/// the chin, the base of the nose from each wing to the subnasale, each
+/// inner lip from each corner to its middle; the bridge of the nose from
+/// between the eyes to the tip), each traced by MediaPipe's vertices; each
+/// half of the subject's left is the mirror image of one of its right (a
+/// test checks it).
+///
+/// The brows are not among them, though the markup spaces theirs evenly
+/// too: MediaPipe's brow vertices bunch towards the outer ends, and evenly
+/// spaced they came 0.9–2.6 points of the outer-eye distance nearer the
+/// templates' landmarks (docs/landmark-accuracy.md), but the no-click rig's
+/// brow anchors moved with them and the people's dev half lost by it, 9.6
+/// → 11.2 % (p08, turned 3°, 9.6 → 12.8 %; the others within 0.2 point).
+/// Nor are the outer lips, whose landmarks place the lips' anchors.
+pub const EVEN_CONTOURS: [EvenContour; 9] = [
+    EvenContour {
+        landmarks: &[0, 1, 2, 3, 4, 5, 6, 7, 8],
+        mediapipe: &[127, 234, 93, 132, 58, 172, 136, 150, 149, 176, 148, 152],
+    },
+    EvenContour {
+        landmarks: &[16, 15, 14, 13, 12, 11, 10, 9, 8],
+        mediapipe: &[356, 454, 323, 361, 288, 397, 365, 379, 378, 400, 377, 152],
+    },
+    EvenContour {
+        landmarks: &[27, 28, 29, 30],
+        mediapipe: &[168, 6, 197, 195, 5, 4],
+    },
+    EvenContour {
+        landmarks: &[31, 32, 33],
+        mediapipe: &[240, 97, 2],
+    },
+    EvenContour {
+        landmarks: &[35, 34, 33],
+        mediapipe: &[460, 326, 2],
+    },
+    EvenContour {
+        landmarks: &[60, 61, 62],
+        mediapipe: &[78, 191, 80, 81, 82, 13],
+    },
+    EvenContour {
+        landmarks: &[64, 63, 62],
+        mediapipe: &[308, 415, 310, 311, 312, 13],
+    },
+    EvenContour {
+        landmarks: &[60, 67, 66],
+        mediapipe: &[78, 95, 88, 178, 87, 14],
+    },
+    EvenContour {
+        landmarks: &[64, 65, 66],
+        mediapipe: &[308, 324, 318, 402, 317, 14],
+    },
+];
 
 /// The 68 landmarks of MediaPipe's 468 points on an image (`points`, image
-/// pixels): [`FROM_MEDIAPIPE468`], but the jaw placed as the 68-point
-/// markup places it, evenly along the jaw's contour in the image: each half
-/// of MediaPipe's contour ([`JAW_RIGHT_MEDIAPIPE468`],
-/// [`JAW_LEFT_MEDIAPIPE468`]) from its end to the chin, landmarks 0–8 and
-/// 16–8 at equal steps of its length there. The table's vertices are equal
-/// steps along the canonical face in 3D, which its frontal view
-/// foreshortens towards the ears: the jaw landmarks 5–7 and 9–11 came out
-/// a tenth to a fifth of the outer-eye distance further from the chin than
-/// ICT's, MakeHuman's and a photo's hand-placed landmarks, which lie at
-/// nearly equal steps in the image (docs/landmark-accuracy.md).
+/// pixels): [`FROM_MEDIAPIPE468`], but the landmarks of each of
+/// [`EVEN_CONTOURS`] placed as the 68-point markup places them, at equal
+/// steps of the contour's length in the image between its ends. The
+/// table's vertices do not lie so: its jaw is at equal steps along the
+/// canonical face in 3D, which a frontal view foreshortens towards the
+/// ears, its bridge's middle points bunch towards the tip, its nostrils'
+/// towards the wings and its inner lips' towards their middles, where
+/// ICT's, MakeHuman's and a photo's hand-placed landmarks lie at nearly
+/// equal steps in the image (docs/landmark-accuracy.md). A contour across
+/// the face is placed by halves, its middle landmark on MediaPipe's vertex
+/// of the centre line (the chin, the subnasale, the lips' middles), so
+/// that a turned face's foreshortening does not pull it off the centre.
 pub fn from_mediapipe468(points: &[DVec2]) -> Option<[DVec2; COUNT]> {
     if points.len() < 468 {
         return None;
     }
     let mut out = FROM_MEDIAPIPE468.map(|v| points[v as usize]);
-    for (half, chin_first) in [
-        (JAW_RIGHT_MEDIAPIPE468, false),
-        (JAW_LEFT_MEDIAPIPE468, true),
-    ] {
-        let line: Vec<DVec2> = half.iter().map(|&v| points[v as usize]).collect();
-        for (k, p) in along_evenly(&line, 9).into_iter().enumerate() {
-            out[if chin_first { 16 - k } else { k }] = p;
+    for contour in EVEN_CONTOURS {
+        let line: Vec<DVec2> = contour
+            .mediapipe
+            .iter()
+            .map(|&v| points[v as usize])
+            .collect();
+        for (&k, p) in contour
+            .landmarks
+            .iter()
+            .zip(along_evenly(&line, contour.landmarks.len()))
+        {
+            out[k] = p;
         }
     }
     Some(out)
@@ -136,6 +198,11 @@ fn along_evenly(line: &[DVec2], count: usize) -> Vec<DVec2> {
     let mut out = Vec::with_capacity(count);
     let (mut segment, mut before) = (0, 0.0);
     for k in 0..count {
+        // The last exactly its end (a contour's middle on the centre line).
+        if k + 1 == count && k > 0 {
+            out.push(line.last().copied().unwrap_or_default());
+            break;
+        }
         let at = total * k as f64 / (count - 1).max(1) as f64;
         while segment + 1 < lengths.len() && before + lengths[segment] < at {
             before += lengths[segment];
@@ -188,27 +255,82 @@ mod tests {
     }
 
     #[test]
-    fn the_jaw_lies_evenly_along_the_contour() {
-        // Every point on a parabola, the jaw's halves its two sides, their
-        // vertices bunched towards the ears.
+    fn contours_lie_evenly_and_mirror_each_other() {
+        // Each contour's ends are the table's; each has its mirror image
+        // among them (the bridge, on the centre line, is its own).
+        let partner = |c: usize| -> usize {
+            let mirrored: Vec<usize> = EVEN_CONTOURS[c]
+                .landmarks
+                .iter()
+                .map(|&k| MIRROR[k])
+                .collect();
+            EVEN_CONTOURS
+                .iter()
+                .position(|o| o.landmarks == mirrored.as_slice())
+                .unwrap_or_else(|| panic!("no mirror image of {:?}", EVEN_CONTOURS[c].landmarks))
+        };
+        for (c, contour) in EVEN_CONTOURS.iter().enumerate() {
+            let ends = [
+                contour.landmarks[0],
+                contour.landmarks[contour.landmarks.len() - 1],
+            ];
+            assert_eq!(contour.mediapipe[0], FROM_MEDIAPIPE468[ends[0]]);
+            assert_eq!(
+                contour.mediapipe[contour.mediapipe.len() - 1],
+                FROM_MEDIAPIPE468[ends[1]]
+            );
+            assert_eq!(partner(partner(c)), c);
+        }
+        // Every contour's vertices along a curve, bunched towards one end,
+        // ending on the centre line; its mirror image's mirrored.
         let mut points = vec![DVec2::ZERO; 468];
-        for (half, side) in [(JAW_RIGHT_MEDIAPIPE468, -1.0), (JAW_LEFT_MEDIAPIPE468, 1.0)] {
-            for (i, &v) in half.iter().enumerate() {
-                let x = side * 100.0 * (1.0 - (i as f64 / 11.0).sqrt());
-                points[v as usize] = DVec2::new(x, 200.0 - x * x / 100.0);
+        for (c, contour) in EVEN_CONTOURS.iter().enumerate() {
+            let m = partner(c);
+            if m < c {
+                continue;
+            }
+            let n = contour.mediapipe.len() as f64 - 1.0;
+            for (i, &v) in contour.mediapipe.iter().enumerate() {
+                let t = (i as f64 / n).sqrt();
+                let (x, y) = match c {
+                    0 => (-100.0 * (1.0 - t), 200.0 - (1.0 - t).powi(2) * 100.0),
+                    2 => (0.0, -40.0 + 60.0 * t),
+                    3 => (-20.0 * (1.0 - t), 40.0 + 5.0 * (1.0 - t).powi(2)),
+                    // The inner lips' corners shared by the upper and the
+                    // lower lip.
+                    5 => (-30.0 * (1.0 - t), 60.0 - 8.0 * (1.0 - (1.0 - t).powi(2))),
+                    _ => (-30.0 * (1.0 - t), 60.0 + 8.0 * (1.0 - (1.0 - t).powi(2))),
+                };
+                points[v as usize] = DVec2::new(x, y);
+                points[EVEN_CONTOURS[m].mediapipe[i] as usize] = DVec2::new(-x, y);
             }
         }
         let lm = from_mediapipe468(&points).expect("468 points");
-        assert_eq!(lm[0], points[127]);
-        assert_eq!(lm[8], points[152]);
-        assert_eq!(lm[16], points[356]);
-        let steps: Vec<f64> = (0..16).map(|k| (lm[k + 1] - lm[k]).length()).collect();
-        for k in 0..16 {
+        for contour in EVEN_CONTOURS {
+            let steps: Vec<f64> = contour
+                .landmarks
+                .windows(2)
+                .map(|w| (lm[w[1]] - lm[w[0]]).length())
+                .collect();
             // Equal steps along the polyline; its chords a little shorter.
-            assert!((steps[k] / steps[0] - 1.0).abs() < 0.05, "{k}: {steps:?}");
-            // Mirror partners mirrored.
-            let m = MIRROR[k];
-            assert!((lm[k].x + lm[m].x).abs() < 1e-9 && (lm[k].y - lm[m].y).abs() < 1e-9);
+            for s in &steps {
+                assert!(
+                    (s / steps[0] - 1.0).abs() < 0.05,
+                    "{:?}: {steps:?}",
+                    contour.landmarks
+                );
+            }
+            for &k in contour.landmarks {
+                let m = lm[MIRROR[k]];
+                assert!(
+                    (lm[k].x + m.x).abs() < 1e-9 && (lm[k].y - m.y).abs() < 1e-9,
+                    "{k}"
+                );
+            }
+        }
+        // The middles on MediaPipe's centre-line vertices.
+        for (k, v) in [(8, 152), (33, 2), (62, 13), (66, 14)] {
+            assert_eq!(lm[k], points[v]);
         }
         assert!(from_mediapipe468(&points[..467]).is_none());
         assert_eq!(
