@@ -11,8 +11,8 @@
 //! The 68 iBUG landmarks follow from the 468 points by
 //! [`movemap_core::align::ibug68::from_mediapipe468`]: the table
 //! [`movemap_core::align::ibug68::FROM_MEDIAPIPE468`], the jaw, the nose's
-//! bridge and base and the inner lips evenly along MediaPipe's contours in
-//! the image.
+//! bridge and base and the lips evenly along MediaPipe's contours in the
+//! image.
 #![warn(missing_docs)]
 
 pub mod anchors;
@@ -87,7 +87,7 @@ pub struct FaceLandmarks {
 
 impl FaceLandmarks {
     /// The 68 iBUG landmarks, image pixels ([`ibug68::from_mediapipe468`]:
-    /// the jaw, nose and inner lips evenly along MediaPipe's contours).
+    /// the jaw, nose and lips evenly along MediaPipe's contours).
     pub fn ibug68(&self) -> [DVec2; ibug68::COUNT] {
         let points: Vec<DVec2> = self.points_px.iter().map(|p| p.truncate()).collect();
         ibug68::from_mediapipe468(&points).unwrap_or_else(|| self.table68())

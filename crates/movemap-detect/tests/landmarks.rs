@@ -136,7 +136,7 @@ fn landmarks_on_renders_and_a_photo_match_the_templates() {
          landmarks are 68 of them (`movemap_core::align::ibug68::FROM_MEDIAPIPE468`), on a mesh \
          the mean of those on the render and on its mirror image (taken back and each given its \
          mirror partner's name), but for the contours the 68-point markup spaces its landmarks \
-         evenly along (the jaw, the bridge and base of the nose, the inner lips): these are \
+         evenly along (the jaw, the bridge and base of the nose, the lips): these are \
          placed at equal steps along MediaPipe's vertices of the contour in the image, by halves \
          where it crosses the face, its middle on MediaPipe's vertex of the centre line \
          (`ibug68::from_mediapipe468`). The table's jaw lies at equal steps along the canonical \
@@ -144,11 +144,12 @@ fn landmarks_on_renders_and_a_photo_match_the_templates() {
          and 9–11 a tenth to a fifth of the outer-eye distance further from the chin than ICT's, \
          MakeHuman's and the photo's landmarks, which lie at nearly equal steps in the image; \
          its bridge's middle points bunch towards the tip, its nostrils' towards the wings and \
-         its inner lips' towards their middles. Spaced evenly, ICT, MakeHuman, the photo and the \
+         its lips' towards their middles. Spaced evenly, ICT, MakeHuman, the photo and the \
          canonical face (whose template is that table): jaw 8.8 → 5.5, 7.0 → 5.4, 9.6 → 7.6, \
-         8.5 → 9.9 %; nose 4.8 → 2.6, 7.0 → 4.8, 5.3 → 3.7, 3.9 → 3.7 %; mouth 3.5 → 2.8, \
-         5.5 → 4.5, 5.4 → 4.6, 4.4 → 5.2 %. The anchors move with the jaw only (by the face \
-         contour's lower bound; the people's rigs within 0.2 point); a head's turn is still \
+         8.5 → 9.9 %; nose 4.8 → 2.6, 7.0 → 4.8, 5.3 → 3.7, 3.9 → 3.7 %; mouth (the inner \
+         lips, then the outer) 3.5 → 2.8 → 2.5, 5.5 → 4.5 → 3.5, 5.4 → 4.6 → 4.8, 4.4 → 5.2 → \
+         6.0 %. The anchors move with the jaw (the face contour's lower bound) and the outer \
+         lips (the people's rigs within 0.2 point); a head's turn is still \
          found from MediaPipe's own vertices, whose nostrils its constants were measured on. \
          The brows spaced so too came nearer (6.9 → 6.0, 6.9 → 4.3, 6.4 → 4.7, 3.2 → 2.2 %), \
          but the no-click rig's brow anchors moved with them and the people's dev half lost \

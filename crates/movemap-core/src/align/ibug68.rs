@@ -103,8 +103,8 @@ pub struct EvenContour {
 
 /// The contours the 68-point markup spaces its landmarks evenly along, by
 /// halves where they cross the face (the jaw from the ears' level down to
-/// the chin, the base of the nose from each wing to the subnasale, each
-/// inner lip from each corner to its middle; the bridge of the nose from
+/// the chin, the base of the nose from each wing to the subnasale, each lip
+/// outer and inner from each corner to its middle; the bridge of the nose from
 /// between the eyes to the tip), each traced by MediaPipe's vertices; each
 /// half of the subject's left is the mirror image of one of its right (a
 /// test checks it).
@@ -115,8 +115,7 @@ pub struct EvenContour {
 /// templates' landmarks (docs/landmark-accuracy.md), but the no-click rig's
 /// brow anchors moved with them and the people's dev half lost by it, 9.6
 /// → 11.2 % (p08, turned 3°, 9.6 → 12.8 %; the others within 0.2 point).
-/// Nor are the outer lips, whose landmarks place the lips' anchors.
-pub const EVEN_CONTOURS: [EvenContour; 9] = [
+pub const EVEN_CONTOURS: [EvenContour; 13] = [
     EvenContour {
         landmarks: &[0, 1, 2, 3, 4, 5, 6, 7, 8],
         mediapipe: &[127, 234, 93, 132, 58, 172, 136, 150, 149, 176, 148, 152],
@@ -153,6 +152,22 @@ pub const EVEN_CONTOURS: [EvenContour; 9] = [
         landmarks: &[64, 65, 66],
         mediapipe: &[308, 324, 318, 402, 317, 14],
     },
+    EvenContour {
+        landmarks: &[48, 49, 50, 51],
+        mediapipe: &[61, 185, 40, 39, 37, 0],
+    },
+    EvenContour {
+        landmarks: &[54, 53, 52, 51],
+        mediapipe: &[291, 409, 270, 269, 267, 0],
+    },
+    EvenContour {
+        landmarks: &[48, 59, 58, 57],
+        mediapipe: &[61, 146, 91, 181, 84, 17],
+    },
+    EvenContour {
+        landmarks: &[54, 55, 56, 57],
+        mediapipe: &[291, 375, 321, 405, 314, 17],
+    },
 ];
 
 /// The 68 landmarks of MediaPipe's 468 points on an image (`points`, image
@@ -162,7 +177,7 @@ pub const EVEN_CONTOURS: [EvenContour; 9] = [
 /// table's vertices do not lie so: its jaw is at equal steps along the
 /// canonical face in 3D, which a frontal view foreshortens towards the
 /// ears, its bridge's middle points bunch towards the tip, its nostrils'
-/// towards the wings and its inner lips' towards their middles, where
+/// towards the wings and its lips' towards their middles, where
 /// ICT's, MakeHuman's and a photo's hand-placed landmarks lie at nearly
 /// equal steps in the image (docs/landmark-accuracy.md). A contour across
 /// the face is placed by halves, its middle landmark on MediaPipe's vertex
