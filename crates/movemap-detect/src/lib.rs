@@ -96,7 +96,7 @@ impl FaceLandmarks {
     /// The 68 iBUG landmarks by [`ibug68::FROM_MEDIAPIPE468`] alone, image
     /// pixels: MediaPipe's own vertices, which a head's turn is found from
     /// ([`orient`]: its mirror pairs and lean were measured on them; the
-    /// nostrils spaced evenly moved the turns found by up to 0.7°, the
+    /// nostrils spaced evenly moved the turns found by up to 0.8°, the
     /// turned first subject's rig 5.4 → 5.7 %).
     pub fn table68(&self) -> [DVec2; ibug68::COUNT] {
         ibug68::FROM_MEDIAPIPE468.map(|v| {

@@ -189,8 +189,9 @@ fn turned(positions: &[Vec3], frame: &HeadFrame) -> Vec<Vec3> {
 }
 
 /// The 68 landmarks of `face` (found on `positions`; MediaPipe's own
-/// vertices, [`crate::FaceLandmarks::table68`]) lifted onto the surface: the front triangle under each landmark's pixel (or the nearest
-/// pixel within [`LIFT_REACH_PX`] whose front triangle faces the viewer: a
+/// vertices, [`crate::FaceLandmarks::table68`]) lifted onto the surface:
+/// the front triangle under each landmark's pixel (or the nearest pixel
+/// within [`LIFT_REACH_PX`] whose front triangle faces the viewer: a
 /// lid's landmark over an empty eye socket, which shows the inside of the
 /// back of the head). `None` for a landmark off the mesh.
 pub fn lifted(mesh: &Mesh, positions: &[Vec3], face: &MeshFace) -> [Option<DVec3>; ibug68::COUNT] {
