@@ -1,7 +1,9 @@
 //! Which way a head looks, found without clicks: the face found on renders
 //! from the 24 axis-aligned views when the front (+z, y up) shows none,
 //! then the rotation refined from its landmarks lifted onto the surface (the
-//! left–right axis from the mirror pairs, up from the eyes and the mouth).
+//! left–right axis from the mirror pairs, up from the eyes and the mouth);
+//! a head refined to nearly a quarter-turn view, or to nearly upright about
+//! one of the model's axes, is taken as exactly so.
 
 use glam::{DMat3, DQuat, DVec2, DVec3, EulerRot, Vec3};
 use movemap_core::align::ibug68;
@@ -297,7 +299,10 @@ pub fn correction_from_landmarks(
 /// else the best of the 24 axis-aligned views; then the rotation refined
 /// from the landmarks until it changes by less than a degree. A head that
 /// faces +z already ([`HeadFrame::is_frontal`]) is left as it is (the
-/// identity).
+/// identity); one refined to within that tolerance of another quarter-turn
+/// view is taken in exactly that view, and one refined to within it of
+/// upright about one of the model's axes stands exactly upright, its yaw
+/// about that axis as found.
 pub fn find_oriented(
     finder: &FaceFinder,
     mesh: &Mesh,
@@ -427,7 +432,12 @@ pub fn find_oriented(
         }
         .is_frontal()
     });
-    if let Some(axis) = nearest_view.filter(|&axis| axis != frame.rotation) {
+    // Else, refined to (nearly) upright about one of the model's axes: a
+    // head modelled upright and turned about its up axis only (placed in a
+    // scene facing some way) keeps that axis exactly as its up, and its
+    // yaw as found.
+    let nearest = nearest_view.or_else(|| upright_about_an_axis(frame.rotation));
+    if let Some(axis) = nearest.filter(|&axis| axis != frame.rotation) {
         let snapped = if axis == DMat3::IDENTITY {
             HeadFrame::IDENTITY
         } else {
@@ -455,6 +465,30 @@ pub fn find_oriented(
     })
 }
 
+/// The rotation (head from model) nearest `rotation` whose up is one of
+/// the model's axes and whose facing is `rotation`'s turned about that
+/// axis, where the turn between the two is within the frontal tolerance
+/// ([`HeadFrame::is_frontal`]); `None` otherwise.
+fn upright_about_an_axis(rotation: DMat3) -> Option<DMat3> {
+    // The model's directions that the head's +y and +z come from.
+    let up = rotation.transpose() * DVec3::Y;
+    let forward = rotation.transpose() * DVec3::Z;
+    let axis = [DVec3::X, DVec3::Y, DVec3::Z]
+        .into_iter()
+        .map(|a| a * up.dot(a).signum())
+        .max_by(|a, b| up.dot(*a).total_cmp(&up.dot(*b)))?;
+    let facing = (forward - axis * forward.dot(axis)).try_normalize()?;
+    let right = axis.cross(facing);
+    // Rows: right → +x, up → +y, facing → +z.
+    let upright = DMat3::from_cols(right, axis, facing).transpose();
+    HeadFrame {
+        rotation: rotation * upright.transpose(),
+        centre: DVec3::ZERO,
+    }
+    .is_frontal()
+    .then_some(upright)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -470,6 +504,38 @@ mod tests {
                 .all(|b| !(*a - *b).abs_diff_eq(DMat3::ZERO, 1e-9)));
         }
         assert!(r.contains(&DMat3::IDENTITY));
+    }
+
+    #[test]
+    fn a_head_turned_about_its_up_axis_is_stood_upright() {
+        let frame = |yaw: f64, pitch: f64, roll: f64| {
+            DMat3::from_euler(
+                EulerRot::YXZ,
+                yaw.to_radians(),
+                pitch.to_radians(),
+                roll.to_radians(),
+            )
+            .transpose()
+        };
+        // A yaw of 37° with a few degrees of pitch and roll found: the yaw
+        // kept, upright exactly.
+        let upright = upright_about_an_axis(frame(37.0, -3.8, 0.9)).expect("upright");
+        let [y, p, r] = HeadFrame {
+            rotation: upright,
+            centre: DVec3::ZERO,
+        }
+        .yaw_pitch_roll_deg();
+        assert!((y - 37.0).abs() < 0.2, "yaw {y}");
+        assert!(p.abs() < 1e-9 && r.abs() < 1e-9, "pitch {p}, roll {r}");
+        assert!((upright.determinant() - 1.0).abs() < 1e-12);
+        // Z up (the face looking along −y, turned 60° about z).
+        let z_up = DMat3::from_rotation_x(-std::f64::consts::FRAC_PI_2);
+        let found = frame(0.0, 3.0, -1.0) * DMat3::from_rotation_y(1.0) * z_up;
+        let upright = upright_about_an_axis(found).expect("z up");
+        assert!((upright.transpose() * DVec3::Y - DVec3::Z).length() < 1e-12);
+        // A real pitch or roll is kept.
+        assert!(upright_about_an_axis(frame(37.0, -15.0, 0.0)).is_none());
+        assert!(upright_about_an_axis(frame(37.0, 0.0, 10.0)).is_none());
     }
 
     #[test]

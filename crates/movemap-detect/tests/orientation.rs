@@ -117,9 +117,9 @@ fn turned_heads_come_back_to_the_front() {
                 "| {name} | {yaw}° | {pitch}° | {roll}° | ×{scale} | {} | {fy:.1}°, {fp:.1}°, {fr:.1}° | {error:.1}° | {mean:.2} % | {worst:.2} % |\n",
                 found.views_searched
             );
-            // Measured: left 0.6–5.1° (most of it pitch, which people's
-            // faces leave uncertain), anchors 0.4–1.7 % of the eye distance
-            // on average, features' worst 0.9–2.8 %.
+            // Measured: left 0.0–4.1° (most of it pitch, which people's
+            // faces leave uncertain), anchors 0.0–1.3 % of the eye distance
+            // on average, features' worst 0.0–2.5 %.
             assert!(error < 7.0, "{name}: {error:.1}° left");
             assert!(
                 mean < 2.5 && worst < 4.0,
@@ -142,7 +142,10 @@ fn turned_heads_come_back_to_the_front() {
          on their mean, in % of the outer-eye distance: mean over all, and worst over the \
          features (eyes, brows, nose, lips; the face contour follows the silhouette, which a turn \
          changes). Pitch is the least certain angle: the frontal heads' eyes-over-mouth lines \
-         lean 7.5–11.9°, and a turned head is turned until its own leans 9.3°.\n\n\
+         lean 7.5–11.9°, and a turned head is turned until its own leans 9.3°. A head refined to \
+         within the frontal tolerance of upright about one of the model's axes (modelled upright, \
+         turned about its up axis only: the rows of yaw alone) is stood exactly upright, its yaw \
+         as found.\n\n\
          | head | yaw | pitch | roll | scale | views | found | left | anchors, mean | features, worst |\n\
          |---|---|---|---|---|---|---|---|---|---|\n{rows}"
     );
