@@ -113,6 +113,13 @@ fn turned_heads_come_back_to_the_front() {
                 .sum::<f64>()
                 / anchors.len() as f64;
             let [fy, fp, fr] = found.frame.yaw_pitch_roll_deg();
+            // Turned about its up axis alone: stood exactly upright.
+            if pitch == 0.0 && roll == 0.0 {
+                assert!(
+                    fp.abs() < 1e-6 && fr.abs() < 1e-6,
+                    "{name} yaw {yaw}: pitch {fp}°, roll {fr}° found"
+                );
+            }
             rows += &format!(
                 "| {name} | {yaw}° | {pitch}° | {roll}° | ×{scale} | {} | {fy:.1}°, {fp:.1}°, {fr:.1}° | {error:.1}° | {mean:.2} % | {worst:.2} % |\n",
                 found.views_searched
