@@ -160,6 +160,8 @@ struct Subject {
     truth: Vec<Vec<Vec3>>,
     /// Per set of [`SETS`], its vertices.
     sets: [Vec<u32>; 6],
+    /// Per region of [`REGIONS`], whether each vertex lies in it.
+    regions: [Vec<bool>; 7],
     anchors: BTreeMap<String, DVec2>,
     /// Per eye ([`BLINKS`]), the two pairs of vertices nearest the upper and
     /// lower lid landmarks.
@@ -304,6 +306,34 @@ fn subject(r: &Reference, p: &people::Person) -> Subject {
         })
         .collect();
 
+    // Regions, by height along the person's up (its landmarks': the chin,
+    // the bottom of the nose, the highest brow landmark).
+    let up = turn * Vec3::Y;
+    let height = |v: usize| f64::from(positions[v].dot(up));
+    let landmark_height = |k: usize| f64::from(place(person[r.landmark_ids[k] as usize]).dot(up));
+    let chin = landmark_height(8);
+    let nose = landmark_height(33);
+    let brow = (17..27).map(landmark_height).fold(f64::MIN, f64::max);
+    let flags = |set: &[u32]| {
+        let mut f = vec![false; positions.len()];
+        for &v in set {
+            f[v as usize] = true;
+        }
+        f
+    };
+    let by_height = |keep: &dyn Fn(f64) -> bool| -> Vec<bool> {
+        (0..positions.len()).map(|v| keep(height(v))).collect()
+    };
+    let regions = [
+        by_height(&|h| h < chin),
+        by_height(&|h| (chin..nose).contains(&h)),
+        by_height(&|h| (nose..=brow).contains(&h)),
+        by_height(&|h| h > brow),
+        flags(&eyelids),
+        flags(&under_eye),
+        flags(&inner_lips),
+    ];
+
     // Anchors by the rule on the exact landmarks and the mesh's silhouettes.
     let face_triangles: Vec<[u32; 3]> = mesh
         .triangles
@@ -371,6 +401,7 @@ fn subject(r: &Reference, p: &people::Person) -> Subject {
             eyelids,
             under_eye,
         ],
+        regions,
         anchors,
         lid_pairs,
         turn,
@@ -445,6 +476,19 @@ const PARTS: [&str; 3] = [
     "its turn alone (the true scale)",
 ];
 
+/// Regions of a person whose correspondence [`scale_and_turn_errors`]
+/// makes exact one at a time: by height (the chin, the bottom of the nose
+/// and the highest brow landmark between them), then three of [`SETS`].
+const REGIONS: [&str; 7] = [
+    "below the chin",
+    "chin to nose",
+    "nose to brows",
+    "above the brows",
+    "eyelids",
+    "under-eye cheek",
+    "inner lips",
+];
+
 /// What a rig's scale and turn alone lose on a person.
 struct Parts {
     /// Per [`PARTS`], visible and all face: the error of the exact
@@ -454,6 +498,9 @@ struct Parts {
     physical_scale: f64,
     /// The rig's face turn.
     turn: Option<movemap_core::rig::FaceTurn>,
+    /// Per [`REGIONS`], visible and all face: the rig with the exact
+    /// correspondence (carried by its scale and turn) in that region alone.
+    by_region: [[f64; 2]; 7],
 }
 
 /// The rig of [`RIGS`] that `movemap rig` makes given no anchors.
@@ -476,9 +523,10 @@ struct FoundParts {
 /// channels scored (`per_channel`'s) of the visible and all-face errors.
 fn scale_and_turn_errors(
     s: &Subject,
-    report: &movemap_core::rig::RigReport,
+    rigged: &RiggedTarget,
     per_channel: &[[Option<f64>; 6]],
 ) -> Parts {
+    let report = &rigged.report;
     let ratio = report.unit_ratio.expect("the people's units are known");
     // Target units per reference unit: the rig's and the truth's.
     let scale = (report.face_scale / (s.scale * ratio)) as f32;
@@ -503,10 +551,36 @@ fn scale_and_turn_errors(
             errors.iter().sum::<f64>() / errors.len().max(1) as f64
         })
     });
+    // One region at a time exact, the rig's own movements elsewhere.
+    let by_region = std::array::from_fn(|region| {
+        let inside = &s.regions[region];
+        [0, 2].map(|set| {
+            let errors: Vec<f64> = per_channel
+                .iter()
+                .enumerate()
+                .filter(|(_, scored)| scored[set].is_some())
+                .map(|(c, _)| {
+                    let rig = rigged.result.deltas[c].to_dense();
+                    let moved: Vec<Vec3> = (0..rig.len())
+                        .map(|v| {
+                            if inside[v] {
+                                carried[0] * s.truth[c][v]
+                            } else {
+                                rig[v]
+                            }
+                        })
+                        .collect();
+                    relative_rms(&moved, &s.truth[c], &s.sets[set])
+                })
+                .collect();
+            errors.iter().sum::<f64>() / errors.len().max(1) as f64
+        })
+    });
     Parts {
         errors,
         physical_scale: report.face_scale / ratio,
         turn: report.face_turn,
+        by_region,
     }
 }
 
@@ -612,8 +686,8 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
                         s.turn * Vec3::Y,
                     ) / unit_per_mm as f64
                 });
-                let parts = (k == DEFAULT_RIG)
-                    .then(|| scale_and_turn_errors(s, &rigged.report, &per_channel));
+                let parts =
+                    (k == DEFAULT_RIG).then(|| scale_and_turn_errors(s, &rigged, &per_channel));
                 let found_parts = (k == NO_CLICK_RIG).then(|| {
                     let mut exact_scale = settings(k);
                     exact_scale.options.face_scale_px = pairs.face_scale_px();
@@ -843,6 +917,51 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
             parts.physical_scale, s.scale
         )
         .ok();
+    }
+    // The same, one region at a time.
+    writeln!(
+        doc,
+        "\nThe {rig} with the exact correspondence in one region at a time (each of its vertices' \
+         movements taken as above, carried by the rig's scale and turn; the rig's own elsewhere): \
+         how much of the rig's error each region's correspondence holds. The regions by height \
+         along the person's up, between its chin (landmark 8), the bottom of its nose (33) and \
+         its highest brow landmark, then three of the sets above. The error is spread over the \
+         face: the band between the nose and the brows holds the most of it, the band from the \
+         chin to the nose the next, and only the whole face exact comes down to the floor. Median \
+         visible / all face:\n\n\
+         | half | the rig |{heads} everywhere ({floor}) |\n|---|---|{rules}---|",
+        rig = RIGS[DEFAULT_RIG],
+        heads = REGIONS.map(|r| format!(" {r} |")).concat(),
+        floor = PARTS[0],
+        rules = "---|".repeat(REGIONS.len()),
+    )
+    .ok();
+    for (half, who) in [("dev", &dev), ("test", &test)] {
+        write!(
+            doc,
+            "| {half} | {} / {} |",
+            pct(med(DEFAULT_RIG, 0, who)),
+            pct(med(DEFAULT_RIG, 2, who))
+        )
+        .ok();
+        for region in 0..REGIONS.len() {
+            let m = |set: usize| {
+                median(
+                    who.iter()
+                        .map(|&i| {
+                            scores[i][DEFAULT_RIG]
+                                .parts
+                                .as_ref()
+                                .expect("parts")
+                                .by_region[region][set]
+                        })
+                        .collect(),
+                )
+            };
+            write!(doc, " {} / {} |", pct(m(0)), pct(m(1))).ok();
+        }
+        let m = |set: usize| median(who.iter().map(|&i| part(i, 0, set)).collect());
+        writeln!(doc, " {} / {} |", pct(m(0)), pct(m(1))).ok();
     }
     // Where the no-click rig's error lies: what the found anchors' scale
     // loses against the exact anchors'.
