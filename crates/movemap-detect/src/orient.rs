@@ -21,7 +21,8 @@ use crate::FaceFinder;
 /// ICT-FaceKit 11.9°, MakeHuman 7.5°, MediaPipe's canonical face 8.5°. A
 /// turned head is turned until its line leans so; people differ by a few
 /// degrees, so pitch is the least certain angle found (a test checks the
-/// three against [`FRONTAL_PITCH_DEG`]).
+/// three within 3° of it; the evaluation people, ICT's identities at
+/// extreme mixes too, spread further: see [`FRONTAL_PITCH_DEG`]).
 ///
 /// Tried and dropped: standing turned heads at the reference's own lean
 /// (ICT's 11.9°) instead, so that their frontal view is the one the maps
@@ -33,12 +34,34 @@ use crate::FaceFinder;
 /// pitch so closely that no one lean serves heads that lean differently.
 pub const EYES_OVER_MOUTH_LEAN_DEG: f64 = 9.3;
 
-/// Within this yaw and roll (degrees), a head faces the camera.
-pub const FRONTAL_YAW_ROLL_DEG: f64 = 2.0;
+/// Within this yaw and roll (degrees), a head faces the camera and is left
+/// in its own frame: the rig turns its movements by a few degrees of yaw and
+/// roll itself (`movemap_core::rig::FaceTurn`), and the turn found is less
+/// exact than that. Decided on the evaluation people's dev half
+/// (docs/rig-accuracy-people.md): at 2°, p08 (turned −2° / 3° / −1°) was
+/// found turned −3.7° in yaw and stood so, its no-click rig 9.7 → 12.2 %.
+pub const FRONTAL_YAW_ROLL_DEG: f64 = 5.0;
 
 /// Within this pitch (degrees), a head faces the camera: the spread of the
-/// lean between people (above) and a margin.
-pub const FRONTAL_PITCH_DEG: f64 = 5.0;
+/// lean between people (above) and a margin. Decided on the evaluation
+/// people's dev half: faces made unpitched (or 2° down) were found pitched
+/// by up to 8.1° (p04 −8.0°, p10 −8.1°), and turned so (at 5°) their
+/// no-click rigs went 9.3 → 12.3 % and 31.5 → 38.3 %; at 10° every dev
+/// face keeps its frame. A head pitched less than this is rigged as it
+/// comes.
+pub const FRONTAL_PITCH_DEG: f64 = 10.0;
+
+/// Within this yaw and roll (degrees) of a quarter-turn view, or of upright
+/// about one of the model's axes, a head found turned and refined is taken
+/// as exactly so; its pitch within [`SNAP_PITCH_DEG`]. Tighter than the
+/// frontal tolerance: a head that comes turned was turned by someone, and
+/// a tilt of 10° is as likely meant as a face's own lean (MakeHuman turned
+/// 30° and tilted 10° down, z up, snapped upright at the frontal tolerance:
+/// its rig 26 % RMS off its front rig turned on jawOpen, 8–21 % here).
+pub const SNAP_YAW_ROLL_DEG: f64 = 2.0;
+
+/// Pitch within which a refined head is snapped ([`SNAP_YAW_ROLL_DEG`]).
+pub const SNAP_PITCH_DEG: f64 = 5.0;
 
 /// The mirror pairs the left–right axis is taken from: eye corners,
 /// nostril wings and mouth corners, which lie on the front of every face
@@ -117,10 +140,14 @@ impl HeadFrame {
     /// Whether the head already faces the camera (yaw and roll within
     /// [`FRONTAL_YAW_ROLL_DEG`], pitch within [`FRONTAL_PITCH_DEG`]).
     pub fn is_frontal(&self) -> bool {
+        self.is_within(FRONTAL_YAW_ROLL_DEG, FRONTAL_PITCH_DEG)
+    }
+
+    /// Whether the head's yaw and roll are within `yaw_roll_deg` and its
+    /// pitch within `pitch_deg`.
+    pub fn is_within(&self, yaw_roll_deg: f64, pitch_deg: f64) -> bool {
         let [yaw, pitch, roll] = self.yaw_pitch_roll_deg();
-        yaw.abs() <= FRONTAL_YAW_ROLL_DEG
-            && roll.abs() <= FRONTAL_YAW_ROLL_DEG
-            && pitch.abs() <= FRONTAL_PITCH_DEG
+        yaw.abs() <= yaw_roll_deg && roll.abs() <= yaw_roll_deg && pitch.abs() <= pitch_deg
     }
 }
 
@@ -299,10 +326,10 @@ pub fn correction_from_landmarks(
 /// else the best of the 24 axis-aligned views; then the rotation refined
 /// from the landmarks until it changes by less than a degree. A head that
 /// faces +z already ([`HeadFrame::is_frontal`]) is left as it is (the
-/// identity); one refined to within that tolerance of another quarter-turn
-/// view is taken in exactly that view, and one refined to within it of
-/// upright about one of the model's axes stands exactly upright, its yaw
-/// about that axis as found.
+/// identity); one refined to within [`SNAP_YAW_ROLL_DEG`] and
+/// [`SNAP_PITCH_DEG`] of another quarter-turn view is taken in exactly that
+/// view, and one refined to within them of upright about one of the model's
+/// axes stands exactly upright, its yaw about that axis as found.
 pub fn find_oriented(
     finder: &FaceFinder,
     mesh: &Mesh,
@@ -392,8 +419,11 @@ pub fn find_oriented(
         Err(e) => return Err(e),
     };
     // The view the face was found in: a head within the frontal tolerance of
-    // it is left exactly so (an export turned by quarter turns is exactly so).
+    // it is left exactly so (an export turned by quarter turns is exactly so);
+    // of a view turned between the axes (searched for a head seen poorly),
+    // only within the snap's tolerance.
     let view = frame;
+    let axis_view = axis_rotations().contains(&view.rotation);
     for _ in 0..MAX_REFINEMENTS {
         let here = turned(positions, &frame);
         let lm3 = lifted(mesh, &here, &face);
@@ -406,7 +436,12 @@ pub fn find_oriented(
             rotation: correction,
             centre,
         };
-        if frame == view && step.is_frontal() {
+        let as_it_comes = if axis_view {
+            step.is_frontal()
+        } else {
+            step.is_within(SNAP_YAW_ROLL_DEG, SNAP_PITCH_DEG)
+        };
+        if frame == view && as_it_comes {
             break;
         }
         let next = HeadFrame {
@@ -430,7 +465,7 @@ pub fn find_oriented(
             rotation: frame.rotation * axis.transpose(),
             centre,
         }
-        .is_frontal()
+        .is_within(SNAP_YAW_ROLL_DEG, SNAP_PITCH_DEG)
     });
     // Else, refined to (nearly) upright about one of the model's axes: a
     // head modelled upright and turned about its up axis only (placed in a
@@ -467,8 +502,8 @@ pub fn find_oriented(
 
 /// The rotation (head from model) nearest `rotation` whose up is one of
 /// the model's axes and whose facing is `rotation`'s turned about that
-/// axis, where the turn between the two is within the frontal tolerance
-/// ([`HeadFrame::is_frontal`]); `None` otherwise.
+/// axis, where the turn between the two is within the snap's tolerance
+/// ([`SNAP_YAW_ROLL_DEG`], [`SNAP_PITCH_DEG`]); `None` otherwise.
 fn upright_about_an_axis(rotation: DMat3) -> Option<DMat3> {
     // The model's directions that the head's +y and +z come from.
     let up = rotation.transpose() * DVec3::Y;
@@ -485,7 +520,7 @@ fn upright_about_an_axis(rotation: DMat3) -> Option<DMat3> {
         rotation: rotation * upright.transpose(),
         centre: DVec3::ZERO,
     }
-    .is_frontal()
+    .is_within(SNAP_YAW_ROLL_DEG, SNAP_PITCH_DEG)
     .then_some(upright)
 }
 

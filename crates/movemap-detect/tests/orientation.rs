@@ -150,7 +150,7 @@ fn turned_heads_come_back_to_the_front() {
          features (eyes, brows, nose, lips; the face contour follows the silhouette, which a turn \
          changes). Pitch is the least certain angle: the frontal heads' eyes-over-mouth lines \
          lean 7.5–11.9°, and a turned head is turned until its own leans 9.3°. A head refined to \
-         within the frontal tolerance of upright about one of the model's axes (modelled upright, \
+         within the snap's tolerance (2° of yaw and roll, 5° of pitch) of upright about one of the model's axes (modelled upright, \
          turned about its up axis only: the rows of yaw alone) is stood exactly upright, its yaw \
          as found.\n\n\
          | head | yaw | pitch | roll | scale | views | found | left | anchors, mean | features, worst |\n\
@@ -170,6 +170,11 @@ fn turned_heads_come_back_to_the_front() {
 
 #[test]
 fn frontal_heads_lean_as_the_constant_says() {
+    // The three bundled heads lean 7.5–11.9°: within this of the constant
+    // (and well within the frontal tolerance, which also holds the
+    // evaluation people's wider spread).
+    const LEAN_SPREAD_DEG: f64 = 3.0;
+    const { assert!(LEAN_SPREAD_DEG < FRONTAL_PITCH_DEG) };
     let finder = FaceFinder::shared().expect("models");
     let head = mesh("assets/ict/reference.glb", None);
     for (name, head) in [
@@ -198,7 +203,7 @@ fn frontal_heads_lean_as_the_constant_says() {
             f.yaw_pitch_roll_deg()
         );
         assert!(
-            (lean - EYES_OVER_MOUTH_LEAN_DEG).abs() <= FRONTAL_PITCH_DEG,
+            (lean - EYES_OVER_MOUTH_LEAN_DEG).abs() <= LEAN_SPREAD_DEG,
             "{name}: lean {lean:.1}°"
         );
         assert!(f.is_frontal(), "{name}: a frontal head needs no turn");

@@ -513,6 +513,9 @@ struct FoundParts {
     with_exact_scale: [f64; 2],
     /// The rig's face scale over the units' ratio.
     physical_scale: f64,
+    /// The head's turn found (yaw, pitch, roll, degrees; 0 where the head
+    /// was found facing +z).
+    head_turn_deg: [f64; 3],
 }
 
 /// The errors that a rig's scale and turn alone would give on `s`, with
@@ -626,13 +629,56 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
             frame: &frame,
         };
         let pairs = shared_pairs(&r.anchors_px, &s.anchors).expect("pairs");
-        let found_pairs = {
+        // As `movemap rig` given no anchors: the head's frame found, the
+        // anchors found in it, the person rigged standing in it and its
+        // movements turned back into its own frame.
+        let (head_frame, head_positions, found_frame, found_pairs) = {
             let mut mesh = movemap_core::Mesh::from_triangles(s.positions.clone(), &s.triangles)
                 .expect("mesh");
             mesh.set_unit(s.unit);
-            let found = found_on(&mesh, &frame)
-                .unwrap_or_else(|e| panic!("{}: no face found: {e}", s.name));
-            shared_pairs(&r.found_px, &found).expect("pairs")
+            let finder = movemap_detect::FaceFinder::shared().expect("models");
+            let (oriented, points) =
+                movemap_detect::anchors::place_on_mesh_oriented(finder, &mesh, 512)
+                    .unwrap_or_else(|e| panic!("{}: no face found: {e}", s.name));
+            let head: Vec<Vec3> = s
+                .positions
+                .iter()
+                .map(|p| oriented.frame.head_from_model(*p))
+                .collect();
+            let found_frame =
+                MapFrame::fit_to_triangles(&head, &s.triangles, 512, 0.05, s.unit).expect("frame");
+            let found: BTreeMap<String, DVec2> = points
+                .iter()
+                .map(|(n, q)| {
+                    (
+                        n.clone(),
+                        found_frame.pixel_from_model_point(q.as_vec2()).as_dvec2(),
+                    )
+                })
+                .collect();
+            let pairs = shared_pairs(&r.found_px, &found).expect("pairs");
+            (oriented.frame, head, found_frame, pairs)
+        };
+        let found_target = RigTarget {
+            positions: &head_positions,
+            triangles: &s.triangles,
+            frame: &found_frame,
+        };
+        let back = head_frame.rotation.transpose();
+        // The rig on the found anchors, its movements in the person's frame.
+        let rig_found = |settings: &RigSettings| {
+            let mut rigged = rig_target(
+                &r.maps,
+                Some(&r.mesh),
+                &found_target,
+                &found_pairs,
+                settings,
+            )
+            .unwrap_or_else(|e| panic!("{}: {e}", s.name));
+            for deltas in &mut rigged.result.deltas {
+                deltas.map_stored(|v| (back * v.as_dvec3()).as_vec3());
+            }
+            rigged
         };
         let unit_per_mm = LengthUnit::Millimetre.scale_to(s.unit).expect("unit") as f32;
         // Per channel, per set: the rig's error, where the channel moves the
@@ -656,13 +702,12 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
         };
         let per_rig = (0..RIGS.len())
             .map(|k| {
-                let rig_pairs = if found_anchors(k) {
-                    &found_pairs
+                let rigged = if found_anchors(k) {
+                    rig_found(&settings(k))
                 } else {
-                    &pairs
+                    rig_target(&r.maps, Some(&r.mesh), &target, &pairs, &settings(k))
+                        .unwrap_or_else(|e| panic!("{}: {e}", s.name))
                 };
-                let rigged = rig_target(&r.maps, Some(&r.mesh), &target, rig_pairs, &settings(k))
-                    .unwrap_or_else(|e| panic!("{}: {e}", s.name));
                 let per_channel = score(&rigged);
                 // Every person's mouth line is found (p11's lower lip, whose
                 // landmarks lie above the line between its corners, lost it
@@ -689,11 +734,12 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
                 let parts =
                     (k == DEFAULT_RIG).then(|| scale_and_turn_errors(s, &rigged, &per_channel));
                 let found_parts = (k == NO_CLICK_RIG).then(|| {
+                    // The exact anchors' scale, in the found frame's pixels.
                     let mut exact_scale = settings(k);
-                    exact_scale.options.face_scale_px = pairs.face_scale_px();
-                    let again =
-                        rig_target(&r.maps, Some(&r.mesh), &target, rig_pairs, &exact_scale)
-                            .unwrap_or_else(|e| panic!("{}: {e}", s.name));
+                    exact_scale.options.face_scale_px = pairs
+                        .face_scale_px()
+                        .map(|f| f * frame.px_per_unit() / found_frame.px_per_unit());
+                    let again = rig_found(&exact_scale);
                     let again = score(&again);
                     let ratio = rigged
                         .report
@@ -705,6 +751,7 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
                             mean_over_channels(&again, 2),
                         ],
                         physical_scale: rigged.report.face_scale / ratio,
+                        head_turn_deg: head_frame.yaw_pitch_roll_deg(),
                     }
                 });
                 let millimetres = (k == DEFAULT_RIG).then(|| {
@@ -1024,14 +1071,14 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
     }
     writeln!(
         doc,
-        "\n| person | half | anchors found | found, with the exact anchors' scale | the exact anchors | physical scale: found / exact anchors (truth) |\n|---|---|---|---|---|---|"
+        "\n| person | half | anchors found | found, with the exact anchors' scale | the exact anchors | physical scale: found / exact anchors (truth) | head turn found (truth) |\n|---|---|---|---|---|---|---|"
     )
     .ok();
     for (i, s) in subjects.iter().enumerate() {
         let exact = scores[i][DEFAULT_RIG].parts.as_ref().expect("parts");
         writeln!(
             doc,
-            "| {} | {} | {} | {} | {} | {:.3} / {:.3} ({:.2}) |",
+            "| {} | {} | {} | {} | {} | {:.3} / {:.3} ({:.2}) | {} ({:.0}° / {:.0}° / {:.0}°) |",
             s.name,
             s.half,
             pct(scores[i][NO_CLICK_RIG].mean(0)),
@@ -1039,7 +1086,18 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
             pct(scores[i][DEFAULT_RIG].mean(0)),
             found_part(i).physical_scale,
             exact.physical_scale,
-            s.scale
+            s.scale,
+            {
+                let [y, p, r] = found_part(i).head_turn_deg;
+                if [y, p, r] == [0.0; 3] {
+                    "facing +z".to_string()
+                } else {
+                    format!("{y:.1}° / {p:.1}° / {r:.1}°")
+                }
+            },
+            people[i].rotation_deg[0],
+            people[i].rotation_deg[1],
+            people[i].rotation_deg[2],
         )
         .ok();
     }
@@ -1120,10 +1178,19 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          turn's share below 1.2 → 0.6 %), the test half agreeing (8.9 → 8.8 %, 2.4 → 0.9 %). The map lookup turns its movements \
          the same way, fitted to each sampled vertex and the point of the maps' surface it \
          samples (decided on the dev half: 12.5 → 11.9 %, p04 11.6 → 10.9 %, p08 13.3 → 12.9 %, \
-         the others within 0.1 point; the test half 11.8 → 11.6 %). *Anchors found on both faces*: MediaPipe's \
-         face detector and face mesh on a grey frontal render of the person and of the reference, \
-         the 68 landmarks they give (the mean of those on the render and on its mirror image), then the same placement rule (what `movemap rig` does when \
-         given no anchors, with the registered lookup); nothing of the detector was tuned on these people. Against the anchors \
+         the others within 0.1 point; the test half 11.8 → 11.6 %). *Anchors found on both faces*: what `movemap rig` does when \
+         given no anchors (with the registered lookup): the person's head frame found \
+         (`movemap_detect::find_oriented`), MediaPipe's face detector and face mesh on a grey \
+         render of the person standing in it and on a frontal one of the reference, the 68 \
+         landmarks they give (the mean of those on the render and on its mirror image), then the \
+         same placement rule; the person rigged standing in its head frame and its movements \
+         turned back. A head within the frontal tolerance of facing +z keeps its own frame \
+         (`FRONTAL_YAW_ROLL_DEG`, `FRONTAL_PITCH_DEG`: 5° of yaw and roll, 10° of pitch, decided \
+         on the dev half: at 2° and 5°, three of the six dev people were found turned, p04 by \
+         -8.0° of pitch where it is made turned -2°, p08 by -3.7° of yaw where it is made -2°, \
+         and the dev median went 9.6 → 12.2 %; the rig turns a few degrees of yaw and roll \
+         itself); the others are stood as found (the head turn found is in the table above). \
+         Nothing of the detector was tuned on these people. Against the anchors \
          placed on the person's exact landmarks, test half, visible: map lookup {found_map} vs \
          {exact_map}, registered lookup {found_registered} vs {exact_registered}.\n\n\
          ## Each person (visible / all face)\n",
