@@ -563,7 +563,8 @@ mod tests {
         assert!((y - 37.0).abs() < 0.2, "yaw {y}");
         assert!(p.abs() < 1e-9 && r.abs() < 1e-9, "pitch {p}, roll {r}");
         assert!((upright.determinant() - 1.0).abs() < 1e-12);
-        // Z up (the face looking along −y, turned 60° about z).
+        // Z up (the face looking along −y), turned 1 rad about its up, with
+        // 3° of pitch and 1° of roll found.
         let z_up = DMat3::from_rotation_x(-std::f64::consts::FRAC_PI_2);
         let found = frame(0.0, 3.0, -1.0) * DMat3::from_rotation_y(1.0) * z_up;
         let upright = upright_about_an_axis(found).expect("z up");
