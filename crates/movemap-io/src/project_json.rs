@@ -7,7 +7,7 @@
 //!   "reference": { "mesh": null, "anchors": null },
 //!   "target": { "mesh": "makehuman/head.obj", "unit": "dm", "anchors": "makehuman/anchors.json" },
 //!   "settings": { "map_size_px": 512, "frame_size_px": 512, "lookup": "registered",
-//!                 "kernel": "thin-plate", "smoothing": 0.0 },
+//!                 "kernel": "linear", "smoothing": 0.0 },
 //!   "pose": { "weights": { "AU12": 0.8 } } }
 //! ```
 //! A `null` reference mesh or anchors means the bundled ICT reference; anchors
@@ -78,9 +78,9 @@ pub enum Vectors {
 #[serde(rename_all = "kebab-case")]
 pub enum KernelName {
     /// r² log r.
-    #[default]
     ThinPlate,
-    /// r.
+    /// r (the default, as `movemap rig`'s).
+    #[default]
     Linear,
 }
 
@@ -108,7 +108,7 @@ impl Default for Settings {
             map_size_px: 512,
             frame_size_px: 512,
             lookup: Lookup::default(),
-            kernel: KernelName::ThinPlate,
+            kernel: KernelName::Linear,
             smoothing: 0.0,
             vectors: Vectors::Similarity,
         }

@@ -827,7 +827,12 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          half, registered lookup 9.8 → 9.4 %, its turned people p04 9.5 → 9.0 % and p08 10.2 → \
          9.8 %, the others within 0.2 point; the test half agreeing, 9.2 → 8.6 %, p05 9.3 → \
          8.4 %, p09 9.1 → 8.8 %). **Rig**: `movemap rig` (`rig_target`) from the \
-         bundled reference's maps of its 57 shapes.\n\n\
+         bundled reference's maps of its 57 shapes. Its anchor warp's kernel is r \
+         (`RigSettings::kernel`), decided on the dev half against the thin-plate spline r² log r, \
+         which gave the registered lookup 8.8 % visible, eyelids 12.0 % and the cheek under the \
+         eyes 14.9 %, the map lookup 11.9 % and no clicks 9.6 % (a multiquadric of c = 10 px: \
+         9.1 % registered); the test half agreeing (thin-plate: registered 8.8 %, map lookup \
+         11.7 %).\n\n\
          **Error**: per channel, relative RMS ‖predicted − true‖ / ‖true‖ over a set of the \
          person's vertices, averaged over the channels that move the face by ≥ 0.5 mm (for inner \
          lips, eyelids and cheek: the channels that move that set so); then the median over the \

@@ -55,8 +55,10 @@ impl Vectors {
 /// How the anchor warp is fitted (shared by `align` and `rig`).
 #[derive(clap::Args)]
 pub struct WarpArgs {
-    /// Radial function of the anchor warp.
-    #[arg(long, value_enum, default_value = "thin-plate")]
+    /// Radial function of the anchor warp (linear r by default: closer than
+    /// the thin-plate spline on the evaluation people, see
+    /// docs/rig-accuracy-people.md).
+    #[arg(long, value_enum, default_value = "linear")]
     pub kernel: KernelName,
     /// σ or c of the Gaussian and multiquadric kernels, in target pixels.
     #[arg(long, default_value_t = 64.0, value_parser = crate::values::positive)]

@@ -10,9 +10,9 @@ use rayon::prelude::*;
 /// The radial function g(r).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Kernel {
-    /// Thin-plate spline, r² log r (the default: minimal bending energy).
+    /// Thin-plate spline, r² log r (minimal bending energy).
     ThinPlate,
-    /// r.
+    /// r (the rig's default, [`crate::rig::RigSettings::kernel`]).
     Linear,
     /// exp(−(r/σ)²), σ in the anchors' units.
     Gaussian {

@@ -80,7 +80,16 @@ pub struct RigTarget<'a> {
 pub struct RigSettings {
     /// How each vertex finds its movement.
     pub lookup: Lookup,
-    /// Radial function of the anchor warp.
+    /// Radial function of the anchor warp. Default [`Kernel::Linear`]
+    /// (g(r) = r): decided on the evaluation people's dev half
+    /// (docs/rig-accuracy-people.md), where it beat the thin-plate spline
+    /// on the visible face with every lookup (registered 8.8 → 8.3 %,
+    /// eyelids 12.0 → 11.0 %, the cheek under the eyes 14.9 → 8.8 %, map
+    /// lookup 11.9 → 11.5 %, no clicks 9.6 → 9.3 %; multiquadric c = 10 px
+    /// was worse, 9.1 %); the test half agreeing (8.8 → 8.3 %), and the
+    /// first subject (docs/rig-accuracy.md) within 0.3 point, no worse on
+    /// its visible face. The thin-plate spline's r² log r spreads each
+    /// anchor's pull across the face, r keeps it nearer the anchor.
     pub kernel: Kernel,
     /// Smoothing λ ≥ 0 of the anchor warp (0 interpolates the anchors).
     pub smoothing: f64,
@@ -96,7 +105,7 @@ impl Default for RigSettings {
     fn default() -> Self {
         RigSettings {
             lookup: Lookup::default(),
-            kernel: Kernel::ThinPlate,
+            kernel: Kernel::Linear,
             smoothing: 0.0,
             mouth_line: true,
             options: RigOptions::default(),
