@@ -540,43 +540,36 @@ fn scale_and_turn_errors(
         Mat3::from_diagonal(Vec3::splat(scale)),
         rig_turn * undo,
     ];
+    // The mean over the channels scored in `set` of the error of the
+    // movements `predicted` gives per channel.
+    let mean_error = |set: usize, predicted: &dyn Fn(usize) -> Vec<Vec3>| -> f64 {
+        let errors: Vec<f64> = per_channel
+            .iter()
+            .enumerate()
+            .filter(|(_, scored)| scored[set].is_some())
+            .map(|(c, _)| relative_rms(&predicted(c), &s.truth[c], &s.sets[set]))
+            .collect();
+        errors.iter().sum::<f64>() / errors.len().max(1) as f64
+    };
     let errors = carried.map(|m| {
-        [0, 2].map(|set| {
-            let errors: Vec<f64> = per_channel
-                .iter()
-                .enumerate()
-                .filter(|(_, scored)| scored[set].is_some())
-                .map(|(c, _)| {
-                    let moved: Vec<Vec3> = s.truth[c].iter().map(|t| m * *t).collect();
-                    relative_rms(&moved, &s.truth[c], &s.sets[set])
-                })
-                .collect();
-            errors.iter().sum::<f64>() / errors.len().max(1) as f64
-        })
+        [0, 2].map(|set| mean_error(set, &|c| s.truth[c].iter().map(|t| m * *t).collect()))
     });
     // One region at a time exact, the rig's own movements elsewhere.
     let by_region = std::array::from_fn(|region| {
         let inside = &s.regions[region];
         [0, 2].map(|set| {
-            let errors: Vec<f64> = per_channel
-                .iter()
-                .enumerate()
-                .filter(|(_, scored)| scored[set].is_some())
-                .map(|(c, _)| {
-                    let rig = rigged.result.deltas[c].to_dense();
-                    let moved: Vec<Vec3> = (0..rig.len())
-                        .map(|v| {
-                            if inside[v] {
-                                carried[0] * s.truth[c][v]
-                            } else {
-                                rig[v]
-                            }
-                        })
-                        .collect();
-                    relative_rms(&moved, &s.truth[c], &s.sets[set])
-                })
-                .collect();
-            errors.iter().sum::<f64>() / errors.len().max(1) as f64
+            mean_error(set, &|c| {
+                let rig = rigged.result.deltas[c].to_dense();
+                (0..rig.len())
+                    .map(|v| {
+                        if inside[v] {
+                            carried[0] * s.truth[c][v]
+                        } else {
+                            rig[v]
+                        }
+                    })
+                    .collect()
+            })
         })
     });
     Parts {
@@ -923,14 +916,16 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
             .expect("the default's parts")
             .errors[part][set]
     };
-    for (half, who) in [("dev", &dev), ("test", &test)] {
-        write!(
-            doc,
+    // A half's row: its name and the default's median visible / all face.
+    let default_cells = |half: &str, who: &[usize]| {
+        format!(
             "| {half} | {} / {} |",
             pct(med(DEFAULT_RIG, 0, who)),
             pct(med(DEFAULT_RIG, 2, who))
         )
-        .ok();
+    };
+    for (half, who) in [("dev", &dev), ("test", &test)] {
+        doc += &default_cells(half, who);
         for k in 0..PARTS.len() {
             let m = |set: usize| median(who.iter().map(|&i| part(i, k, set)).collect());
             write!(doc, " {} / {} |", pct(m(0)), pct(m(1))).ok();
@@ -989,13 +984,7 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
     )
     .ok();
     for (half, who) in [("dev", &dev), ("test", &test)] {
-        write!(
-            doc,
-            "| {half} | {} / {} |",
-            pct(med(DEFAULT_RIG, 0, who)),
-            pct(med(DEFAULT_RIG, 2, who))
-        )
-        .ok();
+        doc += &default_cells(half, who);
         for region in 0..REGIONS.len() {
             let m = |set: usize| {
                 median(
