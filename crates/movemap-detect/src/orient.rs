@@ -344,6 +344,8 @@ pub fn find_oriented(
         return Err(MeshFaceError::Empty);
     }
     let centre = (lo + hi) * 0.5;
+    // The quarter-turn views: searched, and a found frame snapped to.
+    let views = axis_rotations();
     let mut views_searched = 0;
     let (mut frame, mut face) = match find_on_mesh_at(finder, mesh, positions, size_px) {
         Ok(face) => (HeadFrame::IDENTITY, face),
@@ -354,7 +356,7 @@ pub fn find_oriented(
         }) => {
             let mut best: Option<(f32, HeadFrame, MeshFace)> = None;
             let mut best_score = best_score;
-            for rotation in axis_rotations() {
+            for &rotation in &views {
                 if rotation == DMat3::IDENTITY {
                     continue;
                 }
@@ -423,7 +425,7 @@ pub fn find_oriented(
     // of a view turned between the axes (searched for a head seen poorly),
     // only within the snap's tolerance.
     let view = frame;
-    let axis_view = axis_rotations().contains(&view.rotation);
+    let axis_view = views.contains(&view.rotation);
     for _ in 0..MAX_REFINEMENTS {
         let here = turned(positions, &frame);
         let lm3 = lifted(mesh, &here, &face);
@@ -460,7 +462,7 @@ pub fn find_oriented(
     }
     // Refined back to (nearly) a quarter-turn view: exactly that view (the
     // front: the input as it is).
-    let nearest_view = axis_rotations().into_iter().find(|&axis| {
+    let nearest_view = views.iter().copied().find(|&axis| {
         HeadFrame {
             rotation: frame.rotation * axis.transpose(),
             centre,

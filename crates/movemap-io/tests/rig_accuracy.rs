@@ -14,7 +14,7 @@
 mod bundled;
 #[path = "support/found_anchors.rs"]
 mod found_anchors;
-use found_anchors::found_on;
+use found_anchors::{found_on, found_oriented};
 #[path = "support/readme.rs"]
 mod readme;
 
@@ -405,35 +405,15 @@ impl Setup {
             .collect();
         let mut mesh = Mesh::from_triangles(turned, &self.triangles).expect("mesh");
         mesh.set_unit(LengthUnit::Millimetre);
-        let finder = movemap_detect::FaceFinder::shared().expect("models");
-        let found = movemap_detect::find_oriented(finder, &mesh, 512).expect("a face");
-        let head: Vec<Vec3> = mesh
-            .positions()
-            .iter()
-            .map(|p| found.frame.head_from_model(*p))
-            .collect();
-        let points =
-            movemap_detect::anchors::place_on_mesh_at(&mesh, &head, &found.face).expect("anchors");
-        let frame =
-            MapFrame::fit_to_triangles(&head, &self.triangles, 512, 0.05, LengthUnit::Millimetre)
-                .expect("frame");
-        let target_px: BTreeMap<String, DVec2> = points
-            .iter()
-            .map(|(n, p)| {
-                (
-                    n.clone(),
-                    frame.pixel_from_model_point(p.as_vec2()).as_dvec2(),
-                )
-            })
-            .collect();
-        let pairs = shared_pairs(&self.reference_found_px, &target_px).expect("pairs");
+        let found = found_oriented(&mesh).expect("a face");
+        let pairs = shared_pairs(&self.reference_found_px, &found.anchors_px).expect("pairs");
         let mut rigged = rig_target(
             &self.maps,
             Some(&self.reference_mesh),
             &RigTarget {
-                positions: &head,
+                positions: &found.head,
                 triangles: &self.triangles,
-                frame: &frame,
+                frame: &found.map_frame,
             },
             &pairs,
             settings,

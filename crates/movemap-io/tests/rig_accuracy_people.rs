@@ -25,7 +25,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use found_anchors::found_on;
+use found_anchors::{found_on, found_oriented};
 use movemap_core::align::anchors::shared_pairs;
 use movemap_core::align::placement::{filled_silhouette, inside_polygon, place_anchors};
 use movemap_core::align::warp::VectorMode;
@@ -625,37 +625,18 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
         // As `movemap rig` given no anchors: the head's frame found, the
         // anchors found in it, the person rigged standing in it and its
         // movements turned back into its own frame.
-        let (head_frame, head_positions, found_frame, found_pairs) = {
+        let found = {
             let mut mesh = movemap_core::Mesh::from_triangles(s.positions.clone(), &s.triangles)
                 .expect("mesh");
             mesh.set_unit(s.unit);
-            let finder = movemap_detect::FaceFinder::shared().expect("models");
-            let (oriented, points) =
-                movemap_detect::anchors::place_on_mesh_oriented(finder, &mesh, 512)
-                    .unwrap_or_else(|e| panic!("{}: no face found: {e}", s.name));
-            let head: Vec<Vec3> = s
-                .positions
-                .iter()
-                .map(|p| oriented.frame.head_from_model(*p))
-                .collect();
-            let found_frame =
-                MapFrame::fit_to_triangles(&head, &s.triangles, 512, 0.05, s.unit).expect("frame");
-            let found: BTreeMap<String, DVec2> = points
-                .iter()
-                .map(|(n, q)| {
-                    (
-                        n.clone(),
-                        found_frame.pixel_from_model_point(q.as_vec2()).as_dvec2(),
-                    )
-                })
-                .collect();
-            let pairs = shared_pairs(&r.found_px, &found).expect("pairs");
-            (oriented.frame, head, found_frame, pairs)
+            found_oriented(&mesh).unwrap_or_else(|e| panic!("{}: no face found: {e}", s.name))
         };
+        let (head_frame, found_frame) = (found.frame, &found.map_frame);
+        let found_pairs = shared_pairs(&r.found_px, &found.anchors_px).expect("pairs");
         let found_target = RigTarget {
-            positions: &head_positions,
+            positions: &found.head,
             triangles: &s.triangles,
-            frame: &found_frame,
+            frame: found_frame,
         };
         let back = head_frame.rotation.transpose();
         // The rig on the found anchors, its movements in the person's frame.
