@@ -25,7 +25,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use found_anchors::{found_on, found_oriented};
+use found_anchors::{found_on, found_oriented, in_pixels};
 use movemap_core::align::anchors::shared_pairs;
 use movemap_core::align::placement::{filled_silhouette, inside_polygon, place_anchors};
 use movemap_core::align::warp::VectorMode;
@@ -347,15 +347,7 @@ fn subject(r: &Reference, p: &people::Person) -> Subject {
         filled_silhouette(&positions, &mesh.triangles, p.unit).expect("neck outline");
     let model = place_anchors(&lm, &face_outline, Some(&neck_outline))
         .unwrap_or_else(|e| panic!("{}: anchors: {e}", p.name));
-    let anchors = model
-        .iter()
-        .map(|(n, q)| {
-            (
-                n.clone(),
-                frame.pixel_from_model_point(q.as_vec2()).as_dvec2(),
-            )
-        })
-        .collect();
+    let anchors = in_pixels(&model, &frame);
     Subject {
         name: p.name.clone(),
         half: p.half.clone(),

@@ -12,15 +12,7 @@ pub fn found_on(mesh: &Mesh, frame: &MapFrame) -> Result<BTreeMap<String, DVec2>
     let finder = movemap_detect::FaceFinder::shared().map_err(|e| e.to_string())?;
     let face = movemap_detect::find_on_mesh(finder, mesh, 512).map_err(|e| e.to_string())?;
     let model = movemap_detect::anchors::place_on_mesh(mesh, &face).map_err(|e| e.to_string())?;
-    Ok(model
-        .iter()
-        .map(|(n, p)| {
-            (
-                n.clone(),
-                frame.pixel_from_model_point(p.as_vec2()).as_dvec2(),
-            )
-        })
-        .collect())
+    Ok(in_pixels(&model, frame))
 }
 
 /// What `movemap rig` given no anchors finds on a mesh: the head's frame
@@ -51,19 +43,24 @@ pub fn found_oriented(mesh: &Mesh) -> Result<FoundOriented, String> {
         .collect();
     let map_frame = MapFrame::fit_to_triangles(&head, &mesh.triangles(), 512, 0.05, mesh.unit())
         .ok_or("no frame fits the turned mesh")?;
-    let anchors_px = points
-        .iter()
-        .map(|(n, p)| {
-            (
-                n.clone(),
-                map_frame.pixel_from_model_point(p.as_vec2()).as_dvec2(),
-            )
-        })
-        .collect();
+    let anchors_px = in_pixels(&points, &map_frame);
     Ok(FoundOriented {
         frame: oriented.frame,
         head,
         map_frame,
         anchors_px,
     })
+}
+
+/// Anchors in model x, y (`model`) as `frame`'s pixels.
+pub fn in_pixels(model: &BTreeMap<String, DVec2>, frame: &MapFrame) -> BTreeMap<String, DVec2> {
+    model
+        .iter()
+        .map(|(n, p)| {
+            (
+                n.clone(),
+                frame.pixel_from_model_point(p.as_vec2()).as_dvec2(),
+            )
+        })
+        .collect()
 }
