@@ -247,6 +247,16 @@ impl RbfTransform {
         Ok(transform)
     }
 
+    /// The centres pᵢ the transform was fitted on, in the source space
+    /// (`from` of [`RbfTransform::fit`]); with smoothing 0, `apply` takes
+    /// each to its own `to` point.
+    pub fn centres(&self) -> Vec<DVec2> {
+        self.centres
+            .iter()
+            .map(|c| *c * self.scale + self.origin)
+            .collect()
+    }
+
     /// W(p).
     pub fn apply(&self, p: DVec2) -> DVec2 {
         let q = (p - self.origin) / self.scale;

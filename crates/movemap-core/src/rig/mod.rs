@@ -37,6 +37,7 @@ mod pipeline;
 mod point_grid;
 mod reference;
 pub mod register;
+pub mod shaped;
 mod storage;
 pub mod surface;
 mod surface_lookup;

@@ -76,6 +76,9 @@ pub struct RegisterOptions {
     /// Farthest a match slides along the target's surface to the point whose
     /// relief is the reference vertex's, in reference pixels.
     pub relief_slide_px: f64,
+    /// A second fit on the target as it is shaped, from where this one
+    /// leaves the reference ([`super::shaped`]); `None`: this fit alone.
+    pub shaped: Option<super::shaped::ShapedOptions>,
 }
 
 impl Default for RegisterOptions {
@@ -90,6 +93,7 @@ impl Default for RegisterOptions {
             border_weight: 5.0,
             relief_radius_px: 6.0,
             relief_slide_px: 1.0,
+            shaped: Some(super::shaped::ShapedOptions::default()),
         }
     }
 }
@@ -154,6 +158,35 @@ fn cluster_vertices(
     (clustered_positions, clustered_triangles)
 }
 
+/// A point of the reference's surface (a triangle's corners and their
+/// barycentric weights) held at a point of the target.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pin {
+    /// The reference triangle's corners.
+    pub triangle: [u32; 3],
+    /// Barycentric weights of the corners (summing to 1).
+    pub weights: [f32; 3],
+    /// Where the point is held (the target's space, reference units).
+    pub target: Vec3,
+}
+
+/// What a fit holds beyond its matches ([`register_constrained`]): each
+/// term adds weight · |fitted point − where it is held|² to the energy.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Constraints<'a> {
+    /// Where the fit starts (one position per reference vertex): the first
+    /// pass's matches are sought from there. `None`: the reference as it is.
+    pub start: Option<&'a [Vec3]>,
+    /// Points of the reference held at points of the target.
+    pub pins: &'a [Pin],
+    /// Weight of each pin, against an inner match's 1.
+    pub pin_weight: f64,
+    /// Reference vertices held at points (vertex, point).
+    pub holds: &'a [(u32, Vec3)],
+    /// Weight of each hold, against an inner match's 1.
+    pub hold_weight: f64,
+}
+
 /// What [`register`] did.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Registration {
@@ -180,7 +213,49 @@ pub fn register(
     px_per_unit: f64,
     options: &RegisterOptions,
 ) -> Registration {
+    register_constrained(
+        positions,
+        triangles,
+        target,
+        target_triangles,
+        px_per_unit,
+        options,
+        &Constraints::default(),
+    )
+}
+
+/// [`register`] from `constraints.start`, with its pins and holds added to
+/// the energy (each pin a point of the reference, each hold a vertex, drawn
+/// towards where it is held). Pins and holds out of range or not finite are
+/// left out. [`RegisterOptions::shaped`] is not read here.
+pub fn register_constrained(
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+    target: &[Vec3],
+    target_triangles: &[[u32; 3]],
+    px_per_unit: f64,
+    options: &RegisterOptions,
+    constraints: &Constraints,
+) -> Registration {
     let n = positions.len();
+    let pins: Vec<&Pin> = constraints
+        .pins
+        .iter()
+        .filter(|p| {
+            p.triangle.iter().all(|&v| (v as usize) < n)
+                && p.target.is_finite()
+                && p.weights.iter().all(|w| w.is_finite())
+        })
+        .collect();
+    let holds: Vec<&(u32, Vec3)> = constraints
+        .holds
+        .iter()
+        .filter(|(v, q)| (*v as usize) < n && q.is_finite())
+        .collect();
+    let (pin_weight, hold_weight) = (
+        constraints.pin_weight.max(0.0),
+        constraints.hold_weight.max(0.0),
+    );
     let unchanged = Registration {
         positions: positions.to_vec(),
         matched: 0,
@@ -306,9 +381,24 @@ pub fn register(
         degree[b as usize] += 1.0;
     }
     let matrix = |weights: &[f64], alpha: f64| {
-        let mut entries: Vec<Triplet<usize, usize, f64>> = Vec::with_capacity(n + 2 * edges.len());
+        let mut entries: Vec<Triplet<usize, usize, f64>> =
+            Vec::with_capacity(n + 2 * edges.len() + 9 * pins.len() + holds.len());
         for i in 0..n {
             entries.push(Triplet::new(i, i, weights[i] + alpha * degree[i] + EPSILON));
+        }
+        // A pin's |Σ wₖ (vₖ + dₖ) − q|² couples its triangle's corners (the
+        // reference's edges: the pattern does not grow); repeated entries
+        // are summed.
+        for pin in &pins {
+            for (a, wa) in pin.triangle.iter().zip(pin.weights) {
+                for (b, wb) in pin.triangle.iter().zip(pin.weights) {
+                    let value = pin_weight * f64::from(wa * wb);
+                    entries.push(Triplet::new(*a as usize, *b as usize, value));
+                }
+            }
+        }
+        for (v, _) in &holds {
+            entries.push(Triplet::new(*v as usize, *v as usize, hold_weight));
         }
         for &[a, b] in &edges {
             entries.push(Triplet::new(a as usize, b as usize, -alpha));
@@ -341,7 +431,10 @@ pub fn register(
     let mut factor = vec![0.0f64; symbolic.len_val()];
 
     let steps = options.steps.max(1);
-    let mut fitted = positions.to_vec();
+    let mut fitted = match constraints.start {
+        Some(start) if start.len() == n && start.iter().all(|p| p.is_finite()) => start.to_vec(),
+        _ => positions.to_vec(),
+    };
     let mut result = unchanged.clone();
     let mut last_found: Vec<Option<SurfacePoint>> = vec![None; n];
     for step in 0..steps {
@@ -448,6 +541,23 @@ pub fn register(
                 Some((u, _)) => weights[i] * (u - positions[i])[axis] as f64,
                 None => 0.0,
             });
+            for pin in &pins {
+                let at: Vec3 = (0..3)
+                    .map(|k| positions[pin.triangle[k] as usize] * pin.weights[k])
+                    .sum();
+                let pull = pin.target - at;
+                for (v, w) in pin.triangle.iter().zip(pin.weights) {
+                    for axis in 0..3 {
+                        rhs[(*v as usize, axis)] += pin_weight * f64::from(w * pull[axis]);
+                    }
+                }
+            }
+            for (v, q) in &holds {
+                let pull = *q - positions[*v as usize];
+                for axis in 0..3 {
+                    rhs[(*v as usize, axis)] += hold_weight * f64::from(pull[axis]);
+                }
+            }
             llt.solve_in_place_with_conj(
                 Conj::No,
                 rhs.as_mut(),
@@ -797,5 +907,120 @@ mod tests {
         );
         assert_eq!(fit.matched, 0);
         assert_eq!(fit.positions, reference);
+    }
+
+    #[test]
+    fn a_pin_draws_its_point_and_a_hold_its_vertex() {
+        // Reference and target the same flat sheet: left alone, the fit
+        // stays where it is; a pin at a triangle's centroid 3 px along x and
+        // a hold on a vertex 2 px along y each draw the fit most of the way
+        // there, along the sheet, and the far side less.
+        let (reference, triangles) = sheet(21, |_, _| 0.0);
+        let (target, target_triangles) = sheet(41, |_, _| 0.0);
+        let near = |p: Vec3, q: [f32; 2]| (p.truncate() - glam::Vec2::from(q)).length();
+        let pinned = *triangles
+            .iter()
+            .find(|t| {
+                t.iter()
+                    .all(|&v| near(reference[v as usize], [0.3, 0.5]) < 0.08)
+            })
+            .expect("a triangle near (0.3, 0.5)");
+        let centroid = |p: &[Vec3]| pinned.iter().map(|&v| p[v as usize]).sum::<Vec3>() / 3.0;
+        let held = (0..reference.len())
+            .min_by(|&a, &b| {
+                near(reference[a], [0.7, 0.5]).total_cmp(&near(reference[b], [0.7, 0.5]))
+            })
+            .expect("vertices");
+        let far = (0..reference.len())
+            .min_by(|&a, &b| {
+                near(reference[a], [0.5, 0.05]).total_cmp(&near(reference[b], [0.5, 0.05]))
+            })
+            .expect("vertices");
+        let fit = |constraints: &Constraints| {
+            register_constrained(
+                &reference,
+                &triangles,
+                &target,
+                &target_triangles,
+                100.0,
+                &RegisterOptions::default(),
+                constraints,
+            )
+            .positions
+        };
+        let free = fit(&Constraints::default());
+        let moved = free
+            .iter()
+            .zip(&reference)
+            .map(|(a, b)| (*a - *b).length())
+            .fold(0.0f32, f32::max);
+        assert!(moved < 1e-3, "{moved}");
+        let pins = [Pin {
+            triangle: pinned,
+            weights: [1.0 / 3.0; 3],
+            target: centroid(&reference) + Vec3::new(0.03, 0.0, 0.0),
+        }];
+        let holds = [(held as u32, reference[held] + Vec3::new(0.0, 0.02, 0.0))];
+        let drawn = fit(&Constraints {
+            pins: &pins,
+            pin_weight: 100.0,
+            holds: &holds,
+            hold_weight: 100.0,
+            ..Constraints::default()
+        });
+        let pin_moved = centroid(&drawn) - centroid(&reference);
+        assert!(
+            pin_moved.x > 0.02 && pin_moved.z.abs() < 1e-3,
+            "{pin_moved}"
+        );
+        let hold_moved = drawn[held] - reference[held];
+        assert!(
+            hold_moved.y > 0.015 && hold_moved.z.abs() < 1e-3,
+            "{hold_moved}"
+        );
+        // The membrane spreads the pull, fading with distance (the flat
+        // target holds nothing along it).
+        let far_moved = (drawn[far] - reference[far]).length();
+        assert!(
+            far_moved < 0.5 * pin_moved.length(),
+            "{far_moved} vs {pin_moved}"
+        );
+    }
+
+    #[test]
+    fn a_fit_starts_where_it_is_told() {
+        // A sheet 0.2 over the target is out of reach (12 px at 100 px per
+        // unit); started on it, the fit is held there by its matches.
+        let (reference, triangles) = sheet(21, |_, _| 0.2);
+        let (target, target_triangles) = sheet(41, |_, _| 0.0);
+        let start: Vec<Vec3> = reference
+            .iter()
+            .map(|p| *p - Vec3::new(0.0, 0.0, 0.2))
+            .collect();
+        let fit = |start: Option<&[Vec3]>| {
+            register_constrained(
+                &reference,
+                &triangles,
+                &target,
+                &target_triangles,
+                100.0,
+                &RegisterOptions::default(),
+                &Constraints {
+                    start,
+                    ..Constraints::default()
+                },
+            )
+        };
+        assert_eq!(fit(None).matched, 0);
+        let started = fit(Some(&start));
+        assert!(started.matched > 300, "{}", started.matched);
+        let worst = started
+            .positions
+            .iter()
+            .map(|p| p.z.abs())
+            .fold(0.0f32, f32::max);
+        assert!(worst < 0.02, "{worst}");
+        // A start of another length is not one.
+        assert_eq!(fit(Some(&start[1..])).matched, 0);
     }
 }

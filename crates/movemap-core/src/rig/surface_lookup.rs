@@ -222,21 +222,51 @@ pub(super) fn rig_vertices_surface_each(
         );
         return (source, None);
     };
-    let normals = crate::vertex_normals(positions, triangles);
-    let lookup_cell = (surface.max_distance_px / maps.frame.px_per_unit()) as f32;
     // With the registration, the reference's surface as fitted to the
-    // target: the same triangles and movements, where the target lies.
-    let fitted = surface.register.map(|register| {
-        super::register::register(
-            reference.positions,
-            reference.triangles,
-            &points,
-            triangles,
-            maps.frame.px_per_unit(),
-            &register,
-        )
-        .positions
-    });
+    // target: the same triangles and movements, where the target lies; with
+    // its second fit, the target matched as it is shaped.
+    let (points, fitted, shaped) = match surface.register {
+        None => (points, None, false),
+        Some(register) => {
+            let first = super::register::register(
+                reference.positions,
+                reference.triangles,
+                &points,
+                triangles,
+                maps.frame.px_per_unit(),
+                &register,
+            )
+            .positions;
+            let second = register.shaped.and_then(|shaped| {
+                super::shaped::fit_shaped(
+                    &super::shaped::ReferenceSide {
+                        positions: reference.positions,
+                        triangles: reference.triangles,
+                        frame: &maps.frame,
+                    },
+                    &super::shaped::TargetSide {
+                        positions,
+                        triangles,
+                        frame: target_frame,
+                        reference_from_target,
+                        carried: &points,
+                    },
+                    &first,
+                    &register,
+                    &shaped,
+                )
+            });
+            match second {
+                Some(fit) => (fit.target, Some(fit.fitted), true),
+                None => (points, Some(first), false),
+            }
+        }
+    };
+    // The target's normals as matched: its own (the warped copy's x and y
+    // are stretched, its normals not), or the shaped copy's (turned by the
+    // similarity).
+    let normals = crate::vertex_normals(if shaped { &points } else { positions }, triangles);
+    let lookup_cell = (surface.max_distance_px / maps.frame.px_per_unit()) as f32;
     let lookup = SurfaceLookup::new(
         fitted.as_deref().unwrap_or(reference.positions),
         reference.triangles,
