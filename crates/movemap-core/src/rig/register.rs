@@ -358,14 +358,7 @@ pub fn register_constrained(
         })
         .collect();
     let target_border = BorderSegments::new(target, border_segments, reach);
-    let reference_border: Vec<bool> = {
-        let mut on = vec![false; n];
-        for key in border_edge_keys(triangles) {
-            on[(key >> 32) as usize] = true;
-            on[(key & 0xffff_ffff) as usize] = true;
-        }
-        on
-    };
+    let reference_border = border_vertices(n, triangles);
 
     // The reference's edges and the matrix pattern: diagonal and edges.
     let mut edges: Vec<[u32; 2]> = triangles
@@ -643,6 +636,17 @@ fn border_edge_keys(triangles: &[[u32; 3]]) -> Vec<u64> {
         .filter(|run| run.len() == 1)
         .map(|run| run[0])
         .collect()
+}
+
+/// Per vertex of a surface of `count` vertices, whether it lies on an edge
+/// of one triangle only (its border).
+pub(super) fn border_vertices(count: usize, triangles: &[[u32; 3]]) -> Vec<bool> {
+    let mut on = vec![false; count];
+    for key in border_edge_keys(triangles) {
+        on[(key >> 32) as usize] = true;
+        on[(key & 0xffff_ffff) as usize] = true;
+    }
+    on
 }
 
 /// The target's border edges (each with its triangle's normal) on a grid of

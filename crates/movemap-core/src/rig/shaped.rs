@@ -34,7 +34,7 @@ use crate::maps::raster::{rasterize, Raster, NO_TRIANGLE};
 use crate::{MapFrame, Similarity};
 
 use super::point_grid::PointGrid;
-use super::register::{register_constrained, Constraints, Pin, RegisterOptions};
+use super::register::{border_vertices, register_constrained, Constraints, Pin, RegisterOptions};
 use super::surface::SurfaceLookup;
 
 /// Settings of the second fit ([`RegisterOptions::shaped`]).
@@ -268,25 +268,6 @@ fn front_point(
         return Some((tri, raster.weights[at]));
     }
     Some((tri, weights.map(|x| (x / sum) as f32)))
-}
-
-/// Per vertex, whether it lies on an edge of one triangle only.
-fn border_vertices(count: usize, triangles: &[[u32; 3]]) -> Vec<bool> {
-    let mut edges: Vec<[u32; 2]> = triangles
-        .iter()
-        .flat_map(|&[a, b, c]| [[a, b], [b, c], [c, a]])
-        .map(|[p, q]| [p.min(q), p.max(q)])
-        .collect();
-    edges.sort_unstable();
-    let mut on = vec![false; count];
-    for run in edges.chunk_by(|x, y| x == y) {
-        if run.len() == 1 {
-            for v in run[0] {
-                on[v as usize] = true;
-            }
-        }
-    }
-    on
 }
 
 #[cfg(test)]
