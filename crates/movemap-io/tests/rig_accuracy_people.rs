@@ -1136,7 +1136,8 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          3D at 100 times a match's weight (the two faces' front surfaces under the point's \
          pixels; none where those lie further apart than the reach), holds the reference's \
          vertices within 8 reference pixels of its borders (the lids' and lips' margins) where \
-         the first fit put them at 10 times, and anneals from 20 to 5. Decided on the dev half: \
+         the first fit put them at 10 times, and anneals from 20 to 5 in 2 steps (5, 3, 2, 1 \
+         steps on the dev half: 7.1, 7.1, 7.1, 7.3 % visible). Decided on the dev half: \
          registered lookup 8.3 → 7.1 % visible, hidden 8.2 → 6.5 %, eyelids 11.0 → 9.3 %, the \
          cheek under the eyes 8.8 → 6.8 %, no clicks 9.3 → 8.9 %; the inner lips lose, 6.8 → \
          7.5 %. Tried on the dev half: pins alone, from the reference as it is (at single \

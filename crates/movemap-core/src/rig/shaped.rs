@@ -44,6 +44,10 @@ pub struct ShapedOptions {
     /// [`RegisterOptions::stiffness_end`], in as many steps): it starts from
     /// a fitted surface, not from the reference.
     pub stiffness_start: f64,
+    /// Steps from its first stiffness to the last (geometric), each of the
+    /// first fit's [`RegisterOptions::passes`]: on the evaluation people's
+    /// dev half, 5, 3, 2 and 1 steps gave 7.1, 7.1, 7.1 and 7.3 % visible.
+    pub steps: usize,
     /// Weight of each of the warp's correspondences, against an inner
     /// match's 1.
     pub pin_weight: f64,
@@ -59,6 +63,7 @@ impl Default for ShapedOptions {
     fn default() -> Self {
         ShapedOptions {
             stiffness_start: 20.0,
+            steps: 2,
             pin_weight: 100.0,
             hold_radius_px: 8.0,
             hold_weight: 10.0,
@@ -210,6 +215,7 @@ pub(super) fn fit_shaped(
 
     let options = RegisterOptions {
         stiffness_start: shaped.stiffness_start,
+        steps: shaped.steps,
         ..*register
     };
     let fitted = register_constrained(
