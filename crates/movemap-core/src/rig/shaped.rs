@@ -99,9 +99,17 @@ pub(super) struct TargetSide<'a> {
     pub carried: &'a [Vec3],
 }
 
+/// Above this many triangles the second fit is left out (the first fit's
+/// stands): its closest-point grid over the warped copy and the target's
+/// raster took a 2.2 M-vertex head's rig from 5.5–5.7 to 7.3–8.2 s
+/// (alternated in one run), where the first fit works on a clustered copy
+/// ([`super::register::CLUSTER_ABOVE_TRIANGLES`], the same bound).
+pub const SHAPED_MAX_TRIANGLES: usize = super::register::CLUSTER_ABOVE_TRIANGLES;
+
 /// The second fit: `first` is the reference fitted to `target.carried`.
 /// `None` where no similarity takes the target near its warped copy (fewer
-/// than three carried vertices).
+/// than three carried vertices), or for a target of more than
+/// [`SHAPED_MAX_TRIANGLES`].
 pub(super) fn fit_shaped(
     reference: &ReferenceSide,
     target: &TargetSide,
@@ -109,6 +117,9 @@ pub(super) fn fit_shaped(
     register: &RegisterOptions,
     shaped: &ShapedOptions,
 ) -> Option<ShapedFit> {
+    if target.triangles.len() > SHAPED_MAX_TRIANGLES {
+        return None;
+    }
     let px_per_unit = reference.frame.px_per_unit();
     let (from, to): (Vec<Vec3>, Vec<Vec3>) = target
         .positions
