@@ -1138,16 +1138,16 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          vertices within 8 reference pixels of its borders (the lids' and lips' margins) where \
          the first fit put them at 10 times, and anneals from 20 to 5 in 2 steps (5, 3, 2, 1 \
          steps on the dev half: 7.1, 7.1, 7.1, 7.3 % visible). Decided on the dev half: \
-         registered lookup 8.3 → 7.1 % visible, hidden 8.2 → 6.5 %, eyelids 11.0 → 9.3 %, the \
-         cheek under the eyes 8.8 → 6.8 %, no clicks 9.3 → 8.9 %; the inner lips lose, 6.8 → \
+         registered lookup 8.3 → 7.1 % visible, hidden 8.2 → 6.4 %, eyelids 11.0 → 9.3 %, the \
+         cheek under the eyes 8.8 → 6.9 %, no clicks 9.3 → 8.8 %; the inner lips lose, 6.8 → \
          7.5 %. Tried on the dev half: pins alone, from the reference as it is (at single \
          vertices, weight 1, 10, 100, 1000): 8.6, 7.9, 7.8, 7.9 %; from the first fit, holds \
          none, within 4, 8 or 16 edges of the borders, or everywhere: 7.8, 7.5, 7.2, 7.5, \
          8.0 % (eyelids 10.9, 9.8, 9.1, 10.1, 10.1 %); pins at 1000: 7.3 %; annealed from 200: \
          7.2 %. Without the holds p11, a test person, lost its lips (34.7 %, mouthClose 97 %): \
          that was seen on the test half and is why the holds exist; their reach was chosen on \
-         the dev half. The test half agreeing: 8.3 → 7.6 %, the cheek under the eyes 12.1 → \
-         9.2 %, the worst person 18.4 → 16.8 %, no clicks 10.3 → 9.7 %. Every lookup holds a channel that would \
+         the dev half. The test half agreeing: 8.3 → 7.5 %, the cheek under the eyes 12.1 → \
+         9.4 %, the worst person 18.4 → 16.5 %, no clicks 10.3 → 9.7 %. Every lookup holds a channel that would \
          push a person's lids through each other where they meet (`movemap_core::rig::Lids`: \
          pairs of lid vertices facing each other by the eye anchors, the movements about that \
          eye scaled down, no further than the reference's own lids close). Its settings were varied on the dev half only (last \
