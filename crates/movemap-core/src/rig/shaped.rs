@@ -41,8 +41,8 @@ use super::surface::SurfaceLookup;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ShapedOptions {
     /// Stiffness of its first step (it ends at the first fit's
-    /// [`RegisterOptions::stiffness_end`], in as many steps): it starts from
-    /// a fitted surface, not from the reference.
+    /// [`RegisterOptions::stiffness_end`], in [`ShapedOptions::steps`]
+    /// steps): it starts from a fitted surface, not from the reference.
     pub stiffness_start: f64,
     /// Steps from its first stiffness to the last (geometric), each of the
     /// first fit's [`RegisterOptions::passes`]: on the evaluation people's
