@@ -97,6 +97,9 @@ pub(super) struct TargetSide<'a> {
     /// Per vertex, its point in the reference's space by the warp (NaN
     /// where it has none).
     pub carried: &'a [Vec3],
+    /// The target's frontal raster in `frame`, where the rig has one
+    /// (`None`: rasterised here).
+    pub raster: Option<&'a Raster>,
 }
 
 /// Above this many triangles the second fit is left out (the first fit's
@@ -158,25 +161,28 @@ pub(super) fn fit_shaped(
 
     // The warp's correspondences, each between the two faces' front
     // surfaces.
-    let target_raster = rasterize(
-        &project(target.frame, target.positions),
-        target.triangles,
-        target.frame.size_px,
-    );
+    let target_projected = project(target.frame, target.positions);
+    let own_raster;
+    let target_raster = match target.raster {
+        Some(raster) => raster,
+        None => {
+            own_raster = rasterize(&target_projected, target.triangles, target.frame.size_px);
+            &own_raster
+        }
+    };
     let reference_projected = project(reference.frame, reference.positions);
     let reference_raster = rasterize(
         &reference_projected,
         reference.triangles,
         reference.frame.size_px,
     );
-    let target_projected = project(target.frame, target.positions);
     let pins: Vec<Pin> = target
         .reference_from_target
         .centres()
         .into_iter()
         .filter_map(|c| {
             let (tt, tw) = front_point(
-                &target_raster,
+                target_raster,
                 &target_projected,
                 target.triangles,
                 c.as_vec2(),

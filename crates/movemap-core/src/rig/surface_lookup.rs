@@ -250,6 +250,7 @@ pub(super) fn rig_vertices_surface_each(
                         frame: target_frame,
                         reference_from_target,
                         carried: &points,
+                        raster: target_raster,
                     },
                     &first,
                     &register,
