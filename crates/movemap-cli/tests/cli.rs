@@ -746,7 +746,7 @@ fn default_movements_scale_with_the_face_and_a_far_physical_size_is_warned() {
         (text(&out.stderr), report, mesh)
     };
     let warning = "in physical size";
-    let (stderr, report, plain) = rig(
+    let (plain_stderr, plain_report, plain) = rig(
         "assets/makehuman/head.obj",
         "assets/makehuman/anchors.json",
         "plain",
@@ -754,13 +754,17 @@ fn default_movements_scale_with_the_face_and_a_far_physical_size_is_warned() {
     );
     // The head is life size: its features' spread is the reference's within
     // a few per cent, so no warning.
-    let physical = report["physical_face_scale"]
+    let physical = plain_report["physical_face_scale"]
         .as_f64()
         .expect("physical scale");
     assert!((0.85..1.15).contains(&physical), "{physical}");
-    assert!(!stderr.contains(warning), "{stderr}");
-    // Half as large again: every movement half as large again, exactly (the
-    // same anchors in the frame fitted to the head), and a warning.
+    assert!(!plain_stderr.contains(warning), "{plain_stderr}");
+    // Half as large again: every movement 1.5^share as large (the same
+    // anchors in the frame fitted to the head; the faces' scale drawn
+    // toward life size), and a warning. Exactly but in the mouth cavity
+    // (within 5 % of the longest there): its floor turns with the jaw by the
+    // angle its movement makes with its size, and the movements grow less
+    // than the head.
     let big = tempfile::tempdir().expect("tempdir");
     let (head, anchors) = scaled_makehuman(big.path(), 1.5);
     let (stderr, report, scaled) = rig(&head, &anchors, "big", &[]);
@@ -772,6 +776,24 @@ fn default_movements_scale_with_the_face_and_a_far_physical_size_is_warned() {
         "{big_physical}"
     );
     assert!(stderr.contains(warning), "{stderr}");
+    let grown = 1.5f64.powf(movemap_core::align::warp::FACE_SCALE_SHARE);
+    let moved = |report: &serde_json::Value| {
+        report["physical_movement_scale"]
+            .as_f64()
+            .expect("movement scale")
+    };
+    assert!(
+        (moved(&report) / moved(&plain_report) - grown).abs() < 1e-6,
+        "{report}"
+    );
+    // The cavity's size, as the rig says it.
+    let cavity: usize = stderr
+        .split("the mouth cavity: ")
+        .nth(1)
+        .and_then(|rest| rest.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no mouth cavity: {stderr}"));
+    let grown = grown as f32;
     for (a, b) in plain.morph_targets().iter().zip(scaled.morph_targets()) {
         let longest = a
             .position_deltas
@@ -779,17 +801,52 @@ fn default_movements_scale_with_the_face_and_a_far_physical_size_is_warned() {
             .map(|d| d.length())
             .fold(0.0, f32::max);
         assert!(longest > 0.01, "{} moves", a.name);
+        let mut inexact = 0;
         for (x, y) in a.position_deltas.iter().zip(b.position_deltas.iter()) {
-            assert!(
-                (x * 1.5 - y).length() <= 1e-4 * longest,
-                "{}: {x} vs {y}",
-                a.name
-            );
+            let off = (x * grown - y).length();
+            inexact += usize::from(off > 1e-4 * longest);
+            assert!(off <= 5e-2 * longest, "{}: {x} vs {y}", a.name);
         }
+        assert!(inexact <= cavity, "{}: {inexact} of {cavity}", a.name);
     }
     // Unit vectors keep the movements' physical length: no warning.
     let (stderr, _, _) = rig(&head, &anchors, "units", &["--vectors", "units"]);
     assert!(!stderr.contains(warning), "{stderr}");
+    // A head whose unit is unknown: the faces' scale alone, and said so.
+    let unknown = big.path().join("unknown.obj");
+    let obj = std::fs::read_to_string(repo_root().join("assets/makehuman/head.obj")).expect("obj");
+    assert!(obj.contains("# movemap: unit=dm"));
+    std::fs::write(&unknown, obj.replace("# movemap: unit=dm", "#")).expect("write");
+    let report_path = big.path().join("unknown.json");
+    let mut args = rig_args(
+        &maps,
+        unknown.to_str().expect("utf8"),
+        "assets/makehuman/anchors.json",
+    );
+    let glb = big.path().join("unknown.glb");
+    args.extend_from_slice(&[
+        "--channels",
+        "jawOpen",
+        "--lookup",
+        "map",
+        "-o",
+        glb.to_str().expect("utf8"),
+        "--report",
+        report_path.to_str().expect("utf8"),
+    ]);
+    let out = movemap(&args);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stderr = text(&out.stderr);
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&report_path).expect("report")).expect("json");
+    assert!(
+        stderr
+            .contains("its unit is unknown, so its movements are scaled by its face's size alone"),
+        "{stderr}"
+    );
+    assert!(report["physical_movement_scale"].is_null(), "{report}");
+    assert_eq!(report["movement_scale"], report["face_scale"], "{report}");
+    assert!(!plain_stderr.contains("unit is unknown"), "{plain_stderr}");
 }
 
 #[test]

@@ -436,6 +436,16 @@ impl MovemapApp {
                             "{warning}: the vectors \"units (physical length)\" keep their length"
                         ));
                     }
+                    // The face's scale alone where a unit is unknown: said.
+                    if session.project.settings.vectors
+                        == movemap_io::project_json::Vectors::Similarity
+                        && report.unit_ratio.is_none()
+                    {
+                        self.errors.push(format!(
+                            "a unit is unknown: the movements are scaled by the face's size alone ({:.3}×), not drawn toward life size",
+                            report.face_scale
+                        ));
+                    }
                     if let Some(share) = report.neck_left_out {
                         self.errors.push(format!(
                             "the neck's anchors were left out: with them the warp folded {:.1} % of the face",

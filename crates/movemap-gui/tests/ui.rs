@@ -518,7 +518,8 @@ fn unit_vectors_rescale_every_movement_by_the_units_over_the_face_scale() {
     let units_rig = session.rig.as_ref().expect("rig");
     // The MakeHuman head is in dm, the reference in cm: units alone give
     // 0.1; the face scale is the faces' size ratio by their feature anchors,
-    // so every vector changes by 0.1 / s.
+    // and the default vectors draw it toward 0.1 (`movement_scale`), so
+    // every vector changes by 0.1 / that.
     let target = session.target.as_ref().expect("target");
     let pairs = session.alignment.pairs.as_ref().expect("pairs");
     let face_scale = movemap_core::align::warp::warp_scale(
@@ -527,7 +528,19 @@ fn unit_vectors_rescale_every_movement_by_the_units_over_the_face_scale() {
         session.alignment.warp.as_ref().expect("warp"),
         pairs.face_scale_px(),
     );
-    let expected = (0.1 / face_scale) as f32;
+    let unit_ratio =
+        movemap_core::align::warp::unit_ratio(&session.reference.maps.frame, &target.frame);
+    assert!(
+        unit_ratio.is_some_and(|r| (r - 0.1).abs() < 1e-12),
+        "{unit_ratio:?}"
+    );
+    let moved = movemap_core::align::warp::movement_scale(
+        movemap_core::align::warp::VectorMode::Similarity,
+        face_scale,
+        unit_ratio,
+        movemap_core::align::warp::FACE_SCALE_SHARE,
+    );
+    let expected = (0.1 / moved) as f32;
     assert!(
         (expected - 1.0).abs() > 0.02,
         "the two scales differ: {expected}"

@@ -488,6 +488,9 @@ struct Parts {
     errors: [[f64; 2]; 3],
     /// The rig's face scale over the units' ratio.
     physical_scale: f64,
+    /// The rig's movement scale over the units' ratio: what it scaled every
+    /// movement by (its face scale drawn toward life size).
+    physical_movement_scale: f64,
     /// The rig's face turn.
     turn: Option<movemap_core::rig::FaceTurn>,
     /// Per [`REGIONS`], visible and all face: the rig with the exact
@@ -524,7 +527,7 @@ fn scale_and_turn_errors(
     let report = &rigged.report;
     let ratio = report.unit_ratio.expect("the people's units are known");
     // Target units per reference unit: the rig's and the truth's.
-    let scale = (report.face_scale / (s.scale * ratio)) as f32;
+    let scale = (report.movement_scale / (s.scale * ratio)) as f32;
     let rig_turn = report.face_turn.map_or(Mat3::IDENTITY, |t| t.rotation());
     let undo = s.turn.transpose();
     let carried = [
@@ -567,6 +570,7 @@ fn scale_and_turn_errors(
     Parts {
         errors,
         physical_scale: report.face_scale / ratio,
+        physical_movement_scale: report.movement_scale / ratio,
         turn: report.face_turn,
         by_region,
     }
@@ -867,12 +871,13 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          The error that the {rig}'s own face scale and face turn would give with an exact \
          correspondence: every vertex's movement taken from its true point of the reference \
          (the truth turned back and unscaled), carried by the scale and turn the rig found \
-         (`RigReport::face_scale`, `RigReport::face_turn`), or by one of them and the truth's \
+         (`RigReport::movement_scale`, `RigReport::face_turn`), or by one of them and the truth's \
          other. What the rig loses beyond these is its correspondence (the registration, the \
          lids' hold, the fill). Not a rig: a floor that no registration can go below while the \
-         scale and the turn are found as they are: the scale from the feature anchors' sizes, \
-         which an extreme face's own proportions sway (ICT's movements do not grow with a \
-         face's features, only with the scale a person was made at), and the turn without its \
+         scale and the turn are found as they are: the scale from the feature anchors' sizes \
+         (drawn toward life size), which an extreme face's own proportions sway (ICT's movements \
+         do not grow with a face's features, only with the scale a person was made at), and the \
+         turn without its \
          pitch (a turned person's pitch is lost with the people's shaped pitch, see above). \
          Median visible / all face:\n\n\
          | half | the rig | {a} | {b} | {c} |\n|---|---|---|---|---|",
@@ -907,7 +912,7 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
     }
     writeln!(
         doc,
-        "\n| person | half | the rig | {} | {} | {} | its physical scale (truth) | its turn yaw / pitch / roll (truth) |\n|---|---|---|---|---|---|---|---|",
+        "\n| person | half | the rig | {} | {} | {} | its physical scale: face / movements (truth) | its turn yaw / pitch / roll (truth) |\n|---|---|---|---|---|---|---|---|",
         PARTS[0], PARTS[1], PARTS[2]
     )
     .ok();
@@ -933,8 +938,8 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
         let [yaw, pitch, roll] = people[i].rotation_deg;
         writeln!(
             doc,
-            " {:.3} ({:.2}) | {turn} ({yaw:.0}° / {pitch:.0}° / {roll:.0}°) |",
-            parts.physical_scale, s.scale
+            " {:.3} / {:.3} ({:.2}) | {turn} ({yaw:.0}° / {pitch:.0}° / {roll:.0}°) |",
+            parts.physical_scale, parts.physical_movement_scale, s.scale
         )
         .ok();
     }
@@ -1095,9 +1100,20 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          dev half: the layout alone 9.4 % visible (worst p10 21.4 %), the sizes alone 10.0 % \
          (18.7 %), the two 9.1 % (20.0 %), and with them hidden 8.4 → 8.3 %, inner lips \
          7.7 → 6.8 %; on the test half the layout alone gave 8.6 % (worst p11 26.2 %). **The default vectors \
-         stay the face's scale**: on the test half they beat unit vectors with every lookup \
-         (medians above), and they do not depend on the target's unit at all (a ratio of pixels), \
-         where unit vectors need it known (`rig` refuses them without). Until this stop the \
+         stay the face's scale, drawn toward life size**: on the test half the face's scale alone \
+         beat unit vectors with every lookup, and it needs no unit (a ratio of pixels), where unit \
+         vectors need the target's unit known (`rig` refuses them without). But a face's features \
+         measure its size with the error of its own proportions (p10's and p11's features are \
+         14 % larger than the scale they were made at), and life size alone misses a face made \
+         larger or smaller (p08, p09). Where both units are known the default takes the face's \
+         scale to the power 0.7 (`FACE_SCALE_SHARE`; the rest of the scale is the change of \
+         units; where a unit is unknown, the face's scale alone, and `rig` says so). Decided on \
+         the dev half, the share 1 (the face's scale alone), 0.8, 0.7, 0.6, 0.5, 0.3 and 0 (unit \
+         vectors) gave the registered lookup 7.1, 6.8, 6.8, 7.0, 7.3, 7.9, 7.8 % visible, the \
+         worst person 18.4, 14.7, 13.2, 12.1, 11.4, 11.4, 14.4 %, the map lookup 11.5, 11.4, \
+         11.5, 11.7, 12.0, 12.7, 12.7 %, and with no clicks (shares 1 to 0.3) 8.8, 8.3, 8.2, \
+         8.3, 8.5, 9.1 % (0.7 for the worst person, 0.8 tying it on the median); the test half agreeing (registered 7.5 → \
+         7.4 %, its worst person 16.5 → 14.0 %, no clicks 9.7 → 9.2 %). Until this stop the \
          scale was the determinant of the warp's affine part, which the thin-plate kernel takes \
          part of a change of size from: it judged the bundled MakeHuman head 0.62× the \
          reference (0.97× by its eyes' width) and p06 1.58×, and that made the map lookup's \

@@ -31,7 +31,8 @@ pub enum KernelName {
 pub enum Vectors {
     /// Local Jacobian for x, y, its scale for z (also converts units).
     Jacobian,
-    /// The faces' scale (their size ratio by the feature anchors) on all axes.
+    /// The faces' scale (their size ratio by the feature anchors) on all
+    /// axes, drawn toward life size where both units are known.
     Similarity,
     /// The change of units alone: movements keep their physical length
     /// (life-size models with known units).

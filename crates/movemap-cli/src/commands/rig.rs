@@ -125,8 +125,9 @@ pub struct Args {
     #[arg(long, default_value_t = 24.0, value_parser = crate::values::non_negative)]
     pub fade_px: f64,
     /// How displacement vectors are carried into the target (similarity: the
-    /// faces' size ratio by their feature anchors and the change of units; measured best on
-    /// people it was not tuned on, see docs/rig-accuracy-people.md).
+    /// faces' size ratio by their feature anchors, drawn toward life size
+    /// where both units are known; measured best on people it was not tuned
+    /// on, see docs/rig-accuracy-people.md).
     #[arg(long, value_enum, default_value = "similarity")]
     pub vectors: Vectors,
     /// The anchor warp's kernel and smoothing.
@@ -809,6 +810,20 @@ pub fn run(args: &Args) -> Result<()> {
             target_name.display(),
         );
     }
+    // Where a unit is unknown the default vectors cannot draw the face's
+    // scale toward life size: said, not silent.
+    if matches!(args.vectors, Vectors::Similarity) && report.unit_ratio.is_none() {
+        let whose = if target_frame.unit == LengthUnit::Unknown {
+            "its unit is unknown"
+        } else {
+            "the maps' unit is unknown"
+        };
+        eprintln!(
+            "note: {}: {whose}, so its movements are scaled by its face's size alone ({:.3}×; with both units known, they are drawn toward life size: --unit)",
+            target_name.display(),
+            report.face_scale,
+        );
+    }
     if report.folded_share > FOLD_WARNING_SHARE {
         eprintln!(
             "warning: the anchor warp folds on {:.2} % of the face: check the anchors",
@@ -861,6 +876,8 @@ pub fn run(args: &Args) -> Result<()> {
             "neck_left_out_folded_share": report.neck_left_out,
             "face_scale": report.face_scale,
             "physical_face_scale": report.physical_scale(),
+            "movement_scale": report.movement_scale,
+            "physical_movement_scale": report.physical_movement_scale(),
             "head_rotation_deg": report.head_rotation.map(|t| json!({"angle": t.angle_deg, "yaw": t.yaw_deg, "pitch": t.pitch_deg, "roll": t.roll_deg, "anchors": t.anchors})),
             "face_turn_deg": report.face_turn.map(|t| json!({"yaw": t.yaw_deg, "roll": t.roll_deg, "pitch_not_used": t.pitch_deg, "pairs": t.pairs})),
             "lids_held": report.lids_held.iter().map(|(channel, factor)| json!({"channel": channel, "factor": factor})).collect::<Vec<_>>(),

@@ -18,8 +18,11 @@ pub enum VectorMode {
     /// (√|det|) for z, including the change of units between the frames.
     #[default]
     Jacobian,
-    /// By the faces' overall scale ([`warp_scale`]: the ratio of the two
-    /// faces' sizes by their feature anchors) on all three axes.
+    /// By one scale on all three axes: the faces' overall scale
+    /// ([`warp_scale`]: the ratio of the two faces' sizes by their feature
+    /// anchors), drawn toward life size where both units are known
+    /// ([`movement_scale`]: [`FACE_SCALE_SHARE`] of it from the faces'
+    /// sizes, the rest from the change of units).
     Similarity,
     /// By the change of units alone: a movement keeps its physical length
     /// whatever the size of the face, as in statistical face models
@@ -29,6 +32,61 @@ pub enum VectorMode {
     Units,
     /// Copied as they are.
     None,
+}
+
+/// How much of the movements' scale [`VectorMode::Similarity`] takes from
+/// the faces' sizes where both units are known, on a log scale: the
+/// movements are scaled by `face^share · units^(1 − share)` (`face`: the
+/// faces' scale by their feature anchors, [`warp_scale`]; `units`: the
+/// change of units, [`unit_ratio`]). A face's features measure its size
+/// with the error of its own proportions (an extreme face's eyes and mouth
+/// 14 % larger than its head's scale), and a face's movements do not grow
+/// with its proportions; life size alone misses a face made larger or
+/// smaller. Decided on the evaluation people's dev half
+/// (docs/rig-accuracy-people.md): shares 1, 0.8, 0.7, 0.6, 0.5, 0.3, 0
+/// gave the registered lookup 7.1, 6.8, 6.8, 7.0, 7.3, 7.9, 7.8 % visible,
+/// the worst person 18.4, 14.7, 13.2, 12.1, 11.4, 11.4, 14.4 %.
+pub const FACE_SCALE_SHARE: f64 = 0.7;
+
+/// What vectors carried by `mode` are scaled by (target model units per
+/// reference model unit), given the faces' scale (`face_scale`,
+/// [`warp_scale`]), the change of units where both are known
+/// (`unit_ratio`, [`unit_ratio`]) and the share of the faces' scale in it
+/// for [`VectorMode::Similarity`] (`face_share`, [`FACE_SCALE_SHARE`] by
+/// default; clamped to 0–1, 1 where it is not finite). Where either unit is
+/// unknown, the faces' scale alone (also for [`VectorMode::Units`]).
+/// [`VectorMode::Jacobian`] and [`VectorMode::None`] scale by the faces'
+/// scale here (their own maps are the warp's).
+///
+/// ```
+/// use movemap_core::align::warp::{movement_scale, VectorMode};
+/// // A face 1.2× the reference's in mm against cm: 10 × 1.2^0.5.
+/// let s = movement_scale(VectorMode::Similarity, 12.0, Some(10.0), 0.5);
+/// assert!((s - 10.0 * 1.2f64.sqrt()).abs() < 1e-12);
+/// assert_eq!(movement_scale(VectorMode::Units, 12.0, Some(10.0), 0.5), 10.0);
+/// assert_eq!(movement_scale(VectorMode::Similarity, 12.0, None, 0.5), 12.0);
+/// ```
+pub fn movement_scale(
+    mode: VectorMode,
+    face_scale: f64,
+    unit_ratio: Option<f64>,
+    face_share: f64,
+) -> f64 {
+    let Some(ratio) = unit_ratio.filter(|r| r.is_finite() && *r > 0.0) else {
+        return face_scale;
+    };
+    match mode {
+        VectorMode::Units => ratio,
+        VectorMode::Similarity if face_scale.is_finite() && face_scale > 0.0 => {
+            let share = if face_share.is_finite() {
+                face_share.clamp(0.0, 1.0)
+            } else {
+                1.0
+            };
+            ratio * (face_scale / ratio).powf(share)
+        }
+        _ => face_scale,
+    }
 }
 
 /// Grid spacing, in pixels, at which the warp is evaluated exactly.
@@ -139,15 +197,17 @@ pub fn warp_field(
     let vector_map = match mode {
         VectorMode::None => vec![DMat2::IDENTITY; reference_px.len()],
         VectorMode::Similarity | VectorMode::Units => {
-            let s = match (mode, unit_ratio(reference_frame, &target_frame)) {
-                (VectorMode::Units, Some(ratio)) => ratio,
-                _ => warp_scale(
+            let s = movement_scale(
+                mode,
+                warp_scale(
                     reference_frame,
                     &target_frame,
                     reference_from_target,
                     face_scale_px,
                 ),
-            };
+                unit_ratio(reference_frame, &target_frame),
+                FACE_SCALE_SHARE,
+            );
             vec![DMat2::from_diagonal(DVec2::splat(s)); reference_px.len()]
         }
         VectorMode::Jacobian => reference_from_target

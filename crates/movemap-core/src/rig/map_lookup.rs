@@ -8,7 +8,8 @@ use rayon::prelude::*;
 
 use crate::align::rbf::RbfTransform;
 use crate::align::warp::{
-    linear, taps, unit_ratio, warp_scale, GridWarp, Taps, VectorMode, WARP_GRID_STEP_PX,
+    linear, movement_scale, taps, unit_ratio, warp_scale, GridWarp, Taps, VectorMode,
+    WARP_GRID_STEP_PX,
 };
 use crate::{MapFrame, MovementMaps, VertexDeltas};
 
@@ -338,10 +339,12 @@ impl MapSamples {
                 reference_from_target,
                 options.face_scale_px,
             );
-            let factor = match (options.vectors, unit_ratio(&maps.frame, target_frame)) {
-                (VectorMode::Units, Some(ratio)) => (ratio / s) as f32,
-                _ => 1.0,
-            };
+            let factor = (movement_scale(
+                options.vectors,
+                s,
+                unit_ratio(&maps.frame, target_frame),
+                options.face_scale_share,
+            ) / s) as f32;
             (DMat2::from_diagonal(DVec2::splat(s)), factor)
         };
         let size = maps.frame.size_px;
@@ -752,8 +755,9 @@ mod tests {
 
     #[test]
     fn unit_vectors_keep_the_physical_length_on_a_smaller_face() {
-        // A face 0.8 times the reference's size, in millimetres: the warp's
-        // scale shrinks vectors to 8 mm per reference cm, units alone keep 10.
+        // A face 0.8 times the reference's size, in millimetres: the faces'
+        // scale alone shrinks vectors to 8 mm per reference cm, units alone
+        // keep 10, the default similarity takes 0.8^share of the 10.
         let maps = flat_maps();
         let (positions, triangles) = grid(9, |_, _| 0.0);
         let small: Vec<Vec3> = positions.iter().map(|p| *p * 8.0).collect();
@@ -762,25 +766,38 @@ mod tests {
         frame.pixel_from_model[1][1] /= 8.0;
         frame.unit = crate::LengthUnit::Millimetre;
         let warp = identity_warp(&maps.frame);
-        let rig = |frame: &MapFrame, vectors| {
+        let rig = |frame: &MapFrame, vectors, face_scale_share| {
             let options = RigOptions {
                 vectors,
+                face_scale_share,
                 ..RigOptions::default()
             };
             rig_vertices(&maps, frame, &warp, &small, &triangles, &options)
         };
-        for (mode, factor) in [(VectorMode::Similarity, 8.0), (VectorMode::Units, 10.0)] {
-            let result = rig(&frame, mode);
+        let share = crate::align::warp::FACE_SCALE_SHARE;
+        for (mode, share, factor) in [
+            (
+                VectorMode::Similarity,
+                share,
+                10.0 * 0.8f32.powf(share as f32),
+            ),
+            (VectorMode::Similarity, 1.0, 8.0),
+            (VectorMode::Similarity, 0.0, 10.0),
+            (VectorMode::Units, share, 10.0),
+        ] {
+            let result = rig(&frame, mode, share);
             assert!(result.source.iter().all(|s| *s == VertexSource::Sampled));
             for d in result.deltas[0].iter() {
                 let want = Vec3::new(1.0, 2.0, 3.0) * factor;
-                assert!((d - want).length() < 1e-3, "{mode:?}: {d}");
+                assert!((d - want).length() < 1e-3, "{mode:?} {share}: {d}");
             }
         }
-        // Without a known unit, units fall back to the warp's scale.
+        // Without a known unit, both fall back to the faces' scale alone.
         frame.unit = crate::LengthUnit::Unknown;
-        let result = rig(&frame, VectorMode::Units);
-        assert!((result.deltas[0][0] - Vec3::new(8.0, 16.0, 24.0)).length() < 1e-3);
+        for mode in [VectorMode::Units, VectorMode::Similarity] {
+            let result = rig(&frame, mode, share);
+            assert!((result.deltas[0][0] - Vec3::new(8.0, 16.0, 24.0)).length() < 1e-3);
+        }
     }
 
     #[test]

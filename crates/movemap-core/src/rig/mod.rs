@@ -7,7 +7,8 @@
 //! anchors) sends it to reference pixel `W(p)`, where the maps are sampled
 //! (bilinear over covered pixels). The reference vector is carried into the
 //! target's model space by the faces' scale (their size ratio by the feature
-//! anchors, [`crate::align::warp::warp_scale`]; default,
+//! anchors, [`crate::align::warp::warp_scale`], drawn toward life size where
+//! both units are known, [`crate::align::warp::movement_scale`]; default,
 //! [`VectorMode::Similarity`](crate::align::warp::VectorMode::Similarity)) or by `L_t⁻¹ J_W(p)⁻¹ L_r` for x, y (L: the
 //! frames' linear parts, so units convert too) and that map's scale for z,
 //! as in [`crate::align::warp`].

@@ -51,6 +51,12 @@ pub struct RigOptions {
     /// [`super::rig_target`] sets it from the feature anchors where it is
     /// `None`.
     pub face_scale_px: Option<f64>,
+    /// How much of the movements' scale the similarity vectors take from
+    /// the faces' sizes where both units are known, the rest from the
+    /// change of units (0–1, on a log scale; default
+    /// [`crate::align::warp::FACE_SCALE_SHARE`]; 1: the faces' scale alone;
+    /// see [`crate::align::warp::movement_scale`]).
+    pub face_scale_share: f64,
     /// How vertices without a sample are filled.
     pub hidden: HiddenFill,
     /// Distance over the mesh, in target pixels, over which filled values
@@ -105,6 +111,7 @@ impl Default for RigOptions {
         RigOptions {
             vectors: VectorMode::Similarity,
             face_scale_px: None,
+            face_scale_share: crate::align::warp::FACE_SCALE_SHARE,
             hidden: HiddenFill::Diffuse,
             fade_px: 24.0,
             depth_tolerance_px: 2.0,

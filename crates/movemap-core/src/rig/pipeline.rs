@@ -208,6 +208,10 @@ pub struct RigReport {
     /// Target units per reference unit by the two frames' units alone,
     /// where both are known ([`crate::align::warp::unit_ratio`]).
     pub unit_ratio: Option<f64>,
+    /// What the rig's vectors scaled every movement by (target units per
+    /// reference unit, [`crate::align::warp::movement_scale`]): for the
+    /// default vectors the faces' scale drawn toward the change of units.
+    pub movement_scale: f64,
 }
 
 /// Physical size of the target's face against the reference's (by the
@@ -217,16 +221,24 @@ pub const PHYSICAL_SCALE_RANGE: [f64; 2] = [0.8, 1.25];
 
 impl RigReport {
     /// The target's face against the reference's in physical size (the
-    /// faces' scale over the units' ratio), where both units are known: the
-    /// default vectors scale every movement by it.
+    /// faces' scale over the units' ratio), where both units are known.
     pub fn physical_scale(&self) -> Option<f64> {
         self.unit_ratio.map(|ratio| self.face_scale / ratio)
+    }
+
+    /// The target's movements against the reference's in physical length
+    /// ([`RigReport::movement_scale`] over the units' ratio), where both
+    /// units are known: for the default vectors
+    /// [`RigReport::physical_scale`] to the power
+    /// [`crate::align::warp::FACE_SCALE_SHARE`].
+    pub fn physical_movement_scale(&self) -> Option<f64> {
+        self.unit_ratio.map(|ratio| self.movement_scale / ratio)
     }
 
     /// [`RigReport::physical_scale`] where it lies outside
     /// [`PHYSICAL_SCALE_RANGE`]: a face far larger or smaller than the
     /// reference (or a wrong unit), whose movements the default vectors
-    /// scale by as much (a blink may cross the lids or leave them open).
+    /// scale by much of it (a blink may cross the lids or leave them open).
     pub fn far_physical_scale(&self) -> Option<f64> {
         let [lo, hi] = PHYSICAL_SCALE_RANGE;
         self.physical_scale().filter(|s| !(lo..=hi).contains(s))
@@ -237,8 +249,9 @@ impl RigReport {
     /// lengths).
     pub fn far_physical_scale_warning(&self) -> Option<String> {
         self.far_physical_scale().map(|physical| {
+            let moved = self.physical_movement_scale().unwrap_or(physical);
             format!(
-                "by its anchors the face is {physical:.2}× the reference's in physical size, and every movement is scaled by that (a blink may cross the lids or leave them open)"
+                "by its anchors the face is {physical:.2}× the reference's in physical size, and every movement is scaled by {moved:.2}× (a blink may cross the lids or leave them open)"
             )
         })
     }
@@ -542,6 +555,9 @@ pub fn rig_target_each(
         deltas: Vec::new(),
         source,
     };
+    let face_scale =
+        crate::align::warp::warp_scale(&maps.frame, target.frame, &warp, options.face_scale_px);
+    let unit_ratio = crate::align::warp::unit_ratio(&maps.frame, target.frame);
     let report = RigReport {
         counts: SourceCounts::of(&result.source),
         anchors: pairs.names.clone(),
@@ -555,13 +571,14 @@ pub fn rig_target_each(
         flipped_winding,
         warp_ms,
         lookup_ms: lookup_started.elapsed().as_secs_f64() * 1e3,
-        face_scale: crate::align::warp::warp_scale(
-            &maps.frame,
-            target.frame,
-            &warp,
-            options.face_scale_px,
+        face_scale,
+        unit_ratio,
+        movement_scale: crate::align::warp::movement_scale(
+            options.vectors,
+            face_scale,
+            unit_ratio,
+            options.face_scale_share,
         ),
-        unit_ratio: crate::align::warp::unit_ratio(&maps.frame, target.frame),
     };
     Ok(RiggedTarget {
         result,

@@ -5,7 +5,7 @@ use glam::{DVec2, Vec3};
 use rayon::prelude::*;
 
 use crate::align::rbf::RbfTransform;
-use crate::align::warp::{unit_ratio, warp_scale, GridWarp, VectorMode};
+use crate::align::warp::{movement_scale, unit_ratio, warp_scale, GridWarp};
 use crate::{MapFrame, MovementMaps, VertexDeltas};
 
 use super::batches::channels_in_batches;
@@ -139,7 +139,7 @@ fn carry_into_reference(
 /// smooth, interpolated between cell centres), matched to the closest point of the reference surface whose
 /// normal agrees with its own ([`crate::rig::surface::SurfaceLookup`]), and takes
 /// the reference's displacement there exactly, scaled by the warp's overall
-/// scale (or by the change of units alone with [`VectorMode::Units`]).
+/// scale (or by the change of units alone with [`VectorMode::Units`](crate::align::warp::VectorMode::Units)).
 /// Vertices without a match keep [`super::rig_vertices`]'s result. `movemap rig
 /// --lookup surface` fits `reference_from_target` on the anchors and the
 /// mouth line ([`super::rig_target`] with [`super::Lookup::Surface`]).
@@ -276,10 +276,12 @@ pub(super) fn rig_vertices_surface_each(
     let max_distance = (surface.max_distance_px / maps.frame.px_per_unit()) as f32;
     let matches = lookup.closest_all(&points, &normals, max_distance, surface.min_normal_dot);
     // Vectors by the warp's scale, or by the change of units alone.
-    let vector_scale = match (options.vectors, unit_ratio(&maps.frame, target_frame)) {
-        (VectorMode::Units, Some(ratio)) => ratio as f32,
-        _ => scale as f32,
-    };
+    let vector_scale = movement_scale(
+        options.vectors,
+        scale,
+        unit_ratio(&maps.frame, target_frame),
+        options.face_scale_share,
+    ) as f32;
     // The face's yaw and roll against the reference's, by the matched
     // pairs: every movement, matched, sampled or filled, is turned by it.
     let (from, to): (Vec<Vec3>, Vec<Vec3>) = positions

@@ -392,7 +392,8 @@ fn show(
                 &[(Vectors::Similarity, "face scale"), (Vectors::Units, "units (physical length)")],
             )
             .on_hover_text(
-                    "face scale: movements grow with the target face's size (the paper); \
+                    "face scale: movements grow with the target face's size (the paper), \
+                     drawn toward life size where both units are known; \
                      units: they keep their length in millimetres (life-size models)",
                 );
             ui.add(
