@@ -810,9 +810,13 @@ pub fn run(args: &Args) -> Result<()> {
             target_name.display(),
         );
     }
-    // Where a unit is unknown the default vectors cannot draw the face's
-    // scale toward life size: said, not silent.
-    if matches!(args.vectors, Vectors::Similarity) && report.unit_ratio.is_none() {
+    // Where a unit is unknown (not a photo: its pixels have none) the
+    // default vectors cannot draw the face's scale toward life size: said,
+    // not silent.
+    if matches!(args.vectors, Vectors::Similarity)
+        && report.unit_ratio.is_none()
+        && args.image.is_none()
+    {
         let whose = if target_frame.unit == LengthUnit::Unknown {
             "its unit is unknown"
         } else {
