@@ -1149,7 +1149,7 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          follows the frontal projection; the second carries the target by the similarity \
          nearest that copy, its shape kept, starts the reference where the first fit left it, \
          pins each of the warp's correspondences (the anchors and the mouth line's points) in \
-         3D at 100 times a match's weight (the two faces' front surfaces under the point's \
+         3D at 3 times a match's weight (the two faces' front surfaces under the point's \
          pixels; none where those lie further apart than the reach), holds the reference's \
          vertices within 8 reference pixels of its borders (the lids' and lips' margins) where \
          the first fit put them at 10 times, and anneals from 20 to 5 in 2 steps (5, 3, 2, 1 \
@@ -1163,7 +1163,12 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          7.2 %. Without the holds p11, a test person, lost its lips (34.7 %, mouthClose 97 %): \
          that was seen on the test half and is why the holds exist; their reach was chosen on \
          the dev half. The test half agreeing: 8.3 → 7.5 %, the cheek under the eyes 12.1 → \
-         9.4 %, the worst person 18.4 → 16.5 %, no clicks 10.3 → 9.7 %. Every lookup holds a channel that would \
+         9.4 %, the worst person 18.4 → 16.5 %, no clicks 10.3 → 9.7 %. The pins were at 100 \
+         times until the vectors were drawn toward life size (below); then, on the dev half, \
+         weights 0, 1, 3, 10, 100 gave 6.8, 6.8, 6.7, 6.7, 6.8 % visible and, with anchors \
+         found, 7.5, 7.5, 7.6, 7.8, 8.2 % (a face detector's anchors are a millimetre or two \
+         off, and the fit starts from the first, which holds them already); the test half \
+         agreeing (registered 7.4 → 7.4 %, no clicks 9.2 → 8.7 %). Every lookup holds a channel that would \
          push a person's lids through each other where they meet (`movemap_core::rig::Lids`: \
          pairs of lid vertices facing each other by the eye anchors, the movements about that \
          eye scaled down, no further than the reference's own lids close). Its settings were varied on the dev half only (last \

@@ -49,7 +49,11 @@ pub struct ShapedOptions {
     /// dev half, 5, 3, 2 and 1 steps gave 7.1, 7.1, 7.1 and 7.3 % visible.
     pub steps: usize,
     /// Weight of each of the warp's correspondences, against an inner
-    /// match's 1.
+    /// match's 1. Started from the first fit, which already holds them, the
+    /// pins need little weight, and a face detector's anchors are a
+    /// millimetre or two off: on the evaluation people's dev half, weights
+    /// 0, 1, 3, 10, 100 gave the registered lookup 6.8, 6.8, 6.7, 6.7,
+    /// 6.8 % visible and with anchors found 7.5, 7.5, 7.6, 7.8, 8.2 %.
     pub pin_weight: f64,
     /// Reference vertices within this distance (reference pixels, as a
     /// length) of one of its border vertices are held where the first fit
@@ -64,7 +68,7 @@ impl Default for ShapedOptions {
         ShapedOptions {
             stiffness_start: 20.0,
             steps: 2,
-            pin_weight: 100.0,
+            pin_weight: 3.0,
             hold_radius_px: 8.0,
             hold_weight: 10.0,
         }
