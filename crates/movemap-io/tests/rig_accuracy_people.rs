@@ -1184,7 +1184,13 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          plane, on the matched pairs' two sides), which the correspondence's errors do not tip \
          towards the reference's pose (p04, turned 3° and 2°: 1.9° and 0.9° by the pairs, 3.0° \
          and 1.7° by the planes): decided on the dev half (registered lookup 8.9 → 8.8 %, the \
-         turn's share below 1.2 → 0.6 %), the test half agreeing (8.9 → 8.8 %, 2.4 → 0.9 %). The map lookup turns its movements \
+         turn's share below 1.2 → 0.6 %), the test half agreeing (8.9 → 8.8 %, 2.4 → 0.9 %). \
+         Tried and dropped since: turning by half the pitch too. On the dev half it gave 6.7 → \
+         5.7 % (shares 0.3, 0.7, 1: 6.0, 5.6, 6.0 %), but that median is the two turned people's \
+         (p04 6.7 → 6.1 %, p08 6.7 → 5.2 %; the mean over the six 7.62 → 7.37 %); on the test \
+         half the median went 7.4 → 7.2 % and the mean 8.78 → 8.82 % (its turned people gaining \
+         0.2 and 0.8 point, the others losing up to 0.5), the halves 1.5 points apart. \
+         The map lookup turns its movements \
          the same way, fitted to each sampled vertex and the point of the maps' surface it \
          samples (decided on the dev half: 12.5 → 11.9 %, p04 11.6 → 10.9 %, p08 13.3 → 12.9 %, \
          the others within 0.1 point; the test half 11.8 → 11.6 %). *Anchors found on both faces*: what `movemap rig` does when \

@@ -16,7 +16,9 @@
 //! reference's exact pose measure −4.9° to +3.5° of pitch this way, and
 //! turning their movements by it cost them up to 1.1 points; yaw and roll alone moved the people's medians
 //! by −0.5 points (docs/rig-accuracy-people.md: the dev half decided, the
-//! test half agreed), the untouched people's by at most +0.2.
+//! test half agreed), the untouched people's by at most +0.2. Half the
+//! pitch, tried later, helped the dev half's turned people (its median
+//! 6.7 → 5.7 %) but not the test half's mean (8.78 → 8.82 %): dropped.
 //!
 //! The surface lookups then take the yaw and roll from the two faces'
 //! planes of symmetry instead ([`FaceTurn::by_symmetry`], [`SymmetryPlane`]:
