@@ -1112,8 +1112,10 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          vectors) gave the registered lookup 7.1, 6.8, 6.8, 7.0, 7.3, 7.9, 7.8 % visible, the \
          worst person 18.4, 14.7, 13.2, 12.1, 11.4, 11.4, 14.4 %, the map lookup 11.5, 11.4, \
          11.5, 11.7, 12.0, 12.7, 12.7 %, and with no clicks (shares 1 to 0.3) 8.8, 8.3, 8.2, \
-         8.3, 8.5, 9.1 % (0.7 for the worst person, 0.8 tying it on the median); the test half agreeing (registered 7.5 → \
-         7.4 %, its worst person 16.5 → 14.0 %, no clicks 9.7 → 9.2 %). Until this stop the \
+         8.3, 8.5, 9.1 % (0.7 for the worst person, 0.8 tying it on the median; the mean over \
+         the six, shares 1 to 0.3, 8.68, 7.88, 7.62, 7.47, 7.47, 7.75 %, which would have chosen \
+         0.5–0.6); the test half agreeing (registered 7.5 → 7.4 %, the mean over its six 9.92 → \
+         8.70 %, its worst person 16.5 → 14.0 %, no clicks 9.7 → 9.2 %). Until this stop the \
          scale was the determinant of the warp's affine part, which the thin-plate kernel takes \
          part of a change of size from: it judged the bundled MakeHuman head 0.62× the \
          reference (0.97× by its eyes' width) and p06 1.58×, and that made the map lookup's \

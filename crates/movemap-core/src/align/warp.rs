@@ -45,7 +45,9 @@ pub enum VectorMode {
 /// smaller. Decided on the evaluation people's dev half
 /// (docs/rig-accuracy-people.md): shares 1, 0.8, 0.7, 0.6, 0.5, 0.3, 0
 /// gave the registered lookup 7.1, 6.8, 6.8, 7.0, 7.3, 7.9, 7.8 % visible,
-/// the worst person 18.4, 14.7, 13.2, 12.1, 11.4, 11.4, 14.4 %.
+/// the worst person 18.4, 14.7, 13.2, 12.1, 11.4, 11.4, 14.4 % (the mean
+/// over the six, for 1 to 0.3: 8.68, 7.88, 7.62, 7.47, 7.47, 7.75 %; the
+/// median decided, as it does the project's other settings).
 pub const FACE_SCALE_SHARE: f64 = 0.7;
 
 /// What vectors carried by `mode` are scaled by (target model units per
