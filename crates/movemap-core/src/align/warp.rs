@@ -39,10 +39,10 @@ pub enum VectorMode {
 /// movements are scaled by `face^share · units^(1 − share)` (`face`: the
 /// faces' scale by their feature anchors, [`warp_scale`]; `units`: the
 /// change of units, [`unit_ratio`]). A face's features measure its size
-/// with the error of its own proportions (an extreme face's eyes and mouth
-/// 14 % larger than its head's scale), and a face's movements do not grow
-/// with its proportions; life size alone misses a face made larger or
-/// smaller. Decided on the evaluation people's dev half
+/// with the error of its own proportions (two extreme evaluation people's
+/// features 14 % larger than the scale they were made at), and a face's
+/// movements do not grow with its proportions; life size alone misses a
+/// face made larger or smaller. Decided on the evaluation people's dev half
 /// (docs/rig-accuracy-people.md): shares 1, 0.8, 0.7, 0.6, 0.5, 0.3, 0
 /// gave the registered lookup 7.1, 6.8, 6.8, 7.0, 7.3, 7.9, 7.8 % visible,
 /// the worst person 18.4, 14.7, 13.2, 12.1, 11.4, 11.4, 14.4 % (the mean
