@@ -1175,7 +1175,14 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          pairs of lid vertices facing each other by the eye anchors, the movements about that \
          eye scaled down, no further than the reference's own lids close). Its settings were varied on the dev half only (last \
          stiffness 0.3–5, reach 12–24 px, normal agreement 0.5–0.8): the dev median moved by \
-         less than 0.2 point, and the defaults were kept. The surface and registered lookups turn \
+         less than 0.2 point, and the defaults were kept. Tried and dropped: a bending energy on \
+         the displacements (|L d|², L the umbrella Laplacian over the reference's edges) in place \
+         of the membrane or beside it, in both fits: affine NICP leaves a locally linear stretch \
+         free, where the membrane resists it. On the dev half, bending alone at 5, 30, 100, 300, \
+         1000, 3000 times the stiffness gave 8.0, 7.2, 6.8, 6.6, 6.7, 7.1 % visible; the membrane \
+         at 0.3 beside bending at 300, 6.5 % (eyelids 9.0 → 8.0 %, inner lips 7.3 → 6.1 %, no \
+         clicks 7.6 → 7.3 %); the test half did not agree (7.4 → 7.5 %, eyelids 9.8 → 10.5 %, the \
+         mean over its six 8.78 → 8.90 %; no clicks 8.7 → 8.4 %). The surface and registered lookups turn \
          every movement by the face's yaw and roll against the reference's (`movemap_core::rig::FaceTurn`: \
          the similarity fitted to the matched pairs, its pitch left out, which is as much a face's \
          shape as its pose: the {unturned} of these people not turned measure {pitch_lo:+.1}° to {pitch_hi:+.1}° of it); decided on \

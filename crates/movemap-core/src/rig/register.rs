@@ -27,7 +27,9 @@
 //! membrane (on the evaluation people the anchors' own correspondence is
 //! 1–2 mm off, and the dense one was no better). The second sum
 //! runs over the reference's edges (a membrane on the displacements: the
-//! reference keeps its own shape details while it slides), and α, the
+//! reference keeps its own shape details while it slides; a bending energy
+//! in its place or beside it was tried and dropped, see
+//! docs/rig-accuracy-people.md), and α, the
 //! stiffness, is annealed from stiff to supple, as in optimal-step NICP
 //! (Amberg, Romdhani and Vetter, 2007), with displacements in place of its
 //! per-vertex affine maps. Each pass is one sparse symmetric positive
