@@ -1182,7 +1182,9 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          1000, 3000 times the stiffness gave 8.0, 7.2, 6.8, 6.6, 6.7, 7.1 % visible; the membrane \
          at 0.3 beside bending at 300, 6.5 % (eyelids 9.0 → 8.0 %, inner lips 7.3 → 6.1 %, no \
          clicks 7.6 → 7.3 %); the test half did not agree (7.4 → 7.5 %, eyelids 9.8 → 10.5 %, the \
-         mean over its six 8.78 → 8.90 %; no clicks 8.7 → 8.4 %). The surface and registered lookups turn \
+         mean over its six 8.78 → 8.90 %; no clicks 8.7 → 8.4 %). The same in one fit alone: the \
+         first, dev 6.6 % (no clicks 7.3 %); the second, dev 6.6 % (the mean over its six 7.62 → \
+         7.37 %, no clicks 7.7 %), test 7.4 % (the mean 8.78 → 8.65 %, no clicks 8.7 %). The surface and registered lookups turn \
          every movement by the face's yaw and roll against the reference's (`movemap_core::rig::FaceTurn`: \
          the similarity fitted to the matched pairs, its pitch left out, which is as much a face's \
          shape as its pose: the {unturned} of these people not turned measure {pitch_lo:+.1}° to {pitch_hi:+.1}° of it); decided on \
