@@ -742,9 +742,10 @@ fn default_movements_scale_with_the_face_and_a_far_physical_size_is_warned() {
         assert!(out.status.success(), "{}", text(&out.stderr));
         let report: serde_json::Value =
             serde_json::from_slice(&std::fs::read(&report).expect("report")).expect("json");
-        let mesh = read_glb_in(Path::new(&glb), LengthUnit::Decimetre);
-        (text(&out.stderr), report, mesh)
+        (text(&out.stderr), report, glb)
     };
+    // A rigged copy of the head (in decimetres) as it was written.
+    let read = |glb: &str| read_glb_in(Path::new(glb), LengthUnit::Decimetre);
     let warning = "in physical size";
     let (plain_stderr, plain_report, plain) = rig(
         "assets/makehuman/head.obj",
@@ -752,6 +753,7 @@ fn default_movements_scale_with_the_face_and_a_far_physical_size_is_warned() {
         "plain",
         &[],
     );
+    let plain = read(&plain);
     // The head is life size: its features' spread is the reference's within
     // a few per cent, so no warning.
     let physical = plain_report["physical_face_scale"]
@@ -768,6 +770,7 @@ fn default_movements_scale_with_the_face_and_a_far_physical_size_is_warned() {
     let big = tempfile::tempdir().expect("tempdir");
     let (head, anchors) = scaled_makehuman(big.path(), 1.5);
     let (stderr, report, scaled) = rig(&head, &anchors, "big", &[]);
+    let scaled = read(&scaled);
     let big_physical = report["physical_face_scale"]
         .as_f64()
         .expect("physical scale");
@@ -817,28 +820,12 @@ fn default_movements_scale_with_the_face_and_a_far_physical_size_is_warned() {
     let obj = std::fs::read_to_string(repo_root().join("assets/makehuman/head.obj")).expect("obj");
     assert!(obj.contains("# movemap: unit=dm"));
     std::fs::write(&unknown, obj.replace("# movemap: unit=dm", "#")).expect("write");
-    let report_path = big.path().join("unknown.json");
-    let mut args = rig_args(
-        &maps,
+    let (stderr, report, _) = rig(
         unknown.to_str().expect("utf8"),
         "assets/makehuman/anchors.json",
+        "unknown",
+        &[],
     );
-    let glb = big.path().join("unknown.glb");
-    args.extend_from_slice(&[
-        "--channels",
-        "jawOpen",
-        "--lookup",
-        "map",
-        "-o",
-        glb.to_str().expect("utf8"),
-        "--report",
-        report_path.to_str().expect("utf8"),
-    ]);
-    let out = movemap(&args);
-    assert!(out.status.success(), "{}", text(&out.stderr));
-    let stderr = text(&out.stderr);
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(&report_path).expect("report")).expect("json");
     assert!(
         stderr
             .contains("its unit is unknown, so its movements are scaled by its face's size alone"),
