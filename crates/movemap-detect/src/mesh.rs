@@ -67,6 +67,25 @@ pub enum MeshFaceError {
     Detect(#[from] DetectError),
 }
 
+/// The render the detector and the face mesh look at: the mesh's own
+/// frontal shading (`movemap_core::render::render_frontal`).
+///
+/// Tried and dropped: the pixels seen through an opening (an eye socket with
+/// no eyeball, whose view falls on the inside of the head, lit like a face)
+/// shaded dark like a photo's eye, at the ambient shade alone. On the
+/// evaluation people, skins without eyeballs, it found the eyes of the
+/// deep-set extreme faces where the plain render had put them on the fold
+/// above (p07, a test person: no-click rig 28.7 → 18.4 %, now found facing
+/// the camera); the dev half's mean went 10.35 → 9.78 % but its median
+/// stayed 7.6 %. The reference has eyeballs, and its found anchors then keep
+/// another convention than a skin's: the first subject's no-click rig went
+/// 3.3 → 5.0 %. Found on the reference's skin alone (openings dark on both
+/// faces), the people's dev median went 7.6 → 7.7 % (mean 9.45 %), the first
+/// subject's 3.3 → 3.4 % and its turned rig 4.6 → 5.3 % (its frame 3.4° off,
+/// where the eyes-over-mouth lean was measured on plain renders); and a
+/// target with eyeballs, like most characters, would meet the skin's
+/// convention in its stead. Black openings (dev median 7.95 %) and a grey of
+/// 60 (7.55 %) were no better.
 fn render(mesh: &Mesh, positions: &[Vec3], triangles: &[[u32; 3]], frame: &MapFrame) -> RgbImage {
     render_frontal(mesh, Some(positions), frame, triangles, None)
 }
