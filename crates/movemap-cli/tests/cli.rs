@@ -1550,9 +1550,8 @@ fn jaw_open_separates_the_makehuman_lips_in_both_lookups() {
             &p(out_name),
         ]);
         assert!(out.status.success(), "{}", text(&out.stderr));
-        // The surface lookups find the mouth line on both faces.
-        assert_eq!(
-            lookup != "map",
+        // Every lookup finds the mouth line on both faces.
+        assert!(
             text(&out.stderr).contains("and 5 mouth-line points"),
             "{}",
             text(&out.stderr)

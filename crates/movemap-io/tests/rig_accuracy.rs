@@ -719,8 +719,8 @@ fn rig_accuracy_on_another_person_with_exact_truth() {
          change of units alone (cm to mm), keeping its physical length, where the default scales \
          it by the faces' scale (the ratio of the two faces' sizes by the spread of their \
          feature anchors, here {physical:.3} in physical size): ICT's expressions, like those of other statistical face models, do not \
-         depend on identity, so a smaller face moves by as many millimetres. *Mouth line*: the surface lookup's warp \
-         (what `movemap rig --lookup surface` fits) adds to the anchors 5 points where the lips \
+         depend on identity, so a smaller face moves by as many millimetres. *Mouth line*: every lookup's warp \
+         (what `movemap rig` fits) adds to the anchors 5 points where the lips \
          meet on each face, found in its frontal depth image (the deepest point between the lips, \
          or the middle of the gap of an open mouth) at sixths of the way between the lip corners: \
          the paper's anchors follow only the outer lip contour, and between the lips, where the \

@@ -1091,7 +1091,12 @@ fn rig_accuracy_on_people_it_was_not_tuned_on() {
          projection's neighbour lies far along the surface. Decided on the dev half: 2, 3, 4, 6 px \
          gave 12.5, 12.3, 12.3, 12.3 % visible against 13.3 % (the paper's sampling), with \
          anchors found 15.9, 16.2, 16.5, 16.9 % against 17.5 %; the test half agreeing (12.8 → \
-         11.8 %, with anchors found 16.8 → 14.4 %).\n\n\
+         11.8 %, with anchors found 16.8 → 14.4 %). Its warp takes the mouth line too, as the \
+         surface lookups' does (5 points where the lips meet on each face; `RigSettings::\
+         mouth_line`): decided on the dev half, 11.5 → 11.5 % visible, the mean over the six \
+         12.58 → 12.27 %, no person worse (p06 15.0 → 14.0 %, p10 18.7 → 18.1 %), with anchors \
+         found 15.2 → 15.2 % (the mean 18.00 → 17.82 %); the test half agreeing (11.3 → 11.1 %, \
+         the mean 14.48 → 12.70 %, p11 23.4 → 16.5 %; inner lips 34.2 → 28.7 %).\n\n\
          *Unit vectors* (`--vectors units`) carry each movement by the change of units alone, \
          keeping its physical length; the default scales it by the ratio of the two faces' sizes \
          by their feature anchors (eyes, brows, nose, lips): the geometric mean of their layout's \

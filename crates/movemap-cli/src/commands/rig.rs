@@ -33,8 +33,7 @@ pub enum Lookup {
     /// vertex (moved to the nearest point of the maps' surface within 2 px).
     Map,
     /// 3D correspondence: the closest point of the reference surface with a
-    /// compatible normal (the reference mesh stored in the maps file); the
-    /// warp adds the mouth line of both faces to the anchors.
+    /// compatible normal (the reference mesh stored in the maps file).
     Surface,
     /// The surface lookup on the reference's surface fitted to the target
     /// first by non-rigid ICP (dense registration).

@@ -5,14 +5,14 @@
 //!
 //! ```text
 //! AnchorPairs ──fit──▶ RbfTransform (W: target px → reference px)
-//!      │ surface lookup: + mouth line of both faces (with_mouth_line)
+//!      │ + mouth line of both faces (with_mouth_line)
 //!      ▼
 //! rig_with_warp ──Lookup::Map──▶ rig_vertices ─────────────┐
 //!      └─────────Lookup::Surface─▶ rig_vertices_surface ───┴▶ RigResult ──into_rig──▶ Rig
 //! ```
 //!
 //! **A failed mouth line.** The mouth line is an addition to the anchors of
-//! the surface lookup, never a condition of it: where either face has no
+//! every lookup, never a condition of it: where either face has no
 //! mouth line (no `lips.00`/`lips.02` anchors, no surface between the lips)
 //! or the warp with it cannot be fitted or folds where the anchors alone do
 //! not, the rig uses the warp of the anchors alone, and
@@ -48,8 +48,7 @@ pub enum Lookup {
     /// vertex (moved to the nearest point of the maps' surface within
     /// [`super::RigOptions::nearest_px`]).
     Map,
-    /// 3D correspondence with the reference's own mesh (issue 7); its warp
-    /// adds the mouth line of both faces to the anchors.
+    /// 3D correspondence with the reference's own mesh (issue 7).
     Surface,
     /// The surface lookup on the reference's surface fitted to the target
     /// first by non-rigid ICP (issue 17, [`super::register`]).
@@ -93,7 +92,15 @@ pub struct RigSettings {
     pub kernel: Kernel,
     /// Smoothing λ ≥ 0 of the anchor warp (0 interpolates the anchors).
     pub smoothing: f64,
-    /// Surface lookup only: add the mouth line of both faces to the anchors.
+    /// Add the mouth line of both faces to the anchors (every lookup).
+    ///
+    /// The map lookup took it too once the people's evaluation showed it
+    /// helping there (docs/rig-accuracy-people.md; decided on its dev half:
+    /// 11.5 → 11.5 % visible, the mean over the six 12.58 → 12.27 %, no
+    /// person worse; the test half agreeing, 11.3 → 11.1 %, its mean 14.48 →
+    /// 12.70 %; the first subject's 7.1 % unchanged): where the lips meet,
+    /// the maps jump, and the anchors of the lips' contour leave the line
+    /// between them to the warp.
     pub mouth_line: bool,
     /// Vectors, fill, guards.
     pub options: RigOptions,
@@ -114,7 +121,7 @@ impl Default for RigSettings {
     }
 }
 
-/// The mouth line of the surface lookup's warp.
+/// The mouth line of the rig's warp.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MouthLineFit {
     /// Target pixels of the points added to the anchors (empty: none).
@@ -169,8 +176,7 @@ pub struct RigReport {
     pub counts: SourceCounts,
     /// The anchor names the warp was fitted on (without the mouth line).
     pub anchors: Vec<String>,
-    /// The surface lookup's mouth line (`None` for the map lookup or with
-    /// [`RigSettings::mouth_line`] off).
+    /// The warp's mouth line (`None` with [`RigSettings::mouth_line`] off).
     pub mouth_line: Option<MouthLineFit>,
     /// Largest distance between W(target anchor) and its reference anchor, px.
     pub max_anchor_residual_px: f64,
@@ -397,10 +403,10 @@ pub fn rig_target_each(
         };
         Ok((warp, Some(line), share))
     };
-    // The warp of `pairs`: with the mouth line where the lookup wants it
-    // and it does not fold, and its fold share.
+    // The warp of `pairs`: with the mouth line where it is wanted and does
+    // not fold, and its fold share.
     let choose = |pairs: &AnchorPairs| -> Result<ChosenWarp, RigError> {
-        if surface.is_none() || !settings.mouth_line {
+        if !settings.mouth_line {
             let warp = fit(pairs)?;
             let share = share_of(&warp, pairs);
             return Ok((warp, None, share));
