@@ -81,13 +81,15 @@ fn rig(c: &mut Criterion) {
         frame: &frame,
     };
     // The one rig path, as `movemap rig` runs it (the warp fitted, with the
-    // mouth line for the surface lookup, then the lookup and the fill).
+    // mouth line, then the lookup and the fill).
+    let rig_settings = |settings: &RigSettings| {
+        rig_target(black_box(&maps), Some(&mesh), &target, &pairs, settings).expect("rig")
+    };
     let rig_with = |lookup: Lookup| {
-        let settings = RigSettings {
+        rig_settings(&RigSettings {
             lookup,
             ..RigSettings::default()
-        };
-        rig_target(black_box(&maps), Some(&mesh), &target, &pairs, &settings).expect("rig")
+        })
     };
     group.bench_function("line_pixels", |b| {
         b.iter(|| movemap_core::rig::line_pixels(black_box(&maps), 1, 0.6))
@@ -97,6 +99,17 @@ fn rig(c: &mut Criterion) {
     });
     group.bench_function("rig_100k_vertices_57_channels", |b| {
         b.iter(|| rig_with(Lookup::Map))
+    });
+    // The map lookup's warp without the mouth line, as it was fitted before
+    // it took the line: what the line costs it.
+    group.bench_function("rig_100k_vertices_57_channels_no_mouth_line", |b| {
+        b.iter(|| {
+            rig_settings(&RigSettings {
+                lookup: Lookup::Map,
+                mouth_line: false,
+                ..RigSettings::default()
+            })
+        })
     });
     group.bench_function("rig_100k_vertices_57_channels_surface_lookup", |b| {
         b.iter(|| rig_with(Lookup::Surface))
