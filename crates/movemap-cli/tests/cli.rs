@@ -1275,6 +1275,15 @@ fn photo_target_is_rigged_as_a_textured_grid_and_posed_over_the_photo() {
     ] {
         let out = movemap(&args);
         assert!(out.status.success(), "{args:?}: {}", text(&out.stderr));
+        // A photo is flat: its warp takes the anchors alone, no mouth line
+        // (nor a word of one).
+        if args[0] == "rig" {
+            assert!(
+                !text(&out.stderr).contains("mouth"),
+                "{}",
+                text(&out.stderr)
+            );
+        }
     }
     // About 4,600 squares over the face, UVs into the photo.
     let mesh = movemap_io::read_mesh(Path::new(&p("photo.glb"))).expect("rig");

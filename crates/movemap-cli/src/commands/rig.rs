@@ -520,6 +520,10 @@ pub fn run(args: &Args) -> Result<()> {
         lookup: lookup.core(),
         kernel: warp.kernel,
         smoothing: warp.smoothing,
+        // A photo is flat: no depth shows where its lips meet (the deepest
+        // point of a flat cross-section is any), so its warp takes the
+        // anchors alone.
+        mouth_line: args.image.is_none(),
         options: RigOptions {
             vectors: args.vectors.mode(),
             hidden: match args.hidden {

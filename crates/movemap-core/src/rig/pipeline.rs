@@ -100,7 +100,8 @@ pub struct RigSettings {
     /// person worse; the test half agreeing, 11.3 → 11.1 %, its mean 14.48 →
     /// 12.70 %; the first subject's 7.1 % unchanged): where the lips meet,
     /// the maps jump, and the anchors of the lips' contour leave the line
-    /// between them to the warp.
+    /// between them to the warp. Off for a flat target (a photo's grid:
+    /// no depth shows where its lips meet).
     pub mouth_line: bool,
     /// Vectors, fill, guards.
     pub options: RigOptions,
